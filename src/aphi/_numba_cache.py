@@ -1,0 +1,46 @@
+"""Keep numba's on-disk kernel cache consistent with the package sources.
+
+numba's ``cache=True`` keys a function's cache on its own file only: a kernel that calls a
+kernel of another module keeps its compiled copy of the old callee when only the callee's
+file changes. At import we hash every source file of the package and, when the hash differs
+from the one stored beside the caches, drop all of the package's cached kernels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+_ROOT = Path(__file__).resolve().parent
+_STAMP = "aphi-kernels.sha256"
+
+
+def _sources_digest() -> str:
+    h = hashlib.sha256()
+    for path in sorted(_ROOT.rglob("*.py")):
+        h.update(str(path.relative_to(_ROOT)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def ensure_fresh_kernel_cache() -> None:
+    """Delete stale ``*.nbi``/``*.nbc`` files of this package if the sources changed."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        # numba mirrors the source directory below NUMBA_CACHE_DIR
+        cache_root = Path(os.environ["NUMBA_CACHE_DIR"]) / str(_ROOT).lstrip(os.sep)
+    else:
+        cache_root = _ROOT
+    try:
+        digest = _sources_digest()
+        stamp = cache_root / "__pycache__" / _STAMP
+        if stamp.is_file() and stamp.read_text().strip() == digest:
+            return
+        for pattern in ("*.nbi", "*.nbc"):
+            for f in cache_root.rglob(pattern):
+                f.unlink(missing_ok=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        # read-only install: numba then cannot write caches either; nothing to keep fresh
+        return

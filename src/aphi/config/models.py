@@ -1,0 +1,335 @@
+"""Typed, validated parameters of aphi (pydantic v2).
+
+Every quantity is in SI units. Frames are named in the field names: ``_world`` (NED world
+frame F_W), ``_body`` (body frame F_B, origin at the CoM), ``_sensor`` (F/T sensor frame F_S).
+Matrices are given either as 3 numbers (a diagonal) or as a 3x3 nested list.
+
+Validation errors name the field (pydantic's ``loc``) and the reason, e.g.
+``idapbc.N: N must be symmetric positive definite (eigenvalues [...])``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    field_validator,
+    model_validator,
+)
+
+__all__ = [
+    "AphiConfig",
+    "HoverPushConfig",
+    "IdaPbcConfig",
+    "Remark1Warning",
+    "RatesConfig",
+    "ToolConfig",
+    "TrackerConfig",
+    "VehicleConfig",
+    "WrenchProfileConfig",
+]
+
+
+class Remark1Warning(UserWarning):
+    """Remark 1 of the paper does not hold: ``K_R = N^-1 (K_bar_R - k_d N) N^-1`` is not PD."""
+
+
+def _as_matrix3(value: object) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (3,):
+        arr = np.diag(arr)
+    if arr.shape != (3, 3):
+        raise ValueError(f"expected 3 numbers (a diagonal) or a 3x3 matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("contains a non-finite number")
+    return arr
+
+
+def _as_vector3(value: object) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        raise ValueError(f"expected 3 numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("contains a non-finite number")
+    return arr
+
+
+def _to_list(a: np.ndarray) -> list:
+    return np.asarray(a).tolist()
+
+
+Matrix3 = Annotated[
+    np.ndarray, BeforeValidator(_as_matrix3), PlainSerializer(_to_list, return_type=list)
+]
+Vector3 = Annotated[
+    np.ndarray, BeforeValidator(_as_vector3), PlainSerializer(_to_list, return_type=list)
+]
+PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def require_spd(name: str, a: np.ndarray) -> np.ndarray:
+    """Raise ValueError unless ``a`` is symmetric positive definite."""
+    scale = max(1.0, float(np.max(np.abs(a))))
+    if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * scale):
+        raise ValueError(f"{name} must be symmetric (got {a.tolist()})")
+    eig = np.linalg.eigvalsh(0.5 * (a + a.T))
+    if eig[0] <= 0.0:
+        raise ValueError(f"{name} must be positive definite (eigenvalues {eig.tolist()})")
+    return a
+
+
+def require_rotation(name: str, a: np.ndarray) -> np.ndarray:
+    """Raise ValueError unless ``a`` is a proper rotation matrix (orthonormal, det +1)."""
+    if not np.allclose(a @ a.T, np.eye(3), atol=1e-6) or np.linalg.det(a) < 0.0:
+        raise ValueError(
+            f"{name} must be a rotation matrix (orthonormal with determinant +1), "
+            f"got det={np.linalg.det(a):.6g}, |R R^T - I|={np.abs(a @ a.T - np.eye(3)).max():.3g}"
+        )
+    return a
+
+
+class StrictModel(BaseModel):
+    """Base: unknown keys are errors, values are validated on assignment too."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False,
+                              arbitrary_types_allowed=True)
+
+
+class ToolConfig(StrictModel):
+    """Geometry of the F/T sensor and the rigid tool (paper Fig. 3, eqs. (69)-(72), notes).
+
+    ``R_sensor_to_body`` is ``R_S^B = Rx(pi) Rz(pi/4)`` of (69): it maps sensor-frame
+    components to body-aligned components. ``d_s_body_m`` is the sensor origin P_S from the CoM
+    (body frame, the sensor is above the CoM, NED so ``-z``); ``d_l_sensor_m`` is the tool tip
+    P_T from P_S in the sensor frame (paper footnote 8: ``bar d_l``).
+    """
+
+    R_sensor_to_body: Matrix3 = Field(
+        default_factory=lambda: np.array(
+            [[math.sqrt(0.5), -math.sqrt(0.5), 0.0],
+             [-math.sqrt(0.5), -math.sqrt(0.5), 0.0],
+             [0.0, 0.0, -1.0]]
+        )
+    )
+    d_s_body_m: Vector3 = Field(default_factory=lambda: np.array([0.0, 0.0, -0.05]))
+    d_l_sensor_m: Vector3 = Field(default_factory=lambda: np.array([0.2, 0.0, 0.15]))
+
+    @field_validator("R_sensor_to_body")
+    @classmethod
+    def _rotation(cls, v: np.ndarray) -> np.ndarray:
+        return require_rotation("R_sensor_to_body", v)
+
+    @property
+    def d_l_body_m(self) -> np.ndarray:
+        """``d_l = R_S^B bar d_l``: tip from the sensor origin, body-aligned components (m)."""
+        return np.asarray(self.R_sensor_to_body @ self.d_l_sensor_m, dtype=float)
+
+    @property
+    def tip_body_m(self) -> np.ndarray:
+        """Tool tip from the CoM in the body frame: ``d_s + d_l`` (m)."""
+        return np.asarray(self.d_s_body_m + self.d_l_body_m, dtype=float)
+
+
+class VehicleConfig(StrictModel):
+    """Rigid-body parameters of the quadrotor (paper Fig. 4, Sec. 4.1)."""
+
+    m: PositiveFloat = 1.49
+    """Mass (kg), F/T sensor and tool included."""
+    M_qr: Matrix3 = Field(default_factory=lambda: np.diag([0.01708, 0.0172, 0.0274]))
+    """Rotational inertia about the CoM, body frame (kg m^2)."""
+    g: PositiveFloat = 9.81
+    """Gravity (m/s^2), acting along +z of NED."""
+    tool: ToolConfig = Field(default_factory=ToolConfig)
+
+    @field_validator("M_qr")
+    @classmethod
+    def _inertia(cls, v: np.ndarray) -> np.ndarray:
+        return require_spd("M_qr", v)
+
+
+class IdaPbcConfig(StrictModel):
+    """IDA-PBC gains (paper eqs. (16)-(29), Remark 1).
+
+    The closed loop (notes, eq. (28)) is ``N eta_dd = -K_p (eta - eta*) - K_bar_R eta_d + tau_ext``
+    and ``m_d p_dd = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I - P) f - (m_d/m) R e3 u_o,t``.
+    """
+
+    m_d: PositiveFloat = 1.49
+    """Desired (apparent) mass along the thrust axis (kg)."""
+    N: Matrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    """Desired rotational inertia in Euler coordinates (kg m^2)."""
+    K_p: Matrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
+    """Rotational stiffness of ``bar V_d = 1/2 eta_e^T K_p eta_e`` (N m / rad)."""
+    K_bar_R: Matrix3 = Field(default_factory=lambda: np.diag([0.1, 0.1, 0.2]))
+    """Desired rotational damping (N m s / rad)."""
+    k_d: PositiveFloat = 1.0
+    """Pre-compensation damping of (8)-(9) (1/s)."""
+    k_bar_T: NonNegFloat = 0.5
+    """Desired translational damping along the thrust axis (N s / m); 0 injects none."""
+
+    @field_validator("N", "K_p")
+    @classmethod
+    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return require_spd(getattr(info, "field_name", "matrix"), v)
+
+    @field_validator("K_bar_R")
+    @classmethod
+    def _pd(cls, v: np.ndarray) -> np.ndarray:
+        eig = np.linalg.eigvals(0.5 * (v + v.T))
+        if np.min(eig.real) <= 0.0:
+            raise ValueError(f"K_bar_R must be positive definite (eigenvalues {eig.real.tolist()})")
+        return v
+
+    @model_validator(mode="after")
+    def _remark1(self) -> IdaPbcConfig:
+        if not self.remark1_holds:
+            warnings.warn(
+                "Remark 1 does not hold: K_bar_R - k_d N is not positive definite, so "
+                "K_R = N^-1 (K_bar_R - k_d N) N^-1 is indefinite (eigenvalues "
+                f"{np.linalg.eigvalsh(self.K_R).tolist()}). The closed loop still has damping "
+                "K_bar_R, but the injected damping u_di is not dissipative by itself; lower k_d "
+                "below min eig(N^-1 K_bar_R).",
+                Remark1Warning,
+                stacklevel=2,
+            )
+        return self
+
+    @property
+    def K_R(self) -> np.ndarray:
+        """Remark 1, eq. (26): ``K_R = N^-1 (K_bar_R - k_d N) N^-1``."""
+        n_inv = np.linalg.inv(self.N)
+        return np.asarray(n_inv @ (self.K_bar_R - self.k_d * self.N) @ n_inv)
+
+    def k_T(self, m: float) -> float:
+        """Remark 1, eq. (26): ``k_T = (m / m_d)^2 k_bar_T``."""
+        return (m / self.m_d) ** 2 * self.k_bar_T
+
+    @property
+    def remark1_holds(self) -> bool:
+        s = self.K_bar_R - self.k_d * self.N
+        return bool(np.linalg.eigvalsh(0.5 * (s + s.T))[0] > 0.0)
+
+
+class TrackerConfig(StrictModel):
+    """High-level position tracker (paper Sec. 4.3, eqs. (73)-(76) as corrected in the notes)."""
+
+    K_p_pos: Vector3 = Field(default_factory=lambda: np.array([2.0, 2.0, 9.0]))
+    """Position gains per world axis (1/s^2)."""
+    K_d_pos: Vector3 = Field(default_factory=lambda: np.array([2.4, 2.4, 6.0]))
+    """Velocity gains per world axis (1/s)."""
+    tilt_limit_rad: Annotated[float, Field(gt=0.0, lt=math.pi / 2)] = 0.52326
+    """``r_l`` of Sec. 4.3: the soft saturation bounds sin(phi*), sin(theta*) by sin(r_l)."""
+    psi_star_rad: FiniteFloat = 0.0
+    """Desired yaw (rad)."""
+
+    @field_validator("K_p_pos", "K_d_pos")
+    @classmethod
+    def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
+        if np.any(v < 0.0):
+            raise ValueError(f"{getattr(info, 'field_name', 'gain')} must be >= 0, got {v.tolist()}")
+        return v
+
+
+class RatesConfig(StrictModel):
+    """Rates (Hz). The physics rate must be an integer multiple of the control rate."""
+
+    control_hz: PositiveFloat = 1000.0
+    physics_hz: PositiveFloat = 2000.0
+
+    @model_validator(mode="after")
+    def _ratio(self) -> RatesConfig:
+        ratio = self.physics_hz / self.control_hz
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"physics_hz ({self.physics_hz}) must be an integer multiple of control_hz "
+                f"({self.control_hz})"
+            )
+        return self
+
+    @property
+    def substeps(self) -> int:
+        return round(self.physics_hz / self.control_hz)
+
+
+class WrenchProfileConfig(StrictModel):
+    """One scheduled external wrench, applied at a point of the body.
+
+    ``profile``: ``step`` (on from ``start_s``), ``pulse`` (constant for ``duration_s``),
+    ``half_sine`` (``sin(pi (t - start)/duration)`` for ``duration_s``), ``ramp`` (linear from 0
+    to full over ``duration_s``, then held), ``table`` (piecewise-linear in ``table``: rows
+    ``[t_s, fx, fy, fz, tx, ty, tz]`` in the world frame, ``start_s`` added to ``t_s``; the
+    ``force_world_N`` and ``torque_world_Nm`` vectors are then not used).
+    The force is in the world frame (N); ``torque_world_Nm`` is a pure torque, world frame.
+    ``point``: ``"tool_tip"``, ``"com"`` or 3 numbers (body frame, m, from the CoM).
+    """
+
+    profile: Literal["step", "pulse", "half_sine", "ramp", "table"] = "half_sine"
+    start_s: NonNegFloat = 1.0
+    duration_s: NonNegFloat = 0.3
+    force_world_N: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    torque_world_Nm: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    point: Literal["tool_tip", "com"] | Vector3 = "tool_tip"
+    table: list[list[FiniteFloat]] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> WrenchProfileConfig:
+        if self.profile in ("pulse", "half_sine", "ramp") and self.duration_s <= 0.0:
+            raise ValueError(f"duration_s must be > 0 for a {self.profile} profile")
+        if self.profile == "table":
+            tab = np.asarray(self.table if self.table is not None else [], dtype=float)
+            if tab.ndim != 2 or tab.shape[0] < 2 or tab.shape[1] != 7:
+                raise ValueError("table needs at least 2 rows of [t_s, fx, fy, fz, tx, ty, tz]")
+            if np.any(np.diff(tab[:, 0]) <= 0.0):
+                raise ValueError("table times must be strictly increasing")
+        elif self.table is not None:
+            raise ValueError("table is only used with profile = 'table'")
+        return self
+
+
+class HoverPushConfig(StrictModel):
+    """Experiment ``hover-push`` (paper Sec. 4.4, Fig. 7)."""
+
+    hover_position_world_m: Vector3 = Field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    duration_s: PositiveFloat = 8.0
+    push: list[WrenchProfileConfig] = Field(
+        default_factory=lambda: [
+            WrenchProfileConfig(
+                profile="half_sine", start_s=1.0, duration_s=0.3,
+                force_world_N=np.array([0.0, 0.0, 3.0]), point="tool_tip",
+            )
+        ]
+    )
+    N_small: Matrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
+    settle_band: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.02
+    """Settling band, a fraction of the peak pitch deviation."""
+
+    @field_validator("N_small", "N_big")
+    @classmethod
+    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return require_spd(getattr(info, "field_name", "N"), v)
+
+
+class ExperimentsConfig(StrictModel):
+    hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
+
+
+class AphiConfig(StrictModel):
+    """Root of the configuration; the ``paper`` preset fills every field."""
+
+    vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    idapbc: IdaPbcConfig = Field(default_factory=IdaPbcConfig)
+    tracker: TrackerConfig = Field(default_factory=TrackerConfig)
+    rates: RatesConfig = Field(default_factory=RatesConfig)
+    experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
+    seed: Annotated[int, Field(ge=0)] = 0

@@ -1,0 +1,255 @@
+"""IDA-PBC input, paper eq. (29), with the Remark 1 gain mapping (26).
+
+    u_i  = u_es + u_di + u_w + u_o
+    u_es = G+ (dH/dq - M M_d^-1 dH_d/dq)                      energy shaping (20)
+    u_di = -K_v G^T M^-T M_d^T dH_d/dp_bar                    damping injection (24)
+    u_w  = G+ M M_d^-1 (I - M_d M^-1) w_ext                   wrench compensation (27)
+    K_v  = diag(k_T, K_R),  k_T = (m/m_d)^2 k_bar_T,  K_R = N^-1 (K_bar_R - k_d N) N^-1
+
+with ``dH_d/dp_bar = q_dot`` (notes). The rows are computed literally from the PH operators of
+:mod:`aphi.model.port_hamiltonian`; in closed form they are (notes)
+``u_es = [0, -N^-1 K_p eta_e]``, ``u_di = [k_T (m_d/m) e3^T R^T p_dot, -K_R N eta_dot]``,
+``u_w = [-(m/m_d - 1) e3^T R^T f_ext, (N^-1 - I) tau_ext]``. The physical plant input is then
+``[u_t, u_r] = [u_i,t, precompensation(u_i,r)]`` (8).
+
+Applied to the plant (6)-(7), the closed loop is exactly (notes, eq. 28):
+``N eta_dd = -K_p eta_e - K_bar_R eta_d + tau_ext + N u_o,r`` and
+``m_d p_dd = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I-P) f - (m_d/m) R e3 u_o,t``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from aphi.config.models import IdaPbcConfig, VehicleConfig
+from aphi.control.precompensation import precompensation
+from aphi.model.frames import attitude_is_regular, check_attitude
+from aphi.model.port_hamiltonian import (
+    desired_hamiltonian_grad_q,
+    desired_inertia_apply,
+    desired_inertia_inv_apply,
+    hamiltonian_grad_q,
+    inertia_apply,
+    inertia_inv_apply,
+    input_map_pinv,
+    input_map_transpose,
+    thrust_axis,
+)
+
+__all__ = [
+    "ROW_U_DI",
+    "ROW_U_ES",
+    "ROW_U_I",
+    "ROW_U_O",
+    "ROW_U_W",
+    "IdaPbc",
+    "IdaPbcComponents",
+    "idapbc_components",
+    "idapbc_plant_input",
+]
+
+ROW_U_ES, ROW_U_DI, ROW_U_W, ROW_U_O, ROW_U_I = 0, 1, 2, 3, 4
+"""Rows of the (5, 4) components array."""
+
+
+@njit(cache=True)
+def idapbc_components(
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    w_ext: np.ndarray,
+    eta_star: np.ndarray,
+    u_o: np.ndarray,
+    m: float,
+    g: float,
+    m_d: float,
+    N: np.ndarray,
+    N_inv: np.ndarray,
+    K_p: np.ndarray,
+    k_T: float,
+    K_R: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write the rows ``u_es, u_di, u_w, u_o, u_i`` (each ``[thrust N, torque-like 3]``) of (29)
+    into ``out`` (5, 4). ``w_ext = [f world, tau body]`` is the wrench the controller uses."""
+    eta = q[3:6]
+    b = np.empty(3)
+    thrust_axis(eta, b)
+    a6 = np.empty(6)
+    c6 = np.empty(6)
+    r4 = np.empty(4)
+    # energy shaping (20)
+    gH = np.empty(6)
+    gHd = np.empty(6)
+    hamiltonian_grad_q(m, g, gH)
+    desired_hamiltonian_grad_q(q, eta_star, m_d, g, K_p, gHd)
+    desired_inertia_inv_apply(m_d, N_inv, gHd, a6)
+    inertia_apply(m, a6, c6)
+    for i in range(6):
+        a6[i] = gH[i] - c6[i]
+    input_map_pinv(b, a6, r4)
+    out[0, :] = r4
+    # damping injection (24): M_d symmetric, so M_d^T q_dot = M_d q_dot; M^-T = M^-1
+    desired_inertia_apply(m_d, N, q_dot, a6)
+    inertia_inv_apply(m, a6, c6)
+    input_map_transpose(b, c6, r4)
+    out[1, 0] = -k_T * r4[0]
+    for i in range(3):
+        out[1, 1 + i] = -(K_R[i, 0] * r4[1] + K_R[i, 1] * r4[2] + K_R[i, 2] * r4[3])
+    # wrench compensation (27)
+    inertia_inv_apply(m, w_ext, a6)
+    desired_inertia_apply(m_d, N, a6, c6)
+    for i in range(6):
+        c6[i] = w_ext[i] - c6[i]
+    desired_inertia_inv_apply(m_d, N_inv, c6, a6)
+    inertia_apply(m, a6, c6)
+    input_map_pinv(b, c6, r4)
+    out[2, :] = r4
+    out[3, :] = u_o
+    for j in range(4):
+        out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
+
+
+@njit(cache=True)
+def idapbc_plant_input(
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    w_ext: np.ndarray,
+    eta_star: np.ndarray,
+    u_o: np.ndarray,
+    m: float,
+    g: float,
+    J: np.ndarray,
+    J_inv: np.ndarray,
+    m_d: float,
+    N: np.ndarray,
+    N_inv: np.ndarray,
+    K_p: np.ndarray,
+    k_d: float,
+    k_T: float,
+    K_R: np.ndarray,
+    comps: np.ndarray,
+    u: np.ndarray,
+) -> bool:
+    """IDA-PBC (29) then pre-compensation (8): physical input ``u = [u_t, u_r body]``.
+
+    Returns False (and writes nothing sensible) when the attitude is singular or a result is
+    not finite; the caller must then not apply ``u``.
+    """
+    eta = q[3:6]
+    if not attitude_is_regular(eta):
+        return False
+    idapbc_components(q, q_dot, w_ext, eta_star, u_o, m, g, m_d, N, N_inv, K_p, k_T, K_R, comps)
+    ur = np.empty(3)
+    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], k_d, J, J_inv, ur)
+    u[0] = comps[4, 0]
+    u[1], u[2], u[3] = ur[0], ur[1], ur[2]
+    for i in range(4):
+        if not np.isfinite(u[i]):
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class IdaPbcComponents:
+    """The pieces of (29), each ``[thrust (N), Euler-coordinate torque (3)]``, and the physical
+    plant input ``u = [u_t, u_r body]``. Item access (``parts["u_es"]``) works too."""
+
+    u_es: np.ndarray
+    u_di: np.ndarray
+    u_w: np.ndarray
+    u_o: np.ndarray
+    u_i: np.ndarray
+    u: np.ndarray
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.__dataclass_fields__:
+            raise KeyError(name)
+        return getattr(self, name)
+
+    def keys(self) -> list[str]:
+        return list(self.__dataclass_fields__)
+
+
+def _vec(name: str, value: object, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains a non-finite number: {arr.tolist()}")
+    return np.ascontiguousarray(arr)
+
+
+class IdaPbc:
+    """IDA-PBC controller for a quadrotor (paper Sec. 2.3), exact pre-compensation included.
+
+    >>> from aphi import load_config, IdaPbc
+    >>> cfg = load_config("paper")
+    >>> ctrl = IdaPbc(cfg.vehicle, cfg.idapbc)
+    >>> u = ctrl.input(q, q_dot, w_ext, eta_star, u_o)      # [u_t, u_r body]  # doctest: +SKIP
+
+    Arguments: ``q = [x, y, z, phi, theta, psi]`` (NED m, rad), ``q_dot`` its derivative,
+    ``w_ext = [f world N, tau body N m]``, ``eta_star`` (3,) rad, ``u_o`` (4,).
+    """
+
+    def __init__(self, vehicle: VehicleConfig, gains: IdaPbcConfig) -> None:
+        self.vehicle = vehicle
+        self.gains = gains
+        self.m = float(vehicle.m)
+        self.g = float(vehicle.g)
+        self.J = np.ascontiguousarray(vehicle.M_qr, dtype=np.float64)
+        self.J_inv = np.linalg.inv(self.J)
+        self.m_d = float(gains.m_d)
+        self.N = np.ascontiguousarray(gains.N, dtype=np.float64)
+        self.N_inv = np.linalg.inv(self.N)
+        self.K_p = np.ascontiguousarray(gains.K_p, dtype=np.float64)
+        self.k_d = float(gains.k_d)
+        self.k_T = float(gains.k_T(self.m))
+        self.K_R = np.ascontiguousarray(gains.K_R, dtype=np.float64)
+
+    def _args(self, q, q_dot, w_ext, eta_star, u_o):  # type: ignore[no-untyped-def]
+        q = _vec("q", q, 6)
+        q_dot = _vec("q_dot", q_dot, 6)
+        w_ext = _vec("w_ext", w_ext, 6)
+        eta_star = _vec("eta_star", eta_star, 3)
+        u_o = _vec("u_o", u_o, 4)
+        check_attitude(q[3:6], "q[3:6]")
+        return q, q_dot, w_ext, eta_star, u_o
+
+    def components(
+        self,
+        q: np.ndarray,
+        q_dot: np.ndarray,
+        w_ext: np.ndarray,
+        eta_star: np.ndarray,
+        u_o: np.ndarray | None = None,
+    ) -> IdaPbcComponents:
+        """All pieces of (29) and the physical input."""
+        if u_o is None:
+            u_o = np.zeros(4)
+        args = self._args(q, q_dot, w_ext, eta_star, u_o)
+        comps = np.empty((5, 4))
+        u = np.empty(4)
+        ok = idapbc_plant_input(
+            *args, self.m, self.g, self.J, self.J_inv, self.m_d, self.N, self.N_inv,
+            self.K_p, self.k_d, self.k_T, self.K_R, comps, u,
+        )
+        if not ok:
+            raise FloatingPointError("IDA-PBC produced a non-finite input; refusing to return it")
+        return IdaPbcComponents(
+            u_es=comps[0].copy(), u_di=comps[1].copy(), u_w=comps[2].copy(),
+            u_o=comps[3].copy(), u_i=comps[4].copy(), u=u,
+        )
+
+    def input(
+        self,
+        q: np.ndarray,
+        q_dot: np.ndarray,
+        w_ext: np.ndarray,
+        eta_star: np.ndarray,
+        u_o: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Physical plant input ``[u_t (N), u_r (body, N m)]`` (4,)."""
+        return self.components(q, q_dot, w_ext, eta_star, u_o).u

@@ -1,0 +1,60 @@
+"""Exact pre-compensation, paper eq. (8) as corrected in the notes.
+
+Goal (9): ``eta_ddot = -k_d eta_dot + u_r_bar + tau_ext`` for every attitude. The printed
+torque term ``(I - M_qr^-1) tau_ext`` only gives (9) at ``T = I`` (hover), and
+``T Tdot^-1`` must be read as ``T d/dt(T^-1) = -Tdot T^-1``. The exact law is
+
+    u_r = M_qr T^-1 [ -k_d eta_dot + u_r_bar - Tdot omega + (I - T M_qr^-1) tau_ext ]
+          + omega x (M_qr omega),          omega = T^-1 eta_dot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from aphi.model.frames import (
+    cross,
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    euler_rate_matrix_inv,
+)
+
+__all__ = ["precompensation"]
+
+
+@njit(cache=True)
+def precompensation(
+    eta: np.ndarray,
+    eta_dot: np.ndarray,
+    u_r_bar: np.ndarray,
+    tau_ext: np.ndarray,
+    k_d: float,
+    J: np.ndarray,
+    J_inv: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Body torque ``u_r`` (N m) that turns (7) into (9) given the PH input ``u_r_bar``.
+
+    ``tau_ext`` is the external torque about the CoM in the body frame (N m) that the
+    controller believes acts (the measured/estimated one). Caller guarantees a regular attitude.
+    """
+    T = np.empty((3, 3))
+    Ti = np.empty((3, 3))
+    Td = np.empty((3, 3))
+    euler_rate_matrix(eta, T)
+    euler_rate_matrix_inv(eta, Ti)
+    euler_rate_matrix_dot(eta, eta_dot, Td)
+    w = Ti @ eta_dot
+    Jinv_tau = J_inv @ tau_ext
+    T_Jinv_tau = T @ Jinv_tau
+    Td_w = Td @ w
+    v = np.empty(3)
+    for i in range(3):
+        v[i] = -k_d * eta_dot[i] + u_r_bar[i] - Td_w[i] + tau_ext[i] - T_Jinv_tau[i]
+    a = J @ (Ti @ v)
+    Jw = J @ w
+    gyro = np.empty(3)
+    cross(w, Jw, gyro)
+    for i in range(3):
+        out[i] = a[i] + gyro[i]

@@ -1,0 +1,123 @@
+"""High-level position tracker, paper Sec. 4.3, eqs. (73)-(76) as corrected in the notes.
+
+From (28) a thrust input ``u_o,t`` accelerates the target by ``-(1/m) R e3 u_o,t`` (mass ``m``,
+not ``m_d``). With the desired acceleration (NED)
+
+    a_d = p_dd_d + K_d (p_dot_d - p_dot) + K_p,pos (p_d - p)
+
+the tracker commands
+
+    u_o,t = m (g - a_d,z) / (c_phi c_theta)                                 (73, corrected)
+    [s_theta, s_phi]_c = -(m / u_o,t) W(phi, psi)^-1 [a_d,x, a_d,y]         (74)-(75)
+    W = [[c_phi c_psi, s_psi], [c_phi s_psi, -c_psi]]
+    s_c = (2 s_max / pi) atan(pi s / (2 s_max)),  s_max = sin(r_l)           (slope-1 soft sat.)
+    theta* = asin(s_theta,c),  phi* = asin(s_phi,c),  psi* = given           (76, corrected)
+
+and ``u_o = [u_o,t, 0, 0, 0]``. The printed (73) uses ``m_d`` with another sign convention and
+equals the above at ``m_d = m``; the printed saturation has slope ``1/pi`` at the origin and
+(76) uses ``atan`` where ``asin`` inverts the sine that (75) commands.
+
+Guard (not in the paper): the thrust used to invert (74) is floored at ``0.05 m g`` so a
+commanded free fall cannot divide by zero; ``u_o,t`` itself is not floored.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from aphi.config.models import TrackerConfig, VehicleConfig
+
+__all__ = ["PositionTracker", "position_tracker", "soft_saturation"]
+
+
+@njit(cache=True)
+def soft_saturation(s: float, s_max: float) -> float:
+    """``(2 s_max / pi) atan(pi s / (2 s_max))``: slope 1 at 0, bounded by ``s_max``."""
+    k = 2.0 * s_max / math.pi
+    return k * math.atan(s / k)
+
+
+@njit(cache=True)
+def position_tracker(
+    p: np.ndarray,
+    v: np.ndarray,
+    eta: np.ndarray,
+    p_d: np.ndarray,
+    v_d: np.ndarray,
+    a_ff: np.ndarray,
+    m: float,
+    g: float,
+    K_p_pos: np.ndarray,
+    K_d_pos: np.ndarray,
+    s_max: float,
+    psi_star: float,
+    eta_star: np.ndarray,
+    u_o: np.ndarray,
+) -> bool:
+    """Write ``eta*`` (3,) and ``u_o`` (4,); return False if the attitude makes (73) singular."""
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = a_ff[i] + K_d_pos[i] * (v_d[i] - v[i]) + K_p_pos[i] * (p_d[i] - p[i])
+    cf, sf = math.cos(eta[0]), math.sin(eta[0])
+    ct = math.cos(eta[1])
+    cp, sp = math.cos(eta[2]), math.sin(eta[2])
+    cc = cf * ct
+    if cc < 1e-3 or not math.isfinite(cc):
+        return False
+    ut = m * (g - a[2]) / cc
+    ut_inv = max(ut, 0.05 * m * g)
+    # W^-1 with det W = -c_phi
+    det = -cf
+    w00, w01, w10, w11 = cf * cp, sp, cf * sp, -cp
+    i00, i01, i10, i11 = w11 / det, -w01 / det, -w10 / det, w00 / det
+    s_theta = -(m / ut_inv) * (i00 * a[0] + i01 * a[1])
+    s_phi = -(m / ut_inv) * (i10 * a[0] + i11 * a[1])
+    eta_star[0] = math.asin(soft_saturation(s_phi, s_max))
+    eta_star[1] = math.asin(soft_saturation(s_theta, s_max))
+    eta_star[2] = psi_star
+    u_o[0] = ut
+    u_o[1] = 0.0
+    u_o[2] = 0.0
+    u_o[3] = 0.0
+    return True
+
+
+class PositionTracker:
+    """Validated wrapper of :func:`position_tracker` (Sec. 4.3)."""
+
+    def __init__(self, vehicle: VehicleConfig, cfg: TrackerConfig) -> None:
+        self.m = float(vehicle.m)
+        self.g = float(vehicle.g)
+        self.K_p_pos = np.ascontiguousarray(cfg.K_p_pos, dtype=np.float64)
+        self.K_d_pos = np.ascontiguousarray(cfg.K_d_pos, dtype=np.float64)
+        self.s_max = math.sin(cfg.tilt_limit_rad)
+        self.psi_star = float(cfg.psi_star_rad)
+
+    def command(
+        self,
+        q: np.ndarray,
+        q_dot: np.ndarray,
+        p_d: np.ndarray,
+        v_d: np.ndarray | None = None,
+        a_ff: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(eta_star (3,), u_o (4,))`` for the state ``q, q_dot`` and the reference."""
+        from aphi.control.idapbc import _vec
+
+        q = _vec("q", q, 6)
+        q_dot = _vec("q_dot", q_dot, 6)
+        p_d = _vec("p_d", p_d, 3)
+        v_d = _vec("v_d", np.zeros(3) if v_d is None else v_d, 3)
+        a_ff = _vec("a_ff", np.zeros(3) if a_ff is None else a_ff, 3)
+        eta_star = np.empty(3)
+        u_o = np.empty(4)
+        ok = position_tracker(
+            q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, self.m, self.g, self.K_p_pos,
+            self.K_d_pos, self.s_max, self.psi_star, eta_star, u_o,
+        )
+        if not ok:
+            raise ValueError("tracker: c_phi c_theta is (nearly) zero; eq. (73) is singular")
+        return eta_star, u_o

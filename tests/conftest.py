@@ -1,0 +1,52 @@
+"""Shared test helpers: independent physics written with numpy/scipy, random configurations."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aphi.config import AphiConfig, IdaPbcConfig, Remark1Warning
+
+
+def rot(eta: np.ndarray) -> np.ndarray:
+    """Body -> world, R = Rz(psi) Ry(theta) Rx(phi), from scipy (independent of aphi)."""
+    return Rotation.from_euler("ZYX", [eta[2], eta[1], eta[0]]).as_matrix()
+
+
+def newton_euler(u, w_ext, R, omega, m, g, J):
+    """Physical plant (6)-(7) written out: returns (p_ddot world, omega_dot body)."""
+    e3 = np.array([0.0, 0.0, 1.0])
+    p_dd = (-u[0] * R @ e3 + m * g * e3 + w_ext[:3]) / m
+    w_dot = np.linalg.solve(J, -np.cross(omega, J @ omega) + u[1:] + w_ext[3:])
+    return p_dd, w_dot
+
+
+def random_spd(rng: np.random.Generator, lo: float, hi: float, diag: bool = False) -> np.ndarray:
+    ev = rng.uniform(lo, hi, 3)
+    if diag:
+        return np.diag(ev)
+    Q = Rotation.random(random_state=rng.integers(1 << 31)).as_matrix()
+    return Q @ np.diag(ev) @ Q.T
+
+
+def random_gains(rng: np.random.Generator) -> IdaPbcConfig:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Remark1Warning)
+        return IdaPbcConfig(
+            m_d=float(rng.uniform(0.5, 3.0)),
+            N=random_spd(rng, 0.003, 0.05),
+            K_p=random_spd(rng, 0.5, 5.0),
+            K_bar_R=random_spd(rng, 0.02, 0.5),
+            k_d=float(rng.uniform(0.1, 5.0)),
+            k_bar_T=float(rng.uniform(0.0, 3.0)),
+        )
+
+
+@pytest.fixture
+def paper() -> AphiConfig:
+    from aphi import load_config
+
+    return load_config("paper")
