@@ -34,6 +34,7 @@ from aphi.model.port_hamiltonian import (
     hamiltonian_grad_q,
     inertia_apply,
     inertia_inv_apply,
+    input_map,
     input_map_pinv,
     input_map_transpose,
     thrust_axis,
@@ -47,12 +48,87 @@ __all__ = [
     "ROW_U_W",
     "IdaPbc",
     "IdaPbcComponents",
+    "damping_injection_input",
+    "energy_shaping_input",
     "idapbc_components",
     "idapbc_plant_input",
+    "port_power",
+    "wrench_compensation_input",
 ]
 
 ROW_U_ES, ROW_U_DI, ROW_U_W, ROW_U_O, ROW_U_I = 0, 1, 2, 3, 4
 """Rows of the (5, 4) components array."""
+
+
+@njit(cache=True)
+def energy_shaping_input(
+    q: np.ndarray,
+    b: np.ndarray,
+    eta_star: np.ndarray,
+    m: float,
+    g: float,
+    m_d: float,
+    N_inv: np.ndarray,
+    K_p: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """(20): ``u_es = G+ (dH/dq - M M_d^-1 dH_d/dq)``; ``b = R e3``."""
+    gH = np.empty(6)
+    gHd = np.empty(6)
+    a6 = np.empty(6)
+    c6 = np.empty(6)
+    hamiltonian_grad_q(m, g, gH)
+    desired_hamiltonian_grad_q(q, eta_star, m_d, g, K_p, gHd)
+    desired_inertia_inv_apply(m_d, N_inv, gHd, a6)
+    inertia_apply(m, a6, c6)
+    for i in range(6):
+        a6[i] = gH[i] - c6[i]
+    input_map_pinv(b, a6, out)
+
+
+@njit(cache=True)
+def damping_injection_input(
+    q_dot: np.ndarray,
+    b: np.ndarray,
+    m: float,
+    m_d: float,
+    N: np.ndarray,
+    k_T: float,
+    K_R: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """(24): ``u_di = -K_v G^T M^-T M_d^T q_dot`` (``M``, ``M_d`` symmetric)."""
+    a6 = np.empty(6)
+    c6 = np.empty(6)
+    r4 = np.empty(4)
+    desired_inertia_apply(m_d, N, q_dot, a6)
+    inertia_inv_apply(m, a6, c6)
+    input_map_transpose(b, c6, r4)
+    out[0] = -k_T * r4[0]
+    for i in range(3):
+        out[1 + i] = -(K_R[i, 0] * r4[1] + K_R[i, 1] * r4[2] + K_R[i, 2] * r4[3])
+
+
+@njit(cache=True)
+def wrench_compensation_input(
+    w_ext: np.ndarray,
+    b: np.ndarray,
+    m: float,
+    m_d: float,
+    N: np.ndarray,
+    N_inv: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """(27): ``u_w = G+ M M_d^-1 (I - M_d M^-1) w_ext``."""
+    a6 = np.empty(6)
+    c6 = np.empty(6)
+    inertia_inv_apply(m, w_ext, a6)
+    desired_inertia_apply(m_d, N, a6, c6)
+    for i in range(6):
+        c6[i] = w_ext[i] - c6[i]
+    desired_inertia_inv_apply(m_d, N_inv, c6, a6)
+    inertia_apply(m, a6, c6)
+    input_map_pinv(b, c6, out)
 
 
 @njit(cache=True)
@@ -74,42 +150,45 @@ def idapbc_components(
 ) -> None:
     """Write the rows ``u_es, u_di, u_w, u_o, u_i`` (each ``[thrust N, torque-like 3]``) of (29)
     into ``out`` (5, 4). ``w_ext = [f world, tau body]`` is the wrench the controller uses."""
-    eta = q[3:6]
     b = np.empty(3)
-    thrust_axis(eta, b)
-    a6 = np.empty(6)
-    c6 = np.empty(6)
-    r4 = np.empty(4)
-    # energy shaping (20)
-    gH = np.empty(6)
-    gHd = np.empty(6)
-    hamiltonian_grad_q(m, g, gH)
-    desired_hamiltonian_grad_q(q, eta_star, m_d, g, K_p, gHd)
-    desired_inertia_inv_apply(m_d, N_inv, gHd, a6)
-    inertia_apply(m, a6, c6)
-    for i in range(6):
-        a6[i] = gH[i] - c6[i]
-    input_map_pinv(b, a6, r4)
-    out[0, :] = r4
-    # damping injection (24): M_d symmetric, so M_d^T q_dot = M_d q_dot; M^-T = M^-1
-    desired_inertia_apply(m_d, N, q_dot, a6)
-    inertia_inv_apply(m, a6, c6)
-    input_map_transpose(b, c6, r4)
-    out[1, 0] = -k_T * r4[0]
-    for i in range(3):
-        out[1, 1 + i] = -(K_R[i, 0] * r4[1] + K_R[i, 1] * r4[2] + K_R[i, 2] * r4[3])
-    # wrench compensation (27)
-    inertia_inv_apply(m, w_ext, a6)
-    desired_inertia_apply(m_d, N, a6, c6)
-    for i in range(6):
-        c6[i] = w_ext[i] - c6[i]
-    desired_inertia_inv_apply(m_d, N_inv, c6, a6)
-    inertia_apply(m, a6, c6)
-    input_map_pinv(b, c6, r4)
-    out[2, :] = r4
+    thrust_axis(q[3:6], b)
+    energy_shaping_input(q, b, eta_star, m, g, m_d, N_inv, K_p, out[0])
+    damping_injection_input(q_dot, b, m, m_d, N, k_T, K_R, out[1])
+    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, out[2])
     out[3, :] = u_o
     for j in range(4):
         out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
+
+
+@njit(cache=True)
+def port_power(
+    q_dot: np.ndarray,
+    b: np.ndarray,
+    w_ext: np.ndarray,
+    u_o: np.ndarray,
+    m: float,
+    m_d: float,
+    N: np.ndarray,
+    N_inv: np.ndarray,
+) -> float:
+    """Power supplied through the ports of Proposition 2 (W):
+    ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
+    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes)."""
+    uw = np.empty(4)
+    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, uw)
+    for j in range(4):
+        uw[j] += u_o[j]
+    a6 = np.empty(6)
+    input_map(b, uw, a6)
+    for i in range(6):
+        a6[i] += w_ext[i]
+    c6 = np.empty(6)
+    inertia_inv_apply(m, a6, c6)
+    desired_inertia_apply(m_d, N, c6, a6)
+    s = 0.0
+    for i in range(6):
+        s += q_dot[i] * a6[i]
+    return s
 
 
 @njit(cache=True)

@@ -18,6 +18,7 @@ from aphi.model.frames import (
     euler_rate_matrix,
     euler_rate_matrix_dot,
     euler_rate_matrix_inv,
+    matvec3,
 )
 
 __all__ = ["precompensation"]
@@ -45,15 +46,20 @@ def precompensation(
     euler_rate_matrix(eta, T)
     euler_rate_matrix_inv(eta, Ti)
     euler_rate_matrix_dot(eta, eta_dot, Td)
-    w = Ti @ eta_dot
-    Jinv_tau = J_inv @ tau_ext
-    T_Jinv_tau = T @ Jinv_tau
-    Td_w = Td @ w
+    w = np.empty(3)
+    a = np.empty(3)
+    b = np.empty(3)
+    matvec3(Ti, eta_dot, w)
+    matvec3(J_inv, tau_ext, a)
+    matvec3(T, a, b)                      # T M_qr^-1 tau_ext
+    matvec3(Td, w, a)                     # Tdot omega
     v = np.empty(3)
     for i in range(3):
-        v[i] = -k_d * eta_dot[i] + u_r_bar[i] - Td_w[i] + tau_ext[i] - T_Jinv_tau[i]
-    a = J @ (Ti @ v)
-    Jw = J @ w
+        v[i] = -k_d * eta_dot[i] + u_r_bar[i] - a[i] + tau_ext[i] - b[i]
+    matvec3(Ti, v, b)
+    matvec3(J, b, a)                      # M_qr T^-1 [...]
+    Jw = np.empty(3)
+    matvec3(J, w, Jw)
     gyro = np.empty(3)
     cross(w, Jw, gyro)
     for i in range(3):

@@ -27,6 +27,7 @@ __all__ = [
     "euler_rate_matrix_dot",
     "euler_rate_matrix_inv",
     "hat",
+    "matvec3",
     "rotation_x",
     "rotation_z",
     "rotation_zyx",
@@ -62,6 +63,13 @@ def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def matvec3(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``out = A x`` for a 3x3 ``A`` (explicit loop: no BLAS call, no allocation)."""
+    for i in range(3):
+        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
 
 
 @njit(cache=True)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from aphi.model.frames import cross, euler_rate_matrix, rotation_zyx
+from aphi.model.frames import cross, euler_rate_matrix, matvec3, rotation_zyx
 
 __all__ = ["NX", "apply_wrench_at_point", "plant_derivative"]
 
@@ -47,7 +47,8 @@ def plant_derivative(
     out[5] += g
     for i in range(3):
         out[6 + i] = T[i, 0] * w[0] + T[i, 1] * w[1] + T[i, 2] * w[2]
-    Jw = J @ w
+    Jw = np.empty(3)
+    matvec3(J, w, Jw)
     gyro = np.empty(3)
     cross(w, Jw, gyro)
     rhs = np.empty(3)

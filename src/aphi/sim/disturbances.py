@@ -1,0 +1,130 @@
+"""Scheduled external wrenches (time profiles applied at a point of the body).
+
+A schedule is a float64 array ``(S, 12)``, one row per profile:
+``[kind, start_s, duration_s, fx, fy, fz, tx, ty, tz, rx, ry, rz]`` with the force and pure
+torque in the world frame (N, N m) and the application point ``r`` in the body frame (m, from
+the CoM). For ``kind == TABLE`` the columns ``duration_s`` and ``fx`` hold the first row and the
+row count of that profile in the shared wrench table ``(W, 7)`` of rows
+``[t_s, fx, fy, fz, tx, ty, tz]`` (times relative to ``start_s``, linear interpolation,
+zero outside).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+from aphi.config.models import ToolConfig, WrenchProfileConfig
+from aphi.model.plant import apply_wrench_at_point
+
+__all__ = [
+    "HALF_SINE",
+    "PULSE",
+    "RAMP",
+    "STEP",
+    "TABLE",
+    "encode_schedule",
+    "profile_scale",
+    "scheduled_wrench",
+]
+
+NONE, STEP, PULSE, HALF_SINE, RAMP, TABLE = 0, 1, 2, 3, 4, 5
+_KINDS = {"step": STEP, "pulse": PULSE, "half_sine": HALF_SINE, "ramp": RAMP, "table": TABLE}
+SCHEDULE_WIDTH = 12
+
+
+@njit(cache=True)
+def profile_scale(kind: int, t: float, start: float, duration: float) -> float:
+    """Dimensionless amplitude of an analytic profile at time ``t`` (s)."""
+    s = t - start
+    if s < 0.0:
+        return 0.0
+    if kind == STEP:
+        return 1.0
+    if kind == PULSE:
+        return 1.0 if s < duration else 0.0
+    if kind == HALF_SINE:
+        return math.sin(math.pi * s / duration) if s < duration else 0.0
+    if kind == RAMP:
+        return s / duration if s < duration else 1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _table_value(table: np.ndarray, first: int, count: int, s: float, out: np.ndarray) -> bool:
+    if count < 2 or s < table[first, 0] or s > table[first + count - 1, 0]:
+        return False
+    j = first
+    while j < first + count - 2 and table[j + 1, 0] < s:
+        j += 1
+    t0, t1 = table[j, 0], table[j + 1, 0]
+    a = (s - t0) / (t1 - t0)
+    for c in range(6):
+        out[c] = (1.0 - a) * table[j, 1 + c] + a * table[j + 1, 1 + c]
+    return True
+
+
+@njit(cache=True)
+def scheduled_wrench(
+    t: float, schedule: np.ndarray, table: np.ndarray, R: np.ndarray, out: np.ndarray
+) -> None:
+    """``out = [f_ext world, tau_ext body]`` at the CoM of all scheduled wrenches at time ``t``.
+
+    ``R`` is the body->world rotation of the current state (the application points move with
+    the body)."""
+    out[:] = 0.0
+    f = np.empty(3)
+    tau = np.empty(3)
+    row = np.empty(6)
+    for k in range(schedule.shape[0]):
+        kind = int(schedule[k, 0])
+        if kind == NONE:
+            continue
+        if kind == TABLE:
+            if not _table_value(table, int(schedule[k, 2]), int(schedule[k, 3]),
+                                t - schedule[k, 1], row):
+                continue
+            for i in range(3):
+                f[i] = row[i]
+                tau[i] = row[3 + i]
+        else:
+            a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
+            if a == 0.0:
+                continue
+            for i in range(3):
+                f[i] = a * schedule[k, 3 + i]
+                tau[i] = a * schedule[k, 6 + i]
+        apply_wrench_at_point(f, tau, schedule[k, 9:12], R, out)
+
+
+def encode_schedule(
+    profiles: Sequence[WrenchProfileConfig], tool: ToolConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validated profiles -> ``(schedule (S, 12), table (W, 7))`` for the compiled loop."""
+    rows = []
+    tables = [np.zeros((0, 7))]
+    n_tab = 0
+    for p in profiles:
+        if isinstance(p.point, str):
+            r = tool.tip_body_m if p.point == "tool_tip" else np.zeros(3)
+        else:
+            r = np.asarray(p.point, dtype=float)
+        row = np.zeros(SCHEDULE_WIDTH)
+        row[0] = _KINDS[p.profile]
+        row[1] = p.start_s
+        row[2] = p.duration_s
+        row[3:6] = p.force_world_N
+        row[6:9] = p.torque_world_Nm
+        row[9:12] = r
+        if p.profile == "table":
+            tab = np.asarray(p.table, dtype=float)
+            row[2], row[3] = n_tab, len(tab)
+            row[4:9] = 0.0
+            tables.append(tab)
+            n_tab += len(tab)
+        rows.append(row)
+    schedule = np.array(rows, dtype=np.float64).reshape(-1, SCHEDULE_WIDTH)
+    return schedule, np.ascontiguousarray(np.vstack(tables), dtype=np.float64)

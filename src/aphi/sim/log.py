@@ -1,0 +1,78 @@
+"""A run's log: named signals sampled at the control rate, saved as Parquet."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from aphi.sim.loop import LOG_FIELDS, log_slices
+
+__all__ = ["SimLog"]
+
+_SLICES = log_slices()
+
+
+class SimLog:
+    """Signals of one run; ``log["eta"]`` is ``(n, 3)``, ``log["H_d"]`` is ``(n,)``.
+
+    Names, widths and units: :data:`aphi.sim.loop.LOG_FIELDS`.
+    """
+
+    def __init__(self, data: np.ndarray, status: str = "ok") -> None:
+        self.data = data
+        self.status = status
+
+    @property
+    def names(self) -> list[str]:
+        return [name for name, _ in LOG_FIELDS]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in _SLICES:
+            raise KeyError(f"unknown signal {name!r}; signals: {self.names}")
+        sl = _SLICES[name]
+        col = self.data[:, sl]
+        return col[:, 0] if sl.stop - sl.start == 1 else col
+
+    @property
+    def t(self) -> np.ndarray:
+        return self["t"]
+
+    def __len__(self) -> int:
+        return int(self.data.shape[0])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        cols: dict[str, np.ndarray] = {}
+        for name, width in LOG_FIELDS:
+            v = self[name]
+            if width == 1:
+                cols[name] = v
+            else:
+                for j in range(width):
+                    cols[f"{name}_{j}"] = v[:, j]
+        return cols
+
+    def to_parquet(self, path: str | Path) -> Path:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table(self.columns())
+        table = table.replace_schema_metadata({"status": self.status})
+        path = Path(path)
+        pq.write_table(table, path)
+        return path
+
+    @classmethod
+    def from_parquet(cls, path: str | Path) -> SimLog:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        cols = table.to_pydict()
+        parts = []
+        for name, width in LOG_FIELDS:
+            if width == 1:
+                parts.append(np.asarray(cols[name])[:, None])
+            else:
+                parts.append(np.stack([np.asarray(cols[f"{name}_{j}"]) for j in range(width)], 1))
+        meta = table.schema.metadata or {}
+        return cls(np.hstack(parts), status=meta.get(b"status", b"ok").decode())

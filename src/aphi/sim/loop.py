@@ -1,0 +1,164 @@
+"""The compiled multi-rate stepping loop (one implementation for one vehicle or a batch).
+
+Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
+
+1. read the state the controller sees (today the true state; sensors and estimators plug in
+   here),
+2. reference ``p_d(t)`` -> position tracker (73)-(76) -> ``eta*``, ``u_o``,
+3. external wrench for the controller (today the true scheduled wrench),
+4. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
+   non-finite input stops that vehicle with a status code (nothing non-finite is applied),
+5. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
+
+Vehicles are independent and run in parallel (``prange``); a run is resumable: the loop
+advances ``SimState`` in place from its step counter up to ``k_end``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from aphi.control.idapbc import idapbc_plant_input
+from aphi.control.tracker import position_tracker
+from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
+from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
+from aphi.sim.disturbances import scheduled_wrench
+from aphi.sim.integrator import closed_loop_derivative, rk4_step
+from aphi.sim.reference import reference_at
+from aphi.sim.params import NXS, STATUS_NONFINITE, STATUS_SINGULAR, SimParams, SimState
+
+__all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices"]
+
+LOG_FIELDS: tuple[tuple[str, int], ...] = (
+    ("t", 1), ("p", 3), ("v", 3), ("eta", 3), ("eta_dot", 3), ("omega", 3),
+    ("u", 4), ("u_es", 4), ("u_di", 4), ("u_w", 4), ("u_o", 4), ("u_i", 4),
+    ("eta_star", 3), ("p_d", 3), ("v_d", 3), ("w_ext", 6), ("w_ctrl", 6),
+    ("H_d", 1), ("E_in", 1), ("E_diss", 1), ("E_abs", 1), ("W_ref", 1),
+    ("P_in", 1), ("P_diss", 1),
+)
+"""Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
+N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]``, J, W."""
+
+
+def _offsets() -> tuple[int, ...]:
+    out, c = [], 0
+    for _, width in LOG_FIELDS:
+        out.append(c)
+        c += width
+    out.append(c)
+    return tuple(out)
+
+
+(C_T, C_P, C_V, C_ETA, C_ETAD, C_OMEGA, C_U, C_UES, C_UDI, C_UW, C_UO, C_UI, C_ETAS, C_PD,
+ C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
+ LOG_WIDTH) = _offsets()
+
+
+def log_slices() -> dict[str, slice]:
+    """Column slice of each logged signal."""
+    offs = _offsets()
+    return {name: slice(offs[j], offs[j + 1]) for j, (name, _) in enumerate(LOG_FIELDS)}
+
+
+@njit(cache=True)
+def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
+    work = np.empty((6, NXS))
+    deriv = np.empty(NXS)
+    w_tmp = np.empty(6)
+    q = np.empty(6)
+    q_dot = np.empty(6)
+    T = np.empty((3, 3))
+    R = np.empty((3, 3))
+    p_d = np.empty(3)
+    v_d = np.empty(3)
+    a_ff = np.zeros(3)
+    eta_star = np.empty(3)
+    u_o = np.empty(4)
+    w_ctrl = np.empty(6)
+    x = S.x[i]
+    dt_c = P.dt_control[i]
+    n_sub = P.n_sub[i]
+    h = dt_c / n_sub
+    ref = P.reference[i, : P.n_reference[i]]
+    while S.k[i] < k_end and S.status[i] == 0:
+        k = S.k[i]
+        t = k * dt_c
+        # 1. the state the controller sees
+        if not attitude_is_regular(x[6:9]):
+            S.status[i] = STATUS_SINGULAR
+            break
+        euler_rate_matrix(x[6:9], T)
+        for j in range(3):
+            q[j] = x[j]
+            q[3 + j] = x[6 + j]
+            q_dot[j] = x[3 + j]
+            q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
+        # 2. reference and tracker
+        reference_at(t, ref, p_d, v_d)
+        if not position_tracker(q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
+                                P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
+                                eta_star, u_o):
+            S.status[i] = STATUS_SINGULAR
+            break
+        # 3. the wrench the controller uses
+        rotation_zyx(x[6:9], R)
+        scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl)
+        # 4. IDA-PBC + pre-compensation
+        if not idapbc_plant_input(q, q_dot, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
+                                  P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
+                                  P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i]):
+            S.status[i] = STATUS_NONFINITE
+            break
+        if k > 0:
+            # H_d jumps when the set point moves: book that work (gravity terms cancel)
+            S.w_ref[i] += (desired_potential(q, eta_star, P.m_d[i], P.g[i], P.K_p[i])
+                           - desired_potential(q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
+        S.eta_star[i, :] = eta_star
+        S.u_o[i, :] = u_o
+        # 5. log
+        if k < log.shape[1]:
+            row = log[i, k]
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv)
+            row[C_T] = t
+            for j in range(3):
+                row[C_P + j] = x[j]
+                row[C_V + j] = x[3 + j]
+                row[C_ETA + j] = x[6 + j]
+                row[C_ETAD + j] = q_dot[3 + j]
+                row[C_OMEGA + j] = x[9 + j]
+                row[C_ETAS + j] = eta_star[j]
+                row[C_PD + j] = p_d[j]
+                row[C_VD + j] = v_d[j]
+            for j in range(4):
+                row[C_U + j] = S.u[i, j]
+                row[C_UES + j] = S.comps[i, 0, j]
+                row[C_UDI + j] = S.comps[i, 1, j]
+                row[C_UW + j] = S.comps[i, 2, j]
+                row[C_UO + j] = S.comps[i, 3, j]
+                row[C_UI + j] = S.comps[i, 4, j]
+            for j in range(6):
+                row[C_WEXT + j] = w_tmp[j]
+                row[C_WCTRL + j] = w_ctrl[j]
+            row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],
+                                            P.g[i])
+            row[C_EIN] = x[12]
+            row[C_EDISS] = x[13]
+            row[C_EABS] = x[14]
+            row[C_WREF] = S.w_ref[i]
+            row[C_PIN] = deriv[12]
+            row[C_PDISS] = deriv[13]
+        # physics with the input held
+        for s in range(n_sub):
+            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work)
+        for j in range(NXS):
+            if not np.isfinite(x[j]):
+                S.status[i] = STATUS_NONFINITE
+        S.k[i] = k + 1
+
+
+@njit(cache=True, parallel=True)
+def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
+    """Advance every vehicle of the batch to control step ``k_end`` (in parallel)."""
+    for i in prange(S.k.shape[0]):
+        _advance_vehicle(P, S, i, k_end, log)
