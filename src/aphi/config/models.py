@@ -29,8 +29,8 @@ __all__ = [
     "AphiConfig",
     "HoverPushConfig",
     "IdaPbcConfig",
-    "Remark1Warning",
     "RatesConfig",
+    "Remark1Warning",
     "ToolConfig",
     "TrackerConfig",
     "VehicleConfig",
@@ -170,7 +170,7 @@ class IdaPbcConfig(StrictModel):
     """Desired rotational inertia in Euler coordinates (kg m^2)."""
     K_p: Matrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
     """Rotational stiffness of ``bar V_d = 1/2 eta_e^T K_p eta_e`` (N m / rad)."""
-    K_bar_R: Matrix3 = Field(default_factory=lambda: np.diag([0.1, 0.1, 0.2]))
+    K_bar_R: Matrix3 = Field(default_factory=lambda: np.diag([0.15, 0.15, 0.2]))
     """Desired rotational damping (N m s / rad)."""
     k_d: PositiveFloat = 1.0
     """Pre-compensation damping of (8)-(9) (1/s)."""
@@ -236,7 +236,8 @@ class TrackerConfig(StrictModel):
     @classmethod
     def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
         if np.any(v < 0.0):
-            raise ValueError(f"{getattr(info, 'field_name', 'gain')} must be >= 0, got {v.tolist()}")
+            name = getattr(info, "field_name", "gain")
+            raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
         return v
 
 
@@ -268,8 +269,9 @@ class WrenchProfileConfig(StrictModel):
     ``half_sine`` (``sin(pi (t - start)/duration)`` for ``duration_s``), ``ramp`` (linear from 0
     to full over ``duration_s``, then held), ``table`` (piecewise-linear in ``table``: rows
     ``[t_s, fx, fy, fz, tx, ty, tz]`` in the world frame, ``start_s`` added to ``t_s``; the
-    ``force_world_N`` and ``torque_world_Nm`` vectors are then not used).
-    The force is in the world frame (N); ``torque_world_Nm`` is a pure torque, world frame.
+    ``force_world_N`` and torque vectors are then not used).
+    The force is in the world frame (N); ``torque_world_Nm`` is a pure torque in the world
+    frame and ``torque_body_Nm`` one in the body frame (N m).
     ``point``: ``"tool_tip"``, ``"com"`` or 3 numbers (body frame, m, from the CoM).
     """
 
@@ -278,6 +280,7 @@ class WrenchProfileConfig(StrictModel):
     duration_s: NonNegFloat = 0.3
     force_world_N: Vector3 = Field(default_factory=lambda: np.zeros(3))
     torque_world_Nm: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    torque_body_Nm: Vector3 = Field(default_factory=lambda: np.zeros(3))
     point: Literal["tool_tip", "com"] | Vector3 = "tool_tip"
     table: list[list[FiniteFloat]] | None = None
 
@@ -300,7 +303,7 @@ class HoverPushConfig(StrictModel):
     """Experiment ``hover-push`` (paper Sec. 4.4, Fig. 7)."""
 
     hover_position_world_m: Vector3 = Field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
-    duration_s: PositiveFloat = 8.0
+    duration_s: PositiveFloat = 10.0
     push: list[WrenchProfileConfig] = Field(
         default_factory=lambda: [
             WrenchProfileConfig(
@@ -313,6 +316,10 @@ class HoverPushConfig(StrictModel):
     N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
     settle_band: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.02
     """Settling band, a fraction of the peak pitch deviation."""
+    damping_scan: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.5, 0.75, 1.0, 1.5, 2.0, 3.0]
+    )
+    """Factors on ``K_bar_R`` (roll, pitch) for the scan of where the settling claim holds."""
 
     @field_validator("N_small", "N_big")
     @classmethod

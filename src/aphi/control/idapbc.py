@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from aphi._validation import as_vector
 from aphi.config.models import IdaPbcConfig, VehicleConfig
 from aphi.control.precompensation import precompensation
 from aphi.model.frames import attitude_is_regular, check_attitude
@@ -252,15 +253,6 @@ class IdaPbcComponents:
         return list(self.__dataclass_fields__)
 
 
-def _vec(name: str, value: object, n: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains a non-finite number: {arr.tolist()}")
-    return np.ascontiguousarray(arr)
-
-
 class IdaPbc:
     """IDA-PBC controller for a quadrotor (paper Sec. 2.3), exact pre-compensation included.
 
@@ -289,11 +281,11 @@ class IdaPbc:
         self.K_R = np.ascontiguousarray(gains.K_R, dtype=np.float64)
 
     def _args(self, q, q_dot, w_ext, eta_star, u_o):  # type: ignore[no-untyped-def]
-        q = _vec("q", q, 6)
-        q_dot = _vec("q_dot", q_dot, 6)
-        w_ext = _vec("w_ext", w_ext, 6)
-        eta_star = _vec("eta_star", eta_star, 3)
-        u_o = _vec("u_o", u_o, 4)
+        q = as_vector("q", q, 6)
+        q_dot = as_vector("q_dot", q_dot, 6)
+        w_ext = as_vector("w_ext", w_ext, 6)
+        eta_star = as_vector("eta_star", eta_star, 3)
+        u_o = as_vector("u_o", u_o, 4)
         check_attitude(q[3:6], "q[3:6]")
         return q, q_dot, w_ext, eta_star, u_o
 

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
+from aphi._validation import as_vector
 from aphi.config.models import TrackerConfig, VehicleConfig
 
 __all__ = ["PositionTracker", "position_tracker", "soft_saturation"]
@@ -61,7 +62,7 @@ def position_tracker(
     a = np.empty(3)
     for i in range(3):
         a[i] = a_ff[i] + K_d_pos[i] * (v_d[i] - v[i]) + K_p_pos[i] * (p_d[i] - p[i])
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
+    cf = math.cos(eta[0])
     ct = math.cos(eta[1])
     cp, sp = math.cos(eta[2]), math.sin(eta[2])
     cc = cf * ct
@@ -105,13 +106,11 @@ class PositionTracker:
         a_ff: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(eta_star (3,), u_o (4,))`` for the state ``q, q_dot`` and the reference."""
-        from aphi.control.idapbc import _vec
-
-        q = _vec("q", q, 6)
-        q_dot = _vec("q_dot", q_dot, 6)
-        p_d = _vec("p_d", p_d, 3)
-        v_d = _vec("v_d", np.zeros(3) if v_d is None else v_d, 3)
-        a_ff = _vec("a_ff", np.zeros(3) if a_ff is None else a_ff, 3)
+        q = as_vector("q", q, 6)
+        q_dot = as_vector("q_dot", q_dot, 6)
+        p_d = as_vector("p_d", p_d, 3)
+        v_d = as_vector("v_d", np.zeros(3) if v_d is None else v_d, 3)
+        a_ff = as_vector("a_ff", np.zeros(3) if a_ff is None else a_ff, 3)
         eta_star = np.empty(3)
         u_o = np.empty(4)
         ok = position_tracker(

@@ -1,12 +1,12 @@
 """Scheduled external wrenches (time profiles applied at a point of the body).
 
-A schedule is a float64 array ``(S, 12)``, one row per profile:
-``[kind, start_s, duration_s, fx, fy, fz, tx, ty, tz, rx, ry, rz]`` with the force and pure
-torque in the world frame (N, N m) and the application point ``r`` in the body frame (m, from
-the CoM). For ``kind == TABLE`` the columns ``duration_s`` and ``fx`` hold the first row and the
-row count of that profile in the shared wrench table ``(W, 7)`` of rows
-``[t_s, fx, fy, fz, tx, ty, tz]`` (times relative to ``start_s``, linear interpolation,
-zero outside).
+A schedule is a float64 array ``(S, 15)``, one row per profile:
+``[kind, start_s, duration_s, fx, fy, fz, tx, ty, tz, rx, ry, rz, bx, by, bz]`` with the
+force and a pure torque in the world frame (N, N m), the application point ``r`` in the body
+frame (m, from the CoM) and a pure torque ``b`` in the body frame (N m). For
+``kind == TABLE`` the columns ``duration_s`` and ``fx`` hold the first row and the row count
+of that profile in the shared wrench table ``(W, 7)`` of rows ``[t_s, fx, fy, fz, tx, ty,
+tz]`` (world frame, times relative to ``start_s``, linear interpolation, zero outside).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ __all__ = [
 
 NONE, STEP, PULSE, HALF_SINE, RAMP, TABLE = 0, 1, 2, 3, 4, 5
 _KINDS = {"step": STEP, "pulse": PULSE, "half_sine": HALF_SINE, "ramp": RAMP, "table": TABLE}
-SCHEDULE_WIDTH = 12
+SCHEDULE_WIDTH = 15
 
 
 @njit(cache=True)
@@ -79,6 +79,7 @@ def scheduled_wrench(
     f = np.empty(3)
     tau = np.empty(3)
     row = np.empty(6)
+    a = 1.0
     for k in range(schedule.shape[0]):
         kind = int(schedule[k, 0])
         if kind == NONE:
@@ -90,6 +91,7 @@ def scheduled_wrench(
             for i in range(3):
                 f[i] = row[i]
                 tau[i] = row[3 + i]
+            a = 0.0
         else:
             a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
             if a == 0.0:
@@ -98,6 +100,8 @@ def scheduled_wrench(
                 f[i] = a * schedule[k, 3 + i]
                 tau[i] = a * schedule[k, 6 + i]
         apply_wrench_at_point(f, tau, schedule[k, 9:12], R, out)
+        for i in range(3):
+            out[3 + i] += a * schedule[k, 12 + i]
 
 
 def encode_schedule(
@@ -119,10 +123,12 @@ def encode_schedule(
         row[3:6] = p.force_world_N
         row[6:9] = p.torque_world_Nm
         row[9:12] = r
+        row[12:15] = p.torque_body_Nm
         if p.profile == "table":
             tab = np.asarray(p.table, dtype=float)
             row[2], row[3] = n_tab, len(tab)
             row[4:9] = 0.0
+            row[12:15] = 0.0
             tables.append(tab)
             n_tab += len(tab)
         rows.append(row)

@@ -25,8 +25,8 @@ from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_z
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.integrator import closed_loop_derivative, rk4_step
-from aphi.sim.reference import reference_at
 from aphi.sim.params import NXS, STATUS_NONFINITE, STATUS_SINGULAR, SimParams, SimState
+from aphi.sim.reference import reference_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices"]
 

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NXS", "SimParams", "SimState", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR"]
+__all__ = ["NXS", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "SimParams", "SimState"]
 
 NXS = 15
 """Integrated state: plant (12) + energy supplied, dissipated, |supplied| (J)."""

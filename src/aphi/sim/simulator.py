@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -89,7 +90,7 @@ def n_steps(cfg: AphiConfig, scenario: Scenario) -> int:
     return round(scenario.duration_s * cfg.rates.control_hz) + 1
 
 
-def _stack(values: list[np.ndarray], dtype: type = np.float64) -> np.ndarray:
+def _stack(values: Sequence[Any], dtype: type = np.float64) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.asarray(v, dtype=dtype) for v in values]))
 
 

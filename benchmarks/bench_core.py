@@ -1,0 +1,96 @@
+"""Benchmark of the core loop (not a test): controller calls/s and simulated s per wall s.
+
+    python benchmarks/bench_core.py            # prints a table; numbers go into the README
+
+Measures, after a warm-up that compiles (or loads) the kernels:
+* IDA-PBC + pre-compensation kernel calls per second inside compiled code,
+* the Python API ``IdaPbc.input`` calls per second (validation included),
+* the hover-push case (one vehicle, 10 s, 1 kHz control, 2 kHz RK4 physics): simulated
+  seconds per wall-clock second and physics steps per second,
+* the same scenario batched over many vehicles: vehicle-steps (physics) per second.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import numpy as np
+from numba import njit
+
+from aphi import IdaPbc, load_config
+from aphi.control.idapbc import idapbc_plant_input
+from aphi.experiments.hover_push import case_configs, scenario
+from aphi.sim import simulate, simulate_batch
+
+
+@njit(cache=True)
+def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
+                     k_T, K_R):
+    comps = np.empty((5, 4))
+    u = np.empty(4)
+    acc = 0.0
+    for k in range(n):
+        q[3] = 1e-6 * (k % 100)
+        idapbc_plant_input(q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
+                           k_T, K_R, comps, u)
+        acc += u[1]
+    return acc
+
+
+def _best(fn, repeats=5):
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def main() -> None:
+    cfg = load_config("paper")
+    ctrl = IdaPbc(cfg.vehicle, cfg.idapbc)
+    rng = np.random.default_rng(0)
+    q = np.r_[0, 0, -1, 0.1, -0.05, 0.2]
+    q_dot = rng.normal(size=6) * 0.1
+    w = np.r_[0.5, -0.2, 1.0, 0.01, 0.02, 0.0]
+    eta_star = np.zeros(3)
+    u_o = np.r_[cfg.vehicle.m * cfg.vehicle.g, 0, 0, 0]
+    args = (q.copy(), q_dot, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv, ctrl.m_d,
+            ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T, ctrl.K_R)
+    _controller_loop(10, *args)
+    n = 1_000_000
+    t_kernel = _best(lambda: _controller_loop(n, *args))
+    n_py = 20_000
+    t_py = _best(lambda: [ctrl.input(q, q_dot, w, eta_star, u_o) for _ in range(n_py)], 3)
+
+    c = case_configs(cfg)["small"]
+    sc = scenario(c)
+    simulate(c, sc)
+    t_run = _best(lambda: simulate(c, sc, chunk_s=100.0))
+    dur = c.experiments.hover_push.duration_s
+    phys_steps = round(dur * c.rates.physics_hz)
+
+    rows = [
+        ("IDA-PBC kernel calls/s (compiled)", f"{n / t_kernel:,.0f}"),
+        ("IdaPbc.input calls/s (Python API)", f"{n_py / t_py:,.0f}"),
+        (f"hover-push, 1 vehicle: simulated s / wall s ({dur:g} s run)", f"{dur / t_run:,.0f}"),
+        ("hover-push, 1 vehicle: physics steps/s", f"{phys_steps / t_run:,.0f}"),
+    ]
+    for nv in (16, 128):
+        cfgs = [c] * nv
+        scs = [sc] * nv
+        simulate_batch(cfgs[:2], scs[:2])
+        t_b = _best(lambda cfgs=cfgs, scs=scs: simulate_batch(cfgs, scs, chunk_s=100.0), 3)
+        rows.append((f"hover-push, {nv} vehicles batched: vehicle-steps/s",
+                     f"{nv * phys_steps / t_b:,.0f}"))
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    width = max(len(r[0]) for r in rows)
+    for name, value in rows:
+        print(f"{name:<{width}}  {value:>14}")
+
+
+if __name__ == "__main__":
+    main()

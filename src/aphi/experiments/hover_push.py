@@ -1,0 +1,234 @@
+"""Experiment ``hover-push``: shaping the apparent rotational inertia (paper Sec. 4.4, Fig. 7).
+
+Scenario: hover at ``hover_position_world_m`` under the position tracker + IDA-PBC, the true
+external wrench fed to the controller; a half-sine push on top of the tool tip (downward, 3 N,
+0.3 s by default), which at the tip's lever arm is a roll and pitch torque. Two cases differ
+only in ``N``: ``small = diag(0.008, 0.008, 0.0274)``, ``big = diag(0.03, 0.03, 0.0274)``.
+
+Metrics per case: the commanded ``N``, pitch settling time (2 % band, see
+:mod:`aphi.experiments.metrics`), settling time of the attitude error ``theta - theta*``,
+peak pitch, the largest position error, the apparent inertia/stiffness/damping identified
+from the logged response (roll and pitch), and the energy balance of Proposition 2.
+A scan over ``K_bar_R`` shows where the paper's settling claim holds: it needs both cases to
+be underdamped (``K_bar_R < 2 sqrt(K_p N_small)``); for an overdamped rotational
+mass-spring-damper a bigger mass settles *faster*.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aphi.config.models import AphiConfig
+from aphi.experiments.metrics import energy_balance, identify_axis, settling_time
+from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.sim.log import SimLog
+from aphi.sim.simulator import Scenario, simulate, simulate_batch
+
+__all__ = ["case_configs", "case_metrics", "run_hover_push"]
+
+PITCH, ROLL = 1, 0
+
+
+def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
+    """The two cases of Fig. 7: everything equal but ``N``."""
+    hp = cfg.experiments.hover_push
+    out = {}
+    for name, N in (("small", hp.N_small), ("big", hp.N_big)):
+        c = cfg.model_copy(deep=True)
+        c.idapbc.N = np.array(N)
+        out[name] = c
+    return out
+
+
+def scenario(cfg: AphiConfig) -> Scenario:
+    hp = cfg.experiments.hover_push
+    return Scenario.hover(cfg, hp.duration_s, hp.hover_position_world_m, hp.push)
+
+
+def push_window(cfg: AphiConfig) -> tuple[float, float]:
+    """First push start and last push end (s)."""
+    push = cfg.experiments.hover_push.push
+    if not push:
+        return 0.0, 0.0
+    return min(p.start_s for p in push), max(p.start_s + p.duration_s for p in push)
+
+
+def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    hp = cfg.experiments.hover_push
+    t = log.t
+    t0, _ = push_window(cfg)
+    theta = log["eta"][:, PITCH]
+    err = theta - log["eta_star"][:, PITCH]
+    before = max(0.0, t0 - 0.2)
+    ident = {axis: identify_axis(log, k, before, float(t[-1])).as_dict()
+             for axis, k in (("roll", ROLL), ("pitch", PITCH))}
+    n_cmd = float(cfg.idapbc.N[PITCH, PITCH])
+    pos_err = np.linalg.norm(log["p"] - log["p_d"], axis=1)
+    return {
+        "N": np.asarray(cfg.idapbc.N).tolist(),
+        "settling_time_s": settling_time(t, theta, t0, hp.settle_band),
+        "attitude_error_settling_time_s": settling_time(t, err, t0, hp.settle_band),
+        "peak_pitch_rad": float(np.max(np.abs(theta - theta[t <= t0].mean()))),
+        "max_position_error_m": float(pos_err.max()),
+        "identified_N": ident["pitch"]["N"],
+        "identified_N_relative_error": abs(ident["pitch"]["N"] - n_cmd) / n_cmd,
+        "identified": ident,
+        "damping_ratio_pitch": float(cfg.idapbc.K_bar_R[PITCH, PITCH]
+                                     / (2.0 * math.sqrt(cfg.idapbc.K_p[PITCH, PITCH] * n_cmd))),
+        "energy": energy_balance(log),
+        "energy_balance_residual": energy_balance(log)["residual_relative"],
+    }
+
+
+def damping_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """Settling times of both cases for ``K_bar_R`` (roll, pitch) scaled by each factor."""
+    cases = case_configs(cfg)
+    cfgs, names = [], []
+    for f in cfg.experiments.hover_push.damping_scan:
+        for name, c in cases.items():
+            cc = c.model_copy(deep=True)
+            kb = np.array(cc.idapbc.K_bar_R, dtype=float)
+            kb[:2, :2] *= f
+            cc.idapbc.k_d = min(cc.idapbc.k_d, 0.5 * float(np.min(np.diag(kb)[:2]
+                                                                  / np.diag(cc.idapbc.N)[:2])))
+            cc.idapbc.K_bar_R = kb
+            cfgs.append(cc)
+            names.append((f, name))
+    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs])
+    t0, _ = push_window(cfg)
+    rows: dict[float, dict[str, Any]] = {}
+    for (f, name), c, log in zip(names, cfgs, logs, strict=True):
+        row = rows.setdefault(f, {"K_bar_R_factor": f,
+                                  "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH])})
+        th = log["eta"][:, PITCH]
+        row[f"{name}_settling_time_s"] = settling_time(log.t, th, t0,
+                                                       cfg.experiments.hover_push.settle_band)
+        row[f"{name}_attitude_error_settling_time_s"] = settling_time(
+            log.t, th - log["eta_star"][:, PITCH], t0, cfg.experiments.hover_push.settle_band)
+        n = float(c.idapbc.N[PITCH, PITCH])
+        row[f"{name}_damping_ratio"] = float(c.idapbc.K_bar_R[PITCH, PITCH]
+                                             / (2 * math.sqrt(c.idapbc.K_p[PITCH, PITCH] * n)))
+    out = []
+    for row in rows.values():
+        s, b = row["small_settling_time_s"], row["big_settling_time_s"]
+        row["claim_holds"] = bool(s is not None and (b is None or b > s))
+        out.append(row)
+    return out
+
+
+def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"small": "#d4a017", "big": "#7b2d8b"}
+    t0, t1 = push_window(cfg)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 1]})
+    for name, log in logs.items():
+        n = float(getattr(cfg.experiments.hover_push, f"N_{name}")[PITCH, PITCH])
+        axes[0].plot(log.t, log["eta"][:, PITCH], color=colors[name], lw=1.6,
+                     label=rf"$\theta^{{{name[0]}}}$  ($N_{{yy}}$ = {n:g} kg m$^2$)")
+        axes[0].plot(log.t, log["eta_star"][:, PITCH], color=colors[name], lw=0.9, ls="--",
+                     label=rf"$\theta^{{*}}$ ({name}, from the tracker)")
+    for name, ls in (("small", "-"), ("big", "--")):
+        axes[1].plot(logs[name].t, logs[name]["w_ext"][:, 3 + PITCH],
+                     color="k" if name == "small" else "m", ls=ls, lw=1.2,
+                     label=rf"$\tau_{{e,y}}^{{{name[0]}}}$")
+    for ax in axes:
+        ax.axvspan(t0, t1, color="0.9", zorder=0)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_ylabel("pitch (rad)")
+    axes[1].set_ylabel("external torque y (N m)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title("Hover and push: pitch response for a small and a big desired inertia N")
+    end = min(float(logs["small"].t[-1]), t0 + 7.0)
+    axes[1].set_xlim(max(0.0, t0 - 0.5), end)
+    fig.tight_layout()
+    fig.savefig(out_dir / "pitch_response.png", dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for name, log in logs.items():
+        axes[0].plot(log.t, np.linalg.norm(log["p"] - log["p_d"], axis=1), color=colors[name],
+                     label=name)
+        eb = log["H_d"] - log["H_d"][0] - (log["E_in"] - log["E_diss"] + log["W_ref"])
+        axes[1].plot(log.t, eb * 1e3, color=colors[name], label=name)
+    axes[0].set_ylabel("|p - p_d| (m)")
+    axes[1].set_ylabel("energy residual (mJ)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title("Position error and energy balance of Proposition 2")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "position_energy.png", dpi=120)
+    plt.close(fig)
+    return ["pitch_response.png", "position_energy.png"]
+
+
+@register("hover-push", "Hover and push: shaping the rotational inertia", "Sec. 4.4, Fig. 7")
+def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
+    cases = case_configs(cfg)
+    logs: dict[str, SimLog] = {}
+    metrics: dict[str, Any] = {}
+    for j, (name, c) in enumerate(cases.items()):
+
+        def case_progress(f: float, j: int = j, name: str = name) -> None:
+            progress(name, (j + f) / 3)
+
+        logs[name] = simulate(c, scenario(c), progress=case_progress)
+        metrics[name] = case_metrics(c, logs[name])
+        logs[name].to_parquet(out_dir / f"log_{name}.parquet")
+    progress("damping scan", 2 / 3)
+    scan = damping_scan(cfg)
+    metrics["damping_scan"] = scan
+    progress("figures", 0.95)
+    figures = _figures(cfg, logs, out_dir)
+    progress("done", 1.0)
+
+    s, b = metrics["small"], metrics["big"]
+    settle_holds = s["settling_time_s"] is not None and (
+        b["settling_time_s"] is None or b["settling_time_s"] > s["settling_time_s"])
+    ident_ok = all(metrics[k]["identified_N_relative_error"] < 0.02 for k in ("small", "big"))
+
+    def fmt(v: float | None) -> str:
+        return "not settled" if v is None else f"{v:.2f} s"
+
+    n_hold = sum(r["claim_holds"] for r in scan)
+    claims = [
+        Claim("Bigger desired inertia N settles more slowly after a push",
+              "Sec. 4.4, Fig. 7: 'when the desired inertia is bigger, it takes longer for the "
+              "system to reach its steady state'",
+              f"pitch settling (2 %): small {fmt(s['settling_time_s'])}, big "
+              f"{fmt(b['settling_time_s'])}; attitude error: small "
+              f"{fmt(s['attitude_error_settling_time_s'])}, big "
+              f"{fmt(b['attitude_error_settling_time_s'])}. Holds in {n_hold}/{len(scan)} "
+              "damping levels of the scan: only while both cases are underdamped",
+              settle_holds),
+        Claim("IDA-PBC assigns the commanded apparent rotational inertia",
+              "Sec. 2.3, eq. (28): the closed loop is a mass-spring-damper with inertia N",
+              f"identified N_yy: small {s['identified_N']:.5f} (commanded "
+              f"{s['N'][1][1]:g}), big {b['identified_N']:.5f} (commanded {b['N'][1][1]:g}); "
+              f"errors {100 * s['identified_N_relative_error']:.2f} %, "
+              f"{100 * b['identified_N_relative_error']:.2f} %", ident_ok),
+        Claim("The controlled system is (cyclo-)passive: energy stored + dissipated = supplied",
+              "Proposition 2, eqs. (30)-(31)",
+              f"relative energy-balance residual: small {s['energy_balance_residual']:.2e}, "
+              f"big {b['energy_balance_residual']:.2e} (zero-order hold at "
+              f"{cfg.rates.control_hz:g} Hz)",
+              max(s["energy_balance_residual"], b["energy_balance_residual"]) < 1e-2),
+    ]
+    summary = (f"settling small {fmt(s['settling_time_s'])} < big {fmt(b['settling_time_s'])}; "
+               f"identified N {s['identified_N']:.4f}/{b['identified_N']:.4f}; energy residual "
+               f"{max(s['energy_balance_residual'], b['energy_balance_residual']):.1e}")
+    return ExperimentResult(
+        name="hover-push", metrics=metrics, claims=claims, figures=figures,
+        logs=["log_small.parquet", "log_big.parquet"], summary=summary,
+    )

@@ -1,0 +1,90 @@
+"""Metrics computed from logs: settling time, peaks, system identification, energy balance.
+
+Definitions (used by every experiment and quoted in the README):
+
+* **settling time** of a signal ``y`` after an event at ``t0``: with ``y0`` the mean of ``y`` over
+  the 0.2 s before ``t0`` and ``peak = max |y - y0|`` after ``t0``, the time from ``t0`` to the
+  last instant at which ``|y - y0| > band * peak`` (band 2 %). ``None`` if ``y`` is still outside
+  the band in the last 5 % of the record (not settled within the run).
+* **identified inertia**: least-squares fit of ``tau = N eta_dd + D eta_d + K (eta - eta*)`` on
+  one Euler axis, with ``eta_dd`` the central difference of the logged ``eta_dot`` and ``tau``
+  the true external torque; this is how one would identify the apparent dynamics of a real
+  vehicle from flight data, and it is exact for the target dynamics (28) up to sampling.
+* **energy balance residual**: ``max_t |H_d(t) - H_d(0) - (E_in - E_diss + W_ref)(t)|`` divided
+  by the total absolute supplied energy ``int |P_in| dt`` (Proposition 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aphi.sim.log import SimLog
+
+__all__ = ["Identification", "energy_balance", "identify_axis", "settling_time"]
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, t0: float, band: float = 0.02) -> float | None:
+    """Settling time (s) of ``y`` after ``t0`` into ``band`` x its peak deviation (see above)."""
+    before = (t < t0) & (t >= t0 - 0.2)
+    y0 = float(np.mean(y[before])) if np.any(before) else float(y[0])
+    after = t >= t0
+    dev = np.abs(y[after] - y0)
+    ta = t[after]
+    if dev.size == 0 or float(dev.max()) == 0.0:
+        return 0.0
+    outside = np.nonzero(dev > band * dev.max())[0]
+    last = int(outside[-1])
+    if ta[last] > ta[0] + 0.95 * (ta[-1] - ta[0]):
+        return None
+    return float(ta[min(last + 1, ta.size - 1)] - t0)
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Apparent rotational dynamics on one Euler axis: ``N eta_dd + D eta_d + K eta_e = tau``."""
+
+    N: float
+    K_p: float
+    K_bar_R: float
+    rms_residual: float
+    """RMS of the fit residual (N m)."""
+
+    def as_dict(self) -> dict[str, float]:
+        return {"N": self.N, "K_p": self.K_p, "K_bar_R": self.K_bar_R,
+                "rms_residual_Nm": self.rms_residual}
+
+
+def identify_axis(log: SimLog, axis: int, t_from: float, t_to: float) -> Identification:
+    """Least-squares identification of the apparent inertia, stiffness and damping."""
+    t = log.t
+    dt = float(t[1] - t[0])
+    eta = log["eta"][:, axis]
+    eta_d = log["eta_dot"][:, axis]
+    eta_e = eta - log["eta_star"][:, axis]
+    tau = log["w_ext"][:, 3 + axis]
+    k = np.nonzero((t >= t_from) & (t <= t_to))[0]
+    k = k[(k >= 1) & (k <= len(t) - 2)]
+    eta_dd = (eta_d[k + 1] - eta_d[k - 1]) / (2.0 * dt)
+    A = np.column_stack([eta_dd, eta_d[k], eta_e[k]])
+    coef, *_ = np.linalg.lstsq(A, tau[k], rcond=None)
+    resid = A @ coef - tau[k]
+    return Identification(float(coef[0]), float(coef[2]), float(coef[1]),
+                          float(np.sqrt(np.mean(resid**2))))
+
+
+def energy_balance(log: SimLog) -> dict[str, float]:
+    """Energy bookkeeping of Proposition 2 over a run (J) and the relative residual."""
+    Hd = log["H_d"]
+    books = log["E_in"] - log["E_diss"] + log["W_ref"]
+    res = (Hd - Hd[0]) - books
+    scale = float(log["E_abs"][-1] + log["E_diss"][-1] + np.abs(np.diff(log["W_ref"])).sum())
+    return {
+        "delta_H_d_J": float(Hd[-1] - Hd[0]),
+        "supplied_J": float(log["E_in"][-1]),
+        "dissipated_J": float(log["E_diss"][-1]),
+        "set_point_work_J": float(log["W_ref"][-1]),
+        "residual_max_J": float(np.abs(res).max()),
+        "residual_relative": float(np.abs(res).max() / scale) if scale > 0 else 0.0,
+    }

@@ -1,0 +1,101 @@
+"""``index.html`` for ``aphi reproduce``: per experiment, its figures, metrics and the paper's
+claims beside what was measured. Plain HTML, no external assets."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["write_index"]
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:1em 0;font-size:.9em}
+td,th{border:1px solid #ccc;padding:.3em .6em;text-align:left;vertical-align:top}
+th{background:#f4f4f4} .ok{color:#1a7f37;font-weight:600} .no{color:#b42318;font-weight:600}
+img{max-width:100%;border:1px solid #eee;margin:.5em 0} code{background:#f4f4f4;padding:0 .2em}
+"""
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        if v and all(isinstance(r, list) for r in v) and len(v) == 3:
+            diag = [v[i][i] for i in range(3)]
+            off = any(v[i][j] for i in range(3) for j in range(3) if i != j)
+            if not off:
+                return "diag(" + ", ".join(f"{d:g}" for d in diag) + ")"
+        return html.escape(json.dumps(v))
+    return html.escape(str(v))
+
+
+def _metrics_table(metrics: dict[str, Any]) -> str:
+    cases = {k: v for k, v in metrics.items() if isinstance(v, dict)}
+    scalars = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
+    parts = []
+    if cases:
+        keys: list[str] = []
+        for v in cases.values():
+            keys += [k for k, x in v.items() if not isinstance(x, dict) and k not in keys]
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in cases)
+        rows = "".join(
+            f"<tr><td><code>{html.escape(k)}</code></td>"
+            + "".join(f"<td>{_fmt(cases[c].get(k))}</td>" for c in cases) + "</tr>"
+            for k in keys)
+        parts.append(f"<table><tr><th>metric</th>{head}</tr>{rows}</table>")
+    if scalars:
+        rows = "".join(f"<tr><td><code>{html.escape(k)}</code></td><td>{_fmt(v)}</td></tr>"
+                       for k, v in scalars.items())
+        parts.append(f"<table>{rows}</table>")
+    for k, v in metrics.items():
+        if isinstance(v, list) and v and isinstance(v[0], dict):
+            cols = list(v[0])
+            head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+            rows = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols)
+                           + "</tr>" for r in v)
+            parts.append(f"<h3>{html.escape(k)}</h3><table><tr>{head}</tr>{rows}</table>")
+    return "\n".join(parts)
+
+
+def write_index(out_dir: Path, experiment_dirs: dict[str, Path]) -> Path:
+    """Write ``out_dir/index.html`` from each experiment folder's ``metrics.json``."""
+    sections = []
+    toc = []
+    for name, d in experiment_dirs.items():
+        data = json.loads((d / "metrics.json").read_text())
+        rel = d.relative_to(out_dir)
+        toc.append(f'<li><a href="#{name}">{html.escape(data["title"])}</a> '
+                   f'({html.escape(data["paper_section"])})</li>')
+        claims = "".join(
+            f"<tr><td>{html.escape(c['statement'])}</td><td>{html.escape(c['paper'])}</td>"
+            f"<td>{html.escape(c['measured'])}</td>"
+            f"<td class={'ok' if c['holds'] else 'no'}>{'holds' if c['holds'] else 'does not hold'}"
+            "</td></tr>" for c in data["claims"])
+        figs = "".join(f'<img src="{rel}/{html.escape(f)}" alt="{html.escape(f)}">'
+                       for f in data["figures"])
+        notes = "".join(f"<li>{html.escape(n)}</li>" for n in data.get("notes", []))
+        sections.append(
+            f'<h2 id="{name}">{html.escape(data["title"])} '
+            f'<small>({html.escape(data["paper_section"])})</small></h2>'
+            f"<p><code>aphi run {name} --out DIR</code> — folder <code>{rel}/</code>, "
+            f"run in {data['run']['wall_time_s']:.1f} s. {html.escape(data['summary'])}</p>"
+            "<table><tr><th>claim</th><th>paper</th><th>measured</th><th></th></tr>"
+            f"{claims}</table>{figs}"
+            + (f"<ul>{notes}</ul>" if notes else "")
+            + _metrics_table(data["metrics"]))
+    page = (
+        "<!doctype html><html><head><meta charset='utf-8'><title>aphi reproduce</title>"
+        f"<style>{_STYLE}</style></head><body>"
+        "<h1>aphi: Aerial physical interaction via IDA-PBC — reproduction report</h1>"
+        "<p>Simulation of Yüksel, Secchi, Bülthoff and Franchi (IJRR 2019) with the "
+        "corrections of the derivation notes. Each claim of the paper is shown beside what "
+        f"this run measured.</p><ul>{''.join(toc)}</ul>{''.join(sections)}</body></html>")
+    path = out_dir / "index.html"
+    path.write_text(page)
+    return path

@@ -1,0 +1,46 @@
+"""The command line: the hover-push experiment end to end, its metrics keys, bad input."""
+
+import json
+
+from typer.testing import CliRunner
+
+from aphi.cli import app
+
+runner = CliRunner()
+
+
+def test_run_hover_push_writes_metrics_and_figures(tmp_path):
+    out = tmp_path / "hp"
+    res = runner.invoke(app, ["run", "hover-push", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "metrics.json").read_text())
+    m = data["metrics"]
+    for case in ("small", "big"):
+        for key in ("N", "settling_time_s", "peak_pitch_rad", "max_position_error_m",
+                    "identified_N", "energy_balance_residual"):
+            assert key in m[case], key
+        assert m[case]["identified_N_relative_error"] < 0.02
+    assert m["big"]["settling_time_s"] is None or (
+        m["big"]["settling_time_s"] > m["small"]["settling_time_s"])
+    assert all(c["holds"] for c in data["claims"])
+    for f in ("pitch_response.png", "position_energy.png", "log_small.parquet",
+              "log_big.parquet"):
+        assert (out / f).stat().st_size > 1000
+
+
+def test_reproduce_writes_index(tmp_path):
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    page = (tmp_path / "index.html").read_text()
+    assert "hover-push/pitch_response.png" in page and "holds" in page
+
+
+def test_bad_input_exits_nonzero_with_message(tmp_path):
+    res = runner.invoke(app, ["run", "hover-push", "--set", "idapbc.m_d=-1",
+                              "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "idapbc.m_d" in res.output
+    res = runner.invoke(app, ["run", "no-such-experiment"])
+    assert res.exit_code == 2 and "unknown experiment" in res.output
+    res = runner.invoke(app, ["config", "show", "--set", "idapbc.k_d=50"])
+    assert res.exit_code == 0 and "does NOT hold" in res.output

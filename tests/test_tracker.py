@@ -1,0 +1,50 @@
+"""Position tracker (73)-(76), corrected: hover thrust, small-angle inversion, saturation."""
+
+import math
+
+import numpy as np
+
+from aphi import PositionTracker, load_config
+from aphi.control.tracker import soft_saturation
+from conftest import rot
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def test_hover_thrust_and_level_attitude(paper):
+    trk = PositionTracker(paper.vehicle, paper.tracker)
+    eta_star, u_o = trk.command(np.r_[0, 0, -1, 0, 0, 0], np.zeros(6), np.r_[0, 0, -1])
+    np.testing.assert_allclose(u_o, [paper.vehicle.m * paper.vehicle.g, 0, 0, 0], rtol=1e-15)
+    np.testing.assert_allclose(eta_star, [0, 0, paper.tracker.psi_star_rad], atol=0)
+
+
+def test_commanded_attitude_produces_desired_acceleration():
+    """At the commanded attitude, thrust u_o,t gives the acceleration a_d of the tracker law,
+    up to the cubic error of the soft saturation (small a_d) — for any yaw."""
+    cfg = load_config("paper")
+    rng = np.random.default_rng(4)
+    m, g = cfg.vehicle.m, cfg.vehicle.g
+    for _ in range(50):
+        psi = rng.uniform(-3, 3)
+        cfg.tracker.psi_star_rad = psi
+        trk = PositionTracker(cfg.vehicle, cfg.tracker)
+        dp = rng.normal(size=3) * 2e-3
+        kp = cfg.tracker.K_p_pos
+        a_d = kp * dp
+        eta = np.array([0.0, 0.0, psi])
+        for _ in range(30):                          # fixed point: attitude = its command
+            eta_star, u_o = trk.command(np.r_[np.zeros(3), eta], np.zeros(6), dp)
+            eta = eta_star
+        acc = -u_o[0] * rot(eta) @ E3 / m + g * E3
+        np.testing.assert_allclose(acc, a_d, atol=1e-5 * np.abs(a_d).max() + 1e-12)
+
+
+def test_soft_saturation_slope_one_and_bound():
+    s_max = math.sin(0.52326)
+    assert abs(soft_saturation(1e-6, s_max) / 1e-6 - 1.0) < 1e-9
+    for s in (1.0, 10.0, 1e6):
+        assert soft_saturation(s, s_max) < s_max
+        assert soft_saturation(-s, s_max) > -s_max
+    trk = PositionTracker(load_config("paper").vehicle, load_config("paper").tracker)
+    eta_star, _ = trk.command(np.zeros(6), np.zeros(6), np.r_[100.0, -100.0, 0.0])
+    assert np.all(np.abs(eta_star[:2]) < 0.52326)
