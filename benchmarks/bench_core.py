@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from aphi import IdaPbc, load_config
-from aphi.control.idapbc import idapbc_plant_input
+from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.experiments.hover_push import case_configs, scenario
 from aphi.sim import simulate, simulate_batch
 
@@ -30,11 +30,12 @@ def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_in
                      k_T, K_R):
     comps = np.empty((5, 4))
     u = np.empty(4)
+    tmp = np.empty((CONTROLLER_TMP_ROWS, 6))
     acc = 0.0
     for k in range(n):
         q[3] = 1e-6 * (k % 100)
         idapbc_plant_input(q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
-                           k_T, K_R, comps, u)
+                           k_T, K_R, comps, u, tmp)
         acc += u[1]
     return acc
 

@@ -42,6 +42,7 @@ from aphi.model.port_hamiltonian import (
 )
 
 __all__ = [
+    "CONTROLLER_TMP_ROWS",
     "ROW_U_DI",
     "ROW_U_ES",
     "ROW_U_I",
@@ -60,6 +61,9 @@ __all__ = [
 ROW_U_ES, ROW_U_DI, ROW_U_W, ROW_U_O, ROW_U_I = 0, 1, 2, 3, 4
 """Rows of the (5, 4) components array."""
 
+CONTROLLER_TMP_ROWS = 6 + 12
+"""Rows of the (rows, 6) scratch of :func:`idapbc_plant_input`."""
+
 
 @njit(cache=True)
 def energy_shaping_input(
@@ -72,12 +76,10 @@ def energy_shaping_input(
     N_inv: np.ndarray,
     K_p: np.ndarray,
     out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
-    """(20): ``u_es = G+ (dH/dq - M M_d^-1 dH_d/dq)``; ``b = R e3``."""
-    gH = np.empty(6)
-    gHd = np.empty(6)
-    a6 = np.empty(6)
-    c6 = np.empty(6)
+    """(20): ``u_es = G+ (dH/dq - M M_d^-1 dH_d/dq)``; ``b = R e3``. ``tmp``: >= (4, 6)."""
+    gH, gHd, a6, c6 = tmp[0], tmp[1], tmp[2], tmp[3]
     hamiltonian_grad_q(m, g, gH)
     desired_hamiltonian_grad_q(q, eta_star, m_d, g, K_p, gHd)
     desired_inertia_inv_apply(m_d, N_inv, gHd, a6)
@@ -97,11 +99,11 @@ def damping_injection_input(
     k_T: float,
     K_R: np.ndarray,
     out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
-    """(24): ``u_di = -K_v G^T M^-T M_d^T q_dot`` (``M``, ``M_d`` symmetric)."""
-    a6 = np.empty(6)
-    c6 = np.empty(6)
-    r4 = np.empty(4)
+    """(24): ``u_di = -K_v G^T M^-T M_d^T q_dot`` (``M``, ``M_d`` symmetric). ``tmp``: >= (3, 6).
+    """
+    a6, c6, r4 = tmp[0], tmp[1], tmp[2, :4]
     desired_inertia_apply(m_d, N, q_dot, a6)
     inertia_inv_apply(m, a6, c6)
     input_map_transpose(b, c6, r4)
@@ -119,10 +121,11 @@ def wrench_compensation_input(
     N: np.ndarray,
     N_inv: np.ndarray,
     out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
-    """(27): ``u_w = G+ M M_d^-1 (I - M_d M^-1) w_ext``."""
-    a6 = np.empty(6)
-    c6 = np.empty(6)
+    """(27): ``u_w = G+ M M_d^-1 (I - M_d M^-1) w_ext``. ``tmp``: scratch, >= (2, 6)."""
+    a6 = tmp[0]
+    c6 = tmp[1]
     inertia_inv_apply(m, w_ext, a6)
     desired_inertia_apply(m_d, N, a6, c6)
     for i in range(6):
@@ -148,14 +151,16 @@ def idapbc_components(
     k_T: float,
     K_R: np.ndarray,
     out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
     """Write the rows ``u_es, u_di, u_w, u_o, u_i`` (each ``[thrust N, torque-like 3]``) of (29)
-    into ``out`` (5, 4). ``w_ext = [f world, tau body]`` is the wrench the controller uses."""
-    b = np.empty(3)
+    into ``out`` (5, 4). ``w_ext = [f world, tau body]`` is the wrench the controller uses.
+    ``tmp``: scratch >= (5, 6)."""
+    b = tmp[4, :3]
     thrust_axis(q[3:6], b)
-    energy_shaping_input(q, b, eta_star, m, g, m_d, N_inv, K_p, out[0])
-    damping_injection_input(q_dot, b, m, m_d, N, k_T, K_R, out[1])
-    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, out[2])
+    energy_shaping_input(q, b, eta_star, m, g, m_d, N_inv, K_p, out[0], tmp)
+    damping_injection_input(q_dot, b, m, m_d, N, k_T, K_R, out[1], tmp)
+    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, out[2], tmp)
     out[3, :] = u_o
     for j in range(4):
         out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
@@ -171,19 +176,21 @@ def port_power(
     m_d: float,
     N: np.ndarray,
     N_inv: np.ndarray,
+    tmp: np.ndarray,
 ) -> float:
     """Power supplied through the ports of Proposition 2 (W):
     ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
-    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes)."""
-    uw = np.empty(4)
-    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, uw)
+    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes).
+    ``tmp``: scratch, >= (5, 6)."""
+    uw = tmp[2, :4]
+    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, uw, tmp)
     for j in range(4):
         uw[j] += u_o[j]
-    a6 = np.empty(6)
+    a6 = tmp[3]
+    c6 = tmp[4]
     input_map(b, uw, a6)
     for i in range(6):
         a6[i] += w_ext[i]
-    c6 = np.empty(6)
     inertia_inv_apply(m, a6, c6)
     desired_inertia_apply(m_d, N, c6, a6)
     s = 0.0
@@ -212,18 +219,21 @@ def idapbc_plant_input(
     K_R: np.ndarray,
     comps: np.ndarray,
     u: np.ndarray,
+    tmp: np.ndarray,
 ) -> bool:
     """IDA-PBC (29) then pre-compensation (8): physical input ``u = [u_t, u_r body]``.
 
     Returns False (and writes nothing sensible) when the attitude is singular or a result is
-    not finite; the caller must then not apply ``u``.
+    not finite; the caller must then not apply ``u``. ``tmp``: scratch
+    ``(CONTROLLER_TMP_ROWS, 6)`` (nothing is allocated).
     """
     eta = q[3:6]
     if not attitude_is_regular(eta):
         return False
-    idapbc_components(q, q_dot, w_ext, eta_star, u_o, m, g, m_d, N, N_inv, K_p, k_T, K_R, comps)
-    ur = np.empty(3)
-    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], k_d, J, J_inv, ur)
+    idapbc_components(q, q_dot, w_ext, eta_star, u_o, m, g, m_d, N, N_inv, K_p, k_T, K_R, comps,
+                      tmp)
+    ur = tmp[5, :3]
+    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], k_d, J, J_inv, ur, tmp[6:])
     u[0] = comps[4, 0]
     u[1], u[2], u[3] = ur[0], ur[1], ur[2]
     for i in range(4):
@@ -306,6 +316,7 @@ class IdaPbc:
         ok = idapbc_plant_input(
             *args, self.m, self.g, self.J, self.J_inv, self.m_d, self.N, self.N_inv,
             self.K_p, self.k_d, self.k_T, self.K_R, comps, u,
+            np.empty((CONTROLLER_TMP_ROWS, 6)),
         )
         if not ok:
             raise FloatingPointError("IDA-PBC produced a non-finite input; refusing to return it")

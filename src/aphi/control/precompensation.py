@@ -34,33 +34,29 @@ def precompensation(
     J: np.ndarray,
     J_inv: np.ndarray,
     out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
     """Body torque ``u_r`` (N m) that turns (7) into (9) given the PH input ``u_r_bar``.
 
     ``tau_ext`` is the external torque about the CoM in the body frame (N m) that the
     controller believes acts (the measured/estimated one). Caller guarantees a regular attitude.
+    ``tmp``: scratch >= (12, 6), nothing is allocated.
     """
-    T = np.empty((3, 3))
-    Ti = np.empty((3, 3))
-    Td = np.empty((3, 3))
+    T, Ti, Td = tmp[0:3, 0:3], tmp[3:6, 0:3], tmp[6:9, 0:3]
+    w, a, b = tmp[9, 0:3], tmp[9, 3:6], tmp[10, 0:3]
+    v, Jw, gyro = tmp[10, 3:6], tmp[11, 0:3], tmp[11, 3:6]
     euler_rate_matrix(eta, T)
     euler_rate_matrix_inv(eta, Ti)
     euler_rate_matrix_dot(eta, eta_dot, Td)
-    w = np.empty(3)
-    a = np.empty(3)
-    b = np.empty(3)
-    matvec3(Ti, eta_dot, w)
+    matvec3(Ti, eta_dot, w)               # omega = T^-1 eta_dot
     matvec3(J_inv, tau_ext, a)
     matvec3(T, a, b)                      # T M_qr^-1 tau_ext
     matvec3(Td, w, a)                     # Tdot omega
-    v = np.empty(3)
     for i in range(3):
         v[i] = -k_d * eta_dot[i] + u_r_bar[i] - a[i] + tau_ext[i] - b[i]
     matvec3(Ti, v, b)
     matvec3(J, b, a)                      # M_qr T^-1 [...]
-    Jw = np.empty(3)
     matvec3(J, w, Jw)
-    gyro = np.empty(3)
     cross(w, Jw, gyro)
     for i in range(3):
         out[i] = a[i] + gyro[i]

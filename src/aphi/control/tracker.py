@@ -59,23 +59,23 @@ def position_tracker(
     u_o: np.ndarray,
 ) -> bool:
     """Write ``eta*`` (3,) and ``u_o`` (4,); return False if the attitude makes (73) singular."""
-    a = np.empty(3)
-    for i in range(3):
-        a[i] = a_ff[i] + K_d_pos[i] * (v_d[i] - v[i]) + K_p_pos[i] * (p_d[i] - p[i])
+    a0 = a_ff[0] + K_d_pos[0] * (v_d[0] - v[0]) + K_p_pos[0] * (p_d[0] - p[0])
+    a1 = a_ff[1] + K_d_pos[1] * (v_d[1] - v[1]) + K_p_pos[1] * (p_d[1] - p[1])
+    a2 = a_ff[2] + K_d_pos[2] * (v_d[2] - v[2]) + K_p_pos[2] * (p_d[2] - p[2])
     cf = math.cos(eta[0])
     ct = math.cos(eta[1])
     cp, sp = math.cos(eta[2]), math.sin(eta[2])
     cc = cf * ct
     if cc < 1e-3 or not math.isfinite(cc):
         return False
-    ut = m * (g - a[2]) / cc
+    ut = m * (g - a2) / cc
     ut_inv = max(ut, 0.05 * m * g)
     # W^-1 with det W = -c_phi
     det = -cf
     w00, w01, w10, w11 = cf * cp, sp, cf * sp, -cp
     i00, i01, i10, i11 = w11 / det, -w01 / det, -w10 / det, w00 / det
-    s_theta = -(m / ut_inv) * (i00 * a[0] + i01 * a[1])
-    s_phi = -(m / ut_inv) * (i10 * a[0] + i11 * a[1])
+    s_theta = -(m / ut_inv) * (i00 * a0 + i01 * a1)
+    s_phi = -(m / ut_inv) * (i10 * a0 + i11 * a1)
     eta_star[0] = math.asin(soft_saturation(s_phi, s_max))
     eta_star[1] = math.asin(soft_saturation(s_theta, s_max))
     eta_star[2] = psi_star

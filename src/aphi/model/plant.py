@@ -11,12 +11,12 @@ Input ``u = [u_t (N, along -z_B), u_r (body, N m)]``; external wrench
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from aphi.model.frames import cross, euler_rate_matrix, matvec3, rotation_zyx
-
-__all__ = ["NX", "apply_wrench_at_point", "plant_derivative"]
+__all__ = ["NX", "add_point_wrench", "apply_wrench_at_point", "plant_derivative"]
 
 NX = 12
 """Length of the plant state vector."""
@@ -33,29 +33,56 @@ def plant_derivative(
     J_inv: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """``out = dx/dt`` of eqs. (6)-(7) (first 12 entries of ``out`` are written)."""
-    R = np.empty((3, 3))
-    T = np.empty((3, 3))
-    eta = x[6:9]
-    w = x[9:12]
-    rotation_zyx(eta, R)
-    euler_rate_matrix(eta, T)
+    """``out = dx/dt`` of eqs. (6)-(7) (first 12 entries of ``out`` are written).
+
+    Written in scalars (no temporaries are allocated): this is the innermost kernel of RK4."""
+    cf, sf = math.cos(x[6]), math.sin(x[6])
+    ct, st = math.cos(x[7]), math.sin(x[7])
+    cp, sp = math.cos(x[8]), math.sin(x[8])
+    # R e3, the thrust axis (third column of R = Rz Ry Rx)
+    b0 = cp * st * cf + sp * sf
+    b1 = sp * st * cf - cp * sf
+    b2 = ct * cf
     ut = u[0]
+    out[0], out[1], out[2] = x[3], x[4], x[5]
+    out[3] = (-ut * b0 + w_ext[0]) / m
+    out[4] = (-ut * b1 + w_ext[1]) / m
+    out[5] = (-ut * b2 + w_ext[2]) / m + g
+    w0, w1, w2 = x[9], x[10], x[11]
+    # eta_dot = T omega
+    tt = st / ct
+    out[6] = w0 + sf * tt * w1 + cf * tt * w2
+    out[7] = cf * w1 - sf * w2
+    out[8] = (sf * w1 + cf * w2) / ct
+    # M_qr omega_dot = -omega x (M_qr omega) + u_r + tau_ext
+    h0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
+    h1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
+    h2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
+    r0 = -(w1 * h2 - w2 * h1) + u[1] + w_ext[3]
+    r1 = -(w2 * h0 - w0 * h2) + u[2] + w_ext[4]
+    r2 = -(w0 * h1 - w1 * h0) + u[3] + w_ext[5]
     for i in range(3):
-        out[i] = x[3 + i]
-        out[3 + i] = (-ut * R[i, 2] + w_ext[i]) / m
-    out[5] += g
-    for i in range(3):
-        out[6 + i] = T[i, 0] * w[0] + T[i, 1] * w[1] + T[i, 2] * w[2]
-    Jw = np.empty(3)
-    matvec3(J, w, Jw)
-    gyro = np.empty(3)
-    cross(w, Jw, gyro)
-    rhs = np.empty(3)
-    for i in range(3):
-        rhs[i] = -gyro[i] + u[1 + i] + w_ext[3 + i]
-    for i in range(3):
-        out[9 + i] = J_inv[i, 0] * rhs[0] + J_inv[i, 1] * rhs[1] + J_inv[i, 2] * rhs[2]
+        out[9 + i] = J_inv[i, 0] * r0 + J_inv[i, 1] * r1 + J_inv[i, 2] * r2
+
+
+@njit(cache=True)
+def add_point_wrench(
+    fx: float, fy: float, fz: float, tx: float, ty: float, tz: float,
+    r_body: np.ndarray, R: np.ndarray, out: np.ndarray,
+) -> None:
+    """Accumulate into ``out = [f_ext world, tau_ext body]`` the CoM wrench of a force
+    ``f = (fx, fy, fz)`` (world, N) acting at ``r_body`` (m, body frame, from the CoM) plus a
+    pure torque ``(tx, ty, tz)`` (world, N m): ``f_ext += f``, ``tau_ext += r x (R^T f) + R^T tau``.
+    """
+    fb0 = R[0, 0] * fx + R[1, 0] * fy + R[2, 0] * fz
+    fb1 = R[0, 1] * fx + R[1, 1] * fy + R[2, 1] * fz
+    fb2 = R[0, 2] * fx + R[1, 2] * fy + R[2, 2] * fz
+    out[0] += fx
+    out[1] += fy
+    out[2] += fz
+    out[3] += r_body[1] * fb2 - r_body[2] * fb1 + R[0, 0] * tx + R[1, 0] * ty + R[2, 0] * tz
+    out[4] += r_body[2] * fb0 - r_body[0] * fb2 + R[0, 1] * tx + R[1, 1] * ty + R[2, 1] * tz
+    out[5] += r_body[0] * fb1 - r_body[1] * fb0 + R[0, 2] * tx + R[1, 2] * ty + R[2, 2] * tz
 
 
 @njit(cache=True)
@@ -66,16 +93,6 @@ def apply_wrench_at_point(
     R: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Accumulate into ``out = [f_ext world, tau_ext body]`` the CoM wrench of a force
-    ``f_world`` (N) acting at ``r_body`` (m, body frame, from the CoM) plus a pure torque
-    ``tau_world`` (N m): ``f_ext += f``, ``tau_ext += r x (R^T f) + R^T tau``."""
-    fb = np.empty(3)
-    tb = np.empty(3)
-    for i in range(3):
-        fb[i] = R[0, i] * f_world[0] + R[1, i] * f_world[1] + R[2, i] * f_world[2]
-        tb[i] = R[0, i] * tau_world[0] + R[1, i] * tau_world[1] + R[2, i] * tau_world[2]
-    rxf = np.empty(3)
-    cross(r_body, fb, rxf)
-    for i in range(3):
-        out[i] += f_world[i]
-        out[3 + i] += rxf[i] + tb[i]
+    """Array form of :func:`add_point_wrench`."""
+    add_point_wrench(f_world[0], f_world[1], f_world[2], tau_world[0], tau_world[1],
+                     tau_world[2], r_body, R, out)

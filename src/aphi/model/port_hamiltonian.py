@@ -17,10 +17,10 @@ kernels to unit vectors, so there is one implementation of each equation.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
-
-from aphi.model.frames import rotation_zyx
 
 __all__ = [
     "desired_dissipation_matrix",
@@ -49,10 +49,14 @@ __all__ = [
 
 @njit(cache=True)
 def thrust_axis(eta: np.ndarray, out: np.ndarray) -> None:
-    """``R(eta) e3``: the body z axis in world components (thrust acts along ``-R e3``)."""
-    R = np.empty((3, 3))
-    rotation_zyx(eta, R)
-    out[0], out[1], out[2] = R[0, 2], R[1, 2], R[2, 2]
+    """``R(eta) e3``: the body z axis in world components (thrust acts along ``-R e3``); the
+    third column of :func:`aphi.model.frames.rotation_zyx`."""
+    cf, sf = math.cos(eta[0]), math.sin(eta[0])
+    ct, st = math.cos(eta[1]), math.sin(eta[1])
+    cp, sp = math.cos(eta[2]), math.sin(eta[2])
+    out[0] = cp * st * cf + sp * sf
+    out[1] = sp * st * cf - cp * sf
+    out[2] = ct * cf
 
 
 @njit(cache=True)

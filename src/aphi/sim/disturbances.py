@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from aphi.config.models import ToolConfig, WrenchProfileConfig
-from aphi.model.plant import apply_wrench_at_point
+from aphi.model.plant import add_point_wrench
 
 __all__ = [
     "HALF_SINE",
@@ -76,30 +76,24 @@ def scheduled_wrench(
     ``R`` is the body->world rotation of the current state (the application points move with
     the body)."""
     out[:] = 0.0
-    f = np.empty(3)
-    tau = np.empty(3)
-    row = np.empty(6)
-    a = 1.0
     for k in range(schedule.shape[0]):
         kind = int(schedule[k, 0])
         if kind == NONE:
             continue
         if kind == TABLE:
+            row = np.empty(6)
             if not _table_value(table, int(schedule[k, 2]), int(schedule[k, 3]),
                                 t - schedule[k, 1], row):
                 continue
-            for i in range(3):
-                f[i] = row[i]
-                tau[i] = row[3 + i]
-            a = 0.0
-        else:
-            a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
-            if a == 0.0:
-                continue
-            for i in range(3):
-                f[i] = a * schedule[k, 3 + i]
-                tau[i] = a * schedule[k, 6 + i]
-        apply_wrench_at_point(f, tau, schedule[k, 9:12], R, out)
+            add_point_wrench(row[0], row[1], row[2], row[3], row[4], row[5],
+                             schedule[k, 9:12], R, out)
+            continue
+        a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
+        if a == 0.0:
+            continue
+        add_point_wrench(a * schedule[k, 3], a * schedule[k, 4], a * schedule[k, 5],
+                         a * schedule[k, 6], a * schedule[k, 7], a * schedule[k, 8],
+                         schedule[k, 9:12], R, out)
         for i in range(3):
             out[3 + i] += a * schedule[k, 12 + i]
 

@@ -20,49 +20,56 @@ from aphi.model.port_hamiltonian import desired_dissipation_power
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.params import NXS, SimParams
 
-__all__ = ["closed_loop_derivative", "rk4_step"]
+__all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
 
 
 @njit(cache=True)
 def closed_loop_derivative(
     P: SimParams, i: int, t: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray,
-    w: np.ndarray, out: np.ndarray,
+    w: np.ndarray, out: np.ndarray, R: np.ndarray, tmp: np.ndarray,
 ) -> None:
-    """``out = d/dt [x, E_in, E_diss, E_abs]``; ``w`` receives the true CoM wrench at ``t``."""
-    R = np.empty((3, 3))
+    """``out = d/dt [x, E_in, E_diss, E_abs]``; ``w`` receives the true CoM wrench at ``t``.
+
+    ``R`` (3, 3) and ``tmp`` (>= (7, 6)) are caller-owned scratch (nothing is allocated)."""
     rotation_zyx(x[6:9], R)
     scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w)
     plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
-    q_dot = np.empty(6)
+    q_dot = tmp[5]
+    b = tmp[6, :3]
     for j in range(3):
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
-    b = np.empty(3)
-    b[0], b[1], b[2] = R[0, 2], R[1, 2], R[2, 2]
-    p_in = port_power(q_dot, b, w, u_o, P.m[i], P.m_d[i], P.N[i], P.N_inv[i])
+        b[j] = R[j, 2]
+    p_in = port_power(q_dot, b, w, u_o, P.m[i], P.m_d[i], P.N[i], P.N_inv[i], tmp)
     out[12] = p_in
     out[13] = desired_dissipation_power(b, q_dot, P.k_bar_T[i], P.K_bar_R[i])
     out[14] = abs(p_in)
 
 
+WORK_ROWS = 14
+"""Rows of the (WORK_ROWS, NXS) scratch of :func:`rk4_step`."""
+
+
 @njit(cache=True)
 def rk4_step(
     P: SimParams, i: int, t: float, dt: float, x: np.ndarray, u: np.ndarray,
-    u_o: np.ndarray, work: np.ndarray,
+    u_o: np.ndarray, work: np.ndarray, R: np.ndarray,
 ) -> None:
     """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s).
 
-    ``work`` is a (6, NXS) scratch array (k1..k4, stage state, wrench)."""
+    ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch)
+    and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
-    closed_loop_derivative(P, i, t, x, u, u_o, w, k1)
+    tmp = work[6:13, :6]
+    closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k1[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k2)
+    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k2, R, tmp)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k2[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k3)
+    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k3, R, tmp)
     for j in range(NXS):
         xs[j] = x[j] + dt * k3[j]
-    closed_loop_derivative(P, i, t + dt, xs, u, u_o, w, k4)
+    closed_loop_derivative(P, i, t + dt, xs, u, u_o, w, k4, R, tmp)
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

@@ -19,12 +19,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from aphi.control.idapbc import idapbc_plant_input
+from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.control.tracker import position_tracker
 from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import closed_loop_derivative, rk4_step
+from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
 from aphi.sim.params import NXS, STATUS_NONFINITE, STATUS_SINGULAR, SimParams, SimState
 from aphi.sim.reference import reference_at
 
@@ -63,7 +63,8 @@ def log_slices() -> dict[str, slice]:
 
 @njit(cache=True)
 def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
-    work = np.empty((6, NXS))
+    work = np.empty((WORK_ROWS, NXS))
+    ctmp = np.empty((CONTROLLER_TMP_ROWS, 6))
     deriv = np.empty(NXS)
     w_tmp = np.empty(6)
     q = np.empty(6)
@@ -107,7 +108,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         # 4. IDA-PBC + pre-compensation
         if not idapbc_plant_input(q, q_dot, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
                                   P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
-                                  P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i]):
+                                  P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], ctmp):
             S.status[i] = STATUS_NONFINITE
             break
         if k > 0:
@@ -119,7 +120,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         # 5. log
         if k < log.shape[1]:
             row = log[i, k]
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv)
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, work[6:13, :6])
             row[C_T] = t
             for j in range(3):
                 row[C_P + j] = x[j]
@@ -150,7 +151,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             row[C_PDISS] = deriv[13]
         # physics with the input held
         for s in range(n_sub):
-            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work)
+            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R)
         for j in range(NXS):
             if not np.isfinite(x[j]):
                 S.status[i] = STATUS_NONFINITE
