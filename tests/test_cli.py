@@ -44,3 +44,18 @@ def test_bad_input_exits_nonzero_with_message(tmp_path):
     assert res.exit_code == 2 and "unknown experiment" in res.output
     res = runner.invoke(app, ["config", "show", "--set", "idapbc.k_d=50"])
     assert res.exit_code == 0 and "does NOT hold" in res.output
+
+
+def test_run_estimation_writes_per_source_metrics(tmp_path):
+    res = runner.invoke(app, ["run", "estimation", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    for variant in ("white", "biased"):
+        m = data["metrics"][variant]
+        for src in ("ft_raw", "ft_filtered", "ft_unbiased", "observer", "momentum_observer"):
+            for axis in ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z"):
+                assert {"rmse", "lag_s", "noise_std"} <= set(m[src][axis])
+        # the bias removal is what makes the sensor accurate (Fig. 5)
+        assert m["ft_unbiased"]["f_x"]["rmse"] < m["ft_filtered"]["f_x"]["rmse"]
+        assert m["ft_unbiased"]["f_x"]["rmse"] < m["observer"]["f_x"]["rmse"]
+    assert (tmp_path / "wrench_estimation_biased.png").stat().st_size > 1000

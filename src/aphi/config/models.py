@@ -27,6 +27,8 @@ from pydantic import (
 
 __all__ = [
     "AphiConfig",
+    "FtPipelineConfig",
+    "FtSensorConfig",
     "HoverPushConfig",
     "IdaPbcConfig",
     "RatesConfig",
@@ -53,10 +55,10 @@ def _as_matrix3(value: object) -> np.ndarray:
     return arr
 
 
-def _as_vector3(value: object) -> np.ndarray:
+def _as_vector(value: object, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,):
-        raise ValueError(f"expected 3 numbers, got shape {arr.shape}")
+    if arr.shape != (n,):
+        raise ValueError(f"expected {n} numbers, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError("contains a non-finite number")
     return arr
@@ -70,7 +72,9 @@ Matrix3 = Annotated[
     np.ndarray, BeforeValidator(_as_matrix3), PlainSerializer(_to_list, return_type=list)
 ]
 Vector3 = Annotated[
-    np.ndarray, BeforeValidator(_as_vector3), PlainSerializer(_to_list, return_type=list)
+    np.ndarray,
+    BeforeValidator(lambda v: _as_vector(v, 3)),
+    PlainSerializer(_to_list, return_type=list),
 ]
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -262,6 +266,143 @@ class RatesConfig(StrictModel):
         return round(self.physics_hz / self.control_hz)
 
 
+Vector6 = Annotated[
+    np.ndarray,
+    BeforeValidator(lambda v: _as_vector(v, 6)),
+    PlainSerializer(_to_list, return_type=list),
+]
+
+
+def _nonneg_vec(name: str, v: np.ndarray) -> np.ndarray:
+    if np.any(v < 0.0):
+        raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
+    return v
+
+
+class NoiseConfig(StrictModel):
+    """Measurement noise of the paper: on the state used by controller, tracker and observers
+    (34), and on a directly measured wrench (51) (the ``true`` wrench source).
+
+    ``kind = "gaussian"``: the levels are standard deviations; ``"uniform"``: bounds of a
+    uniform distribution ``[-level, level]`` (the paper's bounded noise). Per-axis levels.
+    """
+
+    kind: Literal["gaussian", "uniform"] = "gaussian"
+    position_m: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    attitude_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    velocity_mps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    euler_rate_radps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    attitude_bias_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Constant attitude error of the state estimate (any sign), e.g. a motion-capture/IMU
+    misalignment: the low-frequency part of the attitude error, which white noise lacks."""
+    wrench: Vector6 = Field(default_factory=lambda: np.zeros(6))
+    """``[f world (N), tau body (N m)]`` noise of the ``true`` wrench source (51)."""
+
+    @field_validator("position_m", "attitude_rad", "velocity_mps", "euler_rate_radps", "wrench")
+    @classmethod
+    def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return _nonneg_vec(getattr(info, "field_name", "noise"), v)
+
+
+class FtSensorConfig(StrictModel):
+    """Onboard 6D F/T sensor between the body and the rigid tool (paper Sec. 3.2, 4.2).
+
+    Sign convention: the sensor reports, in its own frame ``F_S`` and about its origin ``P_S``,
+    the wrench ``[f, tau]`` that the tool exerts on the robot. A downward push on the tool tip
+    therefore reads as a force pointing down in the world. Defaults: an FTSens-like sensor.
+    """
+
+    rate_hz: PositiveFloat = 1000.0
+    """Sampling rate; ``physics_hz`` must be an integer multiple of it."""
+    noise_std: Vector6 = Field(default_factory=lambda: np.array([0.05, 0.05, 0.08,
+                                                                0.003, 0.003, 0.002]))
+    """White noise per axis, sensor frame (N, N m)."""
+    offset: Vector6 = Field(default_factory=lambda: np.array([0.4, -0.3, 0.6,
+                                                             0.02, -0.015, 0.01]))
+    """Constant offset at power-on, sensor frame (N, N m)."""
+    drift_std_per_sqrt_s: Vector6 = Field(default_factory=lambda: np.array(
+        [0.005, 0.005, 0.008, 0.0003, 0.0003, 0.0002]))
+    """Random-walk drift of the offset (N/sqrt(s), N m/sqrt(s))."""
+    range: Vector6 = Field(default_factory=lambda: np.array([100.0, 100.0, 150.0,
+                                                            2.0, 2.0, 2.0]))
+    """Measurement range per axis; beyond it the reading saturates and is flagged."""
+    tool_mass_kg: NonNegFloat = 0.0
+    """Mass of the tool beyond the sensor (part of ``m``); the paper neglects it."""
+    tool_com_sensor_m: Vector3 = Field(default_factory=lambda: np.array([0.1, 0.0, 0.075]))
+    """Tool centre of mass from ``P_S``, sensor frame (m); default half-way to the tip."""
+
+    @field_validator("noise_std", "drift_std_per_sqrt_s")
+    @classmethod
+    def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return _nonneg_vec(getattr(info, "field_name", "level"), v)
+
+    @field_validator("range")
+    @classmethod
+    def _positive(cls, v: np.ndarray) -> np.ndarray:
+        if np.any(v <= 0.0):
+            raise ValueError(f"range must be > 0 on every axis, got {v.tolist()}")
+        return v
+
+
+class FtPipelineConfig(StrictModel):
+    """Causal F/T processing (Sec. 3.2-3.3, Fig. 5): low-pass, online bias removal, frames.
+
+    The low-pass is a Butterworth filter of ``lowpass_order`` (0 = none) and cut-off
+    ``lowpass_cutoff_hz`` at the sensor rate, unit DC gain. The bias (sensor frame) is learned
+    by an exponential average of the filtered signal with time constant ``bias_time_constant_s``
+    while the robot is in free flight, and frozen in contact. Contact is taken from the signal
+    (``|f| > contact_force_N`` or ``|tau| > contact_torque_Nm`` after bias removal, held for
+    ``contact_hold_s``) or from the simulator's flag (``contact_detection = "flag"``). During the
+    first ``bias_initial_window_s`` the robot is assumed free (tare at start-up).
+    """
+
+    lowpass_order: Annotated[int, Field(ge=0, le=8)] = 2
+    lowpass_cutoff_hz: PositiveFloat = 25.0
+    bias_time_constant_s: PositiveFloat = 0.5
+    bias_initial_window_s: NonNegFloat = 0.5
+    contact_detection: Literal["signal", "flag"] = "signal"
+    contact_force_N: PositiveFloat = 0.5
+    contact_torque_Nm: PositiveFloat = 0.05
+    contact_hold_s: NonNegFloat = 0.3
+
+
+class ObserverConfig(StrictModel):
+    """Lyapunov wrench observer (63)-(64) and the momentum-observer baseline.
+
+    ``c_o``: the paper's scalar gain or 6 per-axis gains (``L = diag(c_o) B^-1``); the error
+    decays as ``expm(-c_o B^-1 t)``. ``momentum_gain``: the baseline's gains (1/s), error
+    ``exp(-K t)``. ``mass_error`` / ``inertia_error``: relative errors of the observers' model
+    (``m_hat = (1 + mass_error) m``), to reproduce the paper's "offset from model error".
+    """
+
+    c_o: PositiveFloat | Vector6 = 10.0
+    momentum_gain: PositiveFloat | Vector6 = 10.0
+    mass_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.0
+    inertia_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.0
+
+    @field_validator("c_o", "momentum_gain")
+    @classmethod
+    def _positive(cls, v: float | np.ndarray, info: object) -> float | np.ndarray:
+        if isinstance(v, np.ndarray) and np.any(v <= 0.0):
+            name = getattr(info, "field_name", "gain")
+            raise ValueError(f"{name} must be > 0 on every axis, got {v.tolist()}")
+        return v
+
+    def gains(self, name: str) -> np.ndarray:
+        """The gain ``name`` as 6 per-axis values."""
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (6,)).copy()
+
+
+class SensingConfig(StrictModel):
+    """Where the controller's wrench and state come from."""
+
+    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "true"
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    ft_sensor: FtSensorConfig = Field(default_factory=FtSensorConfig)
+    ft_pipeline: FtPipelineConfig = Field(default_factory=FtPipelineConfig)
+    observer: ObserverConfig = Field(default_factory=ObserverConfig)
+
+
 class WrenchProfileConfig(StrictModel):
     """One scheduled external wrench, applied at a point of the body.
 
@@ -327,8 +468,43 @@ class HoverPushConfig(StrictModel):
         return require_spd(getattr(info, "field_name", "N"), v)
 
 
+class EstimationConfig(StrictModel):
+    """Experiment ``estimation`` (paper Sec. 3.3, Fig. 5)."""
+
+    duration_s: PositiveFloat = 17.0
+    first_push_s: PositiveFloat = 2.0
+    period_s: PositiveFloat = 2.5
+    """Time between the starts of successive pushes (one axis each)."""
+    ramp_s: PositiveFloat = 0.3
+    hold_s: NonNegFloat = 1.0
+    amplitudes: Vector6 = Field(default_factory=lambda: np.array([2.0, -2.0, 2.0,
+                                                                 0.1, -0.1, 0.05]))
+    """Trapezoid heights at the tool tip: force world (N) x, y, z, then torque world (N m).
+    The three forces have the same size so that the axes compare fairly."""
+    state_noise: Annotated[list[NonNegFloat], Field(min_length=12, max_length=12)] = Field(
+        default_factory=lambda: [0.001] * 3 + [0.002] * 3 + [0.01] * 3 + [0.02] * 3)
+    """Std of the noise (34) on position (m), attitude (rad), velocity (m/s), Euler rates
+    (rad/s): motion-capture/UKF-like levels."""
+    mass_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.03
+    """Relative mass error of the observers' model."""
+    attitude_bias_rad: Vector3 = Field(default_factory=lambda: np.array([0.005, -0.005, 0.0]))
+    """Constant attitude-estimate error of the ``biased`` variant (the ``white`` variant has
+    none): about 0.3 deg, the order of a motion-capture marker/IMU misalignment."""
+    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
+    """What feeds the controller during the experiment (the paper flew on the sensor)."""
+
+    @model_validator(mode="after")
+    def _fits(self) -> EstimationConfig:
+        end = self.first_push_s + 5 * self.period_s + 2 * self.ramp_s + self.hold_s
+        if end > self.duration_s:
+            raise ValueError(f"the push sequence ends at {end:.2f} s, after duration_s "
+                             f"({self.duration_s} s)")
+        return self
+
+
 class ExperimentsConfig(StrictModel):
     hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
+    estimation: EstimationConfig = Field(default_factory=EstimationConfig)
 
 
 class AphiConfig(StrictModel):
@@ -338,5 +514,27 @@ class AphiConfig(StrictModel):
     idapbc: IdaPbcConfig = Field(default_factory=IdaPbcConfig)
     tracker: TrackerConfig = Field(default_factory=TrackerConfig)
     rates: RatesConfig = Field(default_factory=RatesConfig)
+    sensing: SensingConfig = Field(default_factory=SensingConfig)
     experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
     seed: Annotated[int, Field(ge=0)] = 0
+    """Seed of every random stream of a run (noise, sensor drift)."""
+
+    @model_validator(mode="after")
+    def _sensor_rate(self) -> AphiConfig:
+        if self.sensing.wrench_source == "ft_sensor":
+            self.check_ft_rates()
+        return self
+
+    def check_ft_rates(self) -> None:
+        """Raise ValueError unless the F/T sensor rate fits the physics rate (and Nyquist)."""
+        ratio = self.rates.physics_hz / self.sensing.ft_sensor.rate_hz
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"sensing.ft_sensor.rate_hz ({self.sensing.ft_sensor.rate_hz}) must divide "
+                f"rates.physics_hz ({self.rates.physics_hz}) by an integer")
+        nyq = 0.5 * self.sensing.ft_sensor.rate_hz
+        cutoff = self.sensing.ft_pipeline.lowpass_cutoff_hz
+        if self.sensing.ft_pipeline.lowpass_order > 0 and cutoff >= nyq:
+            raise ValueError(
+                f"sensing.ft_pipeline.lowpass_cutoff_hz ({cutoff}) must be below the sensor's "
+                f"Nyquist frequency ({nyq} Hz)")

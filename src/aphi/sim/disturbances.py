@@ -1,7 +1,8 @@
 """Scheduled external wrenches (time profiles applied at a point of the body).
 
-A schedule is a float64 array ``(S, 15)``, one row per profile:
-``[kind, start_s, duration_s, fx, fy, fz, tx, ty, tz, rx, ry, rz, bx, by, bz]`` with the
+A schedule is a float64 array ``(S, 16)``, one row per profile:
+``[kind, start_s, duration_s, fx, fy, fz, tx, ty, tz, rx, ry, rz, bx, by, bz, via_tool]``
+(``via_tool = 1`` for wrenches applied at the tool tip, which the F/T sensor sees) with the
 force and a pure torque in the world frame (N, N m), the application point ``r`` in the body
 frame (m, from the CoM) and a pure torque ``b`` in the body frame (N m). For
 ``kind == TABLE`` the columns ``duration_s`` and ``fx`` hold the first row and the row count
@@ -33,7 +34,7 @@ __all__ = [
 
 NONE, STEP, PULSE, HALF_SINE, RAMP, TABLE = 0, 1, 2, 3, 4, 5
 _KINDS = {"step": STEP, "pulse": PULSE, "half_sine": HALF_SINE, "ramp": RAMP, "table": TABLE}
-SCHEDULE_WIDTH = 15
+SCHEDULE_WIDTH = 16
 
 
 @njit(cache=True)
@@ -69,13 +70,15 @@ def _table_value(table: np.ndarray, first: int, count: int, s: float, out: np.nd
 
 @njit(cache=True)
 def scheduled_wrench(
-    t: float, schedule: np.ndarray, table: np.ndarray, R: np.ndarray, out: np.ndarray
+    t: float, schedule: np.ndarray, table: np.ndarray, R: np.ndarray, out: np.ndarray,
+    tip: np.ndarray,
 ) -> None:
-    """``out = [f_ext world, tau_ext body]`` at the CoM of all scheduled wrenches at time ``t``.
-
-    ``R`` is the body->world rotation of the current state (the application points move with
-    the body)."""
+    """``out = [f_ext world, tau_ext body]`` at the CoM of all scheduled wrenches at time ``t``,
+    and ``tip = [f world, tau world]`` the part applied at the tool tip (what passes through
+    the F/T sensor). ``R`` is the body->world rotation of the current state (the application
+    points move with the body)."""
     out[:] = 0.0
+    tip[:] = 0.0
     for k in range(schedule.shape[0]):
         kind = int(schedule[k, 0])
         if kind == NONE:
@@ -85,17 +88,26 @@ def scheduled_wrench(
             if not _table_value(table, int(schedule[k, 2]), int(schedule[k, 3]),
                                 t - schedule[k, 1], row):
                 continue
-            add_point_wrench(row[0], row[1], row[2], row[3], row[4], row[5],
-                             schedule[k, 9:12], R, out)
-            continue
-        a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
-        if a == 0.0:
-            continue
-        add_point_wrench(a * schedule[k, 3], a * schedule[k, 4], a * schedule[k, 5],
-                         a * schedule[k, 6], a * schedule[k, 7], a * schedule[k, 8],
-                         schedule[k, 9:12], R, out)
-        for i in range(3):
-            out[3 + i] += a * schedule[k, 12 + i]
+            fx, fy, fz, tx, ty, tz = row[0], row[1], row[2], row[3], row[4], row[5]
+            a = 0.0
+        else:
+            a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])
+            if a == 0.0:
+                continue
+            fx, fy, fz = a * schedule[k, 3], a * schedule[k, 4], a * schedule[k, 5]
+            tx, ty, tz = a * schedule[k, 6], a * schedule[k, 7], a * schedule[k, 8]
+        add_point_wrench(fx, fy, fz, tx, ty, tz, schedule[k, 9:12], R, out)
+        bx, by, bz = a * schedule[k, 12], a * schedule[k, 13], a * schedule[k, 14]
+        out[3] += bx
+        out[4] += by
+        out[5] += bz
+        if schedule[k, 15] != 0.0:
+            tip[0] += fx
+            tip[1] += fy
+            tip[2] += fz
+            tip[3] += tx + R[0, 0] * bx + R[0, 1] * by + R[0, 2] * bz
+            tip[4] += ty + R[1, 0] * bx + R[1, 1] * by + R[1, 2] * bz
+            tip[5] += tz + R[2, 0] * bx + R[2, 1] * by + R[2, 2] * bz
 
 
 def encode_schedule(
@@ -118,6 +130,7 @@ def encode_schedule(
         row[6:9] = p.torque_world_Nm
         row[9:12] = r
         row[12:15] = p.torque_body_Nm
+        row[15] = 1.0 if p.point == "tool_tip" else 0.0
         if p.profile == "table":
             tab = np.asarray(p.table, dtype=float)
             row[2], row[3] = n_tab, len(tab)

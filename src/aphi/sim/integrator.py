@@ -30,12 +30,13 @@ def closed_loop_derivative(
 ) -> None:
     """``out = d/dt [x, E_in, E_diss, E_abs]``; ``w`` receives the true CoM wrench at ``t``.
 
-    ``R`` (3, 3) and ``tmp`` (>= (7, 6)) are caller-owned scratch (nothing is allocated)."""
+    ``R`` (3, 3) and ``tmp`` (>= (8, 6)) are caller-owned scratch (nothing is allocated).
+    On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]``."""
     rotation_zyx(x[6:9], R)
-    scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w)
+    scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w, tmp[6])
     plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
     q_dot = tmp[5]
-    b = tmp[6, :3]
+    b = tmp[7, :3]
     for j in range(3):
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
@@ -60,7 +61,7 @@ def rk4_step(
     ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch)
     and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
-    tmp = work[6:13, :6]
+    tmp = work[6:14, :6]
     closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k1[j]

@@ -2,13 +2,16 @@
 
 Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
 
-1. read the state the controller sees (today the true state; sensors and estimators plug in
-   here),
-2. reference ``p_d(t)`` -> position tracker (73)-(76) -> ``eta*``, ``u_o``,
-3. external wrench for the controller (today the true scheduled wrench),
-4. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
+1. the state the controller sees: the true state plus the measurement noise (34) and a
+   constant attitude-estimate error,
+2. the F/T sensor sample and pipeline when due (sensor rate; also between control steps),
+3. the observers, from the last two measured states and the input held in between,
+4. reference ``p_d(t)`` -> position tracker (73)-(76) -> ``eta*``, ``u_o``,
+5. the wrench the controller uses, from the configured source: the true wrench (+ noise
+   (51)), the F/T pipeline, the Lyapunov observer or the momentum observer,
+6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
    non-finite input stops that vehicle with a status code (nothing non-finite is applied),
-5. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
+7. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
 
 Vehicles are independent and run in parallel (``prange``); a run is resumable: the loop
 advances ``SimState`` in place from its step counter up to ``k_end``.
@@ -23,9 +26,31 @@ from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.control.tracker import position_tracker
 from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
+from aphi.sensing.ft_pipeline import (
+    FTP_BAD,
+    FTP_COM,
+    FTP_CONTACT,
+    FTP_FILT,
+    FTP_RAW,
+    FTP_TIP,
+    FTP_UNB,
+    ft_pipeline_step,
+)
+from aphi.sensing.ft_sensor import ft_sensor_measure
+from aphi.sensing.noise import STREAM_STATE, STREAM_WRENCH, add_noise
+from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
-from aphi.sim.params import NXS, STATUS_NONFINITE, STATUS_SINGULAR, SimParams, SimState
+from aphi.sim.params import (
+    NXS,
+    STATUS_NONFINITE,
+    STATUS_SINGULAR,
+    WS_FT,
+    WS_MOMENTUM,
+    WS_OBSERVER,
+    SimParams,
+    SimState,
+)
 from aphi.sim.reference import reference_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices"]
@@ -36,9 +61,16 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("eta_star", 3), ("p_d", 3), ("v_d", 3), ("w_ext", 6), ("w_ctrl", 6),
     ("H_d", 1), ("E_in", 1), ("E_diss", 1), ("E_abs", 1), ("W_ref", 1),
     ("P_in", 1), ("P_diss", 1),
+    ("q_meas", 6), ("q_dot_meas", 6), ("w_tip", 6),
+    ("ft_raw", 6), ("ft_filtered", 6), ("ft_unbiased", 6), ("ft_com", 6), ("ft_tip", 6),
+    ("ft_contact", 1), ("ft_bad_samples", 1), ("w_observer", 6), ("w_momentum", 6),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
-N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]``, J, W."""
+N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
+``w_tip`` (true tip wrench, world frame, at the tip), ``ft_raw/filtered/unbiased`` (sensor
+frame ``F_S``, about ``P_S``), ``ft_com`` (pipeline output for the controller, CoM) and
+``ft_tip`` (pipeline's tip wrench, world); J, W. ``q_meas``, ``q_dot_meas``: the (noisy)
+state the controller and the observers saw."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -52,7 +84,8 @@ def _offsets() -> tuple[int, ...]:
 
 (C_T, C_P, C_V, C_ETA, C_ETAD, C_OMEGA, C_U, C_UES, C_UDI, C_UW, C_UO, C_UI, C_ETAS, C_PD,
  C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
- LOG_WIDTH) = _offsets()
+ C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
+ C_WOBS, C_WMOM, LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -62,30 +95,63 @@ def log_slices() -> dict[str, slice]:
 
 
 @njit(cache=True)
+def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np.ndarray,
+               R_meas: np.ndarray, work: np.ndarray) -> None:
+    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
+    deriv = work[0]
+    wt = work[5, :6]
+    tmp = work[6:14, :6]
+    # true wrench at the tip (and, for a tool with mass, the accelerations)
+    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], wt, deriv, R, tmp)
+    w_tip = work[13, :6]
+    for j in range(6):
+        w_tip[j] = tmp[6, j]
+    sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], P.g[i], P.R_SB[i],
+                            P.d_s[i], P.d_l[i], P.ft_tool_mass[i], P.ft_r_c[i], P.ft_noise[i],
+                            P.ft_drift[i], P.ft_range[i], P.ftp[i, 0], S.ft_bias[i], S.rng[i],
+                            S.ft_meas[i], work[4, :6])
+    in_contact = False
+    for j in range(6):
+        if w_tip[j] != 0.0:
+            in_contact = True
+    f = P.ftp[i]
+    ft_pipeline_step(S.ft_meas[i], sat, in_contact, R_meas, P.R_SB[i], P.d_s[i], P.d_l[i],
+                     P.ft_sos[i], P.ft_zi[i], S.ft_z[i], S.ftp[i], f[0], f[1], f[2], f[3],
+                     f[4], f[5], f[6] != 0.0)
+
+
+@njit(cache=True)
 def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
     work = np.empty((WORK_ROWS, NXS))
+    ftwork = np.empty((WORK_ROWS, NXS))
     ctmp = np.empty((CONTROLLER_TMP_ROWS, 6))
+    otmp = np.empty((20, 6))
     deriv = np.empty(NXS)
     w_tmp = np.empty(6)
     q = np.empty(6)
     q_dot = np.empty(6)
+    qm = np.empty(6)
+    qdm = np.empty(6)
     T = np.empty((3, 3))
     R = np.empty((3, 3))
+    R_meas = np.empty((3, 3))
     p_d = np.empty(3)
     v_d = np.empty(3)
     a_ff = np.zeros(3)
     eta_star = np.empty(3)
     u_o = np.empty(4)
     w_ctrl = np.empty(6)
+    w_tip = np.empty(6)
     x = S.x[i]
     dt_c = P.dt_control[i]
     n_sub = P.n_sub[i]
     h = dt_c / n_sub
     ref = P.reference[i, : P.n_reference[i]]
+    source = P.wrench_source[i]
     while S.k[i] < k_end and S.status[i] == 0:
         k = S.k[i]
         t = k * dt_c
-        # 1. the state the controller sees
+        # 1. the true state and the state the controller sees (34)
         if not attitude_is_regular(x[6:9]):
             S.status[i] = STATUS_SINGULAR
             break
@@ -95,18 +161,51 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             q[3 + j] = x[6 + j]
             q_dot[j] = x[3 + j]
             q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
-        # 2. reference and tracker
+        qm[:] = q
+        qdm[:] = q_dot
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
+        for j in range(3):
+            qm[3 + j] += P.noise_att_bias[i, j]
+        if not attitude_is_regular(qm[3:6]):
+            S.status[i] = STATUS_SINGULAR
+            break
+        rotation_zyx(qm[3:6], R_meas)
+        # 2. F/T sample at the control instant
+        if P.ft_enabled[i] != 0 and (k * n_sub) % P.ft_div[i] == 0:
+            _ft_sample(P, S, i, t, x, R, R_meas, ftwork)
+        # 3. observers: from the previous measured state over the held input
+        if k > 0:
+            if P.obs_enabled[i] != 0:
+                lyapunov_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
+                                         P.obs_m[i], P.g[i], P.obs_J[i], P.obs_c[i],
+                                         S.obs_wq[i], S.obs_w[i], otmp)
+            if P.mom_enabled[i] != 0:
+                momentum_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
+                                         P.obs_m[i], P.g[i], P.obs_J[i], P.mom_K[i],
+                                         S.mom_w[i], otmp)
+        S.q_meas[i, :] = qm
+        S.qd_meas[i, :] = qdm
+        # 4. reference and tracker
         reference_at(t, ref, p_d, v_d)
-        if not position_tracker(q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
+        if not position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
                                 P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
                                 eta_star, u_o):
             S.status[i] = STATUS_SINGULAR
             break
-        # 3. the wrench the controller uses
+        # 5. the wrench the controller uses
         rotation_zyx(x[6:9], R)
-        scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl)
-        # 4. IDA-PBC + pre-compensation
-        if not idapbc_plant_input(q, q_dot, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
+        scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl, w_tip)
+        if source == WS_FT:
+            w_ctrl[:] = S.ftp[i, FTP_COM:FTP_COM + 6]
+        elif source == WS_OBSERVER:
+            w_ctrl[:] = S.obs_w[i]
+        elif source == WS_MOMENTUM:
+            w_ctrl[:] = S.mom_w[i]
+        else:
+            add_noise(S.rng[i], STREAM_WRENCH, P.noise_kind[i], P.noise_wrench[i], w_ctrl)
+        # 6. IDA-PBC + pre-compensation on the measured state
+        if not idapbc_plant_input(qm, qdm, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
                                   P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
                                   P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], ctmp):
             S.status[i] = STATUS_NONFINITE
@@ -117,10 +216,10 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
                            - desired_potential(q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
         S.eta_star[i, :] = eta_star
         S.u_o[i, :] = u_o
-        # 5. log
+        # 7. log
         if k < log.shape[1]:
             row = log[i, k]
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, work[6:13, :6])
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, work[6:14, :6])
             row[C_T] = t
             for j in range(3):
                 row[C_P + j] = x[j]
@@ -141,6 +240,18 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             for j in range(6):
                 row[C_WEXT + j] = w_tmp[j]
                 row[C_WCTRL + j] = w_ctrl[j]
+                row[C_QM + j] = qm[j]
+                row[C_QDM + j] = qdm[j]
+                row[C_WTIP + j] = w_tip[j]
+                row[C_FTRAW + j] = S.ftp[i, FTP_RAW + j]
+                row[C_FTFILT + j] = S.ftp[i, FTP_FILT + j]
+                row[C_FTUNB + j] = S.ftp[i, FTP_UNB + j]
+                row[C_FTCOM + j] = S.ftp[i, FTP_COM + j]
+                row[C_FTTIP + j] = S.ftp[i, FTP_TIP + j]
+                row[C_WOBS + j] = S.obs_w[i, j]
+                row[C_WMOM + j] = S.mom_w[i, j]
+            row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
+            row[C_FTBAD] = S.ftp[i, FTP_BAD]
             row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],
                                             P.g[i])
             row[C_EIN] = x[12]
@@ -149,8 +260,10 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             row[C_WREF] = S.w_ref[i]
             row[C_PIN] = deriv[12]
             row[C_PDISS] = deriv[13]
-        # physics with the input held
+        # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
+            if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:
+                _ft_sample(P, S, i, t + s * h, x, R, R_meas, ftwork)
             rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R)
         for j in range(NXS):
             if not np.isfinite(x[j]):

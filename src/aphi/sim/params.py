@@ -12,12 +12,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NXS", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "SimParams", "SimState"]
+__all__ = ["NXS", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "WRENCH_SOURCES",
+           "SimParams", "SimState"]
 
 NXS = 15
 """Integrated state: plant (12) + energy supplied, dissipated, |supplied| (J)."""
 
 STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2
+
+WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = 0, 1, 2, 3
+WRENCH_SOURCES = {"true": WS_TRUE, "ft_sensor": WS_FT, "observer": WS_OBSERVER,
+                  "momentum_observer": WS_MOMENTUM}
 
 
 class SimParams(NamedTuple):
@@ -51,8 +56,35 @@ class SimParams(NamedTuple):
     # scheduled inputs (padded per vehicle)
     reference: np.ndarray   # (n, R, 4) waypoints [t, x, y, z]
     n_reference: np.ndarray  # (n,) int64
-    schedule: np.ndarray    # (n, S, 12)
+    schedule: np.ndarray    # (n, S, SCHEDULE_WIDTH)
     wrench_table: np.ndarray  # (n, W, 7)
+    # sensing: wrench source, noise (34)/(51)
+    wrench_source: np.ndarray  # (n,) int64 WS_*
+    noise_kind: np.ndarray     # (n,) int64 GAUSSIAN / UNIFORM
+    noise_state: np.ndarray    # (n, 12) [position, attitude, velocity, euler rate]
+    noise_wrench: np.ndarray   # (n, 6)
+    noise_att_bias: np.ndarray  # (n, 3) constant attitude-estimate error
+    # F/T sensor and pipeline
+    ft_enabled: np.ndarray     # (n,) int64
+    ft_div: np.ndarray         # (n,) int64 physics substeps per sensor sample
+    ft_noise: np.ndarray       # (n, 6)
+    ft_drift: np.ndarray       # (n, 6)
+    ft_range: np.ndarray       # (n, 6)
+    ft_tool_mass: np.ndarray   # (n,)
+    ft_r_c: np.ndarray         # (n, 3) tool CoM from P_S, body-aligned
+    R_SB: np.ndarray           # (n, 3, 3)
+    d_s: np.ndarray            # (n, 3)
+    d_l: np.ndarray            # (n, 3) body-aligned
+    ft_sos: np.ndarray         # (n, S, 6)
+    ft_zi: np.ndarray          # (n, S, 2)
+    ftp: np.ndarray            # (n, 7) [dt, bias_tau, t_initial, f_thr, tau_thr, hold, use_flag]
+    # observers (their own model of the vehicle)
+    obs_enabled: np.ndarray    # (n,) int64
+    obs_c: np.ndarray          # (n, 6)
+    mom_enabled: np.ndarray    # (n,) int64
+    mom_K: np.ndarray          # (n, 6)
+    obs_m: np.ndarray          # (n,)
+    obs_J: np.ndarray          # (n, 3, 3)
 
 
 class SimState(NamedTuple):
@@ -64,3 +96,13 @@ class SimState(NamedTuple):
     w_ref: np.ndarray      # (n,) work done on H_d by set-point changes (J)
     k: np.ndarray          # (n,) int64 next control step
     status: np.ndarray     # (n,) int64 STATUS_*
+    rng: np.ndarray        # (n, N_STREAMS) uint64 noise streams
+    q_meas: np.ndarray     # (n, 6) state the controller saw at the last control step
+    qd_meas: np.ndarray    # (n, 6)
+    ft_bias: np.ndarray    # (n, 6) drifting sensor offset (sensor frame)
+    ft_meas: np.ndarray    # (n, 6) last raw sample (sensor frame)
+    ftp: np.ndarray        # (n, FTP_WIDTH) pipeline state
+    ft_z: np.ndarray       # (n, S, 2, 6) low-pass state
+    obs_wq: np.ndarray     # (n, 6) Lyapunov observer, generalized coordinates
+    obs_w: np.ndarray      # (n, 6) Lyapunov observer estimate [f world, tau body]
+    mom_w: np.ndarray      # (n, 6) momentum observer estimate

@@ -12,15 +12,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from aphi.config.models import AphiConfig, WrenchProfileConfig
+from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, butterworth_sos
+from aphi.sensing.noise import GAUSSIAN, N_STREAMS, UNIFORM, seed_streams
 from aphi.sim.disturbances import SCHEDULE_WIDTH, encode_schedule
 from aphi.sim.log import SimLog
 from aphi.sim.loop import LOG_WIDTH, advance
-from aphi.sim.params import NXS, SimParams, SimState
+from aphi.sim.params import (
+    NXS,
+    WRENCH_SOURCES,
+    WS_FT,
+    WS_MOMENTUM,
+    WS_OBSERVER,
+    SimParams,
+    SimState,
+)
 from aphi.sim.reference import hover_reference
 
 __all__ = ["Scenario", "SimulationError", "build_params", "initial_state", "simulate",
@@ -48,6 +58,9 @@ class Scenario:
     wrenches: Sequence[WrenchProfileConfig] = field(default_factory=list)
     x0: np.ndarray | None = None
     """Initial plant state (12,); default: at rest at the first waypoint, level, yaw psi*."""
+    sensing: Literal["auto", "all"] = "auto"
+    """``auto``: run only what the configured wrench source needs; ``all``: also run the F/T
+    sensor and both observers (to compare them), whatever feeds the controller."""
 
     @classmethod
     def hover(
@@ -102,14 +115,43 @@ def _pad(arrays: list[np.ndarray], width: int) -> np.ndarray:
     return out
 
 
+def _uses(cfg: AphiConfig, scenario: Scenario, source: int) -> bool:
+    return scenario.sensing == "all" or WRENCH_SOURCES[cfg.sensing.wrench_source] == source
+
+
+def _filters(cfgs: Sequence[AphiConfig]) -> tuple[np.ndarray, np.ndarray]:
+    sos, zi = [], []
+    for c in cfgs:
+        a, b = butterworth_sos(c.sensing.ft_pipeline.lowpass_order,
+                               c.sensing.ft_pipeline.lowpass_cutoff_hz,
+                               c.sensing.ft_sensor.rate_hz)
+        sos.append(a)
+        zi.append(b)
+    n_sec = max(a.shape[0] for a in sos)
+    out_sos = np.zeros((len(cfgs), n_sec, 6))
+    out_sos[:, :, 0] = 1.0
+    out_sos[:, :, 3] = 1.0                   # pass-through padding sections
+    out_zi = np.zeros((len(cfgs), n_sec, 2))
+    for i, (a, b) in enumerate(zip(sos, zi, strict=True)):
+        out_sos[i, : a.shape[0]] = a
+        out_zi[i, : b.shape[0]] = b
+    return out_sos, out_zi
+
+
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
     """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``."""
     if len(cfgs) != len(scenarios) or not cfgs:
         raise ValueError("build_params needs one scenario per config (at least one)")
+    for c, s in zip(cfgs, scenarios, strict=True):
+        if _uses(c, s, WS_FT):
+            c.check_ft_rates()
     J = [np.asarray(c.vehicle.M_qr) for c in cfgs]
     N = [np.asarray(c.idapbc.N) for c in cfgs]
     sched, tabs = zip(*(encode_schedule(s.wrenches, c.vehicle.tool)
                         for c, s in zip(cfgs, scenarios, strict=True)), strict=True)
+    sens = [c.sensing for c in cfgs]
+    sos, zi = _filters(cfgs)
+    R_SB = [np.asarray(c.vehicle.tool.R_sensor_to_body) for c in cfgs]
     return SimParams(
         m=_stack([c.vehicle.m for c in cfgs]),
         g=_stack([c.vehicle.g for c in cfgs]),
@@ -137,18 +179,63 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         n_reference=_stack([s.reference.shape[0] for s in scenarios], np.int64),
         schedule=_pad(list(sched), SCHEDULE_WIDTH),
         wrench_table=_pad(list(tabs), 7),
+        wrench_source=_stack([WRENCH_SOURCES[x.wrench_source] for x in sens], np.int64),
+        noise_kind=_stack([GAUSSIAN if x.noise.kind == "gaussian" else UNIFORM for x in sens],
+                          np.int64),
+        noise_state=_stack([np.r_[x.noise.position_m, x.noise.attitude_rad,
+                                  x.noise.velocity_mps, x.noise.euler_rate_radps]
+                            for x in sens]),
+        noise_wrench=_stack([x.noise.wrench for x in sens]),
+        noise_att_bias=_stack([x.noise.attitude_bias_rad for x in sens]),
+        ft_enabled=_stack([_uses(c, s, WS_FT) for c, s in zip(cfgs, scenarios, strict=True)],
+                          np.int64),
+        ft_div=_stack([max(1, round(c.rates.physics_hz / c.sensing.ft_sensor.rate_hz))
+                       for c in cfgs], np.int64),
+        ft_noise=_stack([x.ft_sensor.noise_std for x in sens]),
+        ft_drift=_stack([x.ft_sensor.drift_std_per_sqrt_s for x in sens]),
+        ft_range=_stack([x.ft_sensor.range for x in sens]),
+        ft_tool_mass=_stack([x.ft_sensor.tool_mass_kg for x in sens]),
+        ft_r_c=_stack([r @ x.ft_sensor.tool_com_sensor_m for r, x in zip(R_SB, sens,
+                                                                          strict=True)]),
+        R_SB=_stack(R_SB),
+        d_s=_stack([c.vehicle.tool.d_s_body_m for c in cfgs]),
+        d_l=_stack([c.vehicle.tool.d_l_body_m for c in cfgs]),
+        ft_sos=sos,
+        ft_zi=zi,
+        ftp=_stack([[1.0 / x.ft_sensor.rate_hz, x.ft_pipeline.bias_time_constant_s,
+                     x.ft_pipeline.bias_initial_window_s, x.ft_pipeline.contact_force_N,
+                     x.ft_pipeline.contact_torque_Nm, x.ft_pipeline.contact_hold_s,
+                     float(x.ft_pipeline.contact_detection == "flag")] for x in sens]),
+        obs_enabled=_stack([_uses(c, s, WS_OBSERVER)
+                            for c, s in zip(cfgs, scenarios, strict=True)], np.int64),
+        obs_c=_stack([x.observer.gains("c_o") for x in sens]),
+        mom_enabled=_stack([_uses(c, s, WS_MOMENTUM)
+                            for c, s in zip(cfgs, scenarios, strict=True)], np.int64),
+        mom_K=_stack([x.observer.gains("momentum_gain") for x in sens]),
+        obs_m=_stack([c.vehicle.m * (1.0 + c.sensing.observer.mass_error) for c in cfgs]),
+        obs_J=_stack([j * (1.0 + c.sensing.observer.inertia_error)
+                      for j, c in zip(J, cfgs, strict=True)]),
     )
 
 
-def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimState:
+def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
+                P: SimParams) -> SimState:
     n = len(cfgs)
     x = np.zeros((n, NXS))
     for i, (c, s) in enumerate(zip(cfgs, scenarios, strict=True)):
         x[i, :12] = initial_state(c, s)
+    ftp = np.zeros((n, FTP_WIDTH))
+    ftp[:, FTP_LAST_CONTACT] = -np.inf
     return SimState(
         x=x, u=np.zeros((n, 4)), comps=np.zeros((n, 5, 4)), eta_star=np.zeros((n, 3)),
         u_o=np.zeros((n, 4)), w_ref=np.zeros(n), k=np.zeros(n, np.int64),
         status=np.zeros(n, np.int64),
+        rng=np.stack([seed_streams(c.seed) for c in cfgs]).reshape(n, N_STREAMS),
+        q_meas=np.zeros((n, 6)), qd_meas=np.zeros((n, 6)),
+        ft_bias=_stack([c.sensing.ft_sensor.offset for c in cfgs]),
+        ft_meas=np.zeros((n, 6)), ftp=ftp,
+        ft_z=np.zeros((n, P.ft_sos.shape[1], 2, 6)),
+        obs_wq=np.zeros((n, 6)), obs_w=np.zeros((n, 6)), mom_w=np.zeros((n, 6)),
     )
 
 
@@ -169,7 +256,7 @@ def simulate_batch(
     be reported; chunking does not change the result (the loop state carries over exactly).
     """
     P = build_params(cfgs, scenarios)
-    S = build_state(cfgs, scenarios)
+    S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
     k_total = max(steps)
     log = np.full((len(cfgs), k_total, LOG_WIDTH), np.nan)

@@ -1,0 +1,204 @@
+"""Causal, step-by-step F/T processing (paper Sec. 3.2-3.3, Fig. 5).
+
+Per sample (at the sensor rate):
+
+1. **hold**: a sample that is not finite or that saturated is replaced by the last good one
+   (and counted); nothing non-finite goes further;
+2. **low-pass**: Butterworth of configurable order and cut-off, as second-order sections in
+   transposed direct form II, unit DC gain, started at steady state on the first sample;
+3. **bias removal** (sensor frame): during the first ``bias_initial_window_s`` the bias is the
+   running mean of the filtered signal (tare); afterwards an exponential average with time
+   constant ``bias_time_constant_s`` learns it while the robot is in free flight and freezes
+   it in contact (contact from the signal with thresholds and a hold time, or from a flag);
+4. **frames**: ``F_S -> F_Sb`` (70), to the CoM (72, corrected) for the controller and to the
+   tool tip (71) in the world frame for display.
+
+Each stage's output is kept (raw after hold, filtered, filtered and unbiased, CoM, tip).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from aphi.config.models import FtPipelineConfig, ToolConfig
+from aphi.model.frames import rotation_zyx
+from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
+
+__all__ = ["FTP_WIDTH", "FtPipeline", "FtPipelineOutput", "butterworth_sos", "ft_pipeline_step"]
+
+(FTP_HOLD, FTP_BIAS, FTP_SUM, FTP_RAW, FTP_FILT, FTP_UNB, FTP_COM, FTP_TIP) = (
+    0, 6, 12, 18, 24, 30, 36, 42)
+FTP_T, FTP_N, FTP_LAST_CONTACT, FTP_CONTACT, FTP_BAD, FTP_INIT = 48, 49, 50, 51, 52, 53
+FTP_WS = 54
+FTP_WIDTH = 60
+"""Layout of the per-vehicle pipeline state vector."""
+
+
+def butterworth_sos(order: int, cutoff_hz: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Second-order sections ``(S, 6)`` and their unit-step initial state ``(S, 2)``.
+
+    ``order = 0`` gives one pass-through section."""
+    if order == 0:
+        return np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]]), np.zeros((1, 2))
+    from scipy.signal import butter, sosfilt_zi
+
+    if not 0.0 < cutoff_hz < 0.5 * rate_hz:
+        raise ValueError(f"lowpass_cutoff_hz ({cutoff_hz}) must be in (0, {0.5 * rate_hz}) Hz "
+                         f"at a sensor rate of {rate_hz} Hz")
+    sos = butter(order, cutoff_hz, btype="low", fs=rate_hz, output="sos")
+    return np.ascontiguousarray(sos), np.ascontiguousarray(sosfilt_zi(sos))
+
+
+@njit(cache=True)
+def ft_pipeline_step(
+    raw: np.ndarray,
+    saturated: bool,
+    contact_flag: bool,
+    R: np.ndarray,
+    R_SB: np.ndarray,
+    d_s: np.ndarray,
+    d_l: np.ndarray,
+    sos: np.ndarray,
+    zi: np.ndarray,
+    z: np.ndarray,
+    st: np.ndarray,
+    dt: float,
+    bias_tau: float,
+    t_initial: float,
+    contact_force: float,
+    contact_torque: float,
+    contact_hold: float,
+    use_flag: bool,
+) -> None:
+    """Process one sample; results in ``st`` (layout ``FTP_*``), filter state in ``z (S, 2, 6)``.
+
+    ``R`` is the attitude the controller believes (for the CoM and tip transforms)."""
+    good = not saturated
+    for i in range(6):
+        if not math.isfinite(raw[i]):
+            good = False
+    if good:
+        for i in range(6):
+            st[FTP_HOLD + i] = raw[i]
+    else:
+        st[FTP_BAD] += 1.0
+    # low-pass (transposed direct form II second-order sections)
+    if st[FTP_INIT] == 0.0:
+        for s in range(sos.shape[0]):
+            for c in range(6):
+                z[s, 0, c] = zi[s, 0] * st[FTP_HOLD + c]
+                z[s, 1, c] = zi[s, 1] * st[FTP_HOLD + c]
+        st[FTP_INIT] = 1.0
+    for c in range(6):
+        x = st[FTP_HOLD + c]
+        st[FTP_RAW + c] = x
+        for s in range(sos.shape[0]):
+            y = sos[s, 0] * x + z[s, 0, c]
+            z[s, 0, c] = sos[s, 1] * x - sos[s, 4] * y + z[s, 1, c]
+            z[s, 1, c] = sos[s, 2] * x - sos[s, 5] * y
+            x = y
+        st[FTP_FILT + c] = x
+    # bias: tare during the initial window, then learn in free flight only
+    t = st[FTP_T]
+    if t < t_initial:
+        st[FTP_N] += 1.0
+        for c in range(6):
+            st[FTP_SUM + c] += st[FTP_FILT + c]
+            st[FTP_BIAS + c] = st[FTP_SUM + c] / st[FTP_N]
+        st[FTP_CONTACT] = 0.0
+    else:
+        if use_flag:
+            touching = contact_flag
+        else:
+            f2 = 0.0
+            t2 = 0.0
+            for c in range(3):
+                f2 += (st[FTP_FILT + c] - st[FTP_BIAS + c]) ** 2
+                t2 += (st[FTP_FILT + 3 + c] - st[FTP_BIAS + 3 + c]) ** 2
+            touching = f2 > contact_force * contact_force or t2 > contact_torque * contact_torque
+        if touching:
+            st[FTP_LAST_CONTACT] = t
+        # the hold also covers the filter's transient after the contact ends
+        contact = t - st[FTP_LAST_CONTACT] <= contact_hold
+        st[FTP_CONTACT] = 1.0 if contact else 0.0
+        if not contact:
+            a = dt / (bias_tau + dt)
+            for c in range(6):
+                st[FTP_BIAS + c] += a * (st[FTP_FILT + c] - st[FTP_BIAS + c])
+    for c in range(6):
+        st[FTP_UNB + c] = st[FTP_FILT + c] - st[FTP_BIAS + c]
+    # frames (70), (72), (71)
+    ws = st[FTP_WS: FTP_WS + 6]
+    sensor_to_body_aligned(R_SB, st[FTP_UNB: FTP_UNB + 6], ws)
+    sensor_to_com(R, d_s, ws, st[FTP_COM: FTP_COM + 6])
+    sensor_to_tip(R, d_l, ws, st[FTP_TIP: FTP_TIP + 6])
+    st[FTP_T] = t + dt
+
+
+def new_pipeline_state() -> np.ndarray:
+    st = np.zeros(FTP_WIDTH)
+    st[FTP_LAST_CONTACT] = -np.inf
+    return st
+
+
+@dataclass(frozen=True)
+class FtPipelineOutput:
+    raw: np.ndarray
+    """After the hold of bad samples, sensor frame ``F_S`` (N, N m)."""
+    filtered: np.ndarray
+    unbiased: np.ndarray
+    com: np.ndarray
+    """``w_ext`` for the controller: ``[f world, tau body]`` at the CoM."""
+    tip: np.ndarray
+    """Tip wrench ``[f, tau]`` in the world frame."""
+    bias: np.ndarray
+    contact: bool
+    bad_samples: int
+
+
+class FtPipeline:
+    """Step-by-step F/T processing (the kernel of the compiled loop).
+
+    >>> p = FtPipeline(cfg.sensing.ft_pipeline, cfg.vehicle.tool, rate_hz=1000.0)  # doctest: +SKIP
+    >>> out = p.update(w_meas, eta)        # -> FtPipelineOutput                    # doctest: +SKIP
+    """
+
+    def __init__(self, cfg: FtPipelineConfig, tool: ToolConfig, rate_hz: float) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        self.cfg = cfg
+        self.dt = 1.0 / rate_hz
+        self.sos, self.zi = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
+        self.z = np.zeros((self.sos.shape[0], 2, 6))
+        self.state = new_pipeline_state()
+        self._R_SB = np.ascontiguousarray(tool.R_sensor_to_body, dtype=float)
+        self._d_s = np.asarray(tool.d_s_body_m, dtype=float)
+        self._d_l = tool.d_l_body_m
+
+    def update(self, w_meas: np.ndarray, eta: np.ndarray, saturated: bool = False,
+               contact: bool | None = None) -> FtPipelineOutput:
+        """Process one reading ``w_meas`` (sensor frame) at attitude ``eta``."""
+        raw = np.asarray(w_meas, dtype=float).reshape(-1)
+        if raw.shape != (6,):
+            raise ValueError(f"w_meas must have 6 entries, got shape {np.shape(w_meas)}")
+        R = np.empty((3, 3))
+        rotation_zyx(np.asarray(eta, dtype=float), R)
+        use_flag = self.cfg.contact_detection == "flag"
+        if use_flag and contact is None:
+            raise ValueError("contact_detection = 'flag' needs the contact flag")
+        c = self.cfg
+        ft_pipeline_step(raw, bool(saturated), bool(contact), R, self._R_SB, self._d_s,
+                         self._d_l, self.sos, self.zi, self.z, self.state, self.dt,
+                         c.bias_time_constant_s, c.bias_initial_window_s, c.contact_force_N,
+                         c.contact_torque_Nm, c.contact_hold_s, use_flag)
+        st = self.state
+        return FtPipelineOutput(
+            raw=st[FTP_RAW:FTP_RAW + 6].copy(), filtered=st[FTP_FILT:FTP_FILT + 6].copy(),
+            unbiased=st[FTP_UNB:FTP_UNB + 6].copy(), com=st[FTP_COM:FTP_COM + 6].copy(),
+            tip=st[FTP_TIP:FTP_TIP + 6].copy(), bias=st[FTP_BIAS:FTP_BIAS + 6].copy(),
+            contact=bool(st[FTP_CONTACT]), bad_samples=int(st[FTP_BAD]),
+        )

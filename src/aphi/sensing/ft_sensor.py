@@ -1,0 +1,140 @@
+"""Model of the onboard 6D F/T sensor (paper Sec. 3.2, 4.2).
+
+The sensor sits between the body and the rigid tool. It reports, in its frame ``F_S`` and about
+its origin ``P_S``, the wrench the tool exerts on the robot:
+
+    w_S = [R^T f_t + f_m,  d_l x R^T f_t + R^T tau_t + r_c x f_m]      (body-aligned, eq. 71)
+    f_m = m_t R^T (g e3 - a_c),   a_c = p_dd + R (w_dot x r + w x (w x r)),  r = d_s + r_c
+
+(``m_t`` the tool mass, ``r_c`` its centre of mass from ``P_S``; the paper neglects the tool
+mass, the default). Then ``w_meas = blkdiag(R_S^B^T) w_S + b + n`` with a bias ``b`` that
+starts at the configured offset and drifts as a random walk, white noise ``n``, and
+saturation at the measurement range (flagged).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from aphi.config.models import FtSensorConfig, ToolConfig
+from aphi.model.frames import rotation_zyx
+from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
+from aphi.sensing.noise import STREAM_FT, gaussian, seed_streams
+
+__all__ = ["FtSensor", "ft_sensor_measure"]
+
+
+@njit(cache=True)
+def ft_sensor_measure(
+    R: np.ndarray,
+    w_tip: np.ndarray,
+    p_dd: np.ndarray,
+    omega: np.ndarray,
+    omega_dot: np.ndarray,
+    g: float,
+    R_SB: np.ndarray,
+    d_s: np.ndarray,
+    d_l: np.ndarray,
+    tool_mass: float,
+    r_c: np.ndarray,
+    noise_std: np.ndarray,
+    drift_std: np.ndarray,
+    sat_range: np.ndarray,
+    dt: float,
+    bias: np.ndarray,
+    rng: np.ndarray,
+    out: np.ndarray,
+    tmp: np.ndarray,
+) -> bool:
+    """One sample ``out`` (6, sensor frame) of the sensor; returns True if it saturated.
+
+    ``w_tip``: wrench applied at the tool tip (world frame). ``r_c``: tool CoM from ``P_S``,
+    body-aligned. ``bias`` (6) is the drifting offset, advanced by ``dt`` (s) in place.
+    ``tmp``: scratch >= 6."""
+    tip_to_sensor(R, d_l, w_tip, tmp)
+    if tool_mass > 0.0:
+        r0, r1, r2 = d_s[0] + r_c[0], d_s[1] + r_c[1], d_s[2] + r_c[2]
+        wr0 = omega[1] * r2 - omega[2] * r1
+        wr1 = omega[2] * r0 - omega[0] * r2
+        wr2 = omega[0] * r1 - omega[1] * r0
+        ab0 = omega_dot[1] * r2 - omega_dot[2] * r1 + omega[1] * wr2 - omega[2] * wr1
+        ab1 = omega_dot[2] * r0 - omega_dot[0] * r2 + omega[2] * wr0 - omega[0] * wr2
+        ab2 = omega_dot[0] * r1 - omega_dot[1] * r0 + omega[0] * wr1 - omega[1] * wr0
+        fw0 = -tool_mass * (p_dd[0] + R[0, 0] * ab0 + R[0, 1] * ab1 + R[0, 2] * ab2)
+        fw1 = -tool_mass * (p_dd[1] + R[1, 0] * ab0 + R[1, 1] * ab1 + R[1, 2] * ab2)
+        fw2 = tool_mass * (g - p_dd[2] - (R[2, 0] * ab0 + R[2, 1] * ab1 + R[2, 2] * ab2))
+        fb0 = R[0, 0] * fw0 + R[1, 0] * fw1 + R[2, 0] * fw2
+        fb1 = R[0, 1] * fw0 + R[1, 1] * fw1 + R[2, 1] * fw2
+        fb2 = R[0, 2] * fw0 + R[1, 2] * fw1 + R[2, 2] * fw2
+        tmp[0] += fb0
+        tmp[1] += fb1
+        tmp[2] += fb2
+        tmp[3] += r_c[1] * fb2 - r_c[2] * fb1
+        tmp[4] += r_c[2] * fb0 - r_c[0] * fb2
+        tmp[5] += r_c[0] * fb1 - r_c[1] * fb0
+    body_aligned_to_sensor(R_SB, tmp, out)
+    sq = math.sqrt(dt)
+    saturated = False
+    for i in range(6):
+        if drift_std[i] > 0.0:
+            bias[i] += drift_std[i] * sq * gaussian(rng, STREAM_FT)
+        v = out[i] + bias[i]
+        if noise_std[i] > 0.0:
+            v += noise_std[i] * gaussian(rng, STREAM_FT)
+        if v > sat_range[i]:
+            v = sat_range[i]
+            saturated = True
+        elif v < -sat_range[i]:
+            v = -sat_range[i]
+            saturated = True
+        out[i] = v
+    return saturated
+
+
+class FtSensor:
+    """Step-by-step F/T sensor (the same kernel as in the compiled loop).
+
+    >>> s = FtSensor(cfg.sensing.ft_sensor, cfg.vehicle.tool, g=9.81, seed=0)  # doctest: +SKIP
+    >>> w_meas, saturated = s.measure(eta, w_tip_world)                        # doctest: +SKIP
+    """
+
+    def __init__(self, cfg: FtSensorConfig, tool: ToolConfig, g: float = 9.81,
+                 seed: int = 0) -> None:
+        self.cfg = cfg
+        self.tool = tool
+        self.g = float(g)
+        self.dt = 1.0 / cfg.rate_hz
+        self.bias = np.array(cfg.offset, dtype=float)
+        self.rng = seed_streams(seed)
+        self._R_SB = np.ascontiguousarray(tool.R_sensor_to_body, dtype=float)
+        self._r_c = self._R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float)
+
+    def measure(
+        self,
+        eta: np.ndarray,
+        w_tip_world: np.ndarray,
+        p_dd_world: np.ndarray | None = None,
+        omega_body: np.ndarray | None = None,
+        omega_dot_body: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, bool]:
+        """One reading in ``F_S`` (N, N m) and the saturation flag."""
+        R = np.empty((3, 3))
+        rotation_zyx(np.asarray(eta, dtype=float), R)
+        z3 = np.zeros(3)
+        out = np.empty(6)
+        sat = ft_sensor_measure(
+            R, np.asarray(w_tip_world, dtype=float),
+            z3 if p_dd_world is None else np.asarray(p_dd_world, dtype=float),
+            z3 if omega_body is None else np.asarray(omega_body, dtype=float),
+            z3 if omega_dot_body is None else np.asarray(omega_dot_body, dtype=float),
+            self.g, self._R_SB, np.asarray(self.tool.d_s_body_m, dtype=float),
+            self.tool.d_l_body_m, self.cfg.tool_mass_kg, self._r_c,
+            np.asarray(self.cfg.noise_std, dtype=float),
+            np.asarray(self.cfg.drift_std_per_sqrt_s, dtype=float),
+            np.asarray(self.cfg.range, dtype=float), self.dt, self.bias, self.rng, out,
+            np.empty(6),
+        )
+        return out, bool(sat)

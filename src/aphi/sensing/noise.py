@@ -1,0 +1,78 @@
+"""Seedable noise for the compiled loop: a counter-based splitmix64 stream per vehicle and
+per signal group, so a run's noise does not depend on the batch it runs in, nor on which
+other components draw numbers.
+
+Streams (rows of the ``(n, N_STREAMS)`` uint64 state): ``STREAM_STATE`` (state noise, eq. 34),
+``STREAM_WRENCH`` (wrench-measurement noise, eq. 51), ``STREAM_FT`` (F/T white noise and drift).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "N_STREAMS",
+    "STREAM_FT",
+    "STREAM_STATE",
+    "STREAM_WRENCH",
+    "add_noise",
+    "gaussian",
+    "seed_streams",
+    "uniform01",
+]
+
+STREAM_STATE, STREAM_WRENCH, STREAM_FT = 0, 1, 2
+N_STREAMS = 3
+GAUSSIAN, UNIFORM = 0, 1
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True)
+def _mix(z: np.uint64) -> np.uint64:
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def uniform01(state: np.ndarray, j: int) -> float:
+    """Next uniform number in [0, 1) of stream ``state[j]`` (advances it)."""
+    state[j] += _GOLDEN
+    z = _mix(state[j])
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def gaussian(state: np.ndarray, j: int) -> float:
+    """Standard normal number (Box-Muller) from stream ``state[j]``."""
+    u1 = uniform01(state, j)
+    u2 = uniform01(state, j)
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(cache=True)
+def add_noise(state: np.ndarray, j: int, kind: int, level: np.ndarray, x: np.ndarray) -> None:
+    """``x += noise`` per entry: Gaussian with std ``level`` or uniform in ``[-level, level]``.
+    Entries with a zero level draw nothing (the stream is not advanced for them)."""
+    for i in range(x.shape[0]):
+        if level[i] == 0.0:
+            continue
+        if kind == GAUSSIAN:
+            x[i] += level[i] * gaussian(state, j)
+        else:
+            x[i] += level[i] * (2.0 * uniform01(state, j) - 1.0)
+
+
+def seed_streams(seed: int) -> np.ndarray:
+    """Independent stream states for one vehicle from a user seed."""
+    out = np.empty(N_STREAMS, dtype=np.uint64)
+    for j in range(N_STREAMS):
+        z = (int(seed) * 0x9E3779B97F4A7C15 + (j + 1) * 0xD1B54A32D192ED03) % (1 << 64)
+        out[j] = np.uint64(z)
+    return out
