@@ -7,7 +7,9 @@ Measures, after a warm-up that compiles (or loads) the kernels:
 * the Python API ``IdaPbc.input`` calls per second (validation included),
 * the hover-push case (one vehicle, 10 s, 1 kHz control, 2 kHz RK4 physics): simulated
   seconds per wall-clock second and physics steps per second,
-* the same scenario batched over many vehicles: vehicle-steps (physics) per second.
+* the same scenario batched over many vehicles: vehicle-steps (physics) per second,
+* the cost per step of the F/T sensor model + pipeline and of each observer (compiled),
+* hover-push with the F/T sensor in the loop and both observers running (``sensing="all"``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,29 @@ from numba import njit
 from aphi import IdaPbc, load_config
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.experiments.hover_push import case_configs, scenario
+from aphi.sensing.ft_pipeline import FTP_WIDTH, butterworth_sos, ft_pipeline_step
+from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
 from aphi.sim import simulate, simulate_batch
+
+
+@njit(cache=True)
+def _pipeline_loop(n, raw, R, R_SB, d_s, d_l, sos, zi, z, st):
+    for k in range(n):
+        raw[0] = 1e-3 * (k % 7)
+        ft_pipeline_step(raw, False, False, R, R_SB, d_s, d_l, sos, zi, z, st, 1e-3, 0.5, 0.5,
+                         0.5, 0.05, 0.3, False)
+    return st[30]
+
+
+@njit(cache=True)
+def _observer_loop(n, which, q0, qd0, q1, qd1, u, m, g, J, c, wq, w, tmp):
+    for k in range(n):
+        q1[3] = 1e-6 * (k % 5)
+        if which == 0:
+            lyapunov_observer_update(q0, qd0, q1, qd1, u, 1e-3, m, g, J, c, wq, w, tmp)
+        else:
+            momentum_observer_update(q0, qd0, q1, qd1, u, 1e-3, m, g, J, c, w, tmp)
+    return w[0]
 
 
 @njit(cache=True)
@@ -86,6 +110,29 @@ def main() -> None:
         t_b = _best(lambda cfgs=cfgs, scs=scs: simulate_batch(cfgs, scs, chunk_s=100.0), 3)
         rows.append((f"hover-push, {nv} vehicles batched: vehicle-steps/s",
                      f"{nv * phys_steps / t_b:,.0f}"))
+    R = np.eye(3)
+    tool = cfg.vehicle.tool
+    sos, zi = butterworth_sos(2, 25.0, 1000.0)
+    pargs = (np.zeros(6), R, np.asarray(tool.R_sensor_to_body), np.asarray(tool.d_s_body_m),
+             tool.d_l_body_m, sos, zi, np.zeros((sos.shape[0], 2, 6)), np.zeros(FTP_WIDTH))
+    _pipeline_loop(10, *pargs)
+    t_p = _best(lambda: _pipeline_loop(n, *pargs))
+    rows.append(("F/T pipeline step (filter, bias, frames): ns", f"{1e9 * t_p / n:,.0f}"))
+    for which, name in ((0, "Lyapunov observer"), (1, "momentum observer")):
+        oargs = (which, q.copy(), q_dot, q.copy(), q_dot, u_o, cfg.vehicle.m, cfg.vehicle.g,
+                 np.asarray(cfg.vehicle.M_qr), np.full(6, 10.0), np.zeros(6), np.zeros(6),
+                 np.empty((20, 6)))
+        _observer_loop(10, *oargs)
+        t_o = _best(lambda oargs=oargs: _observer_loop(n // 4, *oargs))
+        rows.append((f"{name} update: ns", f"{1e9 * t_o / (n // 4):,.0f}"))
+    sc_all = scenario(c)
+    sc_all.sensing = "all"
+    c_ft = c.model_copy(deep=True)
+    c_ft.sensing.wrench_source = "ft_sensor"
+    simulate(c_ft, sc_all)
+    t_all = _best(lambda: simulate(c_ft, sc_all, chunk_s=100.0))
+    rows.append(("hover-push, F/T in the loop + both observers: simulated s / wall s",
+                 f"{dur / t_all:,.0f}"))
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     width = max(len(r[0]) for r in rows)

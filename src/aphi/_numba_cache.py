@@ -2,8 +2,8 @@
 
 numba's ``cache=True`` keys a function's cache on its own file only: a kernel that calls a
 kernel of another module keeps its compiled copy of the old callee when only the callee's
-file changes. At import we hash every source file of the package and, when the hash differs
-from the one stored beside the caches, drop all of the package's cached kernels.
+file changes. At import we hash every source file of the package that defines kernels and, when the hash
+differs from the one stored beside the caches, drop all of the package's cached kernels.
 """
 
 from __future__ import annotations
@@ -17,10 +17,15 @@ _STAMP = "aphi-kernels.sha256"
 
 
 def _sources_digest() -> str:
+    """Hash of the modules that define compiled kernels (and of what they import at compile
+    time: module-level constants live in those same modules)."""
     h = hashlib.sha256()
     for path in sorted(_ROOT.rglob("*.py")):
+        text = path.read_bytes()
+        if b"@njit" not in text:
+            continue
         h.update(str(path.relative_to(_ROOT)).encode())
-        h.update(path.read_bytes())
+        h.update(text)
     return h.hexdigest()
 
 

@@ -361,8 +361,11 @@ class FtPipelineConfig(StrictModel):
     bias_time_constant_s: PositiveFloat = 0.5
     bias_initial_window_s: NonNegFloat = 0.5
     contact_detection: Literal["signal", "flag"] = "signal"
-    contact_force_N: PositiveFloat = 0.5
-    contact_torque_Nm: PositiveFloat = 0.05
+    contact_force_N: PositiveFloat = 0.3
+    """About 20 x the filtered force noise of the default sensor."""
+    contact_torque_Nm: PositiveFloat = 0.02
+    """About 20 x the filtered torque noise; a pure torque below it is taken as free flight
+    and learned into the bias."""
     contact_hold_s: NonNegFloat = 0.3
 
 

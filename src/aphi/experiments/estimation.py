@@ -187,6 +187,33 @@ def _figure(cfg: AphiConfig, log: SimLog, out_dir: Path, filename: str) -> str:
     return filename
 
 
+def closed_loop_by_source(cfg: AphiConfig) -> dict[str, Any]:
+    """The hover-push flight (small N) with each wrench source feeding the controller, under
+    the state noise and model error of the ``biased`` variant: what the source does to the
+    interaction (identified inertia, settling, position error, wrench error)."""
+    from aphi.experiments.hover_push import case_configs, case_metrics
+    from aphi.experiments.hover_push import scenario as hover_push_scenario
+
+    out: dict[str, Any] = {}
+    for source in ("true", "ft_sensor", "observer", "momentum_observer"):
+        c = experiment_config(cfg, "biased")
+        c.sensing.wrench_source = source
+        c = case_configs(c)["small"]
+        log = simulate(c, hover_push_scenario(c))
+        m = case_metrics(c, log)
+        err = log["w_ctrl"] - log["w_ext"]
+        out[source] = {
+            "identified_N": m["identified_N"],
+            "identified_N_relative_error": m["identified_N_relative_error"],
+            "settling_time_s": m["settling_time_s"],
+            "peak_pitch_rad": m["peak_pitch_rad"],
+            "max_position_error_m": m["max_position_error_m"],
+            "wrench_error_rms_force_N": float(np.sqrt(np.mean(np.sum(err[:, :3] ** 2, 1)))),
+            "wrench_error_rms_torque_Nm": float(np.sqrt(np.mean(np.sum(err[:, 3:] ** 2, 1)))),
+        }
+    return out
+
+
 @register("estimation", "Wrench sensing: F/T sensor versus observers", "Sec. 3.3, Fig. 5")
 def run_estimation(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     metrics: dict[str, Any] = {}
@@ -205,6 +232,8 @@ def run_estimation(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
         logs[variant] = simulate(c, sc, progress=flight_progress)
         logs[variant].to_parquet(out_dir / f"log_{variant}.parquet")
         metrics[variant] = estimation_metrics(c, logs[variant])
+    progress("closed loop per source", 0.9)
+    metrics["closed_loop"] = closed_loop_by_source(cfg)
     progress("figure", 0.95)
     figures = [_figure(cfgs[v], logs[v], out_dir, f"wrench_estimation_{v}.png")
                for v in VARIANTS]
