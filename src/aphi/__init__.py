@@ -11,16 +11,21 @@ ensure_fresh_kernel_cache()
 from aphi.config import AphiConfig, ConfigError, load_config  # noqa: E402
 from aphi.control import IdaPbc, IdaPbcComponents, PositionTracker  # noqa: E402
 from aphi.model import SingularAttitudeError  # noqa: E402
+from aphi.sensing import FtPipeline, FtSensor, MomentumObserver, WrenchObserver  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AphiConfig",
     "ConfigError",
+    "FtPipeline",
+    "FtSensor",
     "IdaPbc",
     "IdaPbcComponents",
+    "MomentumObserver",
     "PositionTracker",
     "SingularAttitudeError",
+    "WrenchObserver",
     "__version__",
     "load_config",
 ]

@@ -2,8 +2,9 @@
 
 numba's ``cache=True`` keys a function's cache on its own file only: a kernel that calls a
 kernel of another module keeps its compiled copy of the old callee when only the callee's
-file changes. At import we hash every source file of the package that defines kernels and, when the hash
-differs from the one stored beside the caches, drop all of the package's cached kernels.
+file changes. At import we hash every source file of the package that defines kernels and,
+when the hash differs from the one stored beside the caches, drop all of the package's
+cached kernels.
 """
 
 from __future__ import annotations
