@@ -505,9 +505,111 @@ class EstimationConfig(StrictModel):
         return self
 
 
+class ContactConfig(StrictModel):
+    """Tool-tip contact law (:mod:`aphi.sim.contact`): Hunt-Crossley normal force and
+    regularized Coulomb friction. The default stiffness makes a 5 N press 0.1 mm deep."""
+
+    stiffness_N_per_m: PositiveFloat = 5.0e4
+    hunt_crossley_s_per_m: NonNegFloat = 10.0
+    """``lambda`` of ``f_n = k delta (1 + lambda delta_dot)``: restitution about
+    ``1 - (2/3) lambda v`` at impact speed ``v``."""
+    friction_mu: NonNegFloat = 0.3
+    stiction_velocity_mps: PositiveFloat = 0.005
+    """``v_eps`` of the regularized stick/slip law."""
+
+
+class SurfaceConfig(StrictModel):
+    """A ceiling ``z = z_c(x)`` (NED, above the robot), the same for every ``y``.
+
+    Built from a flat ceiling at ``z_m`` from ``x_start_m`` over ``length_m`` with a dent (the
+    surface recedes upward by ``dent_depth_m`` over ``dent_width_m``, edges rounded over
+    ``dent_edge_m``) and then a smooth (raised-cosine) bulge that comes down by
+    ``bulge_height_m`` over ``bulge_width_m``; or, if ``table`` is given, from its points
+    ``[x_m, z_m]`` (strictly increasing ``x``, linear in between)."""
+
+    z_m: FiniteFloat = -2.0
+    x_start_m: FiniteFloat = -0.5
+    length_m: PositiveFloat = 1.73
+    dent_center_m: FiniteFloat = 0.1
+    dent_width_m: NonNegFloat = 0.25
+    dent_depth_m: NonNegFloat = 0.02
+    dent_edge_m: PositiveFloat = 0.02
+    bulge_center_m: FiniteFloat = 0.7
+    bulge_width_m: NonNegFloat = 0.4
+    bulge_height_m: NonNegFloat = 0.03
+    resolution_m: PositiveFloat = 0.002
+    table: list[list[FiniteFloat]] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> SurfaceConfig:
+        if self.table is not None:
+            tab = np.asarray(self.table, dtype=float)
+            if tab.ndim != 2 or tab.shape[1] != 2 or tab.shape[0] < 2:
+                raise ValueError("table needs at least 2 rows of [x_m, z_m]")
+            if np.any(np.diff(tab[:, 0]) <= 0.0):
+                raise ValueError("table: x must be strictly increasing (the ceiling must be a "
+                                 "function of the horizontal position)")
+        else:
+            end = self.x_start_m + self.length_m
+            for name, c, w in (("dent", self.dent_center_m, self.dent_width_m),
+                               ("bulge", self.bulge_center_m, self.bulge_width_m)):
+                if w > 0 and (c - w / 2 < self.x_start_m or c + w / 2 > end):
+                    raise ValueError(f"the {name} must lie on the ceiling "
+                                     f"[{self.x_start_m}, {end}] m")
+            if self.dent_width_m > 0 and 2 * self.dent_edge_m > self.dent_width_m:
+                raise ValueError("dent_edge_m must be at most half of dent_width_m")
+        return self
+
+    def profile(self) -> np.ndarray:
+        """The profile table ``(n, 2)``: ``[x (m), z_c (m)]``."""
+        if self.table is not None:
+            return np.asarray(self.table, dtype=float)
+        x = np.arange(self.x_start_m, self.x_start_m + self.length_m + 1e-12,
+                      self.resolution_m)
+        z = np.full_like(x, self.z_m)
+        if self.dent_width_m > 0 and self.dent_depth_m > 0:
+            a = np.abs(x - self.dent_center_m)
+            half, e = self.dent_width_m / 2, self.dent_edge_m
+            w = np.clip((half - a) / e, 0.0, 1.0)          # 0 outside, 1 inside, ramp on edges
+            z -= self.dent_depth_m * 0.5 * (1 - np.cos(np.pi * w))
+        if self.bulge_width_m > 0 and self.bulge_height_m > 0:
+            u = (x - self.bulge_center_m) / (self.bulge_width_m / 2)
+            inside = np.abs(u) < 1
+            z[inside] += self.bulge_height_m * 0.5 * (1 + np.cos(np.pi * u[inside]))
+        return np.column_stack([x, z])
+
+
+class CeilingConfig(StrictModel):
+    """Experiment ``ceiling`` (paper Sec. 4.5, Fig. 8)."""
+
+    surface: SurfaceConfig = Field(default_factory=SurfaceConfig)
+    N_small: Matrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
+    N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
+    press_force_N: PositiveFloat = 4.0
+    """Upward force the tracker adds to its thrust (a force term in ``u_o``)."""
+    slide_speed_mps: PositiveFloat = 0.12
+    approach_below_m: PositiveFloat = 0.15
+    """The approach starts with the tool tip this far below the ceiling."""
+    approach_s: PositiveFloat = 2.0
+    settle_s: NonNegFloat = 1.5
+    margin_m: NonNegFloat = 0.08
+    """Sliding stops this far (tool tip) from each end of the ceiling."""
+    physics_hz: PositiveFloat = 4000.0
+    """Physics rate of this experiment (the contact needs a finer step than free flight)."""
+    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
+    scan_press_force_N: list[PositiveFloat] = Field(default_factory=lambda: [2.0, 4.0, 8.0])
+    scan_speed_mps: list[PositiveFloat] = Field(default_factory=lambda: [0.06, 0.12, 0.24])
+
+    @field_validator("N_small", "N_big")
+    @classmethod
+    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return require_spd(getattr(info, "field_name", "N"), v)
+
+
 class ExperimentsConfig(StrictModel):
     hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
     estimation: EstimationConfig = Field(default_factory=EstimationConfig)
+    ceiling: CeilingConfig = Field(default_factory=CeilingConfig)
 
 
 class AphiConfig(StrictModel):
@@ -518,6 +620,9 @@ class AphiConfig(StrictModel):
     tracker: TrackerConfig = Field(default_factory=TrackerConfig)
     rates: RatesConfig = Field(default_factory=RatesConfig)
     sensing: SensingConfig = Field(default_factory=SensingConfig)
+    contact: ContactConfig = Field(default_factory=ContactConfig)
+    physics: Literal["builtin", "mujoco"] = "builtin"
+    """Physics engine of the contact experiments: the built-in RK4 model or MuJoCo."""
     experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
     seed: Annotated[int, Field(ge=0)] = 0
     """Seed of every random stream of a run (noise, sensor drift)."""

@@ -7,14 +7,15 @@ not ``m_d``). With the desired acceleration (NED)
 
 the tracker commands
 
-    u_o,t = m (g - a_d,z) / (c_phi c_theta)                                 (73, corrected)
+    u_o,t = (m (g - a_d,z) + f_press) / (c_phi c_theta)                     (73, corrected)
     [s_theta, s_phi]_c = -(m / u_o,t) W(phi, psi)^-1 [a_d,x, a_d,y]         (74)-(75)
     W = [[c_phi c_psi, s_psi], [c_phi s_psi, -c_psi]]
     s_c = (2 s_max / pi) atan(pi s / (2 s_max)),  s_max = sin(r_l)           (slope-1 soft sat.)
     theta* = asin(s_theta,c),  phi* = asin(s_phi,c),  psi* = given           (76, corrected)
 
-and ``u_o = [u_o,t, 0, 0, 0]``. The printed (73) uses ``m_d`` with another sign convention and
-equals the above at ``m_d = m``; the printed saturation has slope ``1/pi`` at the origin and
+and ``u_o = [u_o,t, 0, 0, 0]``; ``f_press`` (0 in free flight) is an upward force the robot
+exerts on a ceiling (the contact experiments' force term in ``u_o``). The printed (73) uses
+``m_d`` with another sign convention and equals the above at ``m_d = m``; the printed saturation has slope ``1/pi`` at the origin and
 (76) uses ``atan`` where ``asin`` inverts the sine that (75) commands.
 
 Guard (not in the paper): the thrust used to invert (74) is floored at ``0.05 m g`` so a
@@ -55,10 +56,14 @@ def position_tracker(
     K_d_pos: np.ndarray,
     s_max: float,
     psi_star: float,
+    f_press: float,
     eta_star: np.ndarray,
     u_o: np.ndarray,
 ) -> bool:
-    """Write ``eta*`` (3,) and ``u_o`` (4,); return False if the attitude makes (73) singular."""
+    """Write ``eta*`` (3,) and ``u_o`` (4,); return False if the attitude makes (73) singular.
+
+    ``f_press`` (N) is an upward force to exert on the environment (e.g. pressing a tool
+    against a ceiling): it is added to the vertical thrust demand, ``m (g - a_d,z) + f_press``."""
     a0 = a_ff[0] + K_d_pos[0] * (v_d[0] - v[0]) + K_p_pos[0] * (p_d[0] - p[0])
     a1 = a_ff[1] + K_d_pos[1] * (v_d[1] - v[1]) + K_p_pos[1] * (p_d[1] - p[1])
     a2 = a_ff[2] + K_d_pos[2] * (v_d[2] - v[2]) + K_p_pos[2] * (p_d[2] - p[2])
@@ -68,7 +73,7 @@ def position_tracker(
     cc = cf * ct
     if cc < 1e-3 or not math.isfinite(cc):
         return False
-    ut = m * (g - a2) / cc
+    ut = (m * (g - a2) + f_press) / cc
     ut_inv = max(ut, 0.05 * m * g)
     # W^-1 with det W = -c_phi
     det = -cf
@@ -104,6 +109,7 @@ class PositionTracker:
         p_d: np.ndarray,
         v_d: np.ndarray | None = None,
         a_ff: np.ndarray | None = None,
+        f_press: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(eta_star (3,), u_o (4,))`` for the state ``q, q_dot`` and the reference."""
         q = as_vector("q", q, 6)
@@ -115,7 +121,7 @@ class PositionTracker:
         u_o = np.empty(4)
         ok = position_tracker(
             q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, self.m, self.g, self.K_p_pos,
-            self.K_d_pos, self.s_max, self.psi_star, eta_star, u_o,
+            self.K_d_pos, self.s_max, self.psi_star, float(f_press), eta_star, u_o,
         )
         if not ok:
             raise ValueError("tracker: c_phi c_theta is (nearly) zero; eq. (73) is singular")

@@ -15,12 +15,38 @@ from numba import njit
 
 from aphi.control.idapbc import port_power
 from aphi.model.frames import rotation_zyx
-from aphi.model.plant import plant_derivative
+from aphi.model.plant import add_point_wrench, plant_derivative
 from aphi.model.port_hamiltonian import desired_dissipation_power
+from aphi.sim.contact import tip_contact_force
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.params import NXS, SimParams
 
 __all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
+
+
+@njit(cache=True)
+def _add_contact(P: SimParams, i: int, x: np.ndarray, R: np.ndarray, w: np.ndarray,
+                 tmp: np.ndarray) -> None:
+    """Tool-tip contact: add its wrench to ``w`` (CoM) and ``tmp[6]`` (tip); ``tmp[9]`` gets
+    ``[fx, fy, fz (world), f_n, delta]``."""
+    r = P.r_tip[i]
+    p_tip = tmp[8, 0:3]
+    v_tip = tmp[8, 3:6]
+    w0 = x[10] * r[2] - x[11] * r[1]          # omega x r (body)
+    w1 = x[11] * r[0] - x[9] * r[2]
+    w2 = x[9] * r[1] - x[10] * r[0]
+    for j in range(3):
+        p_tip[j] = x[j] + R[j, 0] * r[0] + R[j, 1] * r[1] + R[j, 2] * r[2]
+        v_tip[j] = x[3 + j] + R[j, 0] * w0 + R[j, 1] * w1 + R[j, 2] * w2
+    f = tmp[9, 0:3]
+    c = P.contact[i]
+    fn, delta = tip_contact_force(p_tip, v_tip, P.profile[i], P.n_profile[i], c[0], c[1], c[2],
+                                  c[3], f)
+    tmp[9, 3] = fn
+    tmp[9, 4] = delta
+    add_point_wrench(f[0], f[1], f[2], 0.0, 0.0, 0.0, r, R, w)
+    for j in range(3):
+        tmp[6, j] += f[j]
 
 
 @njit(cache=True)
@@ -30,10 +56,13 @@ def closed_loop_derivative(
 ) -> None:
     """``out = d/dt [x, E_in, E_diss, E_abs]``; ``w`` receives the true CoM wrench at ``t``.
 
-    ``R`` (3, 3) and ``tmp`` (>= (8, 6)) are caller-owned scratch (nothing is allocated).
-    On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]``."""
+    ``R`` (3, 3) and ``tmp`` (>= (10, 6)) are caller-owned scratch (nothing is allocated).
+    On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]`` and,
+    with contact, ``tmp[9]`` the contact ``[fx, fy, fz, f_n, delta]``."""
     rotation_zyx(x[6:9], R)
     scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w, tmp[6])
+    if P.contact_enabled[i] != 0:
+        _add_contact(P, i, x, R, w, tmp)
     plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
     q_dot = tmp[5]
     b = tmp[7, :3]
@@ -47,7 +76,7 @@ def closed_loop_derivative(
     out[14] = abs(p_in)
 
 
-WORK_ROWS = 14
+WORK_ROWS = 16
 """Rows of the (WORK_ROWS, NXS) scratch of :func:`rk4_step`."""
 
 
@@ -61,7 +90,7 @@ def rk4_step(
     ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch)
     and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
-    tmp = work[6:14, :6]
+    tmp = work[6:16, :6]
     closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k1[j]

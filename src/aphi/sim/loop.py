@@ -64,13 +64,16 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("q_meas", 6), ("q_dot_meas", 6), ("w_tip", 6),
     ("ft_raw", 6), ("ft_filtered", 6), ("ft_unbiased", 6), ("ft_com", 6), ("ft_tip", 6),
     ("ft_contact", 1), ("ft_bad_samples", 1), ("w_observer", 6), ("w_momentum", 6),
+    ("f_contact", 3), ("f_normal", 1), ("penetration", 1), ("f_press", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
 ``w_tip`` (true tip wrench, world frame, at the tip), ``ft_raw/filtered/unbiased`` (sensor
 frame ``F_S``, about ``P_S``), ``ft_com`` (pipeline output for the controller, CoM) and
 ``ft_tip`` (pipeline's tip wrench, world); J, W. ``q_meas``, ``q_dot_meas``: the (noisy)
-state the controller and the observers saw."""
+state the controller and the observers saw. ``f_contact`` (world), ``f_normal`` (N) and
+``penetration`` (m, > 0 in contact) of the tool-tip contact; ``f_press``: the tracker's
+pressing force."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -85,7 +88,7 @@ def _offsets() -> tuple[int, ...]:
 (C_T, C_P, C_V, C_ETA, C_ETAD, C_OMEGA, C_U, C_UES, C_UDI, C_UW, C_UO, C_UI, C_ETAS, C_PD,
  C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
  C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
- C_WOBS, C_WMOM, LOG_WIDTH) = _offsets()
+ C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -100,10 +103,10 @@ def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np
     """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
     deriv = work[0]
     wt = work[5, :6]
-    tmp = work[6:14, :6]
+    tmp = work[6:16, :6]
     # true wrench at the tip (and, for a tool with mass, the accelerations)
     closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], wt, deriv, R, tmp)
-    w_tip = work[13, :6]
+    w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]
     sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], P.g[i], P.R_SB[i],
@@ -187,10 +190,10 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         S.q_meas[i, :] = qm
         S.qd_meas[i, :] = qdm
         # 4. reference and tracker
-        reference_at(t, ref, p_d, v_d)
+        f_press = reference_at(t, ref, p_d, v_d)
         if not position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
                                 P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
-                                eta_star, u_o):
+                                f_press, eta_star, u_o):
             S.status[i] = STATUS_SINGULAR
             break
         # 5. the wrench the controller uses
@@ -219,7 +222,10 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         # 7. log
         if k < log.shape[1]:
             row = log[i, k]
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, work[6:14, :6])
+            ltmp = work[6:16, :6]
+            ltmp[9, :] = 0.0
+            ltmp[9, 4] = -np.inf
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp)
             row[C_T] = t
             for j in range(3):
                 row[C_P + j] = x[j]
@@ -250,6 +256,11 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
                 row[C_FTTIP + j] = S.ftp[i, FTP_TIP + j]
                 row[C_WOBS + j] = S.obs_w[i, j]
                 row[C_WMOM + j] = S.mom_w[i, j]
+            for j in range(3):
+                row[C_FCONTACT + j] = ltmp[9, j]
+            row[C_FNORMAL] = ltmp[9, 3]
+            row[C_PEN] = ltmp[9, 4]
+            row[C_FPRESS] = f_press
             row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
             row[C_FTBAD] = S.ftp[i, FTP_BAD]
             row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],

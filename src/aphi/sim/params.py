@@ -54,7 +54,7 @@ class SimParams(NamedTuple):
     dt_control: np.ndarray  # (n,) s
     n_sub: np.ndarray       # (n,) int64 physics substeps per control period
     # scheduled inputs (padded per vehicle)
-    reference: np.ndarray   # (n, R, 4) waypoints [t, x, y, z]
+    reference: np.ndarray   # (n, R, 5) waypoints [t, x, y, z, press force N]
     n_reference: np.ndarray  # (n,) int64
     schedule: np.ndarray    # (n, S, SCHEDULE_WIDTH)
     wrench_table: np.ndarray  # (n, W, 7)
@@ -85,6 +85,12 @@ class SimParams(NamedTuple):
     mom_K: np.ndarray          # (n, 6)
     obs_m: np.ndarray          # (n,)
     obs_J: np.ndarray          # (n, 3, 3)
+    # tool-tip contact with a ceiling profile
+    contact_enabled: np.ndarray  # (n,) int64
+    contact: np.ndarray        # (n, 4) [k, lambda, mu, v_eps]
+    profile: np.ndarray        # (n, P, 2) [x, z_c]
+    n_profile: np.ndarray      # (n,) int64
+    r_tip: np.ndarray          # (n, 3) tool tip from the CoM, body frame
 
 
 class SimState(NamedTuple):

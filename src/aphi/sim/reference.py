@@ -1,6 +1,8 @@
-"""Position references for the tracker: piecewise-linear waypoints ``(n, 4)`` of
-``[t_s, x, y, z]`` (world NED, m). Before the first and after the last waypoint the reference
-holds; in between the velocity is the segment slope and the feed-forward acceleration is 0."""
+"""Position references for the tracker: piecewise-linear waypoints ``(n, 5)`` of
+``[t_s, x, y, z, f_press]`` (world NED, m; ``f_press`` an upward force in N that the tracker
+adds to its thrust, for pressing against a ceiling). Before the first and after the last
+waypoint the reference holds; in between the velocity is the segment slope and the
+feed-forward acceleration is 0."""
 
 from __future__ import annotations
 
@@ -11,16 +13,17 @@ __all__ = ["hover_reference", "reference_at"]
 
 
 @njit(cache=True)
-def reference_at(t: float, table: np.ndarray, p_d: np.ndarray, v_d: np.ndarray) -> None:
-    """Write the reference position ``p_d`` and velocity ``v_d`` at time ``t``."""
+def reference_at(t: float, table: np.ndarray, p_d: np.ndarray, v_d: np.ndarray) -> float:
+    """Write the reference position ``p_d`` and velocity ``v_d`` at time ``t``; return the
+    pressing force (N)."""
     n = table.shape[0]
     v_d[:] = 0.0
     if t <= table[0, 0] or n == 1:
         p_d[:] = table[0, 1:4]
-        return
+        return table[0, 4]
     if t >= table[n - 1, 0]:
         p_d[:] = table[n - 1, 1:4]
-        return
+        return table[n - 1, 4]
     j = 0
     while table[j + 1, 0] < t:
         j += 1
@@ -29,8 +32,9 @@ def reference_at(t: float, table: np.ndarray, p_d: np.ndarray, v_d: np.ndarray) 
     for i in range(3):
         p_d[i] = (1.0 - a) * table[j, 1 + i] + a * table[j + 1, 1 + i]
         v_d[i] = (table[j + 1, 1 + i] - table[j, 1 + i]) / dt
+    return (1.0 - a) * table[j, 4] + a * table[j + 1, 4]
 
 
 def hover_reference(position_world_m: np.ndarray) -> np.ndarray:
     """A constant reference at ``position_world_m``."""
-    return np.array([[0.0, *np.asarray(position_world_m, dtype=float)]])
+    return np.array([[0.0, *np.asarray(position_world_m, dtype=float), 0.0]])

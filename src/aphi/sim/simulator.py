@@ -53,11 +53,14 @@ class Scenario:
     """What a run does: a reference, scheduled wrenches, a duration and an initial state."""
 
     reference: np.ndarray
-    """Waypoints ``(n, 4)``: ``[t_s, x, y, z]`` world NED (m)."""
+    """Waypoints ``(n, 4)``: ``[t_s, x, y, z]`` world NED (m), or ``(n, 5)`` with a pressing
+    force (N, upward) as the last column."""
     duration_s: float
     wrenches: Sequence[WrenchProfileConfig] = field(default_factory=list)
     x0: np.ndarray | None = None
     """Initial plant state (12,); default: at rest at the first waypoint, level, yaw psi*."""
+    ceiling: np.ndarray | None = None
+    """Ceiling profile ``(n, 2)`` ``[x, z_c]`` for tool-tip contact (None: no contact)."""
     sensing: Literal["auto", "all"] = "auto"
     """``auto``: run only what the configured wrench source needs; ``all``: also run the F/T
     sensor and both observers (to compare them), whatever feeds the controller."""
@@ -73,8 +76,11 @@ class Scenario:
 
     def __post_init__(self) -> None:
         ref = np.asarray(self.reference, dtype=float)
-        if ref.ndim != 2 or ref.shape[1] != 4 or ref.shape[0] < 1:
-            raise ValueError("Scenario.reference must have shape (n, 4): [t_s, x, y, z]")
+        if ref.ndim != 2 or ref.shape[1] not in (4, 5) or ref.shape[0] < 1:
+            raise ValueError("Scenario.reference must have shape (n, 4) [t_s, x, y, z] or "
+                             "(n, 5) [t_s, x, y, z, f_press_N]")
+        if ref.shape[1] == 4:
+            ref = np.column_stack([ref, np.zeros(len(ref))])
         if not np.all(np.isfinite(ref)):
             raise ValueError("Scenario.reference contains a non-finite number")
         if np.any(np.diff(ref[:, 0]) <= 0):
@@ -82,6 +88,14 @@ class Scenario:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"Scenario.duration_s must be > 0, got {self.duration_s}")
         self.reference = ref
+        if self.ceiling is not None:
+            c = np.asarray(self.ceiling, dtype=float)
+            if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 2 or not np.all(np.isfinite(c)):
+                raise ValueError("Scenario.ceiling must be a finite (n >= 2, 2) table [x, z_c]")
+            if np.any(np.diff(c[:, 0]) <= 0):
+                raise ValueError("Scenario.ceiling: x must be strictly increasing (the ceiling "
+                                 "must be a function of the horizontal position)")
+            self.ceiling = c
         if self.x0 is not None:
             x0 = np.asarray(self.x0, dtype=float)
             if x0.shape != (12,) or not np.all(np.isfinite(x0)):
@@ -175,7 +189,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         trk_psi=_stack([c.tracker.psi_star_rad for c in cfgs]),
         dt_control=_stack([1.0 / c.rates.control_hz for c in cfgs]),
         n_sub=_stack([c.rates.substeps for c in cfgs], np.int64),
-        reference=_pad([s.reference for s in scenarios], 4),
+        reference=_pad([s.reference for s in scenarios], 5),
         n_reference=_stack([s.reference.shape[0] for s in scenarios], np.int64),
         schedule=_pad(list(sched), SCHEDULE_WIDTH),
         wrench_table=_pad(list(tabs), 7),
@@ -215,6 +229,14 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         obs_m=_stack([c.vehicle.m * (1.0 + c.sensing.observer.mass_error) for c in cfgs]),
         obs_J=_stack([j * (1.0 + c.sensing.observer.inertia_error)
                       for j, c in zip(J, cfgs, strict=True)]),
+        contact_enabled=_stack([s.ceiling is not None for s in scenarios], np.int64),
+        contact=_stack([[c.contact.stiffness_N_per_m, c.contact.hunt_crossley_s_per_m,
+                         c.contact.friction_mu, c.contact.stiction_velocity_mps] for c in cfgs]),
+        profile=_pad([np.zeros((2, 2)) if s.ceiling is None else s.ceiling for s in scenarios],
+                     2),
+        n_profile=_stack([0 if s.ceiling is None else len(s.ceiling) for s in scenarios],
+                         np.int64),
+        r_tip=_stack([c.vehicle.tool.tip_body_m for c in cfgs]),
     )
 
 

@@ -1,0 +1,77 @@
+"""Tool-tip contact with a ceiling given by a height profile (paper Sec. 4.5).
+
+The ceiling is the surface ``z = z_c(x)`` (NED: it lies above the robot, the free region is
+``z > z_c``), the same for every ``y``, given by a table of points ``(x_k, z_k)`` with strictly
+increasing ``x`` and linear interpolation in between (outside the table there is no ceiling).
+Detection is exact for that profile: the tip at ``p`` touches when ``p_z < z_c(p_x)``.
+
+Contact law at the tool tip (world frame):
+
+* normal ``n = (-z_c', 0, 1) / sqrt(1 + z_c'^2)`` (into the free region), penetration
+  ``delta = (z_c(p_x) - p_z) / sqrt(1 + z_c'^2)`` and its rate ``delta_dot = -v . n``;
+* normal force, Hunt-Crossley with exponent 1, never pulling:
+  ``f_n = max(0, k delta (1 + lambda delta_dot))``: continuous at touch-down, its damping part
+  ``k lambda delta delta_dot^2 >= 0`` only dissipates and the clamp only removes force while the
+  tip separates, so the contact never creates energy;
+* friction, Coulomb with a regularized stick/slip law:
+  ``f_t = -mu f_n v_t / sqrt(|v_t|^2 + v_eps^2)`` (``v_t`` the tangential tip velocity): exact
+  Coulomb for ``|v_t| >> v_eps``, a steep viscous law below it in place of true stiction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["ceiling_height", "tip_contact_force"]
+
+
+@njit(cache=True)
+def ceiling_height(profile: np.ndarray, n: int, x: float) -> tuple[bool, float, float]:
+    """``(inside, z_c(x), z_c'(x))`` of the piecewise-linear profile ``profile[:n]`` (x, z)."""
+    if n < 2 or x < profile[0, 0] or x > profile[n - 1, 0]:
+        return False, 0.0, 0.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:                      # bisection: profiles may be dense tables
+        mid = (lo + hi) // 2
+        if profile[mid, 0] <= x:
+            lo = mid
+        else:
+            hi = mid
+    dx = profile[hi, 0] - profile[lo, 0]
+    slope = (profile[hi, 1] - profile[lo, 1]) / dx
+    return True, profile[lo, 1] + slope * (x - profile[lo, 0]), slope
+
+
+@njit(cache=True)
+def tip_contact_force(
+    p_tip: np.ndarray, v_tip: np.ndarray, profile: np.ndarray, n: int, k: float, lam: float,
+    mu: float, v_eps: float, out: np.ndarray,
+) -> tuple[float, float]:
+    """Contact force on the tip ``out`` (3, world, N); returns ``(f_n (N), delta (m))``,
+    ``delta <= 0`` meaning no contact (then ``out`` is zero)."""
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = 0.0
+    inside, zc, s = ceiling_height(profile, n, p_tip[0])
+    if not inside:
+        return 0.0, -math.inf
+    norm = math.sqrt(1.0 + s * s)
+    delta = (zc - p_tip[2]) / norm
+    if delta <= 0.0:
+        return 0.0, delta
+    n0, n2 = -s / norm, 1.0 / norm
+    vn = v_tip[0] * n0 + v_tip[2] * n2
+    fn = k * delta * (1.0 - lam * vn)
+    if fn <= 0.0:
+        return 0.0, delta
+    vt0 = v_tip[0] - vn * n0
+    vt1 = v_tip[1]
+    vt2 = v_tip[2] - vn * n2
+    scale = mu * fn / math.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2 + v_eps * v_eps)
+    out[0] = fn * n0 - scale * vt0
+    out[1] = -scale * vt1
+    out[2] = fn * n2 - scale * vt2
+    return fn, delta
