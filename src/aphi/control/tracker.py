@@ -15,8 +15,9 @@ the tracker commands
 
 and ``u_o = [u_o,t, 0, 0, 0]``; ``f_press`` (0 in free flight) is an upward force the robot
 exerts on a ceiling (the contact experiments' force term in ``u_o``). The printed (73) uses
-``m_d`` with another sign convention and equals the above at ``m_d = m``; the printed saturation has slope ``1/pi`` at the origin and
-(76) uses ``atan`` where ``asin`` inverts the sine that (75) commands.
+``m_d`` with another sign convention and equals the above at ``m_d = m``; the printed
+saturation has slope ``1/pi`` at the origin and (76) uses ``atan`` where ``asin`` inverts
+the sine that (75) commands.
 
 Guard (not in the paper): the thrust used to invert (74) is floored at ``0.05 m g`` so a
 commanded free fall cannot divide by zero; ``u_o,t`` itself is not floored.
