@@ -231,12 +231,17 @@ class TrackerConfig(StrictModel):
     """Position gains per world axis (1/s^2)."""
     K_d_pos: Vector3 = Field(default_factory=lambda: np.array([2.4, 2.4, 6.0]))
     """Velocity gains per world axis (1/s)."""
+    K_i_pos: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Integral gains per world axis (1/s^3). 0 is the paper's PD tracker; the contact
+    experiments use it in place of the pilot who corrected the drift by joystick."""
+    integral_limit_mps2: PositiveFloat = 3.0
+    """Anti-windup: bound on ``|K_i int(p_d - p) dt|`` per axis (m/s^2)."""
     tilt_limit_rad: Annotated[float, Field(gt=0.0, lt=math.pi / 2)] = 0.52326
     """``r_l`` of Sec. 4.3: the soft saturation bounds sin(phi*), sin(theta*) by sin(r_l)."""
     psi_star_rad: FiniteFloat = 0.0
     """Desired yaw (rad)."""
 
-    @field_validator("K_p_pos", "K_d_pos")
+    @field_validator("K_p_pos", "K_d_pos", "K_i_pos")
     @classmethod
     def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
         if np.any(v < 0.0):
@@ -513,7 +518,7 @@ class ContactConfig(StrictModel):
     hunt_crossley_s_per_m: NonNegFloat = 10.0
     """``lambda`` of ``f_n = k delta (1 + lambda delta_dot)``: restitution about
     ``1 - (2/3) lambda v`` at impact speed ``v``."""
-    friction_mu: NonNegFloat = 0.3
+    friction_mu: NonNegFloat = 0.2
     stiction_velocity_mps: PositiveFloat = 0.005
     """``v_eps`` of the regularized stick/slip law."""
 
@@ -531,12 +536,12 @@ class SurfaceConfig(StrictModel):
     x_start_m: FiniteFloat = -0.5
     length_m: PositiveFloat = 1.73
     dent_center_m: FiniteFloat = 0.1
-    dent_width_m: NonNegFloat = 0.25
-    dent_depth_m: NonNegFloat = 0.02
-    dent_edge_m: PositiveFloat = 0.02
-    bulge_center_m: FiniteFloat = 0.7
-    bulge_width_m: NonNegFloat = 0.4
-    bulge_height_m: NonNegFloat = 0.03
+    dent_width_m: NonNegFloat = 0.3
+    dent_depth_m: NonNegFloat = 0.015
+    dent_edge_m: PositiveFloat = 0.06
+    bulge_center_m: FiniteFloat = 0.75
+    bulge_width_m: NonNegFloat = 0.5
+    bulge_height_m: NonNegFloat = 0.025
     resolution_m: PositiveFloat = 0.002
     table: list[list[FiniteFloat]] | None = None
 
@@ -585,8 +590,15 @@ class CeilingConfig(StrictModel):
     surface: SurfaceConfig = Field(default_factory=SurfaceConfig)
     N_small: Matrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
     N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
-    press_force_N: PositiveFloat = 4.0
-    """Upward force the tracker adds to its thrust (a force term in ``u_o``)."""
+    press_force_N: PositiveFloat = 2.0
+    """Upward force the tracker adds to its thrust (a force term in ``u_o``). At the tool's
+    0.2 m lever arm it is also a 0.4 N m roll/pitch torque, which the attitude stiffness
+    ``K_p`` (2 N m/rad) turns into a tilt the tracker must undo."""
+    tracker_K_i_pos: Vector3 = Field(default_factory=lambda: np.array([2.0, 2.0, 0.0]))
+    """Integral action of the tracker in this experiment (x, y only: z is pressed), standing
+    in for the pilot: the contact torque at the tool's lever arm otherwise leaves a large
+    steady position error with the PD tracker."""
+    tracker_integral_limit_mps2: PositiveFloat = 5.0
     slide_speed_mps: PositiveFloat = 0.12
     approach_below_m: PositiveFloat = 0.15
     """The approach starts with the tool tip this far below the ceiling."""
@@ -597,8 +609,12 @@ class CeilingConfig(StrictModel):
     physics_hz: PositiveFloat = 4000.0
     """Physics rate of this experiment (the contact needs a finer step than free flight)."""
     wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
-    scan_press_force_N: list[PositiveFloat] = Field(default_factory=lambda: [2.0, 4.0, 8.0])
-    scan_speed_mps: list[PositiveFloat] = Field(default_factory=lambda: [0.06, 0.12, 0.24])
+    scan_press_force_N: list[PositiveFloat] = Field(default_factory=lambda: [1.0, 4.0])
+    scan_speed_mps: list[PositiveFloat] = Field(default_factory=lambda: [0.06, 0.24])
+    scan_stiffness_N_per_m: list[PositiveFloat] = Field(default_factory=lambda: [2.0e4, 2.0e5])
+    scan_cutoff_hz: list[PositiveFloat] = Field(default_factory=lambda: [10.0, 60.0])
+    scan_K_bar_R_factor: list[PositiveFloat] = Field(default_factory=lambda: [0.5, 2.0])
+    """One-at-a-time variations around the preset for the scan of conditions."""
 
     @field_validator("N_small", "N_big")
     @classmethod

@@ -6,7 +6,8 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
    constant attitude-estimate error,
 2. the F/T sensor sample and pipeline when due (sensor rate; also between control steps),
 3. the observers, from the last two measured states and the input held in between,
-4. reference ``p_d(t)`` -> position tracker (73)-(76) -> ``eta*``, ``u_o``,
+4. reference ``p_d(t)`` -> position tracker (73)-(76) (with optional integral action) ->
+   ``eta*``, ``u_o``,
 5. the wrench the controller uses, from the configured source: the true wrench (+ noise
    (51)), the F/T pipeline, the Lyapunov observer or the momentum observer,
 6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
@@ -191,6 +192,15 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         S.qd_meas[i, :] = qdm
         # 4. reference and tracker
         f_press = reference_at(t, ref, p_d, v_d)
+        # integral action (0 for the paper's PD tracker), conditional anti-windup
+        for j in range(3):
+            if P.trk_K_i[i, j] != 0.0:
+                a_i = P.trk_K_i[i, j] * S.trk_int[i, j]
+                e_j = p_d[j] - qm[j]
+                if abs(a_i) < P.trk_i_max[i] or a_i * e_j < 0.0:
+                    S.trk_int[i, j] += e_j * dt_c
+                a_i = P.trk_K_i[i, j] * S.trk_int[i, j]
+                a_ff[j] = min(max(a_i, -P.trk_i_max[i]), P.trk_i_max[i])
         if not position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
                                 P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
                                 f_press, eta_star, u_o):

@@ -48,6 +48,8 @@ class SimParams(NamedTuple):
     # tracker
     trk_K_p: np.ndarray    # (n, 3)
     trk_K_d: np.ndarray    # (n, 3)
+    trk_K_i: np.ndarray    # (n, 3)
+    trk_i_max: np.ndarray  # (n,) anti-windup bound (m/s^2)
     trk_s_max: np.ndarray  # (n,)
     trk_psi: np.ndarray    # (n,)
     # timing
@@ -102,6 +104,7 @@ class SimState(NamedTuple):
     w_ref: np.ndarray      # (n,) work done on H_d by set-point changes (J)
     k: np.ndarray          # (n,) int64 next control step
     status: np.ndarray     # (n,) int64 STATUS_*
+    trk_int: np.ndarray    # (n, 3) integral of the position error (m s)
     rng: np.ndarray        # (n, N_STREAMS) uint64 noise streams
     q_meas: np.ndarray     # (n, 6) state the controller saw at the last control step
     qd_meas: np.ndarray    # (n, 6)

@@ -1,0 +1,327 @@
+"""Experiment ``ceiling``: sliding a rigid tool along an uneven ceiling (paper Sec. 4.5, Fig. 8).
+
+Scenario (one per case, everything equal but ``N``): the vehicle starts with its tool tip
+``approach_below_m`` under the flat part of the ceiling, rises to the contact height while the
+pressing force ramps up, settles, slides along ``x`` at ``slide_speed_mps`` across the dent and
+the bulge (a scripted reference in place of the paper's joystick), then releases the pressing
+force and descends. The tracker has integral action on ``x, y`` (``tracker_K_i_pos``) as the
+pilot's stand-in: the contact torque at the tool's lever arm would otherwise leave a steady
+position error of tens of centimetres with the paper's PD tracker.
+
+Pressing: a **force term in u_o** (the tracker adds ``press_force_N`` to its vertical thrust
+demand), with the tracker's ``z`` set point at the contact height of the flat ceiling; while in
+contact the ``z`` loop then acts as a soft spring (``m K_p,z`` = 13 N/m) around that height, so
+the normal force is ``press_force_N`` on the flat part and changes by only ``m K_p,z`` times
+the dent depth or bulge height along the profile.
+
+Metrics per case, over the sliding phase: ``contact_loss_fraction`` (time without contact
+after the first touch over the sliding time), ``n_contact_losses`` (contact -> no contact
+transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``z_std_m``, ``roll_std_rad``,
+``pitch_std_rad``; plus the F/T sensor's view of the normal force.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aphi.config.models import AphiConfig
+from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.sim.log import SimLog
+from aphi.sim.simulator import Scenario, simulate_batch
+
+__all__ = ["case_configs", "ceiling_metrics", "ceiling_scenario", "phases", "run_ceiling"]
+
+
+def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
+    """The two cases of Fig. 8 with this experiment's physics rate and wrench source."""
+    e = cfg.experiments.ceiling
+    out = {}
+    for name, N in (("small", e.N_small), ("big", e.N_big)):
+        c = cfg.model_copy(deep=True)
+        c.idapbc.N = np.array(N)
+        c.rates.physics_hz = e.physics_hz
+        c.sensing.wrench_source = e.wrench_source
+        c.tracker.K_i_pos = np.array(e.tracker_K_i_pos)
+        c.tracker.integral_limit_mps2 = e.tracker_integral_limit_mps2
+        out[name] = c
+    return out
+
+
+def phases(cfg: AphiConfig) -> dict[str, float]:
+    """Times (s) of the scenario: approach end, slide start, slide end, run end."""
+    e = cfg.experiments.ceiling
+    x0, x1 = _slide_x(cfg)
+    t1 = e.approach_s
+    t2 = t1 + e.settle_s
+    t3 = t2 + (x1 - x0) / e.slide_speed_mps
+    return {"approach_end": t1, "slide_start": t2, "slide_end": t3, "end": t3 + e.settle_s}
+
+
+def _slide_x(cfg: AphiConfig) -> tuple[float, float]:
+    """Tool-tip x at the start and the end of the slide."""
+    e = cfg.experiments.ceiling
+    prof = e.surface.profile()
+    x0, x1 = prof[0, 0] + e.margin_m, prof[-1, 0] - e.margin_m
+    if x1 <= x0:
+        raise ValueError("experiments.ceiling.margin_m leaves no ceiling to slide along")
+    return x0, x1
+
+
+def ceiling_scenario(cfg: AphiConfig) -> Scenario:
+    """Approach, press, slide and settle, with the reference for the CoM (tool tip offset)."""
+    e = cfg.experiments.ceiling
+    prof = e.surface.profile()
+    r = cfg.vehicle.tool.tip_body_m
+    x0, x1 = _slide_x(cfg)
+    z_contact = float(np.interp(x0, prof[:, 0], prof[:, 1])) - r[2]     # CoM z at touch
+    ph = phases(cfg)
+    cx0, cx1 = x0 - r[0], x1 - r[0]
+    y = -r[1]
+    ref = np.array([
+        [0.0, cx0, y, z_contact + e.approach_below_m, 0.0],
+        [ph["approach_end"], cx0, y, z_contact, e.press_force_N],
+        [ph["slide_start"], cx0, y, z_contact, e.press_force_N],
+        [ph["slide_end"], cx1, y, z_contact, e.press_force_N],
+        [ph["end"], cx1, y, z_contact + e.approach_below_m, 0.0],     # release and descend
+    ])
+    tip_x = ref[:, 1] + r[0]
+    if tip_x.min() < prof[0, 0] or tip_x.max() > prof[-1, 0]:
+        raise ValueError("the reference drives the tool tip outside the ceiling profile "
+                         f"([{prof[0, 0]:.3f}, {prof[-1, 0]:.3f}] m)")
+    return Scenario(reference=ref, duration_s=ph["end"], ceiling=prof)
+
+
+def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    ph = phases(cfg)
+    t = log.t
+    contact = log["penetration"] > 0.0
+    touched = np.nonzero(contact)[0]
+    first = float(t[touched[0]]) if touched.size else float("inf")
+    win = (t >= max(ph["slide_start"], first)) & (t <= ph["slide_end"])
+    c = contact[win]
+    losses = int(np.sum(c[:-1] & ~c[1:])) if c.size > 1 else 0
+    fn = log["f_normal"][win]
+    ft_fz = log["ft_tip"][win, 2]
+    eta = log["eta"][win]
+    _, x1 = _slide_x(cfg)
+    tip_x = log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0]
+    return {
+        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= x1 - 0.03),
+        "N": np.asarray(cfg.idapbc.N).tolist(),
+        "first_touch_s": first,
+        "contact_loss_fraction": float(1.0 - c.mean()) if c.size else 1.0,
+        "n_contact_losses": losses,
+        "normal_force_mean_N": float(fn.mean()),
+        "normal_force_std_N": float(fn.std()),
+        "ft_normal_force_mean_N": float(ft_fz.mean()),
+        "ft_normal_force_std_N": float(ft_fz.std()),
+        "z_std_m": float(log["p"][win, 2].std()),
+        "roll_std_rad": float(eta[:, 0].std()),
+        "pitch_std_rad": float(eta[:, 1].std()),
+        "max_penetration_m": float(log["penetration"][win].max()),
+    }
+
+
+def _run_cases(cfgs: list[AphiConfig]) -> list[SimLog]:
+    return simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs])
+
+
+def _variations(cfg: AphiConfig) -> list[tuple[str, float | str, list[str]]]:
+    e = cfg.experiments.ceiling
+    out: list[tuple[str, float | str, list[str]]] = [("preset", "", [])]
+    out += [("press_force_N", f, [f"experiments.ceiling.press_force_N={f}"])
+            for f in e.scan_press_force_N]
+    out += [("slide_speed_mps", v, [f"experiments.ceiling.slide_speed_mps={v}"])
+            for v in e.scan_speed_mps]
+    out += [("contact_stiffness_N_per_m", k, [f"contact.stiffness_N_per_m={k}"])
+            for k in e.scan_stiffness_N_per_m]
+    out += [("ft_cutoff_hz", fc, [f"sensing.ft_pipeline.lowpass_cutoff_hz={fc}"])
+            for fc in e.scan_cutoff_hz]
+    kb = np.asarray(cfg.idapbc.K_bar_R)
+    for f in e.scan_K_bar_R_factor:
+        kk = kb.copy()
+        kk[:2, :2] *= f
+        out.append(("K_bar_R_factor", f, [f"idapbc.K_bar_R={kk.tolist()}"]))
+    out.append(("wrench_source", "true", ["experiments.ceiling.wrench_source='true'"]))
+    return out
+
+
+def condition_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """Both cases under one-at-a-time variations of the pressing force, sliding speed, contact
+    stiffness, F/T filter cut-off, rotational damping and wrench source: where does the
+    paper's finding hold, and where not?"""
+    from aphi.config.loader import apply_overrides, config_from_dict
+
+    base = cfg.model_dump(mode="json")
+    cfgs, keys = [], []
+    for param, value, overrides in _variations(cfg):
+        import copy
+
+        varied = config_from_dict(apply_overrides(copy.deepcopy(base), overrides))
+        for name, c in case_configs(varied).items():
+            cfgs.append(c)
+            keys.append((param, value, name))
+    logs = simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs], raise_on_failure=False)
+    rows: dict[tuple[str, Any], dict[str, Any]] = {}
+    for (param, value, name), c, log in zip(keys, cfgs, logs, strict=True):
+        row = rows.setdefault((param, value), {"varied": param, "value": value})
+        if log.status != "ok":
+            row[f"{name}_contact_loss_fraction"] = None
+            row[f"{name}_error"] = log.status
+            continue
+        m = ceiling_metrics(c, log)
+        for k in ("slide_completed", "contact_loss_fraction", "n_contact_losses",
+                  "normal_force_std_N"):
+            row[f"{name}_{k}"] = m[k]
+    out = []
+    for row in rows.values():
+        s, b = row.get("small_contact_loss_fraction"), row.get("big_contact_loss_fraction")
+        row["big_keeps_contact_better"] = bool(
+            s is not None and b is not None and b <= s
+            and row["small_slide_completed"] and row["big_slide_completed"]
+            and row["big_normal_force_std_N"] < row["small_normal_force_std_N"])
+        out.append(row)
+    return out
+
+
+def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path, tag: str = ""
+             ) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    e = cfg.experiments.ceiling
+    s = e.surface
+    colors = {"small": "#d4a017", "big": "#7b2d8b"}
+    ph = phases(cfg)
+    r = cfg.vehicle.tool.tip_body_m
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    for name, log in logs.items():
+        n = float(getattr(e, f"N_{name}")[0, 0])
+        lab = f"{name} (N_xx = {n:g})"
+        axes[0, 0].plot(log.t, log["f_normal"], color=colors[name], lw=1.0, label=lab)
+        axes[1, 0].plot(log.t, log["p"][:, 2], color=colors[name], lw=1.0, label=lab)
+        axes[0, 1].plot(log.t, log["eta"][:, 0], color=colors[name], lw=1.0, label=lab)
+        axes[1, 1].plot(log.t, log["eta"][:, 1], color=colors[name], lw=1.0, label=lab)
+    log0 = next(iter(logs.values()))
+    tip_x = log0["p_d"][:, 0] + r[0]
+    for feature, c, w in (("dent", s.dent_center_m, s.dent_width_m),
+                          ("bulge", s.bulge_center_m, s.bulge_width_m)):
+        if w <= 0:
+            continue
+        ts = np.interp([c - w / 2, c + w / 2], tip_x[log0.t >= ph["slide_start"]],
+                       log0.t[log0.t >= ph["slide_start"]])
+        for ax in axes.ravel():
+            ax.axvspan(ts[0], ts[1], color="0.92" if feature == "dent" else "#e8f0fb", zorder=0)
+        axes[0, 0].text(ts.mean(), 0.0, feature, ha="center", va="bottom", fontsize=8)
+    for ax, lab in zip(axes.ravel(), ("normal contact force (N)", "roll (rad)", "z_q (m, NED)",
+                                      "pitch (rad)"), strict=True):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        for tt in (ph["slide_start"], ph["slide_end"]):
+            ax.axvline(tt, color="k", ls="--", lw=0.7)
+    axes[1, 0].invert_yaxis()
+    axes[0, 0].legend(fontsize=8)
+    axes[1, 0].set_xlabel("time (s)")
+    axes[1, 1].set_xlabel("time (s)")
+    fig.suptitle("Sliding on an uneven ceiling: small vs big desired inertia N "
+                 f"({cfg.physics} physics)")
+    fig.tight_layout()
+    f1 = f"ceiling{tag}.png"
+    fig.savefig(out_dir / f1, dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(12, 3.6))
+    prof = s.profile()
+    ax.fill_between(prof[:, 0], prof[:, 1], prof[:, 1].min() - 0.05, color="0.8",
+                    label="ceiling")
+    ax.plot(prof[:, 0], prof[:, 1], color="k", lw=1.0)
+    for name, log in logs.items():
+        R = _rotations(log["eta"])
+        tip = log["p"] + np.einsum("kij,j->ki", R, r)
+        ax.plot(tip[:, 0], tip[:, 2], color=colors[name], lw=1.0, label=f"tool tip ({name})")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m, NED: up is negative)")
+    ax.invert_yaxis()
+    ax.set_ylim(prof[:, 1].max() + 0.06, prof[:, 1].min() - 0.04)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("Side view: tool-tip path against the ceiling profile")
+    fig.tight_layout()
+    f2 = f"ceiling_side_view{tag}.png"
+    fig.savefig(out_dir / f2, dpi=110)
+    plt.close(fig)
+    return [f1, f2]
+
+
+def _rotations(eta: np.ndarray) -> np.ndarray:
+    from aphi.model.frames import rotation_zyx
+
+    out = np.empty((len(eta), 3, 3))
+    for k in range(len(eta)):
+        rotation_zyx(np.ascontiguousarray(eta[k]), out[k])
+    return out
+
+
+def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:
+    """Both cases with the configured physics backend."""
+    cases = case_configs(cfg)
+    if cfg.physics == "mujoco":
+        from aphi.sim.mujoco_backend import simulate_mujoco
+
+        return {name: simulate_mujoco(c, ceiling_scenario(c)) for name, c in cases.items()}
+    logs = _run_cases(list(cases.values()))
+    return dict(zip(cases, logs, strict=True))
+
+
+@register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8")
+def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
+    progress(f"both cases ({cfg.physics})", 0.05)
+    logs = run_cases(cfg)
+    metrics: dict[str, Any] = {}
+    for name, log in logs.items():
+        c = case_configs(cfg)[name]
+        metrics[name] = ceiling_metrics(c, log)
+        log.to_parquet(out_dir / f"log_{name}.parquet")
+    metrics["physics"] = cfg.physics
+    if cfg.physics == "builtin":
+        progress("condition scan", 0.4)
+        metrics["condition_scan"] = condition_scan(cfg)
+    progress("figures", 0.9)
+    figures = _figures(cfg, logs, out_dir)
+    progress("done", 1.0)
+    s, b = metrics["small"], metrics["big"]
+    holds = (s["slide_completed"] and b["slide_completed"]
+             and b["contact_loss_fraction"] <= s["contact_loss_fraction"]
+             and b["normal_force_std_N"] < s["normal_force_std_N"])
+    claims = [Claim(
+        "A bigger desired inertia N keeps contact better while sliding (fewer losses, steadier "
+        "contact force)",
+        "Sec. 4.5, Fig. 8: 'the system with a bigger desired inertia preserves its contact with "
+        "the ceiling much better'",
+        f"contact lost {100 * s['contact_loss_fraction']:.1f} % of the slide "
+        f"({s['n_contact_losses']} losses) with small N vs "
+        f"{100 * b['contact_loss_fraction']:.1f} % "
+        f"({b['n_contact_losses']}) with big N; normal force std {s['normal_force_std_N']:.2f}"
+        f" vs {b['normal_force_std_N']:.2f} N ({cfg.physics} physics)", holds)]
+    osc_holds = (b["z_std_m"] <= s["z_std_m"] and b["roll_std_rad"] <= s["roll_std_rad"]
+                 and b["pitch_std_rad"] <= s["pitch_std_rad"])
+    claims.append(Claim(
+        "A bigger N gives fewer oscillations in z, roll and pitch",
+        "Sec. 4.5: 'a smaller desired inertia ... causes more oscillations for the system along "
+        "the z_W axis and also around its rotational axes'",
+        f"std over the slide, small vs big: z {1000 * s['z_std_m']:.1f} vs "
+        f"{1000 * b['z_std_m']:.1f} mm, roll {s['roll_std_rad']:.4f} vs {b['roll_std_rad']:.4f}"
+        f" rad, pitch {s['pitch_std_rad']:.4f} vs {b['pitch_std_rad']:.4f} rad", osc_holds))
+    scan = metrics.get("condition_scan")
+    if scan:
+        n_hold = sum(r["big_keeps_contact_better"] for r in scan)
+        claims[0].measured += f"; holds in {n_hold}/{len(scan)} conditions of the scan"
+    summary = (f"contact loss small {100 * s['contact_loss_fraction']:.1f} % vs big "
+               f"{100 * b['contact_loss_fraction']:.1f} %; force std "
+               f"{s['normal_force_std_N']:.2f} vs {b['normal_force_std_N']:.2f} N")
+    return ExperimentResult("ceiling", metrics=metrics, claims=claims, figures=figures,
+                            logs=[f"log_{n}.parquet" for n in logs], summary=summary)
