@@ -609,6 +609,9 @@ class CeilingConfig(StrictModel):
     physics_hz: PositiveFloat = 4000.0
     """Physics rate of this experiment (the contact needs a finer step than free flight)."""
     wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
+    cross_check: bool = True
+    """With the built-in physics, also run both cases in MuJoCo (when it is installed) and
+    report the two backends side by side."""
     scan_press_force_N: list[PositiveFloat] = Field(default_factory=lambda: [1.0, 4.0])
     scan_speed_mps: list[PositiveFloat] = Field(default_factory=lambda: [0.06, 0.24])
     scan_stiffness_N_per_m: list[PositiveFloat] = Field(default_factory=lambda: [2.0e4, 2.0e5])

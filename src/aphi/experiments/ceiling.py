@@ -102,7 +102,7 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     first = float(t[touched[0]]) if touched.size else float("inf")
     win = (t >= max(ph["slide_start"], first)) & (t <= ph["slide_end"])
     c = contact[win]
-    losses = int(np.sum(c[:-1] & ~c[1:])) if c.size > 1 else 0
+    losses = _count_losses(c, max(1, round(0.005 * cfg.rates.control_hz)))
     fn = log["f_normal"][win]
     ft_fz = log["ft_tip"][win, 2]
     eta = log["eta"][win]
@@ -123,6 +123,23 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "pitch_std_rad": float(eta[:, 1].std()),
         "max_penetration_m": float(log["penetration"][win].max()),
     }
+
+
+def _count_losses(contact: np.ndarray, min_gap: int) -> int:
+    """Number of lift-offs: runs of no contact that follow contact and last at least
+    ``min_gap`` samples (5 ms); shorter gaps are chatter samples, counted in the loss fraction
+    but not as losses."""
+    n, gap, touched = 0, 0, False
+    for c in contact:
+        if c:
+            if touched and gap >= min_gap:
+                n += 1
+            touched, gap = True, 0
+        else:
+            gap += 1
+    if touched and gap >= min_gap:
+        n += 1
+    return n
 
 
 def _run_cases(cfgs: list[AphiConfig]) -> list[SimLog]:
@@ -287,11 +304,25 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         metrics[name] = ceiling_metrics(c, log)
         log.to_parquet(out_dir / f"log_{name}.parquet")
     metrics["physics"] = cfg.physics
-    if cfg.physics == "builtin":
-        progress("condition scan", 0.4)
-        metrics["condition_scan"] = condition_scan(cfg)
-    progress("figures", 0.9)
     figures = _figures(cfg, logs, out_dir)
+    notes: list[str] = []
+    if cfg.physics == "builtin":
+        progress("condition scan", 0.3)
+        metrics["condition_scan"] = condition_scan(cfg)
+        if cfg.experiments.ceiling.cross_check:
+            try:
+                import mujoco  # noqa: F401
+            except ImportError:
+                notes.append("MuJoCo is not installed: no cross-check")
+            else:
+                progress("MuJoCo cross-check", 0.6)
+                mj_cfg = cfg.model_copy(deep=True)
+                mj_cfg.physics = "mujoco"
+                mj_logs = run_cases(mj_cfg)
+                metrics["mujoco"] = {name: ceiling_metrics(case_configs(mj_cfg)[name], log)
+                                     for name, log in mj_logs.items()}
+                figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+    progress("figures", 0.95)
     progress("done", 1.0)
     s, b = metrics["small"], metrics["big"]
     holds = (s["slide_completed"] and b["slide_completed"]
@@ -320,8 +351,22 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     if scan:
         n_hold = sum(r["big_keeps_contact_better"] for r in scan)
         claims[0].measured += f"; holds in {n_hold}/{len(scan)} conditions of the scan"
+    mj = metrics.get("mujoco")
+    if mj:
+        ms, mb = mj["small"], mj["big"]
+        claims.append(Claim(
+            "[MuJoCo cross-check] A bigger N keeps contact better and the force steadier",
+            "Sec. 4.5, Fig. 8 (same claim, another physics engine)",
+            f"MuJoCo: contact lost {100 * ms['contact_loss_fraction']:.1f} % "
+            f"({ms['n_contact_losses']} lift-offs) with small N vs "
+            f"{100 * mb['contact_loss_fraction']:.1f} % "
+            f"({mb['n_contact_losses']}); normal force std {ms['normal_force_std_N']:.2f} vs "
+            f"{mb['normal_force_std_N']:.2f} N",
+            mb["contact_loss_fraction"] <= ms["contact_loss_fraction"]
+            and mb["normal_force_std_N"] < ms["normal_force_std_N"]))
     summary = (f"contact loss small {100 * s['contact_loss_fraction']:.1f} % vs big "
                f"{100 * b['contact_loss_fraction']:.1f} %; force std "
                f"{s['normal_force_std_N']:.2f} vs {b['normal_force_std_N']:.2f} N")
     return ExperimentResult("ceiling", metrics=metrics, claims=claims, figures=figures,
-                            logs=[f"log_{n}.parquet" for n in logs], summary=summary)
+                            logs=[f"log_{n}.parquet" for n in logs], summary=summary,
+                            notes=notes)

@@ -24,7 +24,7 @@ from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
 from aphi.sensing.noise import STREAM_FT, gaussian, seed_streams
 
-__all__ = ["FtSensor", "ft_sensor_measure"]
+__all__ = ["FtSensor", "ft_sensor_imperfections", "ft_sensor_measure"]
 
 
 @njit(cache=True)
@@ -76,12 +76,23 @@ def ft_sensor_measure(
         tmp[4] += r_c[2] * fb0 - r_c[0] * fb2
         tmp[5] += r_c[0] * fb1 - r_c[1] * fb0
     body_aligned_to_sensor(R_SB, tmp, out)
+    return ft_sensor_imperfections(noise_std, drift_std, sat_range, dt, bias, rng, out)
+
+
+@njit(cache=True)
+def ft_sensor_imperfections(
+    noise_std: np.ndarray, drift_std: np.ndarray, sat_range: np.ndarray, dt: float,
+    bias: np.ndarray, rng: np.ndarray, w: np.ndarray,
+) -> bool:
+    """Turn an ideal reading ``w`` (6, sensor frame) into a real one in place: drifting bias
+    (random walk, advanced by ``dt``), white noise, saturation at ``sat_range``. Returns True
+    if it saturated."""
     sq = math.sqrt(dt)
     saturated = False
     for i in range(6):
         if drift_std[i] > 0.0:
             bias[i] += drift_std[i] * sq * gaussian(rng, STREAM_FT)
-        v = out[i] + bias[i]
+        v = w[i] + bias[i]
         if noise_std[i] > 0.0:
             v += noise_std[i] * gaussian(rng, STREAM_FT)
         if v > sat_range[i]:
@@ -90,7 +101,7 @@ def ft_sensor_measure(
         elif v < -sat_range[i]:
             v = -sat_range[i]
             saturated = True
-        out[i] = v
+        w[i] = v
     return saturated
 
 

@@ -258,7 +258,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
                 row[C_WCTRL + j] = w_ctrl[j]
                 row[C_QM + j] = qm[j]
                 row[C_QDM + j] = qdm[j]
-                row[C_WTIP + j] = w_tip[j]
+                row[C_WTIP + j] = ltmp[6, j]          # scheduled + contact, at the tip
                 row[C_FTRAW + j] = S.ftp[i, FTP_RAW + j]
                 row[C_FTFILT + j] = S.ftp[i, FTP_FILT + j]
                 row[C_FTUNB + j] = S.ftp[i, FTP_UNB + j]
