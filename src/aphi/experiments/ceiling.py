@@ -14,7 +14,8 @@ contact the ``z`` loop then acts as a soft spring (``m K_p,z`` = 13 N/m) around 
 the normal force is ``press_force_N`` on the flat part and changes by only ``m K_p,z`` times
 the dent depth or bulge height along the profile.
 
-Metrics per case, over the sliding phase: ``contact_loss_fraction`` (time without contact
+Metrics per case, over the sliding phase: ``slide_completed`` (the tip got past the dent and
+the bulge), ``contact_loss_fraction`` (time without contact
 after the first touch over the sliding time), ``n_contact_losses`` (contact -> no contact
 transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``z_std_m``, ``roll_std_rad``,
 ``pitch_std_rad``; plus the F/T sensor's view of the normal force.
@@ -58,6 +59,16 @@ def phases(cfg: AphiConfig) -> dict[str, float]:
     t2 = t1 + e.settle_s
     t3 = t2 + (x1 - x0) / e.slide_speed_mps
     return {"approach_end": t1, "slide_start": t2, "slide_end": t3, "end": t3 + e.settle_s}
+
+
+def _features_end(cfg: AphiConfig) -> float:
+    """x (m) the tool tip must pass for the slide to have crossed the dent and the bulge."""
+    s = cfg.experiments.ceiling.surface
+    if s.table is not None:
+        return float(_slide_x(cfg)[1]) - 0.05
+    ends = [c + w / 2 for c, w in ((s.dent_center_m, s.dent_width_m),
+                                   (s.bulge_center_m, s.bulge_width_m)) if w > 0]
+    return (max(ends) if ends else float(_slide_x(cfg)[1]) - 0.05) + 0.02
 
 
 def _slide_x(cfg: AphiConfig) -> tuple[float, float]:
@@ -106,10 +117,9 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     fn = log["f_normal"][win]
     ft_fz = log["ft_tip"][win, 2]
     eta = log["eta"][win]
-    _, x1 = _slide_x(cfg)
     tip_x = log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0]
     return {
-        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= x1 - 0.03),
+        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= _features_end(cfg)),
         "N": np.asarray(cfg.idapbc.N).tolist(),
         "first_touch_s": first,
         "contact_loss_fraction": float(1.0 - c.mean()) if c.size else 1.0,
