@@ -102,6 +102,48 @@ def reproduce(
     out_console.print(f"report: {index}")
 
 
+@app.command()
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sweep"),
+    resume: Annotated[bool, typer.Option(help="Continue a sweep: compute missing chunks.")] = False,
+    workers: Annotated[int, typer.Option(help="Start a local Dask cluster of N workers.")] = 0,
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT.")] = None,
+    csv: Annotated[bool, typer.Option(help="Also write samples.csv.")] = False,
+) -> None:
+    """Run a parameter sweep; writes samples.parquet, summary.json and figures into --out."""
+    from aphi.sweep import load_spec, run_sweep
+    from aphi.sweep.plots import heatmap, metric_vs_param
+
+    try:
+        sp = load_spec(spec)
+    except ConfigError as exc:
+        raise _fail(str(exc)) from None
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} chunks"), TimeElapsedColumn(),
+                  TimeRemainingColumn(), console=console, transient=True) as bar:
+        task = bar.add_task(f"sweep {sp.name}", total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        try:
+            res = run_sweep(sp, out, resume=resume, workers=workers, scheduler=scheduler,
+                            csv=csv, progress=progress)
+        except ConfigError as exc:
+            raise _fail(str(exc)) from None
+    keys = [p.key for p in sp.param]
+    for metric in sp.metrics:
+        safe = metric.replace("/", "_")
+        metric_vs_param(res.rows, keys[0], metric, out / f"{safe}_vs_{keys[0]}.png")
+        if len(keys) >= 2:
+            heatmap(res.rows, keys[0], keys[1], metric, out / f"{safe}_heatmap.png")
+    n_ok = sum(r["status"] == "ok" for r in res.rows)
+    out_console.print(f"sweep {sp.name}: {len(res.rows)} samples ({n_ok} ok, "
+                      f"{len(res.rows) - n_ok} failed or invalid; {res.computed} chunks "
+                      f"computed) -> {out}/samples.parquet")
+
+
 @app.command("list")
 def list_experiments() -> None:
     """List the registered experiments."""

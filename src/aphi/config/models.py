@@ -57,6 +57,8 @@ def _as_matrix3(value: object) -> np.ndarray:
 
 def _as_vector(value: object, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:                       # a single number: the same on every axis
+        arr = np.full(n, float(arr))
     if arr.shape != (n,):
         raise ValueError(f"expected {n} numbers, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

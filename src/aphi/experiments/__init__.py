@@ -1,6 +1,11 @@
 """Experiments of the paper, one module each; importing this package registers them."""
 
-from aphi.experiments import ceiling, estimation, hover_push  # noqa: F401  (register themselves)
+from aphi.experiments import (  # noqa: F401  (register themselves)
+    ceiling,
+    estimation,
+    hover_push,
+    robustness,
+)
 from aphi.experiments.registry import REGISTRY, Claim, ExperimentResult, register, run_experiment
 
 __all__ = ["REGISTRY", "Claim", "ExperimentResult", "register", "run_experiment"]

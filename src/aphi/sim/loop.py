@@ -229,9 +229,9 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
                            - desired_potential(q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
         S.eta_star[i, :] = eta_star
         S.u_o[i, :] = u_o
-        # 7. log
-        if k < log.shape[1]:
-            row = log[i, k]
+        # 7. log (one control step in log_every)
+        if k % P.log_every[i] == 0 and k // P.log_every[i] < log.shape[1]:
+            row = log[i, k // P.log_every[i]]
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf

@@ -93,6 +93,7 @@ class SimParams(NamedTuple):
     profile: np.ndarray        # (n, P, 2) [x, z_c]
     n_profile: np.ndarray      # (n,) int64
     r_tip: np.ndarray          # (n, 3) tool tip from the CoM, body frame
+    log_every: np.ndarray      # (n,) int64 log one control step in this many
 
 
 class SimState(NamedTuple):

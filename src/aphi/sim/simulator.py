@@ -61,6 +61,8 @@ class Scenario:
     """Initial plant state (12,); default: at rest at the first waypoint, level, yaw psi*."""
     ceiling: np.ndarray | None = None
     """Ceiling profile ``(n, 2)`` ``[x, z_c]`` for tool-tip contact (None: no contact)."""
+    log_every: int = 1
+    """Log one control step in this many (sweeps log at a lower rate to save memory)."""
     sensing: Literal["auto", "all"] = "auto"
     """``auto``: run only what the configured wrench source needs; ``all``: also run the F/T
     sensor and both observers (to compare them), whatever feeds the controller."""
@@ -88,6 +90,8 @@ class Scenario:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"Scenario.duration_s must be > 0, got {self.duration_s}")
         self.reference = ref
+        if int(self.log_every) < 1:
+            raise ValueError(f"Scenario.log_every must be >= 1, got {self.log_every}")
         if self.ceiling is not None:
             c = np.asarray(self.ceiling, dtype=float)
             if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 2 or not np.all(np.isfinite(c)):
@@ -239,6 +243,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         n_profile=_stack([0 if s.ceiling is None else len(s.ceiling) for s in scenarios],
                          np.int64),
         r_tip=_stack([c.vehicle.tool.tip_body_m for c in cfgs]),
+        log_every=_stack([int(s.log_every) for s in scenarios], np.int64),
     )
 
 
@@ -283,7 +288,9 @@ def simulate_batch(
     S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
     k_total = max(steps)
-    log = np.full((len(cfgs), k_total, LOG_WIDTH), np.nan)
+    every = [int(s.log_every) for s in scenarios]
+    log = np.full((len(cfgs), max((n - 1) // e + 1 for n, e in zip(steps, every, strict=True)),
+                   LOG_WIDTH), np.nan)
     chunk = max(1, round(chunk_s * min(c.rates.control_hz for c in cfgs)))
     k = 0
     while k < k_total:
@@ -292,12 +299,13 @@ def simulate_batch(
         if progress is not None:
             progress(k / k_total)
     out = []
-    for i, (cfg, n) in enumerate(zip(cfgs, steps, strict=True)):
+    for i, (cfg, n, e) in enumerate(zip(cfgs, steps, every, strict=True)):
         status = int(S.status[i])
-        rows = int(min(S.k[i], n))
+        done = int(min(S.k[i], n))
+        rows = (done - 1) // e + 1 if done else 0
         lg = SimLog(log[i, :rows].copy(), status=_STATUS_TEXT.get(status, "ok"))
         if status and raise_on_failure:
-            raise SimulationError(f"run stopped at t = {rows / cfg.rates.control_hz:.3f} s: "
+            raise SimulationError(f"run stopped at t = {done / cfg.rates.control_hz:.3f} s: "
                                   f"{_STATUS_TEXT[status]}", lg)
         out.append(lg)
     return out
