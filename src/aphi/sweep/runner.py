@@ -64,6 +64,7 @@ def run_chunk(spec_json: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]
     spec = SweepSpec.model_validate_json(spec_json)
     base = _base_dict(spec)
     out: list[dict[str, Any]] = []
+    empty: dict[str, Any] = {name: None for name in spec.metrics}
     cfgs, scenarios, ok_rows = [], [], []
     for row in rows:
         try:
@@ -73,7 +74,7 @@ def run_chunk(spec_json: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]
             sc = SCENARIOS[spec.scenario](cfg, spec.duration_s)
             sc.log_every = spec.log_every
         except (ConfigError, ValueError) as exc:
-            out.append({**row, "status": "invalid", "error": str(exc)})
+            out.append({**row, "status": "invalid", "error": str(exc), **empty})
             continue
         cfgs.append(cfg)
         scenarios.append(sc)
@@ -82,7 +83,7 @@ def run_chunk(spec_json: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]
         logs = simulate_batch(cfgs, scenarios, raise_on_failure=False)
         for row, cfg, log in zip(ok_rows, cfgs, logs, strict=True):
             if log.status != "ok":
-                out.append({**row, "status": "failed", "error": log.status})
+                out.append({**row, "status": "failed", "error": log.status, **empty})
                 continue
             res = {**row, "status": "ok", "error": ""}
             for name in spec.metrics:
