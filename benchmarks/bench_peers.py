@@ -25,20 +25,20 @@ CRAZYFLOW = textwrap.dedent("""
     import json, sys, time
     import numpy as np
     from crazyflow.control import Control
-    from crazyflow.sim import Physics, Sim
+    from crazyflow.sim import Sim
     seconds, n = float(sys.argv[1]), int(sys.argv[2])
-    sim = Sim(n_worlds=n, n_drones=1, physics=Physics.analytical, control=Control.state,
-              freq=500, state_freq=500, attitude_freq=500, device="cpu")
+    sim = Sim(n_worlds=n, n_drones=1, control=Control.state, freq=500, state_freq=500,
+              attitude_freq=500, device="cpu")
     sim.reset()
-    cmd = np.zeros((sim.n_worlds, sim.n_drones, 13)); cmd[..., 2] = 1.0
-    sim.state_control(cmd); sim.step(10)
+    cmd = np.zeros((sim.n_worlds, sim.n_drones, 16)); cmd[..., 2] = 1.0  # state command
     steps = int(seconds * sim.freq)
+    sim.state_control(cmd); sim.step(steps)          # compile the fused n-step loop
+    np.asarray(sim.data.states.pos)
     t = time.perf_counter()
-    for _ in range(steps // 10):
-        sim.state_control(cmd); sim.step(10)
+    sim.state_control(cmd); sim.step(steps)          # one fused call: the peer's best case
     np.asarray(sim.data.states.pos)
     wall = time.perf_counter() - t
-    print(json.dumps({"steps_per_s": n * (steps // 10) * 10 / wall}))
+    print(json.dumps({"steps_per_s": n * steps / wall}))
 """)
 
 ROTORPY = textwrap.dedent("""
