@@ -59,3 +59,18 @@ def test_run_estimation_writes_per_source_metrics(tmp_path):
         assert m["ft_unbiased"]["f_x"]["rmse"] < m["ft_filtered"]["f_x"]["rmse"]
         assert m["ft_unbiased"]["f_x"]["rmse"] < m["observer"]["f_x"]["rmse"]
     assert (tmp_path / "wrench_estimation_biased.png").stat().st_size > 1000
+
+
+def test_sweep_command_writes_table_and_figures(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "c"\nscenario = "hover"\nduration_s = 1.0\nchunk_size = 2\n'
+                    'metrics = ["rms_position_error_m"]\n'
+                    '[[param]]\nkey = "idapbc.k_bar_T"\nvalues = [0.0, 1.0, 2.0]\n')
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "o"), "--csv"])
+    assert res.exit_code == 0, res.output
+    for f in ("samples.parquet", "samples.csv", "summary.json",
+              "rms_position_error_m_vs_idapbc.k_bar_T.png"):
+        assert (tmp_path / "o" / f).exists(), f
+    spec.write_text('name = "c"\nmetrics = ["nope"]\n[[param]]\nkey = "x"\nvalues = [1]\n')
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "p")])
+    assert res.exit_code == 2 and "unknown metrics" in res.output

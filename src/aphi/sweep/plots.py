@@ -12,16 +12,32 @@ import numpy as np
 __all__ = ["heatmap", "metric_vs_param"]
 
 
-def _grouped(rows: list[dict[str, Any]], key: str, metric: str) -> tuple[np.ndarray, ...]:
+MAX_LEVELS = 20
+"""A parameter with more distinct values (random/LHS sampling) is binned into this many."""
+
+
+def _levels(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(level index per sample, level centres)``: the distinct values, or equal-width bins."""
+    values = np.unique(x)
+    if values.size <= MAX_LEVELS:
+        return np.searchsorted(values, x), values
+    edges = np.linspace(x.min(), x.max(), MAX_LEVELS + 1)
+    idx = np.clip(np.digitize(x, edges) - 1, 0, MAX_LEVELS - 1)
+    return idx, 0.5 * (edges[:-1] + edges[1:])
+
+
+def _ok(rows: list[dict[str, Any]], *keys: str) -> list[np.ndarray]:
     ok = [r for r in rows if r["status"] == "ok"]
-    xs = sorted({float(r[key]) for r in ok})
-    mean, lo, hi = [], [], []
-    for x in xs:
-        v = np.array([r[metric] for r in ok if float(r[key]) == x], dtype=float)
-        mean.append(v.mean())
-        lo.append(v.mean() - v.std())
-        hi.append(v.mean() + v.std())
-    return np.array(xs), np.array(mean), np.array(lo), np.array(hi)
+    return [np.array([float(r[k]) for r in ok]) for k in keys]
+
+
+def _grouped(rows: list[dict[str, Any]], key: str, metric: str) -> tuple[np.ndarray, ...]:
+    x, v = _ok(rows, key, metric)
+    idx, centres = _levels(x)
+    keep = [j for j in range(centres.size) if np.any(idx == j)]
+    mean = np.array([v[idx == j].mean() for j in keep])
+    std = np.array([v[idx == j].std() for j in keep])
+    return centres[keep], mean, mean - std, mean + std
 
 
 def metric_vs_param(rows: list[dict[str, Any]], key: str, metric: str, path: Path,
@@ -56,18 +72,18 @@ def heatmap(rows: list[dict[str, Any]], kx: str, ky: str, metric: str, path: Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = [r for r in rows if r["status"] == "ok"]
-    xs = sorted({float(r[kx]) for r in ok})
-    ys = sorted({float(r[ky]) for r in ok})
-    grid = np.full((len(ys), len(xs)), np.nan)
-    for i, y in enumerate(ys):
-        for j, x in enumerate(xs):
-            v = [r[metric] for r in ok if float(r[kx]) == x and float(r[ky]) == y]
-            if v:
-                grid[i, j] = float(np.mean(v))
+    x, y, v = _ok(rows, kx, ky, metric)
+    ix, xs = _levels(x)
+    iy, ys = _levels(y)
+    total = np.zeros((len(ys), len(xs)))
+    count = np.zeros((len(ys), len(xs)))
+    np.add.at(total, (iy, ix), v)
+    np.add.at(count, (iy, ix), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grid = np.where(count > 0, total / count, np.nan)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [f"{x:.3g}" for x in xs])
+    ax.set_xticks(range(len(xs)), [f"{x:.3g}" for x in xs], rotation=60, fontsize=7)
     ax.set_yticks(range(len(ys)), [f"{y:.3g}" for y in ys])
     ax.set_xlabel(kx)
     ax.set_ylabel(ky)
