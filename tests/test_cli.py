@@ -71,6 +71,11 @@ def test_sweep_command_writes_table_and_figures(tmp_path):
     for f in ("samples.parquet", "samples.csv", "summary.json",
               "rms_position_error_m_vs_idapbc.k_bar_T.png"):
         assert (tmp_path / "o" / f).exists(), f
+    import pyarrow.parquet as pq
+
+    row = pq.read_table(tmp_path / "o" / "samples.parquet").to_pylist()[2]
+    res = runner.invoke(app, ["sweep", str(spec), "--sample", "2"])
+    assert res.exit_code == 0 and json.loads(res.output) == row      # rerun alone: identical
     spec.write_text('name = "c"\nmetrics = ["nope"]\n[[param]]\nkey = "x"\nvalues = [1]\n')
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "p")])
     assert res.exit_code == 2 and "unknown metrics" in res.output

@@ -110,15 +110,23 @@ def sweep(
     workers: Annotated[int, typer.Option(help="Start a local Dask cluster of N workers.")] = 0,
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT.")] = None,
     csv: Annotated[bool, typer.Option(help="Also write samples.csv.")] = False,
+    sample: Annotated[int | None, typer.Option(
+        help="Rerun this one sample alone (by its index) and print its row.")] = None,
 ) -> None:
     """Run a parameter sweep; writes samples.parquet, summary.json and figures into --out."""
-    from aphi.sweep import load_spec, run_sweep
+    from aphi.sweep import load_spec, run_chunk, run_sweep, samples
     from aphi.sweep.plots import heatmap, metric_vs_param
 
     try:
         sp = load_spec(spec)
     except ConfigError as exc:
         raise _fail(str(exc)) from None
+    if sample is not None:
+        rows = samples(sp)
+        if not 0 <= sample < len(rows):
+            raise _fail(f"--sample must be in [0, {len(rows) - 1}], got {sample}")
+        out_console.print_json(json.dumps(run_chunk(sp.model_dump_json(), [rows[sample]])[0]))
+        return
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} chunks"), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=console, transient=True) as bar:

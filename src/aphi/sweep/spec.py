@@ -18,7 +18,7 @@ A spec names a sweepable scenario, the config entries to vary and the metrics to
     values = [0.0, 0.5, 1.0, 2.0]     # grid; or low/high (+ log = true) for random/lhs
 
 Each sample gets the seed ``seed + index``, recorded in the table, so any row can be rerun
-alone with ``aphi run`` (``--set seed=...`` and the row's parameters).
+alone: ``aphi sweep SPEC.toml --sample INDEX`` (bit-identical to its row).
 """
 
 from __future__ import annotations
