@@ -16,11 +16,13 @@ from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
     PlainSerializer,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -73,6 +75,19 @@ def _to_list(a: np.ndarray) -> list:
 Matrix3 = Annotated[
     np.ndarray, BeforeValidator(_as_matrix3), PlainSerializer(_to_list, return_type=list)
 ]
+
+
+def _spd_field(v: np.ndarray, info: ValidationInfo) -> np.ndarray:
+    return require_spd(info.field_name or "matrix", v)
+
+
+SpdMatrix3 = Annotated[
+    np.ndarray,
+    BeforeValidator(_as_matrix3),
+    AfterValidator(_spd_field),
+    PlainSerializer(_to_list, return_type=list),
+]
+"""A symmetric positive-definite 3x3 matrix (3 numbers: its diagonal)."""
 Vector3 = Annotated[
     np.ndarray,
     BeforeValidator(lambda v: _as_vector(v, 3)),
@@ -151,16 +166,12 @@ class VehicleConfig(StrictModel):
 
     m: PositiveFloat = 1.49
     """Mass (kg), F/T sensor and tool included."""
-    M_qr: Matrix3 = Field(default_factory=lambda: np.diag([0.01708, 0.0172, 0.0274]))
+    M_qr: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.01708, 0.0172, 0.0274]))
     """Rotational inertia about the CoM, body frame (kg m^2)."""
     g: PositiveFloat = 9.81
     """Gravity (m/s^2), acting along +z of NED."""
     tool: ToolConfig = Field(default_factory=ToolConfig)
 
-    @field_validator("M_qr")
-    @classmethod
-    def _inertia(cls, v: np.ndarray) -> np.ndarray:
-        return require_spd("M_qr", v)
 
 
 class IdaPbcConfig(StrictModel):
@@ -172,9 +183,9 @@ class IdaPbcConfig(StrictModel):
 
     m_d: PositiveFloat = 1.49
     """Desired (apparent) mass along the thrust axis (kg)."""
-    N: Matrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    N: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
     """Desired rotational inertia in Euler coordinates (kg m^2)."""
-    K_p: Matrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
+    K_p: SpdMatrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
     """Rotational stiffness of ``bar V_d = 1/2 eta_e^T K_p eta_e`` (N m / rad)."""
     K_bar_R: Matrix3 = Field(default_factory=lambda: np.diag([0.15, 0.15, 0.2]))
     """Desired rotational damping (N m s / rad)."""
@@ -183,10 +194,6 @@ class IdaPbcConfig(StrictModel):
     k_bar_T: NonNegFloat = 0.5
     """Desired translational damping along the thrust axis (N s / m); 0 injects none."""
 
-    @field_validator("N", "K_p")
-    @classmethod
-    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
-        return require_spd(getattr(info, "field_name", "matrix"), v)
 
     @field_validator("K_bar_R")
     @classmethod
@@ -463,8 +470,8 @@ class HoverPushConfig(StrictModel):
             )
         ]
     )
-    N_small: Matrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
-    N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
+    N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
     settle_band: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.02
     """Settling band, a fraction of the peak pitch deviation."""
     damping_scan: list[PositiveFloat] = Field(
@@ -472,10 +479,6 @@ class HoverPushConfig(StrictModel):
     )
     """Factors on ``K_bar_R`` (roll, pitch) for the scan of where the settling claim holds."""
 
-    @field_validator("N_small", "N_big")
-    @classmethod
-    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
-        return require_spd(getattr(info, "field_name", "N"), v)
 
 
 class EstimationConfig(StrictModel):
@@ -590,8 +593,8 @@ class CeilingConfig(StrictModel):
     """Experiment ``ceiling`` (paper Sec. 4.5, Fig. 8)."""
 
     surface: SurfaceConfig = Field(default_factory=SurfaceConfig)
-    N_small: Matrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
-    N_big: Matrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
+    N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
+    N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
     press_force_N: PositiveFloat = 2.0
     """Upward force the tracker adds to its thrust (a force term in ``u_o``). At the tool's
     0.2 m lever arm it is also a 0.4 N m roll/pitch torque, which the attitude stiffness
@@ -621,10 +624,6 @@ class CeilingConfig(StrictModel):
     scan_K_bar_R_factor: list[PositiveFloat] = Field(default_factory=lambda: [0.5, 2.0])
     """One-at-a-time variations around the preset for the scan of conditions."""
 
-    @field_validator("N_small", "N_big")
-    @classmethod
-    def _spd(cls, v: np.ndarray, info: object) -> np.ndarray:
-        return require_spd(getattr(info, "field_name", "N"), v)
 
 
 class ExperimentsConfig(StrictModel):

@@ -33,7 +33,7 @@ from numba import njit
 from aphi._validation import as_vector
 from aphi.config.models import TrackerConfig, VehicleConfig
 
-__all__ = ["PositionTracker", "position_tracker", "soft_saturation"]
+__all__ = ["PositionTracker", "position_tracker", "soft_saturation", "tracker_integral"]
 
 
 @njit(cache=True)
@@ -41,6 +41,26 @@ def soft_saturation(s: float, s_max: float) -> float:
     """``(2 s_max / pi) atan(pi s / (2 s_max))``: slope 1 at 0, bounded by ``s_max``."""
     k = 2.0 * s_max / math.pi
     return k * math.atan(s / k)
+
+
+@njit(cache=True)
+def tracker_integral(
+    p_d: np.ndarray, p: np.ndarray, K_i: np.ndarray, limit: float, dt: float,
+    integral: np.ndarray, a_ff: np.ndarray,
+) -> None:
+    """Optional integral action of the tracker (not in the paper, 0 gains by default):
+    ``a_ff = clip(K_i int(p_d - p) dt, +-limit)`` per axis, with conditional integration
+    (the integral stops growing while its term is saturated) against wind-up."""
+    for j in range(3):
+        if K_i[j] == 0.0:
+            a_ff[j] = 0.0
+            continue
+        e = p_d[j] - p[j]
+        a = K_i[j] * integral[j]
+        if abs(a) < limit or a * e < 0.0:
+            integral[j] += e * dt
+        a = K_i[j] * integral[j]
+        a_ff[j] = min(max(a, -limit), limit)
 
 
 @njit(cache=True)

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
-from aphi.control.tracker import position_tracker
+from aphi.control.tracker import position_tracker, tracker_integral
 from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
 from aphi.sensing.ft_pipeline import (
@@ -192,15 +192,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         S.qd_meas[i, :] = qdm
         # 4. reference and tracker
         f_press = reference_at(t, ref, p_d, v_d)
-        # integral action (0 for the paper's PD tracker), conditional anti-windup
-        for j in range(3):
-            if P.trk_K_i[i, j] != 0.0:
-                a_i = P.trk_K_i[i, j] * S.trk_int[i, j]
-                e_j = p_d[j] - qm[j]
-                if abs(a_i) < P.trk_i_max[i] or a_i * e_j < 0.0:
-                    S.trk_int[i, j] += e_j * dt_c
-                a_i = P.trk_K_i[i, j] * S.trk_int[i, j]
-                a_ff[j] = min(max(a_i, -P.trk_i_max[i]), P.trk_i_max[i])
+        tracker_integral(p_d, qm[:3], P.trk_K_i[i], P.trk_i_max[i], dt_c, S.trk_int[i], a_ff)
         if not position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
                                 P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
                                 f_press, eta_star, u_o):

@@ -27,7 +27,7 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
-from aphi.control.tracker import position_tracker
+from aphi.control.tracker import position_tracker, tracker_integral
 from aphi.model.frames import euler_rate_matrix, rotation_zyx
 from aphi.model.port_hamiltonian import desired_hamiltonian
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
@@ -171,6 +171,7 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     T = np.empty((3, 3))
     p_d, v_d, a_ff = np.empty(3), np.empty(3), np.zeros(3)
     integ = np.zeros(3)
+    K_i = np.ascontiguousarray(trk.K_i_pos, dtype=float)
     eta_star, u_o = np.empty(3), np.empty(4)
     comps, u = np.zeros((5, 4)), np.zeros(4)
     ctmp = np.empty((CONTROLLER_TMP_ROWS, 6))
@@ -205,14 +206,7 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
                          ftpc.contact_force_N, ftpc.contact_torque_Nm, ftpc.contact_hold_s,
                          ftpc.contact_detection == "flag")
         f_press = reference_at(t, scenario.reference, p_d, v_d)
-        for j in range(3):
-            if trk.K_i_pos[j] != 0.0:
-                a_i = trk.K_i_pos[j] * integ[j]
-                e_j = p_d[j] - qm[j]
-                if abs(a_i) < trk.integral_limit_mps2 or a_i * e_j < 0.0:
-                    integ[j] += e_j * dt_c
-                a_ff[j] = float(np.clip(trk.K_i_pos[j] * integ[j], -trk.integral_limit_mps2,
-                                        trk.integral_limit_mps2))
+        tracker_integral(p_d, qm[:3], K_i, trk.integral_limit_mps2, dt_c, integ, a_ff)
         ok = position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, m, g,
                               np.asarray(trk.K_p_pos), np.asarray(trk.K_d_pos),
                               math.sin(trk.tilt_limit_rad), trk.psi_star_rad, f_press,
