@@ -161,6 +161,35 @@ class ToolConfig(StrictModel):
         return np.asarray(self.d_s_body_m + self.d_l_body_m, dtype=float)
 
 
+class RotorConfig(StrictModel):
+    """Rotors and motors (paper Fig. 1, Sec. 4.1). Off by default: the plant then receives
+    ``[u_t, u_r]`` exactly. The values are estimates for the paper's MikroKopter quadrotor
+    (1.49 kg, 10-inch propellers, BL-Ctrl 2.0 with the LAAS speed controller): hover at
+    ``Omega = sqrt(m g / (4 c_f))`` = 605 rad/s (5 800 rpm), thrust-to-weight 2.7 at
+    ``omega_max``, drag/thrust ratio ``c_t / c_f`` = 16 mm, motor time constant 30 ms
+    (closed-loop speed control, Franchi and Mallet 2017)."""
+
+    enabled: bool = False
+    layout: Literal["plus", "x"] = "plus"
+    arm_m: PositiveFloat = 0.25
+    """``d_p``: rotor distance from the CoM (m)."""
+    c_f: PositiveFloat = 1.0e-5
+    """Thrust coefficient ``f_i = c_f Omega_i^2`` (N s^2)."""
+    c_t: PositiveFloat = 1.6e-7
+    """Drag-torque coefficient ``tau_i = c_t Omega_i^2`` (N m s^2)."""
+    omega_min_radps: NonNegFloat = 100.0
+    omega_max_radps: PositiveFloat = 1000.0
+    tau_motor_s: PositiveFloat = 0.03
+    spin_first: Literal[1, -1] = 1
+    """Spin sign of the first rotor (front / front-right); the others alternate."""
+
+    @model_validator(mode="after")
+    def _range(self) -> RotorConfig:
+        if self.omega_min_radps >= self.omega_max_radps:
+            raise ValueError("omega_min_radps must be below omega_max_radps")
+        return self
+
+
 class VehicleConfig(StrictModel):
     """Rigid-body parameters of the quadrotor (paper Fig. 4, Sec. 4.1)."""
 
@@ -171,6 +200,7 @@ class VehicleConfig(StrictModel):
     g: PositiveFloat = 9.81
     """Gravity (m/s^2), acting along +z of NED."""
     tool: ToolConfig = Field(default_factory=ToolConfig)
+    rotors: RotorConfig = Field(default_factory=RotorConfig)
 
 
 

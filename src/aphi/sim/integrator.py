@@ -17,6 +17,7 @@ from aphi.control.idapbc import port_power
 from aphi.model.frames import rotation_zyx
 from aphi.model.plant import add_point_wrench, plant_derivative
 from aphi.model.port_hamiltonian import desired_dissipation_power
+from aphi.model.rotors import motor_derivative, rotor_wrench
 from aphi.sim.contact import tip_contact_force
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.params import NXS, SimParams
@@ -52,9 +53,11 @@ def _add_contact(P: SimParams, i: int, x: np.ndarray, R: np.ndarray, w: np.ndarr
 @njit(cache=True)
 def closed_loop_derivative(
     P: SimParams, i: int, t: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray,
-    w: np.ndarray, out: np.ndarray, R: np.ndarray, tmp: np.ndarray,
+    w: np.ndarray, out: np.ndarray, R: np.ndarray, tmp: np.ndarray, omega_cmd: np.ndarray,
 ) -> None:
-    """``out = d/dt [x, E_in, E_diss, E_abs]``; ``w`` receives the true CoM wrench at ``t``.
+    """``out = d/dt [x, E_in, E_diss, E_abs, Omega]``; ``w`` receives the true CoM wrench at
+    ``t``. With the actuator model on, the plant input is ``A Omega^2`` of the rotor-speed states
+    and ``omega_cmd`` drives the motors; otherwise ``u`` is applied directly.
 
     ``R`` (3, 3) and ``tmp`` (>= (10, 6)) are caller-owned scratch (nothing is allocated).
     On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]`` and,
@@ -63,7 +66,16 @@ def closed_loop_derivative(
     scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w, tmp[6])
     if P.contact_enabled[i] != 0:
         _add_contact(P, i, x, R, w, tmp)
-    plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
+    if P.act_enabled[i] != 0:
+        # the rotors produce the input from their speeds; the motors track their commands
+        ua = tmp[4, 0:4]
+        rotor_wrench(P.act_A[i], x[15:19], ua)
+        plant_derivative(x, ua, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
+        motor_derivative(x[15:19], omega_cmd, P.act_w[i, 2], out[15:19])
+    else:
+        plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
+        for j in range(15, 19):
+            out[j] = 0.0
     q_dot = tmp[5]
     b = tmp[7, :3]
     for j in range(3):
@@ -83,7 +95,7 @@ WORK_ROWS = 16
 @njit(cache=True)
 def rk4_step(
     P: SimParams, i: int, t: float, dt: float, x: np.ndarray, u: np.ndarray,
-    u_o: np.ndarray, work: np.ndarray, R: np.ndarray,
+    u_o: np.ndarray, work: np.ndarray, R: np.ndarray, omega_cmd: np.ndarray,
 ) -> None:
     """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s).
 
@@ -91,15 +103,15 @@ def rk4_step(
     and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
     tmp = work[6:16, :6]
-    closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp)
+    closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp, omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k1[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k2, R, tmp)
+    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k2, R, tmp, omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k2[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k3, R, tmp)
+    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k3, R, tmp, omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + dt * k3[j]
-    closed_loop_derivative(P, i, t + dt, xs, u, u_o, w, k4, R, tmp)
+    closed_loop_derivative(P, i, t + dt, xs, u, u_o, w, k4, R, tmp, omega_cmd)
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

@@ -11,7 +11,9 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
 5. the wrench the controller uses, from the configured source: the true wrench (+ noise
    (51)), the F/T pipeline, the Lyapunov observer or the momentum observer,
 6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
-   non-finite input stops that vehicle with a status code (nothing non-finite is applied),
+   non-finite input stops that vehicle with a status code (nothing non-finite is applied);
+   with the actuator model, ``u`` is allocated to rotor-speed commands (with saturation)
+   and the motors' first-order dynamics produce the actual input,
 7. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
 
 Vehicles are independent and run in parallel (``prange``); a run is resumable: the loop
@@ -27,6 +29,7 @@ from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.control.tracker import position_tracker, tracker_integral
 from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
+from aphi.model.rotors import allocate, rotor_wrench
 from aphi.sensing.ft_pipeline import (
     FTP_BAD,
     FTP_COM,
@@ -66,6 +69,7 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("ft_raw", 6), ("ft_filtered", 6), ("ft_unbiased", 6), ("ft_com", 6), ("ft_tip", 6),
     ("ft_contact", 1), ("ft_bad_samples", 1), ("w_observer", 6), ("w_momentum", 6),
     ("f_contact", 3), ("f_normal", 1), ("penetration", 1), ("f_press", 1),
+    ("u_actual", 4), ("rotor_speed", 4), ("saturation", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -74,7 +78,9 @@ frame ``F_S``, about ``P_S``), ``ft_com`` (pipeline output for the controller, C
 ``ft_tip`` (pipeline's tip wrench, world); J, W. ``q_meas``, ``q_dot_meas``: the (noisy)
 state the controller and the observers saw. ``f_contact`` (world), ``f_normal`` (N) and
 ``penetration`` (m, > 0 in contact) of the tool-tip contact; ``f_press``: the tracker's
-pressing force."""
+pressing force. ``u_actual``: the input the rotors produce (``= u`` without the actuator
+model), ``rotor_speed`` (rad/s), ``saturation``: the allocation's flag (1 yaw, 2 roll/pitch
+reduced, 4 thrust clipped)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -89,7 +95,8 @@ def _offsets() -> tuple[int, ...]:
 (C_T, C_P, C_V, C_ETA, C_ETAD, C_OMEGA, C_U, C_UES, C_UDI, C_UW, C_UO, C_UI, C_ETAS, C_PD,
  C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
  C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
- C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, LOG_WIDTH) = _offsets()
+ C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
+ LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -106,7 +113,7 @@ def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np
     wt = work[5, :6]
     tmp = work[6:16, :6]
     # true wrench at the tip (and, for a tool with mass, the accelerations)
-    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], wt, deriv, R, tmp)
+    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], wt, deriv, R, tmp, S.omega_cmd[i])
     w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]
@@ -215,6 +222,9 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
                                   P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], ctmp):
             S.status[i] = STATUS_NONFINITE
             break
+        if P.act_enabled[i] != 0:
+            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
+                                S.omega_cmd[i])
         if k > 0:
             # H_d jumps when the set point moves: book that work (gravity terms cancel)
             S.w_ref[i] += (desired_potential(q, eta_star, P.m_d[i], P.g[i], P.K_p[i])
@@ -227,7 +237,8 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp)
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp,
+                                   S.omega_cmd[i])
             row[C_T] = t
             for j in range(3):
                 row[C_P + j] = x[j]
@@ -263,6 +274,13 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             row[C_FNORMAL] = ltmp[9, 3]
             row[C_PEN] = ltmp[9, 4]
             row[C_FPRESS] = f_press
+            if P.act_enabled[i] != 0:
+                rotor_wrench(P.act_A[i], x[15:19], row[C_UACT:C_UACT + 4])
+            else:
+                row[C_UACT:C_UACT + 4] = S.u[i]
+            for j in range(4):
+                row[C_ROTOR + j] = x[15 + j]
+            row[C_SAT] = S.sat[i]
             row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
             row[C_FTBAD] = S.ftp[i, FTP_BAD]
             row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],
@@ -277,7 +295,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         for s in range(n_sub):
             if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:
                 _ft_sample(P, S, i, t + s * h, x, R, R_meas, ftwork)
-            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R)
+            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R, S.omega_cmd[i])
         for j in range(NXS):
             if not np.isfinite(x[j]):
                 S.status[i] = STATUS_NONFINITE

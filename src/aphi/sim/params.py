@@ -15,8 +15,9 @@ import numpy as np
 __all__ = ["NXS", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "WRENCH_SOURCES",
            "SimParams", "SimState"]
 
-NXS = 15
-"""Integrated state: plant (12) + energy supplied, dissipated, |supplied| (J)."""
+NXS = 19
+"""Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,
+rad/s; constant when the actuator model is off)."""
 
 STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2
 
@@ -94,6 +95,11 @@ class SimParams(NamedTuple):
     n_profile: np.ndarray      # (n,) int64
     r_tip: np.ndarray          # (n, 3) tool tip from the CoM, body frame
     log_every: np.ndarray      # (n,) int64 log one control step in this many
+    # actuators (rotor allocation and motor dynamics)
+    act_enabled: np.ndarray    # (n,) int64
+    act_A: np.ndarray          # (n, 4, 4) [u_t, u_r] = A Omega^2
+    act_A_inv: np.ndarray      # (n, 4, 4)
+    act_w: np.ndarray          # (n, 3) [Omega_min^2, Omega_max^2, tau_motor]
 
 
 class SimState(NamedTuple):
@@ -106,6 +112,8 @@ class SimState(NamedTuple):
     k: np.ndarray          # (n,) int64 next control step
     status: np.ndarray     # (n,) int64 STATUS_*
     trk_int: np.ndarray    # (n, 3) integral of the position error (m s)
+    omega_cmd: np.ndarray  # (n, 4) held rotor speed commands (rad/s)
+    sat: np.ndarray        # (n,) int64 last saturation flag of the allocation
     rng: np.ndarray        # (n, N_STREAMS) uint64 noise streams
     q_meas: np.ndarray     # (n, 6) state the controller saw at the last control step
     qd_meas: np.ndarray    # (n, 6)

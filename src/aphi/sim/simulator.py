@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from aphi.config.models import AphiConfig, WrenchProfileConfig
+from aphi.model.rotors import allocation_matrix
 from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, butterworth_sos
 from aphi.sensing.noise import GAUSSIAN, N_STREAMS, UNIFORM, seed_streams
 from aphi.sim.disturbances import SCHEDULE_WIDTH, encode_schedule
@@ -156,6 +157,16 @@ def _filters(cfgs: Sequence[AphiConfig]) -> tuple[np.ndarray, np.ndarray]:
     return out_sos, out_zi
 
 
+def _allocation(cfg: AphiConfig) -> np.ndarray:
+    r = cfg.vehicle.rotors
+    return allocation_matrix(r.layout, r.arm_m, r.c_f, r.c_t, r.spin_first)
+
+
+def hover_rotor_speed(cfg: AphiConfig) -> float:
+    """``Omega`` (rad/s) at which the four rotors carry the weight."""
+    return math.sqrt(cfg.vehicle.m * cfg.vehicle.g / (4.0 * cfg.vehicle.rotors.c_f))
+
+
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
     """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``."""
     if len(cfgs) != len(scenarios) or not cfgs:
@@ -169,6 +180,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
                         for c, s in zip(cfgs, scenarios, strict=True)), strict=True)
     sens = [c.sensing for c in cfgs]
     sos, zi = _filters(cfgs)
+    A = [_allocation(c) for c in cfgs]
     R_SB = [np.asarray(c.vehicle.tool.R_sensor_to_body) for c in cfgs]
     return SimParams(
         m=_stack([c.vehicle.m for c in cfgs]),
@@ -244,6 +256,12 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
                          np.int64),
         r_tip=_stack([c.vehicle.tool.tip_body_m for c in cfgs]),
         log_every=_stack([int(s.log_every) for s in scenarios], np.int64),
+        act_enabled=_stack([c.vehicle.rotors.enabled for c in cfgs], np.int64),
+        act_A=_stack(A),
+        act_A_inv=_stack([np.linalg.inv(a) for a in A]),
+        act_w=_stack([[c.vehicle.rotors.omega_min_radps ** 2,
+                       c.vehicle.rotors.omega_max_radps ** 2, c.vehicle.rotors.tau_motor_s]
+                      for c in cfgs]),
     )
 
 
@@ -251,14 +269,18 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
                 P: SimParams) -> SimState:
     n = len(cfgs)
     x = np.zeros((n, NXS))
+    omega = np.zeros((n, 4))
     for i, (c, s) in enumerate(zip(cfgs, scenarios, strict=True)):
         x[i, :12] = initial_state(c, s)
+        omega[i] = hover_rotor_speed(c)
+        x[i, 15:19] = omega[i]
     ftp = np.zeros((n, FTP_WIDTH))
     ftp[:, FTP_LAST_CONTACT] = -np.inf
     return SimState(
         x=x, u=np.zeros((n, 4)), comps=np.zeros((n, 5, 4)), eta_star=np.zeros((n, 3)),
         u_o=np.zeros((n, 4)), w_ref=np.zeros(n), k=np.zeros(n, np.int64),
-        status=np.zeros(n, np.int64), trk_int=np.zeros((n, 3)),
+        status=np.zeros(n, np.int64), trk_int=np.zeros((n, 3)), omega_cmd=omega,
+        sat=np.zeros(n, np.int64),
         rng=np.stack([seed_streams(c.seed) for c in cfgs]).reshape(n, N_STREAMS),
         q_meas=np.zeros((n, 6)), qd_meas=np.zeros((n, 6)),
         ft_bias=_stack([c.sensing.ft_sensor.offset for c in cfgs]),

@@ -1,0 +1,131 @@
+"""Rotors: the constant map from squared rotor speeds to ``[u_t, u_r]`` (paper Fig. 1), its
+inverse with a saturation strategy, and first-order motor dynamics.
+
+Rotor ``i`` at ``r_i`` (body frame, FRD) produces a thrust ``f_i = c_f Omega_i^2`` along
+``-z_B`` and a drag torque ``s_i c_t Omega_i^2`` about ``z_B`` (``s_i = +-1``, alternating
+spin), so ``[u_t, u_r] = A Omega^2`` with the columns ``A_i = [c_f, c_f r_i x (-e3)... ]``:
+
+    u_t = sum f_i,   u_r,x = -sum y_i f_i,   u_r,y = sum x_i f_i,   u_r,z = sum s_i c_t Omega_i^2
+
+``+`` layout: rotors front, right, back, left at arm ``d_p``; ``x`` layout: at 45 degrees.
+
+**Saturation strategy** when ``A^-1 u`` leaves ``[Omega_min^2, Omega_max^2]``: the thrust and
+the roll/pitch torques keep priority and the yaw torque is scaled down first (the largest
+feasible factor in [0, 1]); if that is not enough the roll/pitch torques are scaled down too;
+if the thrust alone is out of range, the squared speeds are clipped. The returned flag says
+what was done (bits: 1 yaw reduced, 2 roll/pitch reduced, 4 thrust clipped).
+
+Motor dynamics: ``Omega_dot = (Omega_cmd - Omega) / tau_m`` per rotor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "SAT_RP",
+    "SAT_THRUST",
+    "SAT_YAW",
+    "allocate",
+    "allocation_matrix",
+    "motor_derivative",
+    "rotor_wrench",
+]
+
+SAT_YAW, SAT_RP, SAT_THRUST = 1, 2, 4
+
+
+def allocation_matrix(layout: str, arm_m: float, c_f: float, c_t: float,
+                      spin_first: int = 1) -> np.ndarray:
+    """``A`` (4x4) with ``[u_t, u_r] = A Omega^2`` (rotor order: front, right, back, left for
+    ``plus``; front-right, back-right, back-left, front-left for ``x``)."""
+    if layout == "plus":
+        angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    elif layout == "x":
+        angles = np.deg2rad([45.0, 135.0, 225.0, 315.0])
+    else:
+        raise ValueError(f"layout must be 'plus' or 'x', got {layout!r}")
+    A = np.zeros((4, 4))
+    for i, a in enumerate(angles):
+        x, y = arm_m * math.cos(a), arm_m * math.sin(a)
+        s = spin_first * (1 if i % 2 == 0 else -1)
+        A[:, i] = [c_f, -y * c_f, x * c_f, s * c_t]
+    return A
+
+
+@njit(cache=True)
+def rotor_wrench(A: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
+    """``out = [u_t, u_r] = A Omega^2``."""
+    for r in range(4):
+        s = 0.0
+        for i in range(4):
+            s += A[r, i] * omega[i] * omega[i]
+        out[r] = s
+
+
+@njit(cache=True)
+def _max_scale(base: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
+    """Largest ``s`` in [0, 1] with ``lo <= base + s d <= hi`` (``base`` feasible)."""
+    s = 1.0
+    for i in range(4):
+        v = base[i] + d[i]
+        if v > hi and d[i] > 0.0:
+            s = min(s, (hi - base[i]) / d[i])
+        elif v < lo and d[i] < 0.0:
+            s = min(s, (lo - base[i]) / d[i])
+    return max(0.0, s)
+
+
+@njit(cache=True)
+def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
+             omega_cmd: np.ndarray) -> int:
+    """Rotor speed commands ``omega_cmd`` (rad/s) for the input ``u``; returns the saturation
+    flag (0: ``u`` is produced exactly). ``w_min``, ``w_max``: bounds of ``Omega^2``."""
+    base = np.empty(4)
+    rp = np.empty(4)
+    yaw = np.empty(4)
+    for i in range(4):
+        base[i] = A_inv[i, 0] * u[0]
+        rp[i] = A_inv[i, 1] * u[1] + A_inv[i, 2] * u[2]
+        yaw[i] = A_inv[i, 3] * u[3]
+    exact = True
+    for i in range(4):
+        w2 = base[i] + rp[i] + yaw[i]
+        if w2 < w_min or w2 > w_max:
+            exact = False
+    if exact:
+        for i in range(4):
+            omega_cmd[i] = math.sqrt(base[i] + rp[i] + yaw[i])
+        return 0
+    flag = 0
+    thrust_ok = True
+    for i in range(4):
+        if base[i] < w_min or base[i] > w_max:
+            thrust_ok = False
+    if not thrust_ok:
+        flag |= SAT_THRUST
+        for i in range(4):
+            base[i] = min(max(base[i], w_min), w_max)
+    s_rp = _max_scale(base, rp, w_min, w_max)
+    if s_rp < 1.0:
+        flag |= SAT_RP
+    for i in range(4):
+        base[i] += s_rp * rp[i]
+    s_yaw = _max_scale(base, yaw, w_min, w_max)
+    if s_yaw < 1.0:
+        flag |= SAT_YAW
+    for i in range(4):
+        w2 = min(max(base[i] + s_yaw * yaw[i], w_min), w_max)
+        omega_cmd[i] = math.sqrt(w2)
+    return flag
+
+
+@njit(cache=True)
+def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_m: float,
+                     out: np.ndarray) -> None:
+    """First-order motor dynamics ``Omega_dot = (Omega_cmd - Omega) / tau_m``."""
+    for i in range(4):
+        out[i] = (omega_cmd[i] - omega[i]) / tau_m

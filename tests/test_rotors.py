@@ -1,0 +1,98 @@
+"""Rotor allocation and motor dynamics: the map from physics (r x F, drag torque), exact round
+trips within limits, the saturation priority, the first-order step response, and hover."""
+
+import math
+
+import numpy as np
+import pytest
+
+from aphi import load_config
+from aphi.model.rotors import (
+    SAT_RP,
+    SAT_THRUST,
+    SAT_YAW,
+    allocate,
+    allocation_matrix,
+    motor_derivative,
+    rotor_wrench,
+)
+from aphi.sim import Scenario, simulate
+
+CF, CT, D = 1e-5, 1.6e-7, 0.25
+
+
+@pytest.mark.parametrize("layout,angles", [("plus", [0, 90, 180, 270]),
+                                           ("x", [45, 135, 225, 315])])
+def test_allocation_matrix_is_rigid_body_mechanics(layout, angles):
+    A = allocation_matrix(layout, D, CF, CT)
+    omega = np.array([500.0, 620.0, 580.0, 700.0])
+    u = np.empty(4)
+    rotor_wrench(A, omega, u)
+    f = CF * omega**2
+    torque = np.zeros(3)
+    for i, a in enumerate(np.deg2rad(angles)):
+        r = D * np.array([math.cos(a), math.sin(a), 0.0])
+        torque += np.cross(r, [0.0, 0.0, -f[i]])              # thrust along -z_B
+        torque[2] += (1 if i % 2 == 0 else -1) * CT * omega[i] ** 2
+    np.testing.assert_allclose(u, np.r_[f.sum(), torque], rtol=1e-12)
+
+
+def test_allocation_round_trips_within_limits():
+    rng = np.random.default_rng(3)
+    for layout in ("plus", "x"):
+        A = allocation_matrix(layout, D, CF, CT)
+        Ai = np.linalg.inv(A)
+        for _ in range(200):
+            omega = rng.uniform(300, 900, 4)
+            u = np.empty(4)
+            rotor_wrench(A, omega, u)
+            cmd = np.empty(4)
+            assert allocate(Ai, u, 100.0**2, 1000.0**2, cmd) == 0
+            np.testing.assert_allclose(cmd, omega, rtol=1e-12)
+
+
+def test_saturation_keeps_thrust_then_roll_pitch_before_yaw():
+    A = allocation_matrix("plus", D, CF, CT)
+    Ai = np.linalg.inv(A)
+    lo, hi = 100.0**2, 1000.0**2
+    u = np.array([14.6, 0.3, -0.2, 2.0])                     # yaw far beyond authority
+    cmd = np.empty(4)
+    flag = allocate(Ai, u, lo, hi, cmd)
+    got = np.empty(4)
+    rotor_wrench(A, cmd, got)
+    assert flag == SAT_YAW
+    np.testing.assert_allclose(got[:3], u[:3], rtol=1e-9)    # thrust, roll, pitch exact
+    assert 0 < got[3] < u[3]                                 # yaw reduced, same sign
+    assert np.all(cmd**2 <= hi * (1 + 1e-12)) and np.all(cmd**2 >= lo * (1 - 1e-12))
+    u = np.array([14.6, 20.0, 0.0, 0.5])                     # roll beyond authority too
+    flag = allocate(Ai, u, lo, hi, cmd)
+    rotor_wrench(A, cmd, got)
+    assert flag & SAT_RP and not flag & SAT_THRUST
+    np.testing.assert_allclose(got[0], u[0], rtol=1e-9)      # thrust kept
+    assert 0 < got[1] < u[1]
+    assert allocate(Ai, np.array([100.0, 0, 0, 0]), lo, hi, cmd) & SAT_THRUST
+
+
+def test_motor_lag_matches_first_order_step_response():
+    tau, h = 0.03, 1e-4
+    w = np.full(4, 600.0)
+    cmd = np.array([700.0, 500.0, 650.0, 600.0])
+    d = np.empty(4)
+    for _ in range(int(0.05 / h)):                           # RK4 on the kernel
+        k = []
+        for c in (0.0, 0.5, 0.5, 1.0):
+            y = w + c * h * (k[-1] if k else 0.0)
+            motor_derivative(y, cmd, tau, d)
+            k.append(d.copy())
+        w = w + h / 6 * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
+    np.testing.assert_allclose(w, cmd + (600.0 - cmd) * math.exp(-0.05 / tau), rtol=1e-10)
+
+
+def test_hover_with_actuators_is_an_equilibrium():
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true"])
+    log = simulate(cfg, Scenario.hover(cfg, 2.0))
+    np.testing.assert_allclose(log["p"], log["p_d"], atol=1e-9)
+    hover = math.sqrt(cfg.vehicle.m * cfg.vehicle.g / (4 * cfg.vehicle.rotors.c_f))
+    np.testing.assert_allclose(log["rotor_speed"], hover, rtol=1e-9)
+    np.testing.assert_allclose(log["u_actual"], log["u"], atol=1e-9)
+    assert log["saturation"].max() == 0
