@@ -263,6 +263,12 @@ class IdaPbcConfig(StrictModel):
         return bool(np.linalg.eigvalsh(0.5 * (s + s.T))[0] > 0.0)
 
 
+def _nonneg_vec(name: str, v: np.ndarray) -> np.ndarray:
+    if np.any(v < 0.0):
+        raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
+    return v
+
+
 class TrackerConfig(StrictModel):
     """High-level position tracker (paper Sec. 4.3, eqs. (73)-(76) as corrected in the notes)."""
 
@@ -283,10 +289,7 @@ class TrackerConfig(StrictModel):
     @field_validator("K_p_pos", "K_d_pos", "K_i_pos")
     @classmethod
     def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
-        if np.any(v < 0.0):
-            name = getattr(info, "field_name", "gain")
-            raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
-        return v
+        return _nonneg_vec(getattr(info, "field_name", "gain"), v)
 
 
 class RatesConfig(StrictModel):
@@ -315,12 +318,6 @@ Vector6 = Annotated[
     BeforeValidator(lambda v: _as_vector(v, 6)),
     PlainSerializer(_to_list, return_type=list),
 ]
-
-
-def _nonneg_vec(name: str, v: np.ndarray) -> np.ndarray:
-    if np.any(v < 0.0):
-        raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
-    return v
 
 
 class NoiseConfig(StrictModel):

@@ -23,7 +23,12 @@ from typing import Any
 import numpy as np
 
 from aphi.config.models import AphiConfig
-from aphi.experiments.metrics import energy_balance, identify_axis, settling_time
+from aphi.experiments.metrics import (
+    energy_balance,
+    energy_residual,
+    identify_axis,
+    settling_time,
+)
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, simulate, simulate_batch
@@ -158,8 +163,7 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[st
     for name, log in logs.items():
         axes[0].plot(log.t, np.linalg.norm(log["p"] - log["p_d"], axis=1), color=colors[name],
                      label=name)
-        eb = log["H_d"] - log["H_d"][0] - (log["E_in"] - log["E_diss"] + log["W_ref"])
-        axes[1].plot(log.t, eb * 1e3, color=colors[name], label=name)
+        axes[1].plot(log.t, energy_residual(log) * 1e3, color=colors[name], label=name)
     axes[0].set_ylabel("|p - p_d| (m)")
     axes[1].set_ylabel("energy residual (mJ)")
     axes[1].set_xlabel("time (s)")

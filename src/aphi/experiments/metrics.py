@@ -22,7 +22,8 @@ import numpy as np
 
 from aphi.sim.log import SimLog
 
-__all__ = ["Identification", "energy_balance", "identify_axis", "settling_time"]
+__all__ = ["Identification", "energy_balance", "energy_residual", "identify_axis",
+           "settling_time"]
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, t0: float, band: float = 0.02) -> float | None:
@@ -74,11 +75,17 @@ def identify_axis(log: SimLog, axis: int, t_from: float, t_to: float) -> Identif
                           float(np.sqrt(np.mean(resid**2))))
 
 
+def energy_residual(log: SimLog) -> np.ndarray:
+    """``H_d(t) - H_d(0) - (E_in - E_diss + W_ref)(t)`` (J): what the bookkeeping of
+    Proposition 2 does not explain (zero-order hold, wrench mismatch)."""
+    Hd = log["H_d"]
+    return (Hd - Hd[0]) - (log["E_in"] - log["E_diss"] + log["W_ref"])
+
+
 def energy_balance(log: SimLog) -> dict[str, float]:
     """Energy bookkeeping of Proposition 2 over a run (J) and the relative residual."""
     Hd = log["H_d"]
-    books = log["E_in"] - log["E_diss"] + log["W_ref"]
-    res = (Hd - Hd[0]) - books
+    res = energy_residual(log)
     scale = float(log["E_abs"][-1] + log["E_diss"][-1] + np.abs(np.diff(log["W_ref"])).sum())
     return {
         "delta_H_d_J": float(Hd[-1] - Hd[0]),
