@@ -1,0 +1,137 @@
+"""IMU and motion-capture models (paper Sec. 4.1): the inputs of the state estimator.
+
+* **IMU** at 1 kHz: the accelerometer measures the specific force in the body frame,
+  ``a_m = R^T (p_dd - g e3) + b_a + n_a`` (NED: at rest it reads ``-g`` along ``z_B``), the gyro
+  ``w_m = omega + b_g + n_g``; the biases drift as random walks.
+* **Motion capture** at 120 Hz: position and attitude with white noise, delivered after a
+  latency (a measurement of time ``t`` arrives at ``t + latency``) and lost during dropouts
+  (each sample independently with ``dropout_probability``, or in scheduled windows).
+
+Each model owns a seeded :mod:`aphi.sensing.noise` stream, so it does not disturb the other
+noise sequences. (The UKF that fuses them, and their use in the compiled loop, are not part
+of aphi yet.)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from aphi.model.frames import rotation_zyx
+from aphi.sensing.noise import gaussian, seed_streams, uniform01
+
+__all__ = ["ImuModel", "MocapModel", "MocapSample", "imu_measure"]
+
+STREAM_SENSORS = 2
+"""Stream index within the models' own rng state (seeded apart from the loop's streams)."""
+
+
+@njit(cache=True)
+def imu_measure(
+    R: np.ndarray, p_dd: np.ndarray, omega: np.ndarray, g: float, acc_std: float,
+    gyro_std: float, acc_walk: float, gyro_walk: float, dt: float, bias: np.ndarray,
+    rng: np.ndarray, out: np.ndarray,
+) -> None:
+    """One IMU sample ``out = [a_m (3, m/s^2, body), w_m (3, rad/s, body)]``; ``bias`` (6)
+    ``[b_a, b_g]`` is advanced by ``dt`` as a random walk in place."""
+    sq = math.sqrt(dt)
+    for i in range(3):
+        bias[i] += acc_walk * sq * gaussian(rng, STREAM_SENSORS)
+        bias[3 + i] += gyro_walk * sq * gaussian(rng, STREAM_SENSORS)
+    f0, f1, f2 = p_dd[0], p_dd[1], p_dd[2] - g
+    for i in range(3):
+        spec = R[0, i] * f0 + R[1, i] * f1 + R[2, i] * f2
+        out[i] = spec + bias[i] + acc_std * gaussian(rng, STREAM_SENSORS)
+        out[3 + i] = omega[i] + bias[3 + i] + gyro_std * gaussian(rng, STREAM_SENSORS)
+
+
+class ImuModel:
+    """Step-by-step IMU: ``measure(eta, p_dd_world, omega_body) -> (6,)``."""
+
+    def __init__(self, rate_hz: float = 1000.0, g: float = 9.81, acc_std: float = 0.05,
+                 gyro_std: float = 0.003, acc_bias: np.ndarray | None = None,
+                 gyro_bias: np.ndarray | None = None, acc_walk: float = 1e-3,
+                 gyro_walk: float = 1e-4, seed: int = 0) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        for name, v in (("acc_std", acc_std), ("gyro_std", gyro_std), ("acc_walk", acc_walk),
+                        ("gyro_walk", gyro_walk)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        self.dt = 1.0 / rate_hz
+        self.g = float(g)
+        self.acc_std, self.gyro_std = float(acc_std), float(gyro_std)
+        self.acc_walk, self.gyro_walk = float(acc_walk), float(gyro_walk)
+        self.bias = np.r_[np.zeros(3) if acc_bias is None else acc_bias,
+                          np.zeros(3) if gyro_bias is None else gyro_bias].astype(float)
+        self.rng = seed_streams(seed + 7919)
+
+    def measure(self, eta: np.ndarray, p_dd_world: np.ndarray, omega_body: np.ndarray
+                ) -> np.ndarray:
+        R = np.empty((3, 3))
+        rotation_zyx(np.asarray(eta, dtype=float), R)
+        out = np.empty(6)
+        imu_measure(R, np.asarray(p_dd_world, dtype=float), np.asarray(omega_body, dtype=float),
+                    self.g, self.acc_std, self.gyro_std, self.acc_walk, self.gyro_walk,
+                    self.dt, self.bias, self.rng, out)
+        return out
+
+
+@dataclass(frozen=True)
+class MocapSample:
+    t_measured: float
+    """When the pose was true (s); it is delivered ``latency`` later."""
+    position_world_m: np.ndarray
+    eta_rad: np.ndarray
+
+
+class MocapModel:
+    """Motion capture: ``sample(t, p, eta)`` at the capture rate; ``deliver(t)`` returns the
+    samples whose latency has elapsed (dropped ones never arrive)."""
+
+    def __init__(self, rate_hz: float = 120.0, position_std: float = 5e-4,
+                 attitude_std: float = 2e-3, latency_s: float = 0.01,
+                 dropout_probability: float = 0.0,
+                 dropout_windows: list[tuple[float, float]] | None = None, seed: int = 0) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        if latency_s < 0 or not 0.0 <= dropout_probability < 1.0:
+            raise ValueError("latency_s must be >= 0 and dropout_probability in [0, 1)")
+        self.period = 1.0 / rate_hz
+        self.position_std, self.attitude_std = float(position_std), float(attitude_std)
+        self.latency = float(latency_s)
+        self.p_drop = float(dropout_probability)
+        self.windows = list(dropout_windows or [])
+        self.rng = seed_streams(seed + 104729)
+        self._queue: deque[MocapSample] = deque()
+        self._next = 0.0
+
+    def _dropped(self, t: float) -> bool:
+        if any(a <= t < b for a, b in self.windows):
+            return True
+        return self.p_drop > 0.0 and uniform01(self.rng, STREAM_SENSORS) < self.p_drop
+
+    def sample(self, t: float, position_world_m: np.ndarray, eta_rad: np.ndarray) -> None:
+        """Offer the true pose at ``t``; a capture is taken when one is due."""
+        if t + 1e-12 < self._next:
+            return
+        self._next += self.period
+        if self._dropped(t):
+            return
+        p = np.asarray(position_world_m, dtype=float).copy()
+        e = np.asarray(eta_rad, dtype=float).copy()
+        for i in range(3):
+            p[i] += self.position_std * gaussian(self.rng, STREAM_SENSORS)
+            e[i] += self.attitude_std * gaussian(self.rng, STREAM_SENSORS)
+        self._queue.append(MocapSample(t, p, e))
+
+    def deliver(self, t: float) -> list[MocapSample]:
+        """Samples that arrive by time ``t`` (oldest first)."""
+        out = []
+        while self._queue and self._queue[0].t_measured + self.latency <= t + 1e-12:
+            out.append(self._queue.popleft())
+        return out
