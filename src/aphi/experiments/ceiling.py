@@ -23,6 +23,7 @@ transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``z_std_m``, ``ro
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -185,8 +186,6 @@ def condition_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     base = cfg.model_dump(mode="json")
     cfgs, keys = [], []
     for param, value, overrides in _variations(cfg):
-        import copy
-
         varied = config_from_dict(apply_overrides(copy.deepcopy(base), overrides))
         for name, c in case_configs(varied).items():
             cfgs.append(c)

@@ -73,6 +73,7 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
              for axis, k in (("roll", ROLL), ("pitch", PITCH))}
     n_cmd = float(cfg.idapbc.N[PITCH, PITCH])
     pos_err = np.linalg.norm(log["p"] - log["p_d"], axis=1)
+    energy = energy_balance(log)
     return {
         "N": np.asarray(cfg.idapbc.N).tolist(),
         "settling_time_s": settling_time(t, theta, t0, hp.settle_band),
@@ -84,8 +85,8 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "identified": ident,
         "damping_ratio_pitch": float(cfg.idapbc.K_bar_R[PITCH, PITCH]
                                      / (2.0 * math.sqrt(cfg.idapbc.K_p[PITCH, PITCH] * n_cmd))),
-        "energy": energy_balance(log),
-        "energy_balance_residual": energy_balance(log)["residual_relative"],
+        "energy": energy,
+        "energy_balance_residual": energy["residual_relative"],
     }
 
 
@@ -98,6 +99,8 @@ def damping_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
             cc = c.model_copy(deep=True)
             kb = np.array(cc.idapbc.K_bar_R, dtype=float)
             kb[:2, :2] *= f
+            # keep Remark 1 (K_bar_R - k_d N > 0) at the lowest damping; k_d does not enter
+            # the closed loop (28), so the scan still varies K_bar_R alone
             cc.idapbc.k_d = min(cc.idapbc.k_d, 0.5 * float(np.min(np.diag(kb)[:2]
                                                                   / np.diag(cc.idapbc.N)[:2])))
             cc.idapbc.K_bar_R = kb
