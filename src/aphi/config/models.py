@@ -437,10 +437,83 @@ class ObserverConfig(StrictModel):
         return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (6,)).copy()
 
 
+class ImuConfig(StrictModel):
+    """Onboard IMU, sampled at the control rate (the paper's 1 kHz, Sec. 4.1). White noise is
+    per sample; the biases start at the given values and drift as random walks. Defaults: a
+    MEMS IMU of the MPU-6000 class (noise densities 4e-3 m/s^2/sqrt(Hz), 1e-4 rad/s/sqrt(Hz) over
+    a ~150 Hz bandwidth), without rotor vibration, which on a real airframe raises the
+    accelerometer noise by an order of magnitude."""
+
+    acc_noise_std_mps2: NonNegFloat = 0.05
+    gyro_noise_std_radps: NonNegFloat = 0.003
+    acc_bias_mps2: Vector3 = Field(default_factory=lambda: np.array([0.05, -0.03, 0.08]))
+    """Initial accelerometer bias (body frame)."""
+    gyro_bias_radps: Vector3 = Field(default_factory=lambda: np.array([0.002, -0.001, 0.0015]))
+    """Initial gyro bias (body frame)."""
+    acc_bias_walk_mps2_per_sqrt_s: NonNegFloat = 1.0e-3
+    gyro_bias_walk_radps_per_sqrt_s: NonNegFloat = 1.0e-4
+
+
+class MocapConfig(StrictModel):
+    """Motion capture (the paper's 120 Hz, Sec. 4.1): position noise (world), attitude noise as
+    a body rotation vector, a latency, and dropouts (random, or in windows ``[t0, t1)`` s).
+    Defaults: a Vicon-class system (sub-millimetre, ~0.1 deg); the latency is an estimate
+    (capture, processing and radio link), the paper gives none."""
+
+    rate_hz: PositiveFloat = 120.0
+    position_std_m: NonNegFloat = 5.0e-4
+    attitude_std_rad: NonNegFloat = 2.0e-3
+    latency_s: NonNegFloat = 0.01
+    """Rounded to whole control periods in the loop."""
+    dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)] = 0.0
+    dropout_windows_s: list[tuple[float, float]] = Field(default_factory=list)
+
+    @field_validator("dropout_windows_s")
+    @classmethod
+    def _windows(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        for a, b in v:
+            if not (math.isfinite(a) and math.isfinite(b) and b > a):
+                raise ValueError(f"dropout_windows_s: each window must be [t0, t1] with "
+                                 f"t1 > t0, got [{a}, {b}]")
+        return v
+
+
+class UkfConfig(StrictModel):
+    """Unscented Kalman filter on the manifold (:mod:`aphi.sensing.ukf`). The filter assumes
+    the IMU and motion-capture noise of the models above times ``*_noise_scale`` (1 = the
+    truth); its initial estimate is the true initial state plus ``initial_*_error``, with the
+    standard deviations ``initial_*_std``."""
+
+    alpha: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+    beta: NonNegFloat = 2.0
+    kappa: NonNegFloat = 0.0
+    """Scaled unscented transform; the defaults give non-negative weights (a positive
+    semi-definite covariance by construction)."""
+    imu_noise_scale: PositiveFloat = 1.0
+    mocap_noise_scale: PositiveFloat = 1.0
+    initial_position_error_m: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    initial_velocity_error_mps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    initial_attitude_error_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Body rotation vector of the initial attitude error."""
+    initial_position_std_m: PositiveFloat = 0.01
+    initial_velocity_std_mps: PositiveFloat = 0.05
+    initial_attitude_std_rad: PositiveFloat = 0.02
+    initial_acc_bias_std_mps2: PositiveFloat = 0.1
+    initial_gyro_bias_std_radps: PositiveFloat = 0.005
+
+
 class SensingConfig(StrictModel):
-    """Where the controller's wrench and state come from."""
+    """Where the controller's wrench and state come from.
+
+    ``state_source``: ``"true"`` gives the controller, tracker and observers the true state
+    plus the noise (34) of ``noise``; ``"estimated"`` gives them the UKF's estimate from the
+    IMU and motion capture (``noise`` is then not applied to the state)."""
 
     wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "true"
+    state_source: Literal["true", "estimated"] = "true"
+    imu: ImuConfig = Field(default_factory=ImuConfig)
+    mocap: MocapConfig = Field(default_factory=MocapConfig)
+    ukf: UkfConfig = Field(default_factory=UkfConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     ft_sensor: FtSensorConfig = Field(default_factory=FtSensorConfig)
     ft_pipeline: FtPipelineConfig = Field(default_factory=FtPipelineConfig)

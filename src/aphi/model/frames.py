@@ -4,6 +4,9 @@
 * ``eta = [phi, theta, psi]`` roll-pitch-yaw, ``R = Rz(psi) Ry(theta) Rx(phi)`` maps body
   components to world components.
 * ``eta_dot = T(eta) omega`` with ``omega`` the body angular velocity, paper eq. (7).
+* Unit quaternions ``q = [w, x, y, z]`` (Hamilton, scalar first) for the state estimator: the
+  same body -> world rotation, ``R(q) = R(eta)``; ``Exp``/``Log`` map body rotation vectors
+  (``q Exp(d)`` perturbs ``q`` by ``d`` about body axes).
 
 Kernels are numba-compiled functions on float64 arrays that write into ``out`` (no
 allocation), so the compiled stepping loop can call them without per-step garbage. ``T`` is
@@ -23,11 +26,17 @@ __all__ = [
     "attitude_is_regular",
     "check_attitude",
     "cross",
+    "euler_from_quat",
     "euler_rate_matrix",
     "euler_rate_matrix_dot",
     "euler_rate_matrix_inv",
     "hat",
     "matvec3",
+    "quat_exp",
+    "quat_from_euler",
+    "quat_log",
+    "quat_mul",
+    "quat_rotation",
     "rotation_x",
     "rotation_z",
     "rotation_zyx",
@@ -158,3 +167,78 @@ def euler_rate_matrix_dot(eta: np.ndarray, eta_dot: np.ndarray, out: np.ndarray)
     out[2, 0] = 0.0
     out[2, 1] = cf * fd / ct + sf * st * td * sec2
     out[2, 2] = -sf * fd / ct + cf * st * td * sec2
+
+
+@njit(cache=True)
+def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Hamilton product ``out = a b`` (``out`` must not alias ``a`` or ``b``)."""
+    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+
+
+@njit(cache=True)
+def quat_exp(d: np.ndarray, out: np.ndarray) -> None:
+    """``Exp(d)``: the unit quaternion of the rotation vector ``d`` (rad)."""
+    th = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    half = 0.5 * th
+    # sin(th/2)/th, with its series near 0
+    k = 0.5 - th * th / 48.0 if th < 1e-4 else math.sin(half) / th
+    out[0] = math.cos(half)
+    out[1] = k * d[0]
+    out[2] = k * d[1]
+    out[3] = k * d[2]
+
+
+@njit(cache=True)
+def quat_log(q: np.ndarray, out: np.ndarray) -> None:
+    """``Log(q)``: rotation vector (rad, norm <= pi) of the unit quaternion ``q`` (either
+    sign of ``q``)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    # th / sin(th/2) with th = 2 atan2(s, w); series near 0
+    k = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < 1e-6 else 2.0 * math.atan2(s, w) / s
+    out[0] = k * x
+    out[1] = k * y
+    out[2] = k * z
+
+
+@njit(cache=True)
+def quat_rotation(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation matrix (body -> world) of the unit quaternion ``q``."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - w * z)
+    out[0, 2] = 2.0 * (x * z + w * y)
+    out[1, 0] = 2.0 * (x * y + w * z)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - w * x)
+    out[2, 0] = 2.0 * (x * z - w * y)
+    out[2, 1] = 2.0 * (y * z + w * x)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def quat_from_euler(eta: np.ndarray, out: np.ndarray) -> None:
+    """``q = qz(psi) qy(theta) qx(phi)``: the quaternion of ``R(eta)``."""
+    cf, sf = math.cos(0.5 * eta[0]), math.sin(0.5 * eta[0])
+    ct, st = math.cos(0.5 * eta[1]), math.sin(0.5 * eta[1])
+    cp, sp = math.cos(0.5 * eta[2]), math.sin(0.5 * eta[2])
+    out[0] = cp * ct * cf + sp * st * sf
+    out[1] = cp * ct * sf - sp * st * cf
+    out[2] = cp * st * cf + sp * ct * sf
+    out[3] = sp * ct * cf - cp * st * sf
+
+
+@njit(cache=True)
+def euler_from_quat(q: np.ndarray, out: np.ndarray) -> None:
+    """ZYX angles ``[phi, theta, psi]`` (rad) of the unit quaternion ``q``
+    (``theta`` in ``[-pi/2, pi/2]``)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out[0] = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    out[1] = math.asin(min(1.0, max(-1.0, s)))
+    out[2] = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

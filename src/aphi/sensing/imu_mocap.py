@@ -1,15 +1,18 @@
 """IMU and motion-capture models (paper Sec. 4.1): the inputs of the state estimator.
 
-* **IMU** at 1 kHz: the accelerometer measures the specific force in the body frame,
-  ``a_m = R^T (p_dd - g e3) + b_a + n_a`` (NED: at rest it reads ``-g`` along ``z_B``), the gyro
-  ``w_m = omega + b_g + n_g``; the biases drift as random walks.
-* **Motion capture** at 120 Hz: position and attitude with white noise, delivered after a
-  latency (a measurement of time ``t`` arrives at ``t + latency``) and lost during dropouts
-  (each sample independently with ``dropout_probability``, or in scheduled windows).
+* **IMU** at the control rate (the paper's 1 kHz): the accelerometer measures the specific
+  force in the body frame, ``a_m = R^T (p_dd - g e3) + b_a + n_a`` (NED: at rest it reads
+  ``-g`` along ``z_B``), the gyro ``w_m = omega + b_g + n_g``; the biases drift as random walks
+  ``b(t + dt) = b(t) + sigma_walk sqrt(dt) n``. ``n_a``, ``n_g``: white, per sample.
+* **Motion capture** at 120 Hz: position with white noise and attitude with a white body
+  rotation-vector error (``q_m = q Exp(n_att)``), delivered after a latency (a pose of time
+  ``t`` arrives at ``t + latency``) and lost during dropouts (each capture independently with
+  ``dropout_probability``, or in scheduled windows).
 
-Each model owns a seeded :mod:`aphi.sensing.noise` stream, so it does not disturb the other
-noise sequences. (The UKF that fuses them, and their use in the compiled loop, are not part
-of aphi yet.)
+The kernels draw from the ``STREAM_IMU`` and ``STREAM_MOCAP`` noise streams; the compiled loop
+calls them for each vehicle (:mod:`aphi.sim.loop`), and the step-by-step classes below use the
+same kernels and streams, so ``ImuModel(seed=s)`` reads exactly what a run with ``seed = s``
+reads for the same motion.
 """
 
 from __future__ import annotations
@@ -21,13 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from aphi.model.frames import rotation_zyx
-from aphi.sensing.noise import gaussian, seed_streams, uniform01
+from aphi.model.frames import euler_from_quat, quat_exp, quat_from_euler, quat_mul, rotation_zyx
+from aphi.sensing.noise import STREAM_IMU, STREAM_MOCAP, gaussian, seed_streams, uniform01
 
-__all__ = ["ImuModel", "MocapModel", "MocapSample", "imu_measure"]
-
-STREAM_SENSORS = 2
-"""Stream index within the models' own rng state (seeded apart from the loop's streams)."""
+__all__ = ["ImuModel", "MocapModel", "MocapSample", "imu_measure", "mocap_dropped",
+           "mocap_measure"]
 
 
 @njit(cache=True)
@@ -36,17 +37,42 @@ def imu_measure(
     gyro_std: float, acc_walk: float, gyro_walk: float, dt: float, bias: np.ndarray,
     rng: np.ndarray, out: np.ndarray,
 ) -> None:
-    """One IMU sample ``out = [a_m (3, m/s^2, body), w_m (3, rad/s, body)]``; ``bias`` (6)
-    ``[b_a, b_g]`` is advanced by ``dt`` as a random walk in place."""
+    """One IMU sample ``out = [a_m (3, m/s^2, body), w_m (3, rad/s, body)]`` of the motion
+    ``R`` (body -> world), ``p_dd`` (world, m/s^2), ``omega`` (body, rad/s); ``bias`` (6)
+    ``[b_a, b_g]`` is advanced by ``dt`` (s) as a random walk in place first."""
     sq = math.sqrt(dt)
     for i in range(3):
-        bias[i] += acc_walk * sq * gaussian(rng, STREAM_SENSORS)
-        bias[3 + i] += gyro_walk * sq * gaussian(rng, STREAM_SENSORS)
+        bias[i] += acc_walk * sq * gaussian(rng, STREAM_IMU)
+        bias[3 + i] += gyro_walk * sq * gaussian(rng, STREAM_IMU)
     f0, f1, f2 = p_dd[0], p_dd[1], p_dd[2] - g
     for i in range(3):
         spec = R[0, i] * f0 + R[1, i] * f1 + R[2, i] * f2
-        out[i] = spec + bias[i] + acc_std * gaussian(rng, STREAM_SENSORS)
-        out[3 + i] = omega[i] + bias[3 + i] + gyro_std * gaussian(rng, STREAM_SENSORS)
+        out[i] = spec + bias[i] + acc_std * gaussian(rng, STREAM_IMU)
+        out[3 + i] = omega[i] + bias[3 + i] + gyro_std * gaussian(rng, STREAM_IMU)
+
+
+@njit(cache=True)
+def mocap_measure(p: np.ndarray, q: np.ndarray, position_std: float, attitude_std: float,
+                  rng: np.ndarray, tmp: np.ndarray, out: np.ndarray) -> None:
+    """One pose capture ``out[:7] = [p_m (3, m, world), q_m (4)]`` of the true position ``p``
+    and attitude quaternion ``q``: ``p_m = p + n_p``, ``q_m = q Exp(n_att)`` (body rotation
+    vector noise, rad). ``tmp``: 7 floats of scratch."""
+    for j in range(3):
+        out[j] = p[j] + position_std * gaussian(rng, STREAM_MOCAP)
+        tmp[j] = attitude_std * gaussian(rng, STREAM_MOCAP)
+    quat_exp(tmp[0:3], tmp[3:7])
+    quat_mul(q, tmp[3:7], out[3:7])
+
+
+@njit(cache=True)
+def mocap_dropped(t: float, windows: np.ndarray, n_windows: int, probability: float,
+                  rng: np.ndarray) -> bool:
+    """Whether the capture at ``t`` (s) is lost: inside a window ``[t0, t1)`` of
+    ``windows[:n_windows]``, or with ``probability`` (a draw is made only when it is > 0)."""
+    for j in range(n_windows):
+        if windows[j, 0] <= t < windows[j, 1]:
+            return True
+    return probability > 0.0 and uniform01(rng, STREAM_MOCAP) < probability
 
 
 class ImuModel:
@@ -68,7 +94,7 @@ class ImuModel:
         self.acc_walk, self.gyro_walk = float(acc_walk), float(gyro_walk)
         self.bias = np.r_[np.zeros(3) if acc_bias is None else acc_bias,
                           np.zeros(3) if gyro_bias is None else gyro_bias].astype(float)
-        self.rng = seed_streams(seed + 7919)
+        self.rng = seed_streams(seed)
 
     def measure(self, eta: np.ndarray, p_dd_world: np.ndarray, omega_body: np.ndarray
                 ) -> np.ndarray:
@@ -86,7 +112,15 @@ class MocapSample:
     t_measured: float
     """When the pose was true (s); it is delivered ``latency`` later."""
     position_world_m: np.ndarray
-    eta_rad: np.ndarray
+    quaternion: np.ndarray
+    """Measured attitude ``[w, x, y, z]`` (body -> world)."""
+
+    @property
+    def eta_rad(self) -> np.ndarray:
+        """The measured attitude as ZYX angles (rad)."""
+        out = np.empty(3)
+        euler_from_quat(self.quaternion, out)
+        return out
 
 
 class MocapModel:
@@ -105,29 +139,25 @@ class MocapModel:
         self.position_std, self.attitude_std = float(position_std), float(attitude_std)
         self.latency = float(latency_s)
         self.p_drop = float(dropout_probability)
-        self.windows = list(dropout_windows or [])
-        self.rng = seed_streams(seed + 104729)
+        self.windows = np.array(list(dropout_windows or []), dtype=float).reshape(-1, 2)
+        self.rng = seed_streams(seed)
         self._queue: deque[MocapSample] = deque()
         self._next = 0.0
-
-    def _dropped(self, t: float) -> bool:
-        if any(a <= t < b for a, b in self.windows):
-            return True
-        return self.p_drop > 0.0 and uniform01(self.rng, STREAM_SENSORS) < self.p_drop
+        self._tmp = np.empty(7)
 
     def sample(self, t: float, position_world_m: np.ndarray, eta_rad: np.ndarray) -> None:
         """Offer the true pose at ``t``; a capture is taken when one is due."""
         if t + 1e-12 < self._next:
             return
         self._next += self.period
-        if self._dropped(t):
+        if mocap_dropped(t, self.windows, self.windows.shape[0], self.p_drop, self.rng):
             return
-        p = np.asarray(position_world_m, dtype=float).copy()
-        e = np.asarray(eta_rad, dtype=float).copy()
-        for i in range(3):
-            p[i] += self.position_std * gaussian(self.rng, STREAM_SENSORS)
-            e[i] += self.attitude_std * gaussian(self.rng, STREAM_SENSORS)
-        self._queue.append(MocapSample(t, p, e))
+        q = np.empty(4)
+        quat_from_euler(np.asarray(eta_rad, dtype=float), q)
+        out = np.empty(7)
+        mocap_measure(np.asarray(position_world_m, dtype=float), q, self.position_std,
+                      self.attitude_std, self.rng, self._tmp, out)
+        self._queue.append(MocapSample(t, out[:3].copy(), out[3:7].copy()))
 
     def deliver(self, t: float) -> list[MocapSample]:
         """Samples that arrive by time ``t`` (oldest first)."""

@@ -3,7 +3,8 @@ per signal group, so a run's noise does not depend on the batch it runs in, nor 
 other components draw numbers.
 
 Streams (rows of the ``(n, N_STREAMS)`` uint64 state): ``STREAM_STATE`` (state noise, eq. 34),
-``STREAM_WRENCH`` (wrench-measurement noise, eq. 51), ``STREAM_FT`` (F/T white noise and drift).
+``STREAM_WRENCH`` (wrench-measurement noise, eq. 51), ``STREAM_FT`` (F/T white noise and drift),
+``STREAM_IMU`` (IMU noise and bias walk), ``STREAM_MOCAP`` (motion-capture noise, dropouts).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from numba import njit
 __all__ = [
     "N_STREAMS",
     "STREAM_FT",
+    "STREAM_IMU",
+    "STREAM_MOCAP",
     "STREAM_STATE",
     "STREAM_WRENCH",
     "add_noise",
@@ -24,8 +27,8 @@ __all__ = [
     "uniform01",
 ]
 
-STREAM_STATE, STREAM_WRENCH, STREAM_FT = 0, 1, 2
-N_STREAMS = 3
+STREAM_STATE, STREAM_WRENCH, STREAM_FT, STREAM_IMU, STREAM_MOCAP = 0, 1, 2, 3, 4
+N_STREAMS = 5
 GAUSSIAN, UNIFORM = 0, 1
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -70,9 +73,14 @@ def add_noise(state: np.ndarray, j: int, kind: int, level: np.ndarray, x: np.nda
 
 
 def seed_streams(seed: int) -> np.ndarray:
-    """Independent stream states for one vehicle from a user seed."""
+    """Independent stream states for one vehicle from a user seed.
+
+    Each start state is the splitmix64 output of ``(seed, stream)``: a stream advances its
+    state by a constant, so start states that differ by a multiple of that constant (as
+    ``seed * constant`` would) give the same numbers shifted; hashed start points are spread
+    over the 2^64 cycle, so two seeds' sequences do not overlap in any practical run."""
     out = np.empty(N_STREAMS, dtype=np.uint64)
     for j in range(N_STREAMS):
-        z = (int(seed) * 0x9E3779B97F4A7C15 + (j + 1) * 0xD1B54A32D192ED03) % (1 << 64)
-        out[j] = np.uint64(z)
+        z = (int(seed) * 0xD1B54A32D192ED03 + (j + 1) * 0x8CB92BA72F3D8DD7) % (1 << 64)
+        out[j] = _mix(np.uint64(z))
     return out

@@ -3,7 +3,9 @@
 Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
 
 1. the state the controller sees: the true state plus the measurement noise (34) and a
-   constant attitude-estimate error,
+   constant attitude-estimate error (``state_source = true``), or the UKF's estimate
+   (``estimated``): an IMU sample of the true motion, a motion-capture pose when one is due
+   (it reaches the filter ``latency`` later), and one filter step (:func:`ukf_step`),
 2. the F/T sensor sample and pipeline when due (sensor rate; also between control steps),
 3. the observers, from the last two measured states and the input held in between,
 4. reference ``p_d(t)`` -> position tracker (73)-(76) (with optional integral action) ->
@@ -27,7 +29,12 @@ from numba import njit, prange
 
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.control.tracker import position_tracker, tracker_integral
-from aphi.model.frames import attitude_is_regular, euler_rate_matrix, rotation_zyx
+from aphi.model.frames import (
+    attitude_is_regular,
+    euler_rate_matrix,
+    quat_from_euler,
+    rotation_zyx,
+)
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
 from aphi.model.rotors import allocate, rotor_wrench
 from aphi.sensing.ft_pipeline import (
@@ -41,12 +48,15 @@ from aphi.sensing.ft_pipeline import (
     ft_pipeline_step,
 )
 from aphi.sensing.ft_sensor import ft_sensor_measure
+from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
 from aphi.sensing.noise import STREAM_STATE, STREAM_WRENCH, add_noise
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
+from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
 from aphi.sim.params import (
     NXS,
+    STATUS_ESTIMATOR,
     STATUS_NONFINITE,
     STATUS_SINGULAR,
     WS_FT,
@@ -70,6 +80,8 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("ft_contact", 1), ("ft_bad_samples", 1), ("w_observer", 6), ("w_momentum", 6),
     ("f_contact", 3), ("f_normal", 1), ("penetration", 1), ("f_press", 1),
     ("u_actual", 4), ("rotor_speed", 4), ("saturation", 1),
+    ("imu", 6), ("est_omega", 3), ("est_bias", 6), ("est_sigma", 15), ("est_nees", 1),
+    ("est_nis", 1), ("mocap_age", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -80,7 +92,11 @@ state the controller and the observers saw. ``f_contact`` (world), ``f_normal`` 
 ``penetration`` (m, > 0 in contact) of the tool-tip contact; ``f_press``: the tracker's
 pressing force. ``u_actual``: the input the rotors produce (``= u`` without the actuator
 model), ``rotor_speed`` (rad/s), ``saturation``: the allocation's flag (1 yaw, 2 roll/pitch
-reduced, 4 thrust clipped)."""
+reduced, 4 thrust clipped). With ``state_source = estimated`` (NaN otherwise): ``imu``
+(``[a_m (m/s^2), w_m (rad/s)]``, body), the filter's angular velocity (body) and biases
+``[b_a, b_g]``, the standard deviations of its 15 error states ``[p, v, theta (body), b_a,
+b_g]``, its NEES against the true state (chi-square, 15 dof), the NIS of a pose fused at that
+step (6 dof; NaN when none) and the age of the newest fused pose (s)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -96,7 +112,7 @@ def _offsets() -> tuple[int, ...]:
  C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
  C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
  C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
- LOG_WIDTH) = _offsets()
+ C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -132,6 +148,50 @@ def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np
 
 
 @njit(cache=True)
+def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+                    R: np.ndarray, work: np.ndarray, ws: np.ndarray, T: np.ndarray,
+                    qm: np.ndarray, qdm: np.ndarray, omega_hat: np.ndarray) -> int:
+    """IMU sample, motion-capture capture and one UKF step at control step ``k``; writes the
+    controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and ``omega_hat`` from the
+    estimate. Returns a STATUS_* code."""
+    deriv = work[0]
+    tmp = work[6:16, :6]
+    # the accelerometer senses the motion under the input held until now
+    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], work[5, :6], deriv, R, tmp,
+                           S.omega_cmd[i])
+    dt = P.dt_control[i]
+    nz = P.imu_noise[i]
+    imu = S.imu[i]
+    imu_measure(R, deriv[3:6], x[9:12], P.g[i], nz[0], nz[1], nz[2], nz[3], dt, S.imu_bias[i],
+                S.rng[i], imu)
+    B = S.ukf_x.shape[1]
+    slot = S.ukf_meas[i, k % B]
+    slot[7] = 0.0
+    mc = P.mocap[i]
+    if t + 1e-9 >= S.mocap_next[i]:
+        S.mocap_next[i] += mc[0]
+        if not mocap_dropped(t, P.mocap_windows[i], P.n_mocap_windows[i], mc[3], S.rng[i]):
+            q_true = work[7, :4]
+            quat_from_euler(x[6:9], q_true)
+            mocap_measure(x[0:3], q_true, mc[1], mc[2], S.rng[i], work[7, 4:11], slot)
+            slot[7] = 1.0
+    lat = P.mocap_latency[i]
+    nis = ukf_step(S.ukf_x[i], S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], k, lat, imu, P.g[i],
+                   dt, P.ukf_Q[i], P.ukf_r[i], P.ukf_w[i], ws)
+    S.est_nis[i] = nis
+    if nis < 0.0:
+        return STATUS_ESTIMATOR
+    if np.isfinite(nis):
+        S.est_fused_t[i] = (k - lat) * dt
+    if not estimate_to_state(S.ukf_x[i, k % B], imu[3:6], T, qm, qdm, omega_hat):
+        return STATUS_SINGULAR
+    for j in range(6):
+        if not (np.isfinite(qm[j]) and np.isfinite(qdm[j])):
+            return STATUS_ESTIMATOR
+    return 0
+
+
+@njit(cache=True)
 def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
     work = np.empty((WORK_ROWS, NXS))
     ftwork = np.empty((WORK_ROWS, NXS))
@@ -144,6 +204,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
     qm = np.empty(6)
     qdm = np.empty(6)
     T = np.empty((3, 3))
+    T_est = np.empty((3, 3))
     R = np.empty((3, 3))
     R_meas = np.empty((3, 3))
     p_d = np.empty(3)
@@ -153,6 +214,9 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
     u_o = np.empty(4)
     w_ctrl = np.empty(6)
     w_tip = np.empty(6)
+    ukf_ws = np.empty((UKF_WS_ROWS, 16))
+    x_true = np.empty(16)
+    omega_hat = np.zeros(3)
     x = S.x[i]
     dt_c = P.dt_control[i]
     n_sub = P.n_sub[i]
@@ -172,12 +236,19 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             q[3 + j] = x[6 + j]
             q_dot[j] = x[3 + j]
             q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
-        qm[:] = q
-        qdm[:] = q_dot
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
-        for j in range(3):
-            qm[3 + j] += P.noise_att_bias[i, j]
+        if P.est_enabled[i] != 0:
+            code = _estimate_state(P, S, i, k, t, x, R, work, ukf_ws, T_est, qm, qdm,
+                                   omega_hat)
+            if code != 0:
+                S.status[i] = code
+                break
+        else:
+            qm[:] = q
+            qdm[:] = q_dot
+            add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
+            add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
+            for j in range(3):
+                qm[3 + j] += P.noise_att_bias[i, j]
         if not attitude_is_regular(qm[3:6]):
             S.status[i] = STATUS_SINGULAR
             break
@@ -281,6 +352,24 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             for j in range(4):
                 row[C_ROTOR + j] = x[15 + j]
             row[C_SAT] = S.sat[i]
+            if P.est_enabled[i] != 0:
+                slot = k % S.ukf_x.shape[1]
+                xe = S.ukf_x[i, slot]
+                Pe = S.ukf_P[i, slot]
+                for j in range(3):
+                    x_true[j] = x[j]
+                    x_true[3 + j] = x[3 + j]
+                    row[C_EOMEGA + j] = omega_hat[j]
+                quat_from_euler(x[6:9], x_true[X_Q:X_Q + 4])
+                for j in range(6):
+                    x_true[10 + j] = S.imu_bias[i, j]
+                    row[C_IMU + j] = S.imu[i, j]
+                    row[C_EBIAS + j] = xe[10 + j]
+                for j in range(UKF_NE):
+                    row[C_ESIGMA + j] = np.sqrt(max(Pe[j, j], 0.0))
+                row[C_ENEES] = ukf_nees(xe, Pe, x_true, ukf_ws)
+                row[C_ENIS] = S.est_nis[i]
+                row[C_MAGE] = t - S.est_fused_t[i]
             row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
             row[C_FTBAD] = S.ftp[i, FTP_BAD]
             row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],

@@ -12,14 +12,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NXS", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "WRENCH_SOURCES",
+__all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "WRENCH_SOURCES",
            "SimParams", "SimState"]
 
 NXS = 19
 """Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,
 rad/s; constant when the actuator model is off)."""
 
-STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2
+STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = 0, 1, 2, 3
 
 WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = 0, 1, 2, 3
 WRENCH_SOURCES = {"true": WS_TRUE, "ft_sensor": WS_FT, "observer": WS_OBSERVER,
@@ -100,6 +100,16 @@ class SimParams(NamedTuple):
     act_A: np.ndarray          # (n, 4, 4) [u_t, u_r] = A Omega^2
     act_A_inv: np.ndarray      # (n, 4, 4)
     act_w: np.ndarray          # (n, 3) [Omega_min^2, Omega_max^2, tau_motor]
+    # state estimation: IMU, motion capture, UKF (state_source = "estimated")
+    est_enabled: np.ndarray    # (n,) int64
+    imu_noise: np.ndarray      # (n, 4) [acc std, gyro std, acc walk, gyro walk]
+    mocap: np.ndarray          # (n, 4) [period s, position std m, attitude std rad, p_drop]
+    mocap_latency: np.ndarray  # (n,) int64 latency in control steps
+    mocap_windows: np.ndarray  # (n, W, 2) dropout windows [t0, t1) s
+    n_mocap_windows: np.ndarray  # (n,) int64
+    ukf_Q: np.ndarray          # (n, 15) process noise per step (filter's assumption)
+    ukf_r: np.ndarray          # (n, 6) pose noise std (filter's assumption)
+    ukf_w: np.ndarray          # (n, 4) unscented weights
 
 
 class SimState(NamedTuple):
@@ -124,3 +134,12 @@ class SimState(NamedTuple):
     obs_wq: np.ndarray     # (n, 6) Lyapunov observer, generalized coordinates
     obs_w: np.ndarray      # (n, 6) Lyapunov observer estimate [f world, tau body]
     mom_w: np.ndarray      # (n, 6) momentum observer estimate
+    imu_bias: np.ndarray   # (n, 6) true IMU biases [b_a, b_g] (body)
+    imu: np.ndarray        # (n, 6) last IMU sample [a_m, w_m]
+    mocap_next: np.ndarray  # (n,) time of the next capture (s)
+    ukf_x: np.ndarray      # (n, B, 16) filter posterior ring buffer (slot k % B)
+    ukf_P: np.ndarray      # (n, B, 15, 15) its covariance
+    ukf_imu: np.ndarray    # (n, B, 6) IMU sample that propagated into each slot
+    ukf_meas: np.ndarray   # (n, B, 8) pose captured at each slot [p, q, flag]
+    est_nis: np.ndarray    # (n,) NIS of the pose fused at the last step (NaN: none)
+    est_fused_t: np.ndarray  # (n,) capture time of the last fused pose (s)

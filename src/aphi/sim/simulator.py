@@ -17,9 +17,11 @@ from typing import Any, Literal
 import numpy as np
 
 from aphi.config.models import AphiConfig, WrenchProfileConfig
+from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.rotors import allocation_matrix
 from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, butterworth_sos
 from aphi.sensing.noise import GAUSSIAN, N_STREAMS, UNIFORM, seed_streams
+from aphi.sensing.ukf import MEAS_WIDTH, UKF_NE, UKF_NX, ukf_weights
 from aphi.sim.disturbances import SCHEDULE_WIDTH, encode_schedule
 from aphi.sim.log import SimLog
 from aphi.sim.loop import LOG_WIDTH, advance
@@ -34,8 +36,8 @@ from aphi.sim.params import (
 )
 from aphi.sim.reference import hover_reference
 
-__all__ = ["Scenario", "SimulationError", "build_params", "initial_state", "simulate",
-           "simulate_batch"]
+__all__ = ["Scenario", "SimulationError", "build_params", "initial_estimate", "initial_state",
+           "mocap_latency_steps", "simulate", "simulate_batch"]
 
 ProgressFn = Callable[[float], None]
 
@@ -167,6 +169,36 @@ def hover_rotor_speed(cfg: AphiConfig) -> float:
     return math.sqrt(cfg.vehicle.m * cfg.vehicle.g / (4.0 * cfg.vehicle.rotors.c_f))
 
 
+def mocap_latency_steps(cfg: AphiConfig) -> int:
+    """The motion-capture latency in whole control periods."""
+    return round(cfg.sensing.mocap.latency_s * cfg.rates.control_hz)
+
+
+def _check_estimator(cfg: AphiConfig) -> None:
+    if cfg.sensing.state_source != "estimated":
+        return
+    mc = cfg.sensing.mocap
+    for name in ("position_std_m", "attitude_std_rad"):
+        if getattr(mc, name) <= 0.0:
+            raise ValueError(f"sensing.mocap.{name} must be > 0 with state_source = "
+                             f"'estimated' (the filter needs a positive measurement noise)")
+    if mc.rate_hz > cfg.rates.control_hz:
+        raise ValueError(f"sensing.mocap.rate_hz ({mc.rate_hz}) must not exceed "
+                         f"rates.control_hz ({cfg.rates.control_hz}): the filter takes at most "
+                         f"one pose per step")
+
+
+def _ukf_process_noise(cfg: AphiConfig) -> np.ndarray:
+    """Diagonal tangent-space process noise per control step (filter's assumption)."""
+    imu = cfg.sensing.imu
+    dt = 1.0 / cfg.rates.control_hz
+    k = cfg.sensing.ukf.imu_noise_scale
+    a, gy = k * imu.acc_noise_std_mps2, k * imu.gyro_noise_std_radps
+    wa, wg = k * imu.acc_bias_walk_mps2_per_sqrt_s, k * imu.gyro_bias_walk_radps_per_sqrt_s
+    return np.repeat([(0.5 * a * dt * dt) ** 2, (a * dt) ** 2, (gy * dt) ** 2, wa * wa * dt,
+                      wg * wg * dt], 3)
+
+
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
     """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``."""
     if len(cfgs) != len(scenarios) or not cfgs:
@@ -174,6 +206,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
     for c, s in zip(cfgs, scenarios, strict=True):
         if _uses(c, s, WS_FT):
             c.check_ft_rates()
+        _check_estimator(c)
     J = [np.asarray(c.vehicle.M_qr) for c in cfgs]
     N = [np.asarray(c.idapbc.N) for c in cfgs]
     sched, tabs = zip(*(encode_schedule(s.wrenches, c.vehicle.tool)
@@ -262,7 +295,39 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         act_w=_stack([[c.vehicle.rotors.omega_min_radps ** 2,
                        c.vehicle.rotors.omega_max_radps ** 2, c.vehicle.rotors.tau_motor_s]
                       for c in cfgs]),
+        est_enabled=_stack([c.sensing.state_source == "estimated" for c in cfgs], np.int64),
+        imu_noise=_stack([[x.imu.acc_noise_std_mps2, x.imu.gyro_noise_std_radps,
+                           x.imu.acc_bias_walk_mps2_per_sqrt_s,
+                           x.imu.gyro_bias_walk_radps_per_sqrt_s] for x in sens]),
+        mocap=_stack([[1.0 / x.mocap.rate_hz, x.mocap.position_std_m, x.mocap.attitude_std_rad,
+                       x.mocap.dropout_probability] for x in sens]),
+        mocap_latency=_stack([mocap_latency_steps(c) for c in cfgs], np.int64),
+        mocap_windows=_pad([np.array(x.mocap.dropout_windows_s, dtype=float).reshape(-1, 2)
+                            for x in sens], 2),
+        n_mocap_windows=_stack([len(x.mocap.dropout_windows_s) for x in sens], np.int64),
+        ukf_Q=_stack([_ukf_process_noise(c) for c in cfgs]),
+        ukf_r=_stack([x.ukf.mocap_noise_scale
+                      * np.repeat([x.mocap.position_std_m, x.mocap.attitude_std_rad], 3)
+                      for x in sens]),
+        ukf_w=_stack([ukf_weights(x.ukf.alpha, x.ukf.beta, x.ukf.kappa) for x in sens]),
     )
+
+
+def initial_estimate(cfg: AphiConfig, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The filter's initial estimate (16,) and covariance (15, 15) for the true plant state
+    ``x0`` (12,): the truth plus the configured initial errors, zero biases."""
+    u = cfg.sensing.ukf
+    xe = np.zeros(UKF_NX)
+    xe[0:3] = x0[0:3] + u.initial_position_error_m
+    xe[3:6] = x0[3:6] + u.initial_velocity_error_mps
+    q0, dq = np.empty(4), np.empty(4)
+    quat_from_euler(np.asarray(x0[6:9], dtype=float), q0)
+    quat_exp(np.asarray(u.initial_attitude_error_rad, dtype=float), dq)
+    quat_mul(q0, dq, xe[6:10])
+    std = np.repeat([u.initial_position_std_m, u.initial_velocity_std_mps,
+                     u.initial_attitude_std_rad, u.initial_acc_bias_std_mps2,
+                     u.initial_gyro_bias_std_radps], 3)
+    return xe, np.diag(std ** 2)
 
 
 def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
@@ -276,6 +341,14 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         x[i, 15:19] = omega[i]
     ftp = np.zeros((n, FTP_WIDTH))
     ftp[:, FTP_LAST_CONTACT] = -np.inf
+    est = [c.sensing.state_source == "estimated" for c in cfgs]
+    B = max([mocap_latency_steps(c) + 2 for c, e in zip(cfgs, est, strict=True) if e],
+            default=1)
+    ukf_x = np.zeros((n, B, UKF_NX))
+    ukf_P = np.zeros((n, B, UKF_NE, UKF_NE))
+    for i, (c, e) in enumerate(zip(cfgs, est, strict=True)):
+        if e:
+            ukf_x[i, 0], ukf_P[i, 0] = initial_estimate(c, x[i, :12])
     return SimState(
         x=x, u=np.zeros((n, 4)), comps=np.zeros((n, 5, 4)), eta_star=np.zeros((n, 3)),
         u_o=np.zeros((n, 4)), w_ref=np.zeros(n), k=np.zeros(n, np.int64),
@@ -287,11 +360,19 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         ft_meas=np.zeros((n, 6)), ftp=ftp,
         ft_z=np.zeros((n, P.ft_sos.shape[1], 2, 6)),
         obs_wq=np.zeros((n, 6)), obs_w=np.zeros((n, 6)), mom_w=np.zeros((n, 6)),
+        imu_bias=_stack([np.r_[c.sensing.imu.acc_bias_mps2, c.sensing.imu.gyro_bias_radps]
+                         for c in cfgs]),
+        imu=np.zeros((n, 6)), mocap_next=np.zeros(n),
+        ukf_x=ukf_x, ukf_P=ukf_P, ukf_imu=np.zeros((n, B, 6)),
+        ukf_meas=np.zeros((n, B, MEAS_WIDTH)), est_nis=np.full(n, np.nan),
+        est_fused_t=np.full(n, -np.inf),
     )
 
 
 _STATUS_TEXT = {1: "attitude reached the Euler singularity (|cos theta| < 1e-3)",
-                2: "a non-finite number appeared (input or state); the input was not applied"}
+                2: "a non-finite number appeared (input or state); the input was not applied",
+                3: "the state estimator failed (covariance not positive definite or a "
+                   "non-finite estimate); the input was not applied"}
 
 
 def simulate_batch(
