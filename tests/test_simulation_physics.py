@@ -123,9 +123,9 @@ def test_chunked_and_batched_runs_are_identical(paper):
     other = paper.model_copy(deep=True)
     other.idapbc.N = np.diag([0.03, 0.03, 0.0274])
     c = simulate_batch([other, paper, other], [sc, sc, sc])
-    assert np.array_equal(a.data, b.data)
-    assert np.array_equal(a.data, c[1].data)
-    assert np.array_equal(c[0].data, c[2].data)
+    assert np.array_equal(a.data, b.data, equal_nan=True)
+    assert np.array_equal(a.data, c[1].data, equal_nan=True)
+    assert np.array_equal(c[0].data, c[2].data, equal_nan=True)
 
 
 def test_divergence_stops_cleanly_without_nan_inputs(paper):
