@@ -3,7 +3,6 @@ exact delayed-measurement handling, Monte Carlo consistency (NEES inside chi-squ
 convergence from a wrong initial state, motion-capture dropouts, and the closed loop on the
 estimated state."""
 
-import math
 
 import numpy as np
 import pytest
@@ -252,7 +251,7 @@ def test_estimated_run_is_resumable_and_batch_independent():
 
 def test_estimator_needs_a_positive_pose_noise():
     c = _estimated(0, "sensing.mocap.position_std_m=0.0")
-    with pytest.raises(ValueError, match="sensing.mocap.position_std_m"):
+    with pytest.raises(ValueError, match=r"sensing\.mocap\.position_std_m"):
         simulate(c, Scenario.hover(c, 0.1))
     with pytest.raises(ValueError, match="dropout_windows_s"):
         _estimated(0, "sensing.mocap.dropout_windows_s=[[1.0, 0.5]]")

@@ -26,6 +26,9 @@ ConfigOpt = Annotated[str, typer.Option("--config", "-c",
                                         help="Preset name or TOML file (default: paper).")]
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", help="Override a config entry, e.g. --set idapbc.k_d=2.0 (repeatable).")]
+StackOpt = Annotated[str, typer.Option(
+    "--stack", help="Flight stack: ideal (as configured) or realistic (rotor model + "
+    "UKF state estimate).")]
 
 
 def _fail(message: str) -> typer.Exit:
@@ -44,6 +47,15 @@ def _load(config: str, overrides: list[str] | None) -> AphiConfig:
         if issubclass(w.category, Remark1Warning):
             console.print(f"[yellow]warning:[/] {w.message}")
     return cfg
+
+
+def _with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
+    from aphi.config import with_stack
+
+    try:
+        return with_stack(cfg, stack)
+    except ValueError as exc:
+        raise _fail(f"--stack: {exc}") from None
 
 
 def _run_one(name: str, cfg: AphiConfig, out: Path) -> dict:
@@ -76,9 +88,10 @@ def run(
     config: ConfigOpt = "paper",
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Output folder.")] = None,
     set_: SetOpt = None,
+    stack: StackOpt = "ideal",
 ) -> None:
     """Run one experiment; writes metrics.json, figures and logs into --out."""
-    cfg = _load(config, set_)
+    cfg = _with_stack(_load(config, set_), stack)
     _run_one(experiment, cfg, out or Path("runs") / experiment)
 
 
@@ -88,8 +101,11 @@ def reproduce(
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("runs"),
     set_: SetOpt = None,
 ) -> None:
-    """Run every registered experiment and write OUT/index.html."""
+    """Run every registered experiment and write OUT/index.html; the experiments with key
+    metrics (hover-push, ceiling) run again with the realistic flight stack (OUT/NAME-realistic)
+    and the report shows both side by side (also in OUT/stack_comparison.json)."""
     from aphi.experiments import REGISTRY
+    from aphi.experiments.registry import compare_stacks
     from aphi.report import write_index
 
     cfg = _load(config, set_)
@@ -98,7 +114,19 @@ def reproduce(
     for name in REGISTRY:
         dirs[name] = out / name
         _run_one(name, cfg, dirs[name])
-    index = write_index(out, dirs)
+    comparison = {}
+    realistic = _with_stack(cfg, "realistic")
+    for name, exp in REGISTRY.items():
+        if not exp.key_metrics:
+            continue
+        d = out / f"{name}-realistic"
+        dirs[f"{name}-realistic"] = d
+        _run_one(name, realistic, d)
+        ideal_m = json.loads((dirs[name] / "metrics.json").read_text())["metrics"]
+        real_m = json.loads((d / "metrics.json").read_text())["metrics"]
+        comparison[name] = compare_stacks(ideal_m, real_m, exp.key_metrics)
+    (out / "stack_comparison.json").write_text(json.dumps(comparison, indent=2))
+    index = write_index(out, dirs, comparison)
     out_console.print(f"report: {index}")
 
 

@@ -18,8 +18,10 @@ from aphi.config.models import (
     VehicleConfig,
     WrenchProfileConfig,
 )
+from aphi.config.stacks import STACKS, with_stack
 
 __all__ = [
+    "STACKS",
     "AphiConfig",
     "ConfigError",
     "HoverPushConfig",
@@ -34,4 +36,5 @@ __all__ = [
     "config_from_dict",
     "list_presets",
     "load_config",
+    "with_stack",
 ]

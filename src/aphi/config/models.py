@@ -578,6 +578,9 @@ class HoverPushConfig(StrictModel):
         default_factory=lambda: [0.5, 0.75, 1.0, 1.5, 2.0, 3.0]
     )
     """Factors on ``K_bar_R`` (roll, pitch) for the scan of where the settling claim holds."""
+    motor_lag_scan_s: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.005, 0.01, 0.02, 0.03, 0.05])
+    """Motor time constants scanned when the rotor model is on (the realistic stack)."""
 
 
 

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from aphi.config.models import AphiConfig
+from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, simulate_batch
@@ -133,6 +134,7 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "roll_std_rad": float(eta[:, 0].std()),
         "pitch_std_rad": float(eta[:, 1].std()),
         "max_penetration_m": float(log["penetration"][win].max()),
+        **stack_metrics(log),
     }
 
 
@@ -303,7 +305,13 @@ def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:
     return dict(zip(cases, logs, strict=True))
 
 
-@register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8")
+KEY_METRICS = ("slide_completed", "contact_loss_fraction", "n_contact_losses",
+               "normal_force_mean_N", "normal_force_std_N", "z_std_m", "roll_std_rad",
+               "pitch_std_rad", "estimate_position_rmse_m", "estimate_attitude_rmse_rad",
+               "estimate_mean_nees", "rotor_saturation_fraction")
+
+
+@register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8", KEY_METRICS)
 def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     progress(f"both cases ({cfg.physics})", 0.05)
     logs = run_cases(cfg)
@@ -318,7 +326,11 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     if cfg.physics == "builtin":
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
-        if cfg.experiments.ceiling.cross_check:
+        realistic = cfg.sensing.state_source != "true" or cfg.vehicle.rotors.enabled
+        if cfg.experiments.ceiling.cross_check and realistic:
+            notes.append("No MuJoCo cross-check: its backend runs the ideal stack only (true "
+                         "state, no rotor model)")
+        elif cfg.experiments.ceiling.cross_check:
             try:
                 import mujoco  # noqa: F401
             except ImportError:

@@ -17,6 +17,7 @@ mass-spring-damper a bigger mass settles *faster*.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,12 +29,13 @@ from aphi.experiments.metrics import (
     energy_residual,
     identify_axis,
     settling_time,
+    stack_metrics,
 )
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, simulate, simulate_batch
 
-__all__ = ["case_configs", "case_metrics", "run_hover_push"]
+__all__ = ["case_configs", "case_metrics", "damping_scan", "motor_lag_scan", "run_hover_push"]
 
 PITCH, ROLL = 1, 0
 
@@ -87,45 +89,73 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
                                      / (2.0 * math.sqrt(cfg.idapbc.K_p[PITCH, PITCH] * n_cmd))),
         "energy": energy,
         "energy_balance_residual": energy["residual_relative"],
+        **stack_metrics(log),
     }
 
 
-def damping_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
-    """Settling times of both cases for ``K_bar_R`` (roll, pitch) scaled by each factor."""
+def _scan(cfg: AphiConfig, key: str, values: list[float],
+          modify: Callable[[AphiConfig, float], None]) -> list[dict[str, Any]]:
+    """Both cases for each value of a parameter (set by ``modify``): settling times, damping
+    ratio, identified N and whether the settling claim holds. A variant that diverges is
+    recorded with its status, not fatal."""
     cases = case_configs(cfg)
     cfgs, names = [], []
-    for f in cfg.experiments.hover_push.damping_scan:
+    for v in values:
         for name, c in cases.items():
             cc = c.model_copy(deep=True)
-            kb = np.array(cc.idapbc.K_bar_R, dtype=float)
-            kb[:2, :2] *= f
-            # keep Remark 1 (K_bar_R - k_d N > 0) at the lowest damping; k_d does not enter
-            # the closed loop (28), so the scan still varies K_bar_R alone
-            cc.idapbc.k_d = min(cc.idapbc.k_d, 0.5 * float(np.min(np.diag(kb)[:2]
-                                                                  / np.diag(cc.idapbc.N)[:2])))
-            cc.idapbc.K_bar_R = kb
+            modify(cc, v)
             cfgs.append(cc)
-            names.append((f, name))
-    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs])
+            names.append((v, name))
+    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
     t0, _ = push_window(cfg)
+    band = cfg.experiments.hover_push.settle_band
     rows: dict[float, dict[str, Any]] = {}
-    for (f, name), c, log in zip(names, cfgs, logs, strict=True):
-        row = rows.setdefault(f, {"K_bar_R_factor": f,
+    for (v, name), c, log in zip(names, cfgs, logs, strict=True):
+        row = rows.setdefault(v, {key: v,
                                   "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH])})
         th = log["eta"][:, PITCH]
-        row[f"{name}_settling_time_s"] = settling_time(log.t, th, t0,
-                                                       cfg.experiments.hover_push.settle_band)
-        row[f"{name}_attitude_error_settling_time_s"] = settling_time(
-            log.t, th - log["eta_star"][:, PITCH], t0, cfg.experiments.hover_push.settle_band)
+        ok = log.status == "ok"
         n = float(c.idapbc.N[PITCH, PITCH])
+        row[f"{name}_status"] = log.status
+        row[f"{name}_settling_time_s"] = settling_time(log.t, th, t0, band) if ok else None
+        row[f"{name}_attitude_error_settling_time_s"] = settling_time(
+            log.t, th - log["eta_star"][:, PITCH], t0, band) if ok else None
         row[f"{name}_damping_ratio"] = float(c.idapbc.K_bar_R[PITCH, PITCH]
                                              / (2 * math.sqrt(c.idapbc.K_p[PITCH, PITCH] * n)))
+        row[f"{name}_identified_N_relative_error"] = abs(
+            identify_axis(log, PITCH, max(0.0, t0 - 0.2), float(log.t[-1])).N - n) / n \
+            if ok else None
     out = []
     for row in rows.values():
         s, b = row["small_settling_time_s"], row["big_settling_time_s"]
-        row["claim_holds"] = bool(s is not None and (b is None or b > s))
+        both_ok = row["small_status"] == "ok" and row["big_status"] == "ok"
+        row["claim_holds"] = bool(both_ok and s is not None and (b is None or b > s))
         out.append(row)
     return out
+
+
+def damping_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """Both cases with ``K_bar_R`` (roll, pitch) scaled by each factor of the scan."""
+
+    def scale(c: AphiConfig, f: float) -> None:
+        kb = np.array(c.idapbc.K_bar_R, dtype=float)
+        kb[:2, :2] *= f
+        # keep Remark 1 (K_bar_R - k_d N > 0) at the lowest damping; k_d does not enter
+        # the closed loop (28), so the scan still varies K_bar_R alone
+        c.idapbc.k_d = min(c.idapbc.k_d, 0.5 * float(np.min(np.diag(kb)[:2]
+                                                            / np.diag(c.idapbc.N)[:2])))
+        c.idapbc.K_bar_R = kb
+
+    return _scan(cfg, "K_bar_R_factor", list(cfg.experiments.hover_push.damping_scan), scale)
+
+
+def motor_lag_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """With the rotor model on: both cases for each motor time constant of the scan."""
+
+    def lag(c: AphiConfig, tau: float) -> None:
+        c.vehicle.rotors.tau_motor_s = tau
+
+    return _scan(cfg, "tau_motor_s", list(cfg.experiments.hover_push.motor_lag_scan_s), lag)
 
 
 def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[str]:
@@ -180,7 +210,14 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[st
     return ["pitch_response.png", "position_energy.png"]
 
 
-@register("hover-push", "Hover and push: shaping the rotational inertia", "Sec. 4.4, Fig. 7")
+KEY_METRICS = ("settling_time_s", "attitude_error_settling_time_s", "peak_pitch_rad",
+               "identified_N", "identified_N_relative_error", "max_position_error_m",
+               "energy_balance_residual", "estimate_position_rmse_m",
+               "estimate_attitude_rmse_rad", "estimate_mean_nees", "rotor_saturation_fraction")
+
+
+@register("hover-push", "Hover and push: shaping the rotational inertia", "Sec. 4.4, Fig. 7",
+          KEY_METRICS)
 def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     cases = case_configs(cfg)
     logs: dict[str, SimLog] = {}
@@ -196,6 +233,17 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
     progress("damping scan", 2 / 3)
     scan = damping_scan(cfg)
     metrics["damping_scan"] = scan
+    notes: list[str] = []
+    if cfg.vehicle.rotors.enabled:
+        progress("motor lag scan", 0.8)
+        lag_scan = motor_lag_scan(cfg)
+        metrics["motor_lag_scan"] = lag_scan
+        notes.append("motor time constant (s) -> big-N pitch settling (s) / N error: " + ", ".join(
+            f"{r['tau_motor_s']:g} -> "
+            + ("diverged" if r["big_status"] != "ok" else
+               f"{'not settled' if r['big_settling_time_s'] is None else r['big_settling_time_s']}"
+               f" / {100 * r['big_identified_N_relative_error']:.0f} %")
+            for r in lag_scan))
     progress("figures", 0.95)
     figures = _figures(cfg, logs, out_dir)
     progress("done", 1.0)
@@ -237,5 +285,5 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
                f"{max(s['energy_balance_residual'], b['energy_balance_residual']):.1e}")
     return ExperimentResult(
         name="hover-push", metrics=metrics, claims=claims, figures=figures,
-        logs=["log_small.parquet", "log_big.parquet"], summary=summary,
+        logs=["log_small.parquet", "log_big.parquet"], summary=summary, notes=notes,
     )

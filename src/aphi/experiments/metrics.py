@@ -10,6 +10,10 @@ Definitions (used by every experiment and quoted in the README):
   one Euler axis, with ``eta_dd`` the central difference of the logged ``eta_dot`` and ``tau``
   the true external torque; this is how one would identify the apparent dynamics of a real
   vehicle from flight data, and it is exact for the target dynamics (28) up to sampling.
+* **state estimation** (``state_source = estimated``): RMS of the estimate's position (m) and
+  attitude (rad, ZYX angles) errors against the true state, the mean NEES (15 dof) and NIS
+  (6 dof); with the rotor model, the fraction of control steps at which the allocation
+  saturated.
 * **energy balance residual**: ``max_t |H_d(t) - H_d(0) - (E_in - E_diss + W_ref)(t)|`` divided
   by the total absolute supplied energy ``int |P_in| dt`` (Proposition 2).
 """
@@ -23,7 +27,7 @@ import numpy as np
 from aphi.sim.log import SimLog
 
 __all__ = ["Identification", "energy_balance", "energy_residual", "identify_axis",
-           "settling_time"]
+           "settling_time", "stack_metrics"]
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, t0: float, band: float = 0.02) -> float | None:
@@ -95,3 +99,24 @@ def energy_balance(log: SimLog) -> dict[str, float]:
         "residual_max_J": float(np.abs(res).max()),
         "residual_relative": float(np.abs(res).max() / scale) if scale > 0 else 0.0,
     }
+
+
+def stack_metrics(log: SimLog) -> dict[str, float]:
+    """Metrics of the realistic stack (see above); empty for the ideal one."""
+    out: dict[str, float] = {}
+    nees = log["est_nees"]
+    if np.any(np.isfinite(nees)):
+        dp = log["q_meas"][:, :3] - log["p"]
+        da = np.angle(np.exp(1j * (log["q_meas"][:, 3:] - log["eta"])))
+        nis = log["est_nis"]
+        out.update({
+            "estimate_position_rmse_m": float(np.sqrt(np.mean(np.sum(dp ** 2, axis=1)))),
+            "estimate_attitude_rmse_rad": float(np.sqrt(np.mean(np.sum(da ** 2, axis=1)))),
+            "estimate_mean_nees": float(np.nanmean(nees)),
+            "estimate_mean_nis": float(np.nanmean(nis)) if np.any(np.isfinite(nis)) else
+            float("nan"),
+        })
+    sat = log["saturation"]
+    if np.any(np.isfinite(sat)):
+        out["rotor_saturation_fraction"] = float(np.mean(sat > 0))
+    return out

@@ -19,8 +19,17 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 
-__all__ = ["REGISTRY", "Claim", "Experiment", "ExperimentResult", "Progress", "register",
-           "run_experiment"]
+__all__ = [
+    "REGISTRY",
+    "Claim",
+    "Experiment",
+    "ExperimentResult",
+    "Progress",
+    "compare_stacks",
+    "register",
+    "run_experiment",
+    "stack_name",
+]
 
 Progress = Callable[[str, float], None]
 """``progress(task, fraction)``; fraction in [0, 1]."""
@@ -54,12 +63,16 @@ class Experiment:
     title: str
     paper_section: str
     run: Callable[[AphiConfig, Path, Progress], ExperimentResult]
+    key_metrics: tuple[str, ...] = ()
+    """Per-case metrics that ``aphi reproduce`` compares between the ideal and the realistic
+    flight stack (empty: the experiment is not compared)."""
 
 
 REGISTRY: dict[str, Experiment] = {}
 
 
-def register(name: str, title: str, paper_section: str) -> Callable[
+def register(name: str, title: str, paper_section: str,
+             key_metrics: tuple[str, ...] = ()) -> Callable[
     [Callable[[AphiConfig, Path, Progress], ExperimentResult]],
     Callable[[AphiConfig, Path, Progress], ExperimentResult],
 ]:
@@ -68,7 +81,7 @@ def register(name: str, title: str, paper_section: str) -> Callable[
     ]:
         if name in REGISTRY:
             raise ValueError(f"experiment {name!r} registered twice")
-        REGISTRY[name] = Experiment(name, title, paper_section, fn)
+        REGISTRY[name] = Experiment(name, title, paper_section, fn, key_metrics)
         return fn
 
     return deco
@@ -89,6 +102,30 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, np.bool_):
         return bool(obj)
     return obj
+
+
+def stack_name(cfg: AphiConfig) -> str:
+    """``ideal``, ``realistic`` (rotor model and estimated state) or a description of a mix."""
+    rotors, est = cfg.vehicle.rotors.enabled, cfg.sensing.state_source == "estimated"
+    if rotors and est:
+        return "realistic"
+    if not rotors and not est:
+        return "ideal"
+    return "rotor model, true state" if rotors else "ideal actuators, estimated state"
+
+
+def compare_stacks(ideal: dict[str, Any], realistic: dict[str, Any],
+                   key_metrics: tuple[str, ...]) -> list[dict[str, Any]]:
+    """Rows ``{case, metric, ideal, realistic}`` of two runs' ``metrics`` (per-case dicts)."""
+    rows = []
+    for case, m in ideal.items():
+        if not isinstance(m, dict) or not isinstance(realistic.get(case), dict):
+            continue
+        for key in key_metrics:
+            if key in m or key in realistic[case]:
+                rows.append({"case": case, "metric": key, "ideal": m.get(key),
+                             "realistic": realistic[case].get(key)})
+    return rows
 
 
 def run_experiment(
@@ -113,7 +150,7 @@ def run_experiment(
         "notes": result.notes,
         "summary": result.summary,
         "run": {"wall_time_s": time.perf_counter() - t0, "python": platform.python_version(),
-                "config": cfg.model_dump(mode="json")},
+                "stack": stack_name(cfg), "config": cfg.model_dump(mode="json")},
     }
     (out_dir / "metrics.json").write_text(json.dumps(_jsonable(payload), indent=2))
     (out_dir / "config.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=2))

@@ -63,14 +63,37 @@ def _metrics_table(metrics: dict[str, Any]) -> str:
     return "\n".join(parts)
 
 
-def write_index(out_dir: Path, experiment_dirs: dict[str, Path]) -> Path:
-    """Write ``out_dir/index.html`` from each experiment folder's ``metrics.json``."""
+def _comparison(comparison: dict[str, list[dict[str, Any]]]) -> str:
+    """The ideal-versus-realistic table of ``aphi reproduce``."""
+    if not comparison:
+        return ""
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{html.escape(r['case'])}</td>"
+        f"<td>{html.escape(r['metric'])}</td><td>{_fmt(r['ideal'])}</td>"
+        f"<td>{_fmt(r['realistic'])}</td></tr>"
+        for name, rs in comparison.items() for r in rs)
+    return ('<h2 id="stacks">Ideal versus realistic flight stack</h2>'
+            "<p>ideal: the plant receives the controller's thrust and torque exactly and the "
+            "controller sees the true state (plus the configured noise (34)); realistic: rotor "
+            "allocation with speed limits and first-order motors, and the state from the UKF "
+            "fusing the 1 kHz IMU with 120 Hz motion capture (latency, noise). Folders "
+            "<code>NAME-realistic/</code>.</p><table><tr><th>experiment</th><th>case</th>"
+            f"<th>metric</th><th>ideal</th><th>realistic</th></tr>{rows}</table>")
+
+
+def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
+                comparison: dict[str, list[dict[str, Any]]] | None = None) -> Path:
+    """Write ``out_dir/index.html`` from each experiment folder's ``metrics.json`` (and the
+    ideal-versus-realistic ``comparison`` rows, when given)."""
     sections = []
     toc = []
     for name, d in experiment_dirs.items():
         data = json.loads((d / "metrics.json").read_text())
         rel = d.relative_to(out_dir)
-        toc.append(f'<li><a href="#{name}">{html.escape(data["title"])}</a> '
+        stack = data["run"].get("stack", "ideal")
+        title = data["title"] + ("" if stack == "ideal" else f" [{stack} stack]")
+        data["title"] = title
+        toc.append(f'<li><a href="#{name}">{html.escape(title)}</a> '
                    f'({html.escape(data["paper_section"])})</li>')
         claims = "".join(
             f"<tr><td>{html.escape(c['statement'])}</td><td>{html.escape(c['paper'])}</td>"
@@ -83,19 +106,24 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path]) -> Path:
         sections.append(
             f'<h2 id="{name}">{html.escape(data["title"])} '
             f'<small>({html.escape(data["paper_section"])})</small></h2>'
-            f"<p><code>aphi run {name} --out DIR</code> — folder <code>{rel}/</code>, "
+            f"<p><code>aphi run {data['experiment']} --out DIR"
+            f"{'' if stack == 'ideal' else ' --stack realistic'}</code> — folder "
+            f"<code>{rel}/</code>, "
             f"run in {data['run']['wall_time_s']:.1f} s. {html.escape(data['summary'])}</p>"
             "<table><tr><th>claim</th><th>paper</th><th>measured</th><th></th></tr>"
             f"{claims}</table>{figs}"
             + (f"<ul>{notes}</ul>" if notes else "")
             + _metrics_table(data["metrics"]))
+    stacks_link = ("<li><a href=#stacks>Ideal versus realistic flight stack</a></li>"
+                   if comparison else "")
     page = (
         "<!doctype html><html><head><meta charset='utf-8'><title>aphi reproduce</title>"
         f"<style>{_STYLE}</style></head><body>"
         "<h1>aphi: Aerial physical interaction via IDA-PBC — reproduction report</h1>"
         "<p>Simulation of Yüksel, Secchi, Bülthoff and Franchi (IJRR 2019) with the "
         "corrections of the derivation notes. Each claim of the paper is shown beside what "
-        f"this run measured.</p><ul>{''.join(toc)}</ul>{''.join(sections)}</body></html>")
+        f"this run measured.</p><ul>{''.join(toc)}{stacks_link}</ul>{''.join(sections)}"
+        f"{_comparison(comparison or {})}</body></html>")
     path = out_dir / "index.html"
     path.write_text(page)
     return path

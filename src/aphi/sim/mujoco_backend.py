@@ -160,6 +160,9 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     source = sen.wrench_source
     if source not in ("true", "ft_sensor"):
         raise ValueError("the MuJoCo backend supports wrench_source 'true' or 'ft_sensor'")
+    if sen.state_source != "true" or cfg.vehicle.rotors.enabled:
+        raise ValueError("the MuJoCo backend supports sensing.state_source 'true' without the "
+                         "rotor model (vehicle.rotors.enabled = false) only")
 
     dt_c = 1.0 / cfg.rates.control_hz
     n_sub = cfg.rates.substeps

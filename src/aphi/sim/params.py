@@ -12,8 +12,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "WRENCH_SOURCES",
-           "SimParams", "SimState"]
+__all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR",
+           "WRENCH_SOURCES", "SimParams", "SimState"]
 
 NXS = 19
 """Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,

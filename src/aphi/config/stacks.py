@@ -1,0 +1,31 @@
+"""Flight stacks: what stands between the controller and the true vehicle.
+
+* ``ideal``: the configuration as it is (in the ``paper`` preset: the plant receives
+  ``[u_t, u_r]`` exactly, and the controller sees the true state plus the noise (34)).
+* ``realistic``: the same configuration with the rotor model on (allocation to four rotor
+  speeds with limits and priority saturation, first-order motors, ``vehicle.rotors``) and the
+  state estimated by the UKF from the IMU and motion capture (``sensing.state_source =
+  "estimated"``; models in ``sensing.imu``, ``sensing.mocap``, ``sensing.ukf``).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from aphi.config.models import AphiConfig
+
+__all__ = ["STACKS", "Stack", "with_stack"]
+
+Stack = Literal["ideal", "realistic"]
+STACKS: tuple[Stack, ...] = ("ideal", "realistic")
+
+
+def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
+    """A copy of ``cfg`` with the flight stack ``stack`` (``ideal`` leaves it unchanged)."""
+    if stack not in STACKS:
+        raise ValueError(f"stack must be one of {', '.join(STACKS)}, got {stack!r}")
+    out = cfg.model_copy(deep=True)
+    if stack == "realistic":
+        out.vehicle.rotors.enabled = True
+        out.sensing.state_source = "estimated"
+    return out
