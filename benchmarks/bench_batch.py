@@ -7,7 +7,9 @@ Two workloads, each at N vehicles advanced side by side (``prange`` over vehicle
 * ``hover``: plain hover under the tracker + IDA-PBC (no sensors, no contact), the scenario
   peers such as crazyflow benchmark;
 * ``interaction``: the full interaction loop of the ceiling task: contact at the tool tip, the
-  F/T sensor and pipeline feeding the controller, both wrench observers, state noise.
+  F/T sensor and pipeline feeding the controller, both wrench observers, state noise;
+* ``realistic``: hover on the realistic flight stack: rotor allocation and motor dynamics,
+  the IMU and motion capture, and the UKF's estimate feeding the controller.
 
 A vehicle-step is one physics (RK4) step of one vehicle; the controller runs every
 ``physics_hz / control_hz`` of them. Logging is reduced to one row in 1000 control steps.
@@ -21,12 +23,20 @@ import platform
 import time
 
 from aphi import load_config
+from aphi.config import with_stack
 from aphi.experiments.ceiling import case_configs, ceiling_scenario
 from aphi.sim import Scenario, simulate_batch
 
 
 def _hover(n: int, seconds: float):
     cfg = load_config("paper")
+    sc = Scenario.hover(cfg, seconds)
+    sc.log_every = 1000
+    return [cfg] * n, [sc] * n, round(seconds * cfg.rates.physics_hz)
+
+
+def _realistic(n: int, seconds: float):
+    cfg = with_stack(load_config("paper"), "realistic")
     sc = Scenario.hover(cfg, seconds)
     sc.log_every = 1000
     return [cfg] * n, [sc] * n, round(seconds * cfg.rates.physics_hz)
@@ -48,7 +58,8 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
     print(f"{'workload':<12} {'vehicles':>9} {'vehicle-steps/s':>16} {'wall s':>8}")
-    for name, build in (("hover", _hover), ("interaction", _interaction)):
+    for name, build in (("hover", _hover), ("interaction", _interaction),
+                        ("realistic", _realistic)):
         cfgs, scs, steps = build(1, 0.2)
         simulate_batch(cfgs, scs)                        # compile / load the kernels
         for n in args.sizes:

@@ -9,7 +9,10 @@ Measures, after a warm-up that compiles (or loads) the kernels:
   seconds per wall-clock second and physics steps per second,
 * the same scenario batched over many vehicles: vehicle-steps (physics) per second,
 * the cost per step of the F/T sensor model + pipeline and of each observer (compiled),
-* hover-push with the F/T sensor in the loop and both observers running (``sensing="all"``).
+* hover-push with the F/T sensor in the loop and both observers running (``sensing="all"``),
+* the UKF: one propagation (31 sigma points), one pose update, and the mean cost of a 1 kHz
+  filter step with 120 Hz poses 10 steps late (each pose re-propagates 10 steps),
+* hover-push on the realistic stack (rotor model + UKF state estimate): simulated s / wall s.
 """
 
 from __future__ import annotations
@@ -22,10 +25,12 @@ import numpy as np
 from numba import njit
 
 from aphi import IdaPbc, load_config
+from aphi.config import with_stack
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.experiments.hover_push import case_configs, scenario
 from aphi.sensing.ft_pipeline import FTP_WIDTH, butterworth_sos, ft_pipeline_step
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
+from aphi.sensing.ukf import UKF_WS_ROWS, ukf_predict, ukf_step, ukf_update_pose, ukf_weights
 from aphi.sim import simulate, simulate_batch
 
 
@@ -62,6 +67,36 @@ def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_in
                            k_T, K_R, comps, u, tmp)
         acc += u[1]
     return acc
+
+
+@njit(cache=True)
+def _ukf_loop(n, which, latency, bx, bP, bimu, bmeas, imu, Q, r, w, ws):
+    B = bx.shape[0]
+    acc = 0.0
+    for k in range(n):
+        if which == 0:
+            ukf_predict(bx[0], bP[0], imu, 9.81, 1e-3, Q, w, ws, bx[1], bP[1])
+        elif which == 1:
+            bx[1] = bx[0]
+            bP[1] = bP[0]
+            acc += ukf_update_pose(bx[1], bP[1], bmeas[0], r, w, ws)
+        else:
+            bmeas[k % B, 7] = 1.0 if k % 8 == 0 else 0.0      # 125 Hz poses
+            acc += ukf_step(bx, bP, bimu, bmeas, k, latency, imu, 9.81, 1e-3, Q, r, w, ws)
+    return acc
+
+
+def _ukf_args(latency):
+    B = latency + 2
+    bx, bP = np.zeros((B, 16)), np.zeros((B, 15, 15))
+    bx[:, 2], bx[:, 6] = -1.0, 1.0
+    bP[:] = np.diag(np.repeat([0.01, 0.05, 0.02, 0.1, 0.005], 3) ** 2)
+    bmeas = np.zeros((B, 8))
+    bmeas[:, 2], bmeas[:, 3] = -1.0, 1.0
+    Q = np.repeat([1e-18, 2.5e-9, 9e-12, 1e-9, 1e-11], 3)
+    return (bx, bP, np.zeros((B, 6)), bmeas, np.array([0.0, 0, -9.81, 0, 0, 0]), Q,
+            np.repeat([5e-4, 2e-3], 3), ukf_weights(1.0, 2.0, 0.0),
+            np.zeros((UKF_WS_ROWS, 16)))
 
 
 def _best(fn, repeats=5):
@@ -133,6 +168,19 @@ def main() -> None:
     t_all = _best(lambda: simulate(c_ft, sc_all, chunk_s=100.0))
     rows.append(("hover-push, F/T in the loop + both observers: simulated s / wall s",
                  f"{dur / t_all:,.0f}"))
+    for which, name in ((0, "UKF propagation (31 sigma points): ns"),
+                        (1, "UKF pose update: ns"),
+                        (2, "UKF step at 1 kHz, 125 Hz poses 10 steps late (mean): ns")):
+        uargs = _ukf_args(10)
+        _ukf_loop(10, which, 10, *uargs)
+        m = 20_000
+        t_u = _best(lambda which=which, uargs=uargs, m=m: _ukf_loop(m, which, 10, *uargs), 3)
+        rows.append((name, f"{1e9 * t_u / m:,.0f}"))
+    c_real = with_stack(c, "realistic")
+    simulate(c_real, sc)
+    t_real = _best(lambda: simulate(c_real, sc, chunk_s=100.0), 3)
+    rows.append(("hover-push, realistic stack (rotors + UKF): simulated s / wall s",
+                 f"{dur / t_real:,.0f}"))
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     width = max(len(r[0]) for r in rows)
