@@ -134,7 +134,7 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "roll_std_rad": float(eta[:, 0].std()),
         "pitch_std_rad": float(eta[:, 1].std()),
         "max_penetration_m": float(log["penetration"][win].max()),
-        **stack_metrics(log),
+        **stack_metrics(cfg, log),
     }
 
 

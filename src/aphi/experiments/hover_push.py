@@ -89,7 +89,7 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
                                      / (2.0 * math.sqrt(cfg.idapbc.K_p[PITCH, PITCH] * n_cmd))),
         "energy": energy,
         "energy_balance_residual": energy["residual_relative"],
-        **stack_metrics(log),
+        **stack_metrics(cfg, log),
     }
 
 

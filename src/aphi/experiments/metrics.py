@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aphi.config.models import AphiConfig
 from aphi.sim.log import SimLog
 
 __all__ = ["Identification", "energy_balance", "energy_residual", "identify_axis",
@@ -101,8 +102,8 @@ def energy_balance(log: SimLog) -> dict[str, float]:
     }
 
 
-def stack_metrics(log: SimLog) -> dict[str, float]:
-    """Metrics of the realistic stack (see above); empty for the ideal one."""
+def stack_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, float]:
+    """Metrics of the realistic stack's parts that ``cfg`` has on (see above)."""
     out: dict[str, float] = {}
     nees = log["est_nees"]
     if np.any(np.isfinite(nees)):
@@ -116,7 +117,6 @@ def stack_metrics(log: SimLog) -> dict[str, float]:
             "estimate_mean_nis": float(np.nanmean(nis)) if np.any(np.isfinite(nis)) else
             float("nan"),
         })
-    sat = log["saturation"]
-    if np.any(np.isfinite(sat)):
-        out["rotor_saturation_fraction"] = float(np.mean(sat > 0))
+    if cfg.vehicle.rotors.enabled:
+        out["rotor_saturation_fraction"] = float(np.mean(log["saturation"] > 0))
     return out

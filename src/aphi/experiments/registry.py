@@ -116,15 +116,16 @@ def stack_name(cfg: AphiConfig) -> str:
 
 def compare_stacks(ideal: dict[str, Any], realistic: dict[str, Any],
                    key_metrics: tuple[str, ...]) -> list[dict[str, Any]]:
-    """Rows ``{case, metric, ideal, realistic}`` of two runs' ``metrics`` (per-case dicts)."""
+    """Rows ``{case, metric, ideal, realistic}`` of two runs' ``metrics`` (per-case dicts);
+    ``"n/a"`` where a run has no such metric (e.g. estimator metrics of the ideal stack)."""
     rows = []
     for case, m in ideal.items():
         if not isinstance(m, dict) or not isinstance(realistic.get(case), dict):
             continue
         for key in key_metrics:
             if key in m or key in realistic[case]:
-                rows.append({"case": case, "metric": key, "ideal": m.get(key),
-                             "realistic": realistic[case].get(key)})
+                rows.append({"case": case, "metric": key, "ideal": m.get(key, "n/a"),
+                             "realistic": realistic[case].get(key, "n/a")})
     return rows
 
 

@@ -180,12 +180,19 @@ def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True)
 def quat_exp(d: np.ndarray, out: np.ndarray) -> None:
-    """``Exp(d)``: the unit quaternion of the rotation vector ``d`` (rad)."""
-    th = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    half = 0.5 * th
-    # sin(th/2)/th, with its series near 0
-    k = 0.5 - th * th / 48.0 if th < 1e-4 else math.sin(half) / th
-    out[0] = math.cos(half)
+    """``Exp(d)``: the unit quaternion of the rotation vector ``d`` (rad). Below 0.01 rad
+    (every IMU step) the half-angle sine and cosine are their series in ``|d|^2``, exact to
+    double precision there and free of transcendental calls."""
+    t2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    if t2 < 1e-4:
+        h2 = 0.25 * t2                          # (|d| / 2)^2
+        c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0 - h2 / 720.0))
+        k = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 / 5040.0)))
+    else:
+        th = math.sqrt(t2)
+        c = math.cos(0.5 * th)
+        k = math.sin(0.5 * th) / th
+    out[0] = c
     out[1] = k * d[0]
     out[2] = k * d[1]
     out[3] = k * d[2]
@@ -194,13 +201,18 @@ def quat_exp(d: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True)
 def quat_log(q: np.ndarray, out: np.ndarray) -> None:
     """``Log(q)``: rotation vector (rad, norm <= pi) of the unit quaternion ``q`` (either
-    sign of ``q``)."""
+    sign of ``q``); below 0.02 rad a series of ``atan`` (double precision there)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    # th / sin(th/2) with th = 2 atan2(s, w); series near 0
-    k = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < 1e-6 else 2.0 * math.atan2(s, w) / s
+    s2 = x * x + y * y + z * z
+    if s2 < 1e-4 * w * w:
+        # th / sin(th/2) = 2 atan(s / w) / s, series in r = (s / w)^2
+        r = s2 / (w * w)
+        k = 2.0 / w * (1.0 - r * (1.0 / 3.0 - r * (0.2 - r * (1.0 / 7.0 - r / 9.0))))
+    else:
+        s = math.sqrt(s2)
+        k = 2.0 * math.atan2(s, w) / s
     out[0] = k * x
     out[1] = k * y
     out[2] = k * z

@@ -181,7 +181,7 @@ def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.nd
     q = x[X_Q:X_Q + 4]
     for j in range(3):
         q4[4 + j] = 0.5 * (imu[3 + j] - x[X_BG + j]) * dt
-    quat_exp(q4[4:7], q4[0:4])
+    quat_exp(q4[4:7], q4[0:4])                      # half-step rotation
     quat_mul(q, q4[0:4], out[X_Q:X_Q + 4])          # mid-step attitude (for now in out)
     w, qx, qy, qz = out[X_Q], out[X_Q + 1], out[X_Q + 2], out[X_Q + 3]
     a0 = imu[0] - x[X_BA]
@@ -201,10 +201,9 @@ def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.nd
     out[3] = x[3] + aw0 * dt
     out[4] = x[4] + aw1 * dt
     out[5] = x[5] + aw2 * dt
-    for j in range(3):
-        q4[4 + j] *= 2.0
-    quat_exp(q4[4:7], q4[0:4])
-    quat_mul(q, q4[0:4], out[X_Q:X_Q + 4])
+    for j in range(4):                              # q Exp(w dt) = (q Exp(w dt / 2)) Exp(w dt / 2)
+        q4[4 + j] = out[X_Q + j]
+    quat_mul(q4[4:8], q4[0:4], out[X_Q:X_Q + 4])
     n = math.sqrt(out[6] * out[6] + out[7] * out[7] + out[8] * out[8] + out[9] * out[9])
     for j in range(4):
         out[X_Q + j] /= n
