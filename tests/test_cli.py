@@ -33,6 +33,22 @@ def test_reproduce_writes_index(tmp_path):
     assert res.exit_code == 0, res.output
     page = (tmp_path / "index.html").read_text()
     assert "hover-push/pitch_response.png" in page and "holds" in page
+    # hover-push and ceiling again on the realistic stack, side by side
+    assert "Ideal versus realistic flight stack" in page
+    assert "hover-push-realistic/pitch_response.png" in page
+    comparison = json.loads((tmp_path / "stack_comparison.json").read_text())
+    assert set(comparison) == {"hover-push", "ceiling"}
+    row = next(r for r in comparison["hover-push"]
+               if r["case"] == "big" and r["metric"] == "identified_N")
+    assert isinstance(row["ideal"], float) and isinstance(row["realistic"], float)
+    real = json.loads((tmp_path / "ceiling-realistic" / "metrics.json").read_text())
+    assert real["run"]["stack"] == "realistic"
+    assert real["metrics"]["big"]["estimate_position_rmse_m"] < 2e-3
+
+
+def test_run_accepts_the_stack_option(tmp_path):
+    res = runner.invoke(app, ["run", "hover-push", "--stack", "fancy", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "--stack" in res.output
 
 
 def test_bad_input_exits_nonzero_with_message(tmp_path):
