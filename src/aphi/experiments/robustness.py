@@ -46,9 +46,19 @@ def _mean_by(rows: list[dict[str, Any]], key: str, metric: str) -> dict[float, f
 @register("robustness", "Robustness to measurement noise", "Sec. 2.4, eqs. (43)-(55)")
 def run_robustness(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     rows: dict[str, list[dict[str, Any]]] = {}
+    notes: list[str] = []
+    extra: list[str] = []
+    if cfg.vehicle.rotors.enabled:
+        extra.append("vehicle.rotors.enabled=true")
+        notes.append("studies run with the rotor model (vehicle.rotors.enabled)")
+    if cfg.sensing.state_source != "true":
+        notes.append("the studies analyse the measurement noise (34)/(51) on the true state, "
+                     "which the UKF estimate replaces: they run with state_source = 'true'")
     for j, name in enumerate(STUDIES):
         progress(name, j / len(STUDIES))
         spec = load_spec(study_spec_path(name))
+        if extra:
+            spec = spec.model_copy(update={"overrides": [*spec.overrides, *extra]})
         res = run_sweep(spec, out_dir / name, resume=True)
         rows[name] = res.rows
     m = cfg.vehicle.m
@@ -131,4 +141,4 @@ def run_robustness(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
     summary = (f"w_di force 0 at k_bar_T = 0 (analytic within {100 * err_a:.0f} %); w_co force "
                f"0 at m_d = m (within {100 * err_b:.0f} %); w_es force {es_f:.0e} N")
     return ExperimentResult("robustness", metrics=metrics, claims=claims, figures=figures,
-                            summary=summary)
+                            summary=summary, notes=notes)
