@@ -250,8 +250,13 @@ def test_estimated_run_is_resumable_and_batch_independent():
 
 
 def test_estimator_needs_a_positive_pose_noise():
-    c = _estimated(0, "sensing.mocap.position_std_m=0.0")
-    with pytest.raises(ValueError, match=r"sensing\.mocap\.position_std_m"):
+    with pytest.raises(ValueError, match=r"sensing\.mocap\.position_std_m|mocap\.position_std_m"):
+        _estimated(0, "sensing.mocap.position_std_m=0.0")
+    c = load_config("paper", ["sensing.mocap.attitude_std_rad=0.0"])    # fine on the true state
+    with pytest.raises(ValueError, match=r"attitude_std_rad must be > 0"):
+        c.sensing.state_source = "estimated"
+    c = _estimated(0, "sensing.mocap.rate_hz=2000")
+    with pytest.raises(ValueError, match=r"rates\.control_hz"):
         simulate(c, Scenario.hover(c, 0.1))
     with pytest.raises(ValueError, match="dropout_windows_s"):
         _estimated(0, "sensing.mocap.dropout_windows_s=[[1.0, 0.5]]")

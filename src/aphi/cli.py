@@ -74,7 +74,7 @@ def _run_one(name: str, cfg: AphiConfig, out: Path) -> dict:
 
         try:
             result = run_experiment(name, cfg, out, progress)
-        except SimulationError as exc:
+        except (SimulationError, ValueError) as exc:
             raise _fail(f"{name}: {exc}") from None
     ok = all(c.holds for c in result.claims)
     mark = "[green]claims hold[/]" if ok else "[red]some claims do not hold[/]"

@@ -514,6 +514,16 @@ class SensingConfig(StrictModel):
     imu: ImuConfig = Field(default_factory=ImuConfig)
     mocap: MocapConfig = Field(default_factory=MocapConfig)
     ukf: UkfConfig = Field(default_factory=UkfConfig)
+
+    @model_validator(mode="after")
+    def _estimator_noise(self) -> SensingConfig:
+        if self.state_source == "estimated":
+            for name in ("position_std_m", "attitude_std_rad"):
+                if getattr(self.mocap, name) <= 0.0:
+                    raise ValueError(
+                        f"mocap.{name} must be > 0 with state_source = 'estimated' (the "
+                        "filter needs a positive measurement noise)")
+        return self
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     ft_sensor: FtSensorConfig = Field(default_factory=FtSensorConfig)
     ft_pipeline: FtPipelineConfig = Field(default_factory=FtPipelineConfig)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Literal
 
+from pydantic import ValidationError
+
 from aphi.config.models import AphiConfig
 
 __all__ = ["STACKS", "Stack", "with_stack"]
@@ -27,5 +29,10 @@ def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
     out = cfg.model_copy(deep=True)
     if stack == "realistic":
         out.vehicle.rotors.enabled = True
-        out.sensing.state_source = "estimated"
+        try:
+            out.sensing.state_source = "estimated"
+        except ValidationError as exc:
+            why = "; ".join(str(e["msg"]).removeprefix("Value error, ") for e in exc.errors())
+            raise ValueError(f"the realistic stack cannot run on this config: sensing.{why}"
+                             ) from None
     return out

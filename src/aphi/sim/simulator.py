@@ -178,10 +178,6 @@ def _check_estimator(cfg: AphiConfig) -> None:
     if cfg.sensing.state_source != "estimated":
         return
     mc = cfg.sensing.mocap
-    for name in ("position_std_m", "attitude_std_rad"):
-        if getattr(mc, name) <= 0.0:
-            raise ValueError(f"sensing.mocap.{name} must be > 0 with state_source = "
-                             f"'estimated' (the filter needs a positive measurement noise)")
     if mc.rate_hz > cfg.rates.control_hz:
         raise ValueError(f"sensing.mocap.rate_hz ({mc.rate_hz}) must not exceed "
                          f"rates.control_hz ({cfg.rates.control_hz}): the filter takes at most "
