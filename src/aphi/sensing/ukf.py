@@ -249,16 +249,33 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
         state_difference(xs, xf, q4, sig[j])
         for r in range(UKF_NE):
             mean[r] += w[3] * sig[j, r]
+    _weighted_covariance(sig, mean, w, P_out)
     for r in range(UKF_NE):
-        for c in range(r + 1):
-            acc = w[2] * mean[r] * mean[c]
-            for j in range(1, N_SIGMA):
-                acc += w[3] * (sig[j, r] - mean[r]) * (sig[j, c] - mean[c])
-            P_out[r, c] = acc
-            P_out[c, r] = acc
         P_out[r, r] += Q[r]
     state_retract(xf, mean, q4, x_out)
     return True
+
+
+@njit(cache=True)
+def _weighted_covariance(sig: np.ndarray, mean: np.ndarray, w: np.ndarray,
+                         out: np.ndarray) -> None:
+    """``out = W_c0 m m^T + sum_j W_j (s_j - m)(s_j - m)^T`` over the sigma deviations
+    ``sig[1:]`` (centred in place) with mean ``m``."""
+    n = sig.shape[1]
+    for r in range(n):
+        for c in range(r + 1):
+            out[r, c] = w[2] * mean[r] * mean[c]
+    for j in range(1, sig.shape[0]):
+        row = sig[j]
+        for r in range(n):
+            row[r] -= mean[r]
+        for r in range(n):
+            a = w[3] * row[r]
+            for c in range(r + 1):
+                out[r, c] += a * row[c]
+    for r in range(n):
+        for c in range(r):
+            out[c, r] = out[r, c]
 
 
 @njit(cache=True)
@@ -295,18 +312,14 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
             zs[j, 3 + r] = ws[_W_XS, 6 + r]
         for r in range(6):
             zm[r] += w[3] * zs[j, r]
+    _weighted_covariance(zs, zm, w, Pzz)               # centres zs in place
     for r in range(6):
-        for c in range(6):
-            acc = w[2] * zm[r] * zm[c]
-            for j in range(1, N_SIGMA):
-                acc += w[3] * (zs[j, r] - zm[r]) * (zs[j, c] - zm[c])
-            Pzz[r, c] = acc
         Pzz[r, r] += r_std[r] * r_std[r]
     for r in range(UKF_NE):
         for c in range(6):
             acc = 0.0
             for j in range(1, N_SIGMA):
-                acc += w[3] * sig[j, r] * (zs[j, c] - zm[c])
+                acc += w[3] * sig[j, r] * zs[j, c]
             Pxz[r, c] = acc
     if not cholesky_lower(Pzz, 6, Lz):
         return -1.0
