@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from aphi.model.frames import (
+    attitude_is_regular,
     euler_from_quat,
     euler_rate_matrix,
     quat_exp,
@@ -415,7 +416,7 @@ def estimate_to_state(x: np.ndarray, gyro: np.ndarray, T: np.ndarray, q: np.ndar
     omega]`` with ``omega = w_m - b_g`` (body, rad/s) from the latest gyro sample. False at the
     Euler singularity."""
     euler_from_quat(x[X_Q:X_Q + 4], q[3:6])
-    if abs(math.cos(q[4])) < 1e-3:
+    if not attitude_is_regular(q[3:6]):
         return False
     euler_rate_matrix(q[3:6], T)
     for j in range(3):
