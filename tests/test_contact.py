@@ -129,6 +129,19 @@ def test_sliding_friction_equals_mu_times_normal_force():
     np.testing.assert_allclose(np.median(ratio), c.contact.friction_mu, rtol=0.01)
 
 
+def test_true_wrench_source_includes_the_contact():
+    """With ``wrench_source = true`` the controller gets the complete true wrench at the CoM,
+    the tool-tip contact included (the F/T-free ideal of the ceiling scan)."""
+    cfg = load_config("paper")
+    cfg.experiments.ceiling.wrench_source = "true"
+    c = case_configs(cfg)["big"]
+    sc = ceiling_scenario(c)
+    log = simulate(c, Scenario(reference=sc.reference, duration_s=8.0, ceiling=sc.ceiling))
+    con = log["penetration"] > 0
+    assert con.sum() > 1000 and np.median(np.abs(log["w_ext"][con, 2])) > 1.0
+    np.testing.assert_array_equal(log["w_ctrl"], log["w_ext"])
+
+
 def test_ceiling_metrics_converged_in_the_physics_step():
     """Halving the physics step (4 -> 8 kHz) changes the metrics by less than the stated
     tolerances: contact-loss fraction 0.02 (absolute), mean normal force 1 %, force std 5 %

@@ -10,8 +10,9 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
 3. the observers, from the last two measured states and the input held in between,
 4. reference ``p_d(t)`` -> position tracker (73)-(76) (with optional integral action) ->
    ``eta*``, ``u_o``,
-5. the wrench the controller uses, from the configured source: the true wrench (+ noise
-   (51)), the F/T pipeline, the Lyapunov observer or the momentum observer,
+5. the wrench the controller uses, from the configured source: the true wrench (scheduled
+   wrenches and the tool-tip contact, + noise (51)), the F/T pipeline, the Lyapunov observer
+   or the momentum observer,
 6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
    non-finite input stops that vehicle with a status code (nothing non-finite is applied);
    with the actuator model, ``u`` is allocated to rotor-speed commands (with saturation)
@@ -278,7 +279,6 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             break
         # 5. the wrench the controller uses
         rotation_zyx(x[6:9], R)
-        scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl, w_tip)
         if source == WS_FT:
             w_ctrl[:] = S.ftp[i, FTP_COM:FTP_COM + 6]
         elif source == WS_OBSERVER:
@@ -286,6 +286,12 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         elif source == WS_MOMENTUM:
             w_ctrl[:] = S.mom_w[i]
         else:
+            # the true wrench at the CoM: scheduled wrenches and the tool-tip contact
+            if P.contact_enabled[i] != 0:
+                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], w_ctrl, deriv, R,
+                                       work[6:16, :6], S.omega_cmd[i])
+            else:
+                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl, w_tip)
             add_noise(S.rng[i], STREAM_WRENCH, P.noise_kind[i], P.noise_wrench[i], w_ctrl)
         # 6. IDA-PBC + pre-compensation on the measured state
         if not idapbc_plant_input(qm, qdm, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
