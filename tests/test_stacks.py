@@ -64,13 +64,25 @@ def test_stack_options_and_errors():
                     {"case": "small", "metric": "b", "ideal": "n/a", "realistic": 3.0}]
 
 
-def test_mujoco_backend_refuses_the_realistic_stack():
+def test_mujoco_backend_runs_the_realistic_stack_through_the_shared_control_step():
+    """MuJoCo physics with the rotor model and the UKF: the same compiled control step as the
+    built-in loop; the estimate tracks MuJoCo's state and the motors follow their commands."""
     pytest.importorskip("mujoco")
     from aphi.sim.mujoco_backend import simulate_mujoco
 
     c = with_stack(ceiling_cases(load_config("paper"))["big"], "realistic")
-    with pytest.raises(ValueError, match="state_source"):
-        simulate_mujoco(c, ceiling_scenario(c))
+    sc = ceiling_scenario(c)
+    sc.duration_s = 6.0
+    log = simulate_mujoco(c, sc)
+    assert log.t[-1] == pytest.approx(6.0)
+    err = np.linalg.norm(log["q_meas"][:, :3] - log["p"], axis=1)
+    assert err[log.t > 0.5].max() < 2e-3
+    assert np.isfinite(log["est_nees"]).all()
+    hover = 0.5 * (log["rotor_speed"].max() + log["rotor_speed"].min())
+    assert 400.0 < hover < 800.0                       # about the hover speed, 605 rad/s
+    # the rotors produce what was commanded, within their lag
+    np.testing.assert_allclose(log["u_actual"][-1000:, 0].mean(), log["u"][-1000:, 0].mean(),
+                               rtol=0.01)
 
 
 def test_ceiling_contact_runs_on_the_realistic_stack():

@@ -117,7 +117,7 @@ def test_ukf_equals_the_linear_kalman_filter_on_the_vertical_axis():
     x, P = np.array([-1.0, 0.0, 0.0]), np.diag(STD0[[2, 5, 11]] ** 2)
     for k in range(n):
         if k > 0:
-            u = 0.5 * (imu[k, 2] + imu[k - 1, 2]) + G      # mean of the two samples
+            u = imu[k, 2] + G                              # the sample ending the step
             x = F @ x + np.array([0.5 * DT * DT * u, DT * u, 0.0])
             P = F @ P @ F.T + Qz
         if meas[k, 7]:

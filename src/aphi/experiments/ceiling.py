@@ -326,11 +326,7 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     if cfg.physics == "builtin":
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
-        realistic = cfg.sensing.state_source != "true" or cfg.vehicle.rotors.enabled
-        if cfg.experiments.ceiling.cross_check and realistic:
-            notes.append("No MuJoCo cross-check: its backend runs the ideal stack only (true "
-                         "state, no rotor model)")
-        elif cfg.experiments.ceiling.cross_check:
+        if cfg.experiments.ceiling.cross_check:
             try:
                 import mujoco  # noqa: F401
             except ImportError:

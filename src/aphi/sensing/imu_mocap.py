@@ -3,7 +3,9 @@
 * **IMU** at the control rate (the paper's 1 kHz): the accelerometer measures the specific
   force in the body frame, ``a_m = R^T (p_dd - g e3) + b_a + n_a`` (NED: at rest it reads
   ``-g`` along ``z_B``), the gyro ``w_m = omega + b_g + n_g``; the biases drift as random walks
-  ``b(t + dt) = b(t) + sigma_walk sqrt(dt) n``. ``n_a``, ``n_g``: white, per sample.
+  ``b(t + dt) = b(t) + sigma_walk sqrt(dt) n``. ``n_a``, ``n_g``: white, per sample. In the
+  loop, ``p_dd`` and ``omega`` are their means over the sample period (the anti-aliasing
+  of a real IMU's output filter), ``R`` the mid-period attitude.
 * **Motion capture** at 120 Hz: position with white noise and attitude with a white body
   rotation-vector error (``q_m = q Exp(n_att)``), delivered after a latency (a pose of time
   ``t`` arrives at ``t + latency``) and lost during dropouts (each capture independently with

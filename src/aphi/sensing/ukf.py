@@ -12,9 +12,11 @@ tangent space (``E_*`` offsets): ``x = x_hat [+] d`` with
 and mapped back with ``[-]`` (``Log`` of the relative quaternion), so attitudes are never
 averaged as Euler angles (UKF-M, Brossard, Bonnabel and Barrau 2020).
 
-* **Propagation** over ``dt`` with the mean ``[a_m, w_m]`` of the IMU samples at both ends of
-  the step (a sample held over the step instead leaves an error of ``omega_dot dt^2 / 2`` per
-  step, several times the gyro noise while the robot is pushed): ``a = R (a_m - b_a) + g e3``,
+* **Propagation** over ``dt`` with the IMU sample ``[a_m, w_m]`` that ends the step: the IMU
+  reports the mean specific force and rate over its sample period (an anti-aliased IMU, see
+  :mod:`aphi.sim.loop`), so the step integrates the rate exactly to first order in its
+  change; a point sample held over the step instead leaves ``omega_dot dt^2 / 2`` per step,
+  several times the gyro noise while the robot is pushed. ``a = R (a_m - b_a) + g e3``,
   ``p += v dt + a dt^2 / 2``, ``v += a dt``, ``q = q Exp((w_m - b_g) dt)``, biases constant;
   the additive tangent-space process noise per step is
   ``Q = diag((a_std dt^2/2)^2, (a_std dt)^2, (g_std dt)^2, a_walk^2 dt, g_walk^2 dt)``.
@@ -92,8 +94,7 @@ _W_LZ = _W_PZZ + 6         # 6 rows: its Cholesky factor
 _W_PXZ = _W_LZ + 6         # 15 rows: cross covariance (then the gain)
 _W_NU = _W_PXZ + UKF_NE    # innovation
 _W_Q4 = _W_NU + 1          # quaternion scratch
-_W_IMU = _W_Q4 + 1         # mid-interval IMU sample
-UKF_WS_ROWS = _W_IMU + 1
+UKF_WS_ROWS = _W_Q4 + 1
 
 
 def ukf_weights(alpha: float, beta: float, kappa: float) -> np.ndarray:
@@ -400,13 +401,11 @@ def ukf_step(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, bmeas: np.ndarray
 @njit(cache=True)
 def _propagate_slot(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, m: int, g: float,
                     dt: float, Q: np.ndarray, w: np.ndarray, ws: np.ndarray) -> bool:
-    """Ring-buffer slot ``m`` from slot ``m - 1`` with the mean of their IMU samples."""
+    """Ring-buffer slot ``m`` from slot ``m - 1`` with the IMU sample of step ``m`` (the mean
+    over the period between them)."""
     B = bx.shape[0]
     a, b = (m - 1) % B, m % B
-    mid = ws[_W_IMU, :6]
-    for r in range(6):
-        mid[r] = 0.5 * (bimu[a, r] + bimu[b, r])
-    return ukf_predict(bx[a], bP[a], mid, g, dt, Q, w, ws, bx[b], bP[b])
+    return ukf_predict(bx[a], bP[a], bimu[b], g, dt, Q, w, ws, bx[b], bP[b])
 
 
 @njit(cache=True)

@@ -25,6 +25,8 @@ advances ``SimState`` in place from its step counter up to ``k_end``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -33,7 +35,10 @@ from aphi.control.tracker import position_tracker, tracker_integral
 from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
+    quat_exp,
     quat_from_euler,
+    quat_mul,
+    quat_rotation,
     rotation_zyx,
 )
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
@@ -63,12 +68,15 @@ from aphi.sim.params import (
     WS_FT,
     WS_MOMENTUM,
     WS_OBSERVER,
+    WS_TRUE,
     SimParams,
     SimState,
 )
 from aphi.sim.reference import reference_at
 
-__all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices"]
+__all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
+           "control_input",
+           "log_control_row", "log_slices", "measure_state", "new_scratch"]
 
 LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("t", 1), ("p", 3), ("v", 3), ("eta", 3), ("eta_dot", 3), ("omega", 3),
@@ -148,23 +156,98 @@ def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np
                      f[4], f[5], f[6] != 0.0)
 
 
+class LoopScratch(NamedTuple):
+    """Work arrays of one vehicle's control step, allocated once per :func:`advance` call
+    (:func:`new_scratch`); the fields the log reads are named."""
+
+    work: np.ndarray       # (WORK_ROWS, NXS) RK4 and derivative scratch
+    ftwork: np.ndarray     # (WORK_ROWS, NXS) F/T sampling scratch
+    ctmp: np.ndarray       # controller scratch
+    otmp: np.ndarray       # observer scratch
+    ukf_ws: np.ndarray     # filter scratch
+    deriv: np.ndarray      # (NXS,) a derivative
+    w_tmp: np.ndarray      # (6,)
+    T: np.ndarray          # (3, 3) T(eta) of the true state
+    T_est: np.ndarray      # (3, 3) T of the estimate
+    R: np.ndarray          # (3, 3) true rotation
+    R_meas: np.ndarray     # (3, 3) rotation of the state the controller sees
+    q: np.ndarray          # (6,) true [p, eta]
+    q_dot: np.ndarray      # (6,) true [v, eta_dot]
+    qm: np.ndarray         # (6,) the controller's [p, eta]
+    qdm: np.ndarray        # (6,) the controller's [v, eta_dot]
+    omega_hat: np.ndarray  # (3,) the estimate's angular velocity
+    x_true: np.ndarray     # (16,) true state in the filter's layout (for the NEES)
+    p_d: np.ndarray        # (3,) reference
+    v_d: np.ndarray        # (3,)
+    a_ff: np.ndarray       # (3,) tracker feed-forward (integral action)
+    f_press: np.ndarray    # (1,) pressing force of the reference (N)
+    eta_star: np.ndarray   # (3,)
+    u_o: np.ndarray        # (4,)
+    w_ctrl: np.ndarray     # (6,) the wrench the controller uses
+    w_tip: np.ndarray      # (6,)
+
+
+@njit(cache=True)
+def new_scratch() -> LoopScratch:
+    return LoopScratch(
+        np.empty((WORK_ROWS, NXS)), np.empty((WORK_ROWS, NXS)),
+        np.empty((CONTROLLER_TMP_ROWS, 6)), np.empty((20, 6)), np.empty((UKF_WS_ROWS, 16)),
+        np.empty(NXS), np.empty(6), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),
+        np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.zeros(3),
+        np.empty(16), np.empty(3), np.empty(3), np.zeros(3), np.zeros(1), np.empty(3),
+        np.empty(4), np.empty(6), np.empty(6))
+
+
+@njit(cache=True)
+def accumulate_body_rate(S: SimState, i: int, omega_before: np.ndarray,
+                         omega_after: np.ndarray, h: float) -> None:
+    """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
+    current sample period (trapezoid); every physics backend calls it after each step."""
+    for j in range(3):
+        S.imu_w_int[i, j] += 0.5 * h * (omega_before[j] + omega_after[j])
+
+
+@njit(cache=True)
+def _imu_sample(P: SimParams, S: SimState, i: int, k: int, x: np.ndarray,
+                sc: LoopScratch) -> None:
+    """The IMU reading at control step ``k``: the mean body rate and the mean specific force
+    over the sample period that ends now (an anti-aliased IMU; a point sample of a stiff
+    contact aliases), ``a = (v_k - v_(k-1)) / dt`` rotated with the mid-period attitude.
+    At ``k = 0`` (no period yet) the instantaneous rate and a zero acceleration."""
+    dt = P.dt_control[i]
+    w_avg = sc.w_tmp[0:3]
+    a_avg = sc.w_tmp[3:6]
+    for j in range(3):
+        if k > 0:
+            w_avg[j] = S.imu_w_int[i, j] / dt
+            a_avg[j] = (x[3 + j] - S.imu_v_prev[i, j]) / dt
+        else:
+            w_avg[j] = x[9 + j]
+            a_avg[j] = 0.0
+        S.imu_w_int[i, j] = 0.0
+        S.imu_v_prev[i, j] = x[3 + j]
+    # mid-period attitude: q_k Exp(-w_avg dt / 2)
+    q4 = sc.x_true
+    quat_from_euler(x[6:9], q4[0:4])
+    for j in range(3):
+        q4[8 + j] = -0.5 * dt * w_avg[j]
+    quat_exp(q4[8:11], q4[4:8])
+    quat_mul(q4[0:4], q4[4:8], q4[12:16])
+    quat_rotation(q4[12:16], sc.T_est)
+    nz = P.imu_noise[i]
+    imu_measure(sc.T_est, a_avg, w_avg, P.g[i], nz[0], nz[1], nz[2], nz[3], dt,
+                S.imu_bias[i], S.rng[i], S.imu[i])
+
+
 @njit(cache=True)
 def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
-                    R: np.ndarray, work: np.ndarray, ws: np.ndarray, T: np.ndarray,
-                    qm: np.ndarray, qdm: np.ndarray, omega_hat: np.ndarray) -> int:
-    """IMU sample, motion-capture capture and one UKF step at control step ``k``; writes the
-    controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and ``omega_hat`` from the
-    estimate. Returns a STATUS_* code."""
-    deriv = work[0]
-    tmp = work[6:16, :6]
-    # the accelerometer senses the motion under the input held until now
-    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], work[5, :6], deriv, R, tmp,
-                           S.omega_cmd[i])
+                    sc: LoopScratch) -> int:
+    """IMU sample of the true motion, motion-capture capture and one UKF step at control
+    step ``k``; writes the controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and
+    ``omega_hat`` from the estimate. Returns a STATUS_* code."""
     dt = P.dt_control[i]
-    nz = P.imu_noise[i]
     imu = S.imu[i]
-    imu_measure(R, deriv[3:6], x[9:12], P.g[i], nz[0], nz[1], nz[2], nz[3], dt, S.imu_bias[i],
-                S.rng[i], imu)
+    _imu_sample(P, S, i, k, x, sc)
     B = S.ukf_x.shape[1]
     slot = S.ukf_meas[i, k % B]
     slot[7] = 0.0
@@ -172,214 +255,238 @@ def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
     if t + 1e-9 >= S.mocap_next[i]:
         S.mocap_next[i] += mc[0]
         if not mocap_dropped(t, P.mocap_windows[i], P.n_mocap_windows[i], mc[3], S.rng[i]):
-            q_true = work[7, :4]
+            q_true = sc.x_true[X_Q:X_Q + 4]
             quat_from_euler(x[6:9], q_true)
-            mocap_measure(x[0:3], q_true, mc[1], mc[2], S.rng[i], work[7, 4:11], slot)
+            mocap_measure(x[0:3], q_true, mc[1], mc[2], S.rng[i], sc.ftwork[0, :7], slot)
             slot[7] = 1.0
     lat = P.mocap_latency[i]
     nis = ukf_step(S.ukf_x[i], S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], k, lat, imu, P.g[i],
-                   dt, P.ukf_Q[i], P.ukf_r[i], P.ukf_w[i], ws)
+                   dt, P.ukf_Q[i], P.ukf_r[i], P.ukf_w[i], sc.ukf_ws)
     S.est_nis[i] = nis
     if nis < 0.0:
         return STATUS_ESTIMATOR
     if np.isfinite(nis):
         S.est_fused_t[i] = (k - lat) * dt
-    if not estimate_to_state(S.ukf_x[i, k % B], imu[3:6], T, qm, qdm, omega_hat):
+    if not estimate_to_state(S.ukf_x[i, k % B], imu[3:6], sc.T_est, sc.qm, sc.qdm,
+                             sc.omega_hat):
         return STATUS_SINGULAR
     for j in range(6):
-        if not (np.isfinite(qm[j]) and np.isfinite(qdm[j])):
+        if not (np.isfinite(sc.qm[j]) and np.isfinite(sc.qdm[j])):
             return STATUS_ESTIMATOR
     return 0
 
 
 @njit(cache=True)
+def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+                  sc: LoopScratch) -> int:
+    """Step 1 of a control step, for any physics backend: from the true plant state ``x``
+    (``[p, v, eta, omega]``, ... rotor speeds at 15:19) the true ``q``, ``q_dot`` and the
+    state the controller sees ``qm``, ``qdm``, ``R_meas`` (with the estimator, from the IMU
+    over the period just ended: the backend must have called :func:`accumulate_body_rate`
+    at each physics step). Returns a STATUS_* code."""
+    if not attitude_is_regular(x[6:9]):
+        return STATUS_SINGULAR
+    euler_rate_matrix(x[6:9], sc.T)
+    rotation_zyx(x[6:9], sc.R)
+    T = sc.T
+    for j in range(3):
+        sc.q[j] = x[j]
+        sc.q[3 + j] = x[6 + j]
+        sc.q_dot[j] = x[3 + j]
+        sc.q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
+    if P.est_enabled[i] != 0:
+        code = _estimate_state(P, S, i, k, t, x, sc)
+        if code != 0:
+            return code
+    else:
+        sc.qm[:] = sc.q
+        sc.qdm[:] = sc.q_dot
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], sc.qm)
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], sc.qdm)
+        for j in range(3):
+            sc.qm[3 + j] += P.noise_att_bias[i, j]
+    if not attitude_is_regular(sc.qm[3:6]):
+        return STATUS_SINGULAR
+    rotation_zyx(sc.qm[3:6], sc.R_meas)
+    return 0
+
+
+@njit(cache=True)
+def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
+                  sc: LoopScratch) -> int:
+    """Steps 3-6 of a control step, for any physics backend, after :func:`measure_state` and
+    the F/T sample: observers, reference and tracker, the controller's wrench (for the
+    ``true`` source ``sc.w_ctrl`` must hold the true CoM wrench on entry), IDA-PBC +
+    pre-compensation into ``S.u[i]``, rotor allocation, and the set-point work on ``H_d``.
+    Returns a STATUS_* code (nothing non-finite is written to ``S.u`` then)."""
+    qm, qdm = sc.qm, sc.qdm
+    dt_c = P.dt_control[i]
+    # 3. observers: from the previous measured state over the held input
+    if k > 0:
+        if P.obs_enabled[i] != 0:
+            lyapunov_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
+                                     P.obs_m[i], P.g[i], P.obs_J[i], P.obs_c[i],
+                                     S.obs_wq[i], S.obs_w[i], sc.otmp)
+        if P.mom_enabled[i] != 0:
+            momentum_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
+                                     P.obs_m[i], P.g[i], P.obs_J[i], P.mom_K[i],
+                                     S.mom_w[i], sc.otmp)
+    S.q_meas[i, :] = qm
+    S.qd_meas[i, :] = qdm
+    # 4. reference and tracker
+    ref = P.reference[i, : P.n_reference[i]]
+    sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d)
+    tracker_integral(sc.p_d, qm[:3], P.trk_K_i[i], P.trk_i_max[i], dt_c, S.trk_int[i], sc.a_ff)
+    if not position_tracker(qm[:3], qdm[:3], qm[3:6], sc.p_d, sc.v_d, sc.a_ff, P.c_m[i],
+                            P.g[i], P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
+                            sc.f_press[0], sc.eta_star, sc.u_o):
+        return STATUS_SINGULAR
+    # 5. the wrench the controller uses
+    source = P.wrench_source[i]
+    if source == WS_FT:
+        sc.w_ctrl[:] = S.ftp[i, FTP_COM:FTP_COM + 6]
+    elif source == WS_OBSERVER:
+        sc.w_ctrl[:] = S.obs_w[i]
+    elif source == WS_MOMENTUM:
+        sc.w_ctrl[:] = S.mom_w[i]
+    else:
+        add_noise(S.rng[i], STREAM_WRENCH, P.noise_kind[i], P.noise_wrench[i], sc.w_ctrl)
+    # 6. IDA-PBC + pre-compensation on the measured state
+    if not idapbc_plant_input(qm, qdm, sc.w_ctrl, sc.eta_star, sc.u_o, P.c_m[i], P.g[i],
+                              P.c_J[i], P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
+                              P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], sc.ctmp):
+        return STATUS_NONFINITE
+    if P.act_enabled[i] != 0:
+        S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
+                            S.omega_cmd[i])
+    if k > 0:
+        # H_d jumps when the set point moves: book that work (gravity terms cancel)
+        S.w_ref[i] += (desired_potential(sc.q, sc.eta_star, P.m_d[i], P.g[i], P.K_p[i])
+                       - desired_potential(sc.q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
+    S.eta_star[i, :] = sc.eta_star
+    S.u_o[i, :] = sc.u_o
+    return 0
+
+
+@njit(cache=True)
+def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+                    sc: LoopScratch, row: np.ndarray) -> None:
+    """The log columns every backend shares: state, inputs, controller, sensing, rotors and
+    the estimator (the physics-specific wrench, contact and energy columns are the
+    backend's)."""
+    row[C_T] = t
+    for j in range(3):
+        row[C_P + j] = x[j]
+        row[C_V + j] = x[3 + j]
+        row[C_ETA + j] = x[6 + j]
+        row[C_ETAD + j] = sc.q_dot[3 + j]
+        row[C_OMEGA + j] = x[9 + j]
+        row[C_ETAS + j] = sc.eta_star[j]
+        row[C_PD + j] = sc.p_d[j]
+        row[C_VD + j] = sc.v_d[j]
+    for j in range(4):
+        row[C_U + j] = S.u[i, j]
+        row[C_UES + j] = S.comps[i, 0, j]
+        row[C_UDI + j] = S.comps[i, 1, j]
+        row[C_UW + j] = S.comps[i, 2, j]
+        row[C_UO + j] = S.comps[i, 3, j]
+        row[C_UI + j] = S.comps[i, 4, j]
+    for j in range(6):
+        row[C_WCTRL + j] = sc.w_ctrl[j]
+        row[C_QM + j] = sc.qm[j]
+        row[C_QDM + j] = sc.qdm[j]
+        row[C_FTRAW + j] = S.ftp[i, FTP_RAW + j]
+        row[C_FTFILT + j] = S.ftp[i, FTP_FILT + j]
+        row[C_FTUNB + j] = S.ftp[i, FTP_UNB + j]
+        row[C_FTCOM + j] = S.ftp[i, FTP_COM + j]
+        row[C_FTTIP + j] = S.ftp[i, FTP_TIP + j]
+        row[C_WOBS + j] = S.obs_w[i, j]
+        row[C_WMOM + j] = S.mom_w[i, j]
+    row[C_FPRESS] = sc.f_press[0]
+    if P.act_enabled[i] != 0:
+        rotor_wrench(P.act_A[i], x[15:19], row[C_UACT:C_UACT + 4])
+    else:
+        row[C_UACT:C_UACT + 4] = S.u[i]
+    for j in range(4):
+        row[C_ROTOR + j] = x[15 + j]
+    row[C_SAT] = S.sat[i]
+    row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
+    row[C_FTBAD] = S.ftp[i, FTP_BAD]
+    row[C_HD] = desired_hamiltonian(sc.q, sc.q_dot, sc.eta_star, P.m_d[i], P.N[i], P.K_p[i],
+                                    P.g[i])
+    if P.est_enabled[i] != 0:
+        slot = k % S.ukf_x.shape[1]
+        xe = S.ukf_x[i, slot]
+        Pe = S.ukf_P[i, slot]
+        xt = sc.x_true
+        for j in range(3):
+            xt[j] = x[j]
+            xt[3 + j] = x[3 + j]
+            row[C_EOMEGA + j] = sc.omega_hat[j]
+        quat_from_euler(x[6:9], xt[X_Q:X_Q + 4])
+        for j in range(6):
+            xt[10 + j] = S.imu_bias[i, j]
+            row[C_IMU + j] = S.imu[i, j]
+            row[C_EBIAS + j] = xe[10 + j]
+        for j in range(UKF_NE):
+            row[C_ESIGMA + j] = np.sqrt(max(Pe[j, j], 0.0))
+        row[C_ENEES] = ukf_nees(xe, Pe, xt, sc.ukf_ws)
+        row[C_ENIS] = S.est_nis[i]
+        row[C_MAGE] = t - S.est_fused_t[i]
+
+
+@njit(cache=True)
 def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
-    work = np.empty((WORK_ROWS, NXS))
-    ftwork = np.empty((WORK_ROWS, NXS))
-    ctmp = np.empty((CONTROLLER_TMP_ROWS, 6))
-    otmp = np.empty((20, 6))
-    deriv = np.empty(NXS)
-    w_tmp = np.empty(6)
-    q = np.empty(6)
-    q_dot = np.empty(6)
-    qm = np.empty(6)
-    qdm = np.empty(6)
-    T = np.empty((3, 3))
-    T_est = np.empty((3, 3))
-    R = np.empty((3, 3))
-    R_meas = np.empty((3, 3))
-    p_d = np.empty(3)
-    v_d = np.empty(3)
-    a_ff = np.zeros(3)
-    eta_star = np.empty(3)
-    u_o = np.empty(4)
-    w_ctrl = np.empty(6)
-    w_tip = np.empty(6)
-    ukf_ws = np.empty((UKF_WS_ROWS, 16))
-    x_true = np.empty(16)
-    omega_hat = np.zeros(3)
+    sc = new_scratch()
+    work, deriv = sc.work, sc.deriv
     x = S.x[i]
     dt_c = P.dt_control[i]
     n_sub = P.n_sub[i]
     h = dt_c / n_sub
-    ref = P.reference[i, : P.n_reference[i]]
-    source = P.wrench_source[i]
     while S.k[i] < k_end and S.status[i] == 0:
         k = S.k[i]
         t = k * dt_c
-        # 1. the true state and the state the controller sees (34)
         if not attitude_is_regular(x[6:9]):
             S.status[i] = STATUS_SINGULAR
             break
-        euler_rate_matrix(x[6:9], T)
-        for j in range(3):
-            q[j] = x[j]
-            q[3 + j] = x[6 + j]
-            q_dot[j] = x[3 + j]
-            q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
-        if P.est_enabled[i] != 0:
-            code = _estimate_state(P, S, i, k, t, x, R, work, ukf_ws, T_est, qm, qdm,
-                                   omega_hat)
-            if code != 0:
-                S.status[i] = code
-                break
-        else:
-            qm[:] = q
-            qdm[:] = q_dot
-            add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
-            add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
-            for j in range(3):
-                qm[3 + j] += P.noise_att_bias[i, j]
-        if not attitude_is_regular(qm[3:6]):
-            S.status[i] = STATUS_SINGULAR
+        # 1. the state the controller sees
+        code = measure_state(P, S, i, k, t, x, sc)
+        if code != 0:
+            S.status[i] = code
             break
-        rotation_zyx(qm[3:6], R_meas)
         # 2. F/T sample at the control instant
         if P.ft_enabled[i] != 0 and (k * n_sub) % P.ft_div[i] == 0:
-            _ft_sample(P, S, i, t, x, R, R_meas, ftwork)
-        # 3. observers: from the previous measured state over the held input
-        if k > 0:
-            if P.obs_enabled[i] != 0:
-                lyapunov_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
-                                         P.obs_m[i], P.g[i], P.obs_J[i], P.obs_c[i],
-                                         S.obs_wq[i], S.obs_w[i], otmp)
-            if P.mom_enabled[i] != 0:
-                momentum_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
-                                         P.obs_m[i], P.g[i], P.obs_J[i], P.mom_K[i],
-                                         S.mom_w[i], otmp)
-        S.q_meas[i, :] = qm
-        S.qd_meas[i, :] = qdm
-        # 4. reference and tracker
-        f_press = reference_at(t, ref, p_d, v_d)
-        tracker_integral(p_d, qm[:3], P.trk_K_i[i], P.trk_i_max[i], dt_c, S.trk_int[i], a_ff)
-        if not position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
-                                P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
-                                f_press, eta_star, u_o):
-            S.status[i] = STATUS_SINGULAR
-            break
-        # 5. the wrench the controller uses
-        rotation_zyx(x[6:9], R)
-        if source == WS_FT:
-            w_ctrl[:] = S.ftp[i, FTP_COM:FTP_COM + 6]
-        elif source == WS_OBSERVER:
-            w_ctrl[:] = S.obs_w[i]
-        elif source == WS_MOMENTUM:
-            w_ctrl[:] = S.mom_w[i]
-        else:
-            # the true wrench at the CoM: scheduled wrenches and the tool-tip contact
+            _ft_sample(P, S, i, t, x, sc.R, sc.R_meas, sc.ftwork)
+        # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
+        if P.wrench_source[i] == WS_TRUE:
             if P.contact_enabled[i] != 0:
-                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], w_ctrl, deriv, R,
+                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], sc.w_ctrl, deriv, sc.R,
                                        work[6:16, :6], S.omega_cmd[i])
             else:
-                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w_ctrl, w_tip)
-            add_noise(S.rng[i], STREAM_WRENCH, P.noise_kind[i], P.noise_wrench[i], w_ctrl)
-        # 6. IDA-PBC + pre-compensation on the measured state
-        if not idapbc_plant_input(qm, qdm, w_ctrl, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
-                                  P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
-                                  P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], ctmp):
-            S.status[i] = STATUS_NONFINITE
+                rotation_zyx(x[6:9], sc.R)
+                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], sc.R, sc.w_ctrl,
+                                 sc.w_tip)
+        # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
+        code = control_input(P, S, i, k, t, sc)
+        if code != 0:
+            S.status[i] = code
             break
-        if P.act_enabled[i] != 0:
-            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
-                                S.omega_cmd[i])
-        if k > 0:
-            # H_d jumps when the set point moves: book that work (gravity terms cancel)
-            S.w_ref[i] += (desired_potential(q, eta_star, P.m_d[i], P.g[i], P.K_p[i])
-                           - desired_potential(q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
-        S.eta_star[i, :] = eta_star
-        S.u_o[i, :] = u_o
         # 7. log (one control step in log_every)
         if k % P.log_every[i] == 0 and k // P.log_every[i] < log.shape[1]:
             row = log[i, k // P.log_every[i]]
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp,
+            closed_loop_derivative(P, i, t, x, S.u[i], sc.u_o, sc.w_tmp, deriv, sc.R, ltmp,
                                    S.omega_cmd[i])
-            row[C_T] = t
-            for j in range(3):
-                row[C_P + j] = x[j]
-                row[C_V + j] = x[3 + j]
-                row[C_ETA + j] = x[6 + j]
-                row[C_ETAD + j] = q_dot[3 + j]
-                row[C_OMEGA + j] = x[9 + j]
-                row[C_ETAS + j] = eta_star[j]
-                row[C_PD + j] = p_d[j]
-                row[C_VD + j] = v_d[j]
-            for j in range(4):
-                row[C_U + j] = S.u[i, j]
-                row[C_UES + j] = S.comps[i, 0, j]
-                row[C_UDI + j] = S.comps[i, 1, j]
-                row[C_UW + j] = S.comps[i, 2, j]
-                row[C_UO + j] = S.comps[i, 3, j]
-                row[C_UI + j] = S.comps[i, 4, j]
+            log_control_row(P, S, i, k, t, x, sc, row)
             for j in range(6):
-                row[C_WEXT + j] = w_tmp[j]
-                row[C_WCTRL + j] = w_ctrl[j]
-                row[C_QM + j] = qm[j]
-                row[C_QDM + j] = qdm[j]
+                row[C_WEXT + j] = sc.w_tmp[j]
                 row[C_WTIP + j] = ltmp[6, j]          # scheduled + contact, at the tip
-                row[C_FTRAW + j] = S.ftp[i, FTP_RAW + j]
-                row[C_FTFILT + j] = S.ftp[i, FTP_FILT + j]
-                row[C_FTUNB + j] = S.ftp[i, FTP_UNB + j]
-                row[C_FTCOM + j] = S.ftp[i, FTP_COM + j]
-                row[C_FTTIP + j] = S.ftp[i, FTP_TIP + j]
-                row[C_WOBS + j] = S.obs_w[i, j]
-                row[C_WMOM + j] = S.mom_w[i, j]
             for j in range(3):
                 row[C_FCONTACT + j] = ltmp[9, j]
             row[C_FNORMAL] = ltmp[9, 3]
             row[C_PEN] = ltmp[9, 4]
-            row[C_FPRESS] = f_press
-            if P.act_enabled[i] != 0:
-                rotor_wrench(P.act_A[i], x[15:19], row[C_UACT:C_UACT + 4])
-            else:
-                row[C_UACT:C_UACT + 4] = S.u[i]
-            for j in range(4):
-                row[C_ROTOR + j] = x[15 + j]
-            row[C_SAT] = S.sat[i]
-            if P.est_enabled[i] != 0:
-                slot = k % S.ukf_x.shape[1]
-                xe = S.ukf_x[i, slot]
-                Pe = S.ukf_P[i, slot]
-                for j in range(3):
-                    x_true[j] = x[j]
-                    x_true[3 + j] = x[3 + j]
-                    row[C_EOMEGA + j] = omega_hat[j]
-                quat_from_euler(x[6:9], x_true[X_Q:X_Q + 4])
-                for j in range(6):
-                    x_true[10 + j] = S.imu_bias[i, j]
-                    row[C_IMU + j] = S.imu[i, j]
-                    row[C_EBIAS + j] = xe[10 + j]
-                for j in range(UKF_NE):
-                    row[C_ESIGMA + j] = np.sqrt(max(Pe[j, j], 0.0))
-                row[C_ENEES] = ukf_nees(xe, Pe, x_true, ukf_ws)
-                row[C_ENIS] = S.est_nis[i]
-                row[C_MAGE] = t - S.est_fused_t[i]
-            row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
-            row[C_FTBAD] = S.ftp[i, FTP_BAD]
-            row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i],
-                                            P.g[i])
             row[C_EIN] = x[12]
             row[C_EDISS] = x[13]
             row[C_EABS] = x[14]
@@ -389,8 +496,10 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
             if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:
-                _ft_sample(P, S, i, t + s * h, x, R, R_meas, ftwork)
-            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R, S.omega_cmd[i])
+                _ft_sample(P, S, i, t + s * h, x, sc.R, sc.R_meas, sc.ftwork)
+            sc.w_tip[0:3] = x[9:12]
+            rk4_step(P, i, t + s * h, h, x, S.u[i], sc.u_o, work, sc.R, S.omega_cmd[i])
+            accumulate_body_rate(S, i, sc.w_tip[0:3], x[9:12], h)
         for j in range(NXS):
             if not np.isfinite(x[j]):
                 S.status[i] = STATUS_NONFINITE

@@ -1,7 +1,8 @@
 """MuJoCo as the physics engine of the contact experiments (cross-check of the built-in model).
 
 The quadrotor is a free body (mass ``m``, inertia ``M_qr``) driven through ``xfrc_applied`` by
-the same compiled controller, tracker, noise, F/T pipeline and kernels as the built-in loop;
+the built-in loop's own compiled control step (state measurement or UKF, observers, tracker,
+IDA-PBC, rotor allocation; :func:`simulate_mujoco`);
 the tool is a thin capsule on a massless child body (1e-6 kg) whose origin is the sensor
 origin ``P_S``, with a MuJoCo force/torque sensor at a site in the sensor frame ``F_S``; the
 ceiling is a heightfield turned upside down. Only the tool collides.
@@ -26,30 +27,29 @@ import math
 import numpy as np
 
 from aphi.config.models import AphiConfig
-from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
-from aphi.control.tracker import position_tracker, tracker_integral
-from aphi.model.frames import euler_rate_matrix, rotation_zyx
-from aphi.model.port_hamiltonian import desired_hamiltonian
+from aphi.model.frames import rotation_zyx
+from aphi.model.rotors import motor_derivative, rotor_wrench
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
-from aphi.sensing.ft_pipeline import (
-    FTP_BAD,
-    FTP_COM,
-    FTP_CONTACT,
-    FTP_FILT,
-    FTP_LAST_CONTACT,
-    FTP_RAW,
-    FTP_TIP,
-    FTP_UNB,
-    FTP_WIDTH,
-    butterworth_sos,
-    ft_pipeline_step,
-)
+from aphi.sensing.ft_pipeline import ft_pipeline_step
 from aphi.sensing.ft_sensor import ft_sensor_imperfections
-from aphi.sensing.noise import GAUSSIAN, STREAM_STATE, UNIFORM, add_noise, seed_streams
 from aphi.sim.log import SimLog
-from aphi.sim.loop import LOG_WIDTH, log_slices
-from aphi.sim.reference import reference_at
-from aphi.sim.simulator import Scenario, SimulationError, initial_state
+from aphi.sim.loop import (
+    LOG_WIDTH,
+    accumulate_body_rate,
+    control_input,
+    log_control_row,
+    log_slices,
+    measure_state,
+    new_scratch,
+)
+from aphi.sim.simulator import (
+    STATUS_TEXT,
+    Scenario,
+    SimulationError,
+    build_params,
+    build_state,
+    initial_state,
+)
 
 __all__ = ["build_mjcf", "simulate_mujoco"]
 
@@ -123,9 +123,21 @@ def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> tuple[str, np.ndarray]:
 
 def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     """Run one vehicle with MuJoCo physics; returns a :class:`SimLog` like the built-in loop
-    (energy columns are NaN: MuJoCo's contact dissipation is not booked)."""
+    (energy columns are NaN: MuJoCo's contact dissipation is not booked).
+
+    Each control step calls the built-in loop's own compiled steps, :func:`measure_state`
+    (noise or UKF estimate), :func:`control_input` (observers, tracker, IDA-PBC,
+    allocation) and :func:`log_control_row`, on the state, acceleration and F/T reading
+    MuJoCo gives; so every sensing option, the estimator and the rotor model run here too.
+    The F/T sensor is read at the control rate. The input is applied through
+    ``xfrc_applied`` as a world-frame force and torque held over the control period; with
+    the rotor model it is ``A Omega^2`` of the motor states, which are integrated alongside
+    (RK4 of the same first-order model) at the physics rate."""
     import mujoco
 
+    if abs(cfg.sensing.ft_sensor.rate_hz - cfg.rates.control_hz) > 1e-9:
+        raise ValueError("the MuJoCo backend reads the F/T sensor at the control rate: "
+                         "sensing.ft_sensor.rate_hz must equal rates.control_hz")
     xml, hdata = build_mjcf(cfg, scenario)
     model = mujoco.MjModel.from_xml_string(xml)
     model.hfield_data[:] = hdata.ravel()
@@ -135,121 +147,75 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     tool_geom = model.geom("tool").id
     ceiling_geom = model.geom("ceiling").id
 
-    v, g, ida, trk, sen = cfg.vehicle, cfg.vehicle.g, cfg.idapbc, cfg.tracker, cfg.sensing
-    m = float(v.m)
-    J = np.ascontiguousarray(v.M_qr, dtype=float)
-    J_inv = np.linalg.inv(J)
-    N = np.ascontiguousarray(ida.N, dtype=float)
-    N_inv = np.linalg.inv(N)
-    K_p = np.ascontiguousarray(ida.K_p, dtype=float)
-    K_R = np.ascontiguousarray(ida.K_R, dtype=float)
-    k_T = ida.k_T(m)
-    R_SB = np.ascontiguousarray(v.tool.R_sensor_to_body, dtype=float)
-    d_s = np.asarray(v.tool.d_s_body_m, dtype=float)
-    d_l = v.tool.d_l_body_m
-    fts, ftpc = sen.ft_sensor, sen.ft_pipeline
-    sos, zi = butterworth_sos(ftpc.lowpass_order, ftpc.lowpass_cutoff_hz, cfg.rates.control_hz)
-    z = np.zeros((sos.shape[0], 2, 6))
-    st = np.zeros(FTP_WIDTH)
-    st[FTP_LAST_CONTACT] = -np.inf
-    bias = np.array(fts.offset, dtype=float)
-    rng = seed_streams(cfg.seed)
-    kind = GAUSSIAN if sen.noise.kind == "gaussian" else UNIFORM
-    lv_q = np.r_[sen.noise.position_m, sen.noise.attitude_rad]
-    lv_qd = np.r_[sen.noise.velocity_mps, sen.noise.euler_rate_radps]
-    source = sen.wrench_source
-    if source not in ("true", "ft_sensor"):
-        raise ValueError("the MuJoCo backend supports wrench_source 'true' or 'ft_sensor'")
-    if sen.state_source != "true" or cfg.vehicle.rotors.enabled:
-        raise ValueError("the MuJoCo backend supports sensing.state_source 'true' without the "
-                         "rotor model (vehicle.rotors.enabled = false) only")
-
+    P = build_params([cfg], [scenario])
+    S = build_state([cfg], [scenario], P)
+    sc = new_scratch()
+    x = S.x[0]
+    f = P.ftp[0]
     dt_c = 1.0 / cfg.rates.control_hz
     n_sub = cfg.rates.substeps
+    h = dt_c / n_sub
     n = round(scenario.duration_s * cfg.rates.control_hz) + 1
     log = np.full((n, LOG_WIDTH), np.nan)
     sl = log_slices()
-    R = np.empty((3, 3))
-    R_meas = np.empty((3, 3))
-    T = np.empty((3, 3))
-    p_d, v_d, a_ff = np.empty(3), np.empty(3), np.zeros(3)
-    integ = np.zeros(3)
-    K_i = np.ascontiguousarray(trk.K_i_pos, dtype=float)
-    eta_star, u_o = np.empty(3), np.empty(4)
-    comps, u = np.zeros((5, 4)), np.zeros(4)
-    ctmp = np.empty((CONTROLLER_TMP_ROWS, 6))
-    ws, w_true, w_ideal = np.empty(6), np.empty(6), np.empty(6)
+    ws, w_true, tip, u_now = np.empty(6), np.empty(6), np.empty(6), np.empty(4)
+    w_before = np.empty(3)
+    kr = np.empty((5, 4))
     status = "ok"
     rows = 0
     for k in range(n):
         t = k * dt_c
         Rmj = data.xmat[quad].reshape(3, 3)
-        R[:] = C @ Rmj
-        eta = np.array([math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
-                        math.atan2(R[1, 0], R[0, 0])])
-        omega = data.qvel[3:6].copy()
-        euler_rate_matrix(eta, T)
-        q = np.r_[C @ data.qpos[:3], eta]
-        q_dot = np.r_[C @ data.qvel[:3], T @ omega]
-        qm, qdm = q.copy(), q_dot.copy()
-        add_noise(rng, STREAM_STATE, kind, lv_q, qm)
-        add_noise(rng, STREAM_STATE, kind, lv_qd, qdm)
-        qm[3:6] += sen.noise.attitude_bias_rad
-        rotation_zyx(qm[3:6], R_meas)
+        R = C @ Rmj
+        x[0:3] = C @ data.qpos[:3]
+        x[3:6] = C @ data.qvel[:3]
+        x[6:9] = [math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
+                  math.atan2(R[1, 0], R[0, 0])]
+        x[9:12] = data.qvel[3:6]
+        code = measure_state(P, S, 0, k, t, x, sc)
+        if code != 0:
+            status = STATUS_TEXT[code]
+            break
         # F/T: MuJoCo's reading is the robot on the tool; aphi reports the tool on the robot
-        w_ideal[:] = -data.sensordata[:6]
-        sensor_to_body_aligned(R_SB, w_ideal, ws)
-        sensor_to_com(R, d_s, ws, w_true)
-        raw = w_ideal.copy()
-        sat = ft_sensor_imperfections(np.asarray(fts.noise_std), np.asarray(
-            fts.drift_std_per_sqrt_s), np.asarray(fts.range), dt_c, bias, rng, raw)
+        w_ideal = -data.sensordata[:6]
+        sensor_to_body_aligned(P.R_SB[0], w_ideal, ws)
+        sensor_to_com(sc.R, P.d_s[0], ws, w_true)
         n_contact, fn, depth = _contact_summary(model, data, tool_geom, ceiling_geom)
-        ft_pipeline_step(raw, sat, n_contact > 0, R_meas, R_SB, d_s, d_l, sos, zi, z, st, dt_c,
-                         ftpc.bias_time_constant_s, ftpc.bias_initial_window_s,
-                         ftpc.contact_force_N, ftpc.contact_torque_Nm, ftpc.contact_hold_s,
-                         ftpc.contact_detection == "flag")
-        f_press = reference_at(t, scenario.reference, p_d, v_d)
-        tracker_integral(p_d, qm[:3], K_i, trk.integral_limit_mps2, dt_c, integ, a_ff)
-        ok = position_tracker(qm[:3], qdm[:3], qm[3:6], p_d, v_d, a_ff, m, g,
-                              np.asarray(trk.K_p_pos), np.asarray(trk.K_d_pos),
-                              math.sin(trk.tilt_limit_rad), trk.psi_star_rad, f_press,
-                              eta_star, u_o)
-        w_ctrl = st[FTP_COM:FTP_COM + 6].copy() if source == "ft_sensor" else w_true.copy()
-        ok = ok and idapbc_plant_input(qm, qdm, w_ctrl, eta_star, u_o, m, g, J, J_inv, ida.m_d,
-                                       N, N_inv, K_p, ida.k_d, k_T, K_R, comps, u, ctmp)
-        if not ok:
-            status = "attitude reached the Euler singularity or a non-finite input"
+        if P.ft_enabled[0] != 0:
+            raw = S.ft_meas[0]
+            raw[:] = w_ideal
+            sat = ft_sensor_imperfections(P.ft_noise[0], P.ft_drift[0], P.ft_range[0], dt_c,
+                                          S.ft_bias[0], S.rng[0], raw)
+            ft_pipeline_step(raw, sat, n_contact > 0, sc.R_meas, P.R_SB[0], P.d_s[0],
+                             P.d_l[0], P.ft_sos[0], P.ft_zi[0], S.ft_z[0], S.ftp[0], f[0],
+                             f[1], f[2], f[3], f[4], f[5], f[6] != 0.0)
+        sc.w_ctrl[:] = w_true                        # the true wrench, for that source
+        code = control_input(P, S, 0, k, t, sc)
+        if code != 0:
+            status = STATUS_TEXT[code]
             break
         row = log[k]
-        row[sl["t"]] = t
-        row[sl["p"]], row[sl["v"]], row[sl["eta"]] = q[:3], q_dot[:3], q[3:]
-        row[sl["eta_dot"]], row[sl["omega"]] = q_dot[3:], omega
-        row[sl["u"]] = u
-        for name, j in (("u_es", 0), ("u_di", 1), ("u_w", 2), ("u_o", 3), ("u_i", 4)):
-            row[sl[name]] = comps[j]
-        row[sl["eta_star"]], row[sl["p_d"]], row[sl["v_d"]] = eta_star, p_d, v_d
-        row[sl["w_ext"]], row[sl["w_ctrl"]] = w_true, w_ctrl
-        row[sl["q_meas"]], row[sl["q_dot_meas"]] = qm, qdm
-        tip = np.empty(6)
-        sensor_to_tip(R, d_l, ws, tip)
+        log_control_row(P, S, 0, k, t, x, sc, row)
+        sensor_to_tip(sc.R, P.d_l[0], ws, tip)
+        row[sl["w_ext"]] = w_true
         row[sl["w_tip"]] = tip
-        for name, off in (("ft_raw", FTP_RAW), ("ft_filtered", FTP_FILT),
-                          ("ft_unbiased", FTP_UNB), ("ft_com", FTP_COM), ("ft_tip", FTP_TIP)):
-            row[sl[name]] = st[off:off + 6]
-        row[sl["ft_contact"]], row[sl["ft_bad_samples"]] = st[FTP_CONTACT], st[FTP_BAD]
         row[sl["f_contact"]] = tip[:3]
         row[sl["f_normal"]] = fn
         row[sl["penetration"]] = depth
-        row[sl["f_press"]] = f_press
-        row[sl["H_d"]] = desired_hamiltonian(q, q_dot, eta_star, ida.m_d, N, K_p, g)
         rows = k + 1
         # apply the input (world-frame force and torque at the CoM) and step the physics
-        f_w = -u[0] * R[:, 2]
-        tau_w = R @ u[1:4]
-        data.xfrc_applied[quad, :3] = C @ f_w
-        data.xfrc_applied[quad, 3:] = C @ tau_w
         for _ in range(n_sub):
+            if P.act_enabled[0] != 0:
+                rotor_wrench(P.act_A[0], x[15:19], u_now)
+            else:
+                u_now[:] = S.u[0]
+            data.xfrc_applied[quad, :3] = C @ (-u_now[0] * R[:, 2])
+            data.xfrc_applied[quad, 3:] = C @ (R @ u_now[1:4])
+            w_before[:] = data.qvel[3:6]
             mujoco.mj_step(model, data)
+            accumulate_body_rate(S, 0, w_before, data.qvel[3:6], h)
+            if P.act_enabled[0] != 0:
+                _motor_rk4(x[15:19], S.omega_cmd[0], float(P.act_w[0, 2]), h, kr)
         if not np.all(np.isfinite(data.qpos)):
             status = "MuJoCo state became non-finite"
             break
@@ -257,6 +223,19 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     if status != "ok":
         raise SimulationError(f"MuJoCo run stopped at t = {rows * dt_c:.3f} s: {status}", out)
     return out
+
+
+def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, tau: float, h: float, k: np.ndarray
+               ) -> None:
+    """One RK4 step of the motor model :func:`motor_derivative` (``k``: (5, 4) scratch)."""
+    motor_derivative(omega, cmd, tau, k[0])
+    k[4] = omega + 0.5 * h * k[0]
+    motor_derivative(k[4], cmd, tau, k[1])
+    k[4] = omega + 0.5 * h * k[1]
+    motor_derivative(k[4], cmd, tau, k[2])
+    k[4] = omega + h * k[2]
+    motor_derivative(k[4], cmd, tau, k[3])
+    omega += h / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
 
 
 def _contact_summary(model, data, tool_geom: int, ceiling_geom: int  # type: ignore[no-untyped-def]

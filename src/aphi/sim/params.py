@@ -136,6 +136,8 @@ class SimState(NamedTuple):
     mom_w: np.ndarray      # (n, 6) momentum observer estimate
     imu_bias: np.ndarray   # (n, 6) true IMU biases [b_a, b_g] (body)
     imu: np.ndarray        # (n, 6) last IMU sample [a_m, w_m]
+    imu_v_prev: np.ndarray  # (n, 3) world velocity at the previous control instant (m/s)
+    imu_w_int: np.ndarray  # (n, 3) integral of the body rate over the current period (rad)
     mocap_next: np.ndarray  # (n,) time of the next capture (s)
     ukf_x: np.ndarray      # (n, B, 16) filter posterior ring buffer (slot k % B)
     ukf_P: np.ndarray      # (n, B, 15, 15) its covariance

@@ -36,8 +36,8 @@ from aphi.sim.params import (
 )
 from aphi.sim.reference import hover_reference
 
-__all__ = ["Scenario", "SimulationError", "build_params", "initial_estimate", "initial_state",
-           "mocap_latency_steps", "simulate", "simulate_batch"]
+__all__ = ["STATUS_TEXT", "Scenario", "SimulationError", "build_params", "initial_estimate",
+           "initial_state", "mocap_latency_steps", "simulate", "simulate_batch"]
 
 ProgressFn = Callable[[float], None]
 
@@ -358,14 +358,15 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         obs_wq=np.zeros((n, 6)), obs_w=np.zeros((n, 6)), mom_w=np.zeros((n, 6)),
         imu_bias=_stack([np.r_[c.sensing.imu.acc_bias_mps2, c.sensing.imu.gyro_bias_radps]
                          for c in cfgs]),
-        imu=np.zeros((n, 6)), mocap_next=np.zeros(n),
+        imu=np.zeros((n, 6)), imu_v_prev=x[:, 3:6].copy(), imu_w_int=np.zeros((n, 3)),
+        mocap_next=np.zeros(n),
         ukf_x=ukf_x, ukf_P=ukf_P, ukf_imu=np.zeros((n, B, 6)),
         ukf_meas=np.zeros((n, B, MEAS_WIDTH)), est_nis=np.full(n, np.nan),
         est_fused_t=np.full(n, -np.inf),
     )
 
 
-_STATUS_TEXT = {1: "attitude reached the Euler singularity (|cos theta| < 1e-3)",
+STATUS_TEXT = {1: "attitude reached the Euler singularity (|cos theta| < 1e-3)",
                 2: "a non-finite number appeared (input or state); the input was not applied",
                 3: "the state estimator failed (covariance not positive definite or a "
                    "non-finite estimate); the input was not applied"}
@@ -402,10 +403,10 @@ def simulate_batch(
         status = int(S.status[i])
         done = int(min(S.k[i], n))
         rows = (done - 1) // e + 1 if done else 0
-        lg = SimLog(log[i, :rows].copy(), status=_STATUS_TEXT.get(status, "ok"))
+        lg = SimLog(log[i, :rows].copy(), status=STATUS_TEXT.get(status, "ok"))
         if status and raise_on_failure:
             raise SimulationError(f"run stopped at t = {done / cfg.rates.control_hz:.3f} s: "
-                                  f"{_STATUS_TEXT[status]}", lg)
+                                  f"{STATUS_TEXT[status]}", lg)
         out.append(lg)
     return out
 
