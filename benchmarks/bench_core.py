@@ -34,7 +34,7 @@ from aphi.sensing.ukf import UKF_WS_ROWS, ukf_predict, ukf_step, ukf_update_pose
 from aphi.sim import simulate, simulate_batch
 
 
-@njit(cache=True)
+@njit  # no cache: numba does not invalidate it when the package kernels it calls change
 def _pipeline_loop(n, raw, R, R_SB, d_s, d_l, sos, zi, z, st):
     for k in range(n):
         raw[0] = 1e-3 * (k % 7)
@@ -43,7 +43,7 @@ def _pipeline_loop(n, raw, R, R_SB, d_s, d_l, sos, zi, z, st):
     return st[30]
 
 
-@njit(cache=True)
+@njit  # no cache: numba does not invalidate it when the package kernels it calls change
 def _observer_loop(n, which, q0, qd0, q1, qd1, u, m, g, J, c, wq, w, tmp):
     for k in range(n):
         q1[3] = 1e-6 * (k % 5)
@@ -54,7 +54,7 @@ def _observer_loop(n, which, q0, qd0, q1, qd1, u, m, g, J, c, wq, w, tmp):
     return w[0]
 
 
-@njit(cache=True)
+@njit  # no cache: numba does not invalidate it when the package kernels it calls change
 def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
                      k_T, K_R):
     comps = np.empty((5, 4))
@@ -69,7 +69,7 @@ def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_in
     return acc
 
 
-@njit(cache=True)
+@njit  # no cache: numba does not invalidate it when the package kernels it calls change
 def _ukf_loop(n, which, latency, bx, bP, bimu, bmeas, imu, Q, r, w, ws):
     B = bx.shape[0]
     acc = 0.0

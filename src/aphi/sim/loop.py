@@ -187,7 +187,7 @@ class LoopScratch(NamedTuple):
     w_tip: np.ndarray      # (6,)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def new_scratch() -> LoopScratch:
     return LoopScratch(
         np.empty((WORK_ROWS, NXS)), np.empty((WORK_ROWS, NXS)),
@@ -198,7 +198,7 @@ def new_scratch() -> LoopScratch:
         np.empty(4), np.empty(6), np.empty(6))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accumulate_body_rate(S: SimState, i: int, omega_before: np.ndarray,
                          omega_after: np.ndarray, h: float) -> None:
     """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
@@ -207,7 +207,7 @@ def accumulate_body_rate(S: SimState, i: int, omega_before: np.ndarray,
         S.imu_w_int[i, j] += 0.5 * h * (omega_before[j] + omega_after[j])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _imu_sample(P: SimParams, S: SimState, i: int, k: int, x: np.ndarray,
                 sc: LoopScratch) -> None:
     """The IMU reading at control step ``k``: the mean body rate and the mean specific force
@@ -239,7 +239,7 @@ def _imu_sample(P: SimParams, S: SimState, i: int, k: int, x: np.ndarray,
                 S.imu_bias[i], S.rng[i], S.imu[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch) -> int:
     """IMU sample of the true motion, motion-capture capture and one UKF step at control
@@ -276,7 +276,7 @@ def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
                   sc: LoopScratch) -> int:
     """Step 1 of a control step, for any physics backend: from the true plant state ``x``
@@ -286,32 +286,33 @@ def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.nda
     at each physics step). Returns a STATUS_* code."""
     if not attitude_is_regular(x[6:9]):
         return STATUS_SINGULAR
-    euler_rate_matrix(x[6:9], sc.T)
+    T, q, q_dot = sc.T, sc.q, sc.q_dot       # (bound once: each field access is a reference)
+    euler_rate_matrix(x[6:9], T)
     rotation_zyx(x[6:9], sc.R)
-    T = sc.T
     for j in range(3):
-        sc.q[j] = x[j]
-        sc.q[3 + j] = x[6 + j]
-        sc.q_dot[j] = x[3 + j]
-        sc.q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
+        q[j] = x[j]
+        q[3 + j] = x[6 + j]
+        q_dot[j] = x[3 + j]
+        q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
     if P.est_enabled[i] != 0:
         code = _estimate_state(P, S, i, k, t, x, sc)
         if code != 0:
             return code
     else:
-        sc.qm[:] = sc.q
-        sc.qdm[:] = sc.q_dot
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], sc.qm)
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], sc.qdm)
+        qm, qdm = sc.qm, sc.qdm
+        qm[:] = q
+        qdm[:] = q_dot
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
+        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
         for j in range(3):
-            sc.qm[3 + j] += P.noise_att_bias[i, j]
+            qm[3 + j] += P.noise_att_bias[i, j]
     if not attitude_is_regular(sc.qm[3:6]):
         return STATUS_SINGULAR
     rotation_zyx(sc.qm[3:6], sc.R_meas)
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
                   sc: LoopScratch) -> int:
     """Steps 3-6 of a control step, for any physics backend, after :func:`measure_state` and
@@ -368,40 +369,44 @@ def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch, row: np.ndarray) -> None:
     """The log columns every backend shares: state, inputs, controller, sensing, rotors and
     the estimator (the physics-specific wrench, contact and energy columns are the
     backend's)."""
+    # (fields bound once: each attribute access of a namedtuple member is a reference)
+    q, q_dot, qm, qdm, w_ctrl = sc.q, sc.q_dot, sc.qm, sc.qdm, sc.w_ctrl
+    eta_star, p_d, v_d = sc.eta_star, sc.p_d, sc.v_d
+    u, comps, ftp, obs_w, mom_w = S.u[i], S.comps[i], S.ftp[i], S.obs_w[i], S.mom_w[i]
     row[C_T] = t
     for j in range(3):
         row[C_P + j] = x[j]
         row[C_V + j] = x[3 + j]
         row[C_ETA + j] = x[6 + j]
-        row[C_ETAD + j] = sc.q_dot[3 + j]
+        row[C_ETAD + j] = q_dot[3 + j]
         row[C_OMEGA + j] = x[9 + j]
-        row[C_ETAS + j] = sc.eta_star[j]
-        row[C_PD + j] = sc.p_d[j]
-        row[C_VD + j] = sc.v_d[j]
+        row[C_ETAS + j] = eta_star[j]
+        row[C_PD + j] = p_d[j]
+        row[C_VD + j] = v_d[j]
     for j in range(4):
-        row[C_U + j] = S.u[i, j]
-        row[C_UES + j] = S.comps[i, 0, j]
-        row[C_UDI + j] = S.comps[i, 1, j]
-        row[C_UW + j] = S.comps[i, 2, j]
-        row[C_UO + j] = S.comps[i, 3, j]
-        row[C_UI + j] = S.comps[i, 4, j]
+        row[C_U + j] = u[j]
+        row[C_UES + j] = comps[0, j]
+        row[C_UDI + j] = comps[1, j]
+        row[C_UW + j] = comps[2, j]
+        row[C_UO + j] = comps[3, j]
+        row[C_UI + j] = comps[4, j]
     for j in range(6):
-        row[C_WCTRL + j] = sc.w_ctrl[j]
-        row[C_QM + j] = sc.qm[j]
-        row[C_QDM + j] = sc.qdm[j]
-        row[C_FTRAW + j] = S.ftp[i, FTP_RAW + j]
-        row[C_FTFILT + j] = S.ftp[i, FTP_FILT + j]
-        row[C_FTUNB + j] = S.ftp[i, FTP_UNB + j]
-        row[C_FTCOM + j] = S.ftp[i, FTP_COM + j]
-        row[C_FTTIP + j] = S.ftp[i, FTP_TIP + j]
-        row[C_WOBS + j] = S.obs_w[i, j]
-        row[C_WMOM + j] = S.mom_w[i, j]
+        row[C_WCTRL + j] = w_ctrl[j]
+        row[C_QM + j] = qm[j]
+        row[C_QDM + j] = qdm[j]
+        row[C_FTRAW + j] = ftp[FTP_RAW + j]
+        row[C_FTFILT + j] = ftp[FTP_FILT + j]
+        row[C_FTUNB + j] = ftp[FTP_UNB + j]
+        row[C_FTCOM + j] = ftp[FTP_COM + j]
+        row[C_FTTIP + j] = ftp[FTP_TIP + j]
+        row[C_WOBS + j] = obs_w[j]
+        row[C_WMOM + j] = mom_w[j]
     row[C_FPRESS] = sc.f_press[0]
     if P.act_enabled[i] != 0:
         rotor_wrench(P.act_A[i], x[15:19], row[C_UACT:C_UACT + 4])
@@ -412,17 +417,16 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
     row[C_SAT] = S.sat[i]
     row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
     row[C_FTBAD] = S.ftp[i, FTP_BAD]
-    row[C_HD] = desired_hamiltonian(sc.q, sc.q_dot, sc.eta_star, P.m_d[i], P.N[i], P.K_p[i],
-                                    P.g[i])
+    row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i], P.g[i])
     if P.est_enabled[i] != 0:
         slot = k % S.ukf_x.shape[1]
         xe = S.ukf_x[i, slot]
         Pe = S.ukf_P[i, slot]
-        xt = sc.x_true
+        xt, omega_hat = sc.x_true, sc.omega_hat
         for j in range(3):
             xt[j] = x[j]
             xt[3 + j] = x[3 + j]
-            row[C_EOMEGA + j] = sc.omega_hat[j]
+            row[C_EOMEGA + j] = omega_hat[j]
         quat_from_euler(x[6:9], xt[X_Q:X_Q + 4])
         for j in range(6):
             xt[10 + j] = S.imu_bias[i, j]
@@ -438,7 +442,9 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
 @njit(cache=True)
 def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
     sc = new_scratch()
-    work, deriv = sc.work, sc.deriv
+    work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
+    w_before = np.empty(3)
+    est = P.est_enabled[i] != 0            # the IMU integrates the body rate
     x = S.x[i]
     dt_c = P.dt_control[i]
     n_sub = P.n_sub[i]
@@ -456,15 +462,15 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             break
         # 2. F/T sample at the control instant
         if P.ft_enabled[i] != 0 and (k * n_sub) % P.ft_div[i] == 0:
-            _ft_sample(P, S, i, t, x, sc.R, sc.R_meas, sc.ftwork)
+            _ft_sample(P, S, i, t, x, R, sc.R_meas, sc.ftwork)
         # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
         if P.wrench_source[i] == WS_TRUE:
             if P.contact_enabled[i] != 0:
-                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], sc.w_ctrl, deriv, sc.R,
+                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], sc.w_ctrl, deriv, R,
                                        work[6:16, :6], S.omega_cmd[i])
             else:
-                rotation_zyx(x[6:9], sc.R)
-                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], sc.R, sc.w_ctrl,
+                rotation_zyx(x[6:9], R)
+                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, sc.w_ctrl,
                                  sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
         code = control_input(P, S, i, k, t, sc)
@@ -477,11 +483,11 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(P, i, t, x, S.u[i], sc.u_o, sc.w_tmp, deriv, sc.R, ltmp,
+            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp,
                                    S.omega_cmd[i])
             log_control_row(P, S, i, k, t, x, sc, row)
             for j in range(6):
-                row[C_WEXT + j] = sc.w_tmp[j]
+                row[C_WEXT + j] = w_tmp[j]
                 row[C_WTIP + j] = ltmp[6, j]          # scheduled + contact, at the tip
             for j in range(3):
                 row[C_FCONTACT + j] = ltmp[9, j]
@@ -496,10 +502,13 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
         # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
             if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:
-                _ft_sample(P, S, i, t + s * h, x, sc.R, sc.R_meas, sc.ftwork)
-            sc.w_tip[0:3] = x[9:12]
-            rk4_step(P, i, t + s * h, h, x, S.u[i], sc.u_o, work, sc.R, S.omega_cmd[i])
-            accumulate_body_rate(S, i, sc.w_tip[0:3], x[9:12], h)
+                _ft_sample(P, S, i, t + s * h, x, R, sc.R_meas, sc.ftwork)
+            if est:
+                for j in range(3):
+                    w_before[j] = x[9 + j]
+            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R, S.omega_cmd[i])
+            if est:
+                accumulate_body_rate(S, i, w_before, x[9:12], h)
         for j in range(NXS):
             if not np.isfinite(x[j]):
                 S.status[i] = STATUS_NONFINITE
