@@ -47,7 +47,7 @@ def test_allocation_round_trips_within_limits():
             u = np.empty(4)
             rotor_wrench(A, omega, u)
             cmd = np.empty(4)
-            assert allocate(Ai, u, 100.0**2, 1000.0**2, cmd) == 0
+            assert allocate(Ai, u, 100.0**2, 1000.0**2, cmd, np.empty((3, 4))) == 0
             np.testing.assert_allclose(cmd, omega, rtol=1e-12)
 
 
@@ -57,7 +57,7 @@ def test_saturation_keeps_thrust_then_roll_pitch_before_yaw():
     lo, hi = 100.0**2, 1000.0**2
     u = np.array([14.6, 0.3, -0.2, 2.0])                     # yaw far beyond authority
     cmd = np.empty(4)
-    flag = allocate(Ai, u, lo, hi, cmd)
+    flag = allocate(Ai, u, lo, hi, cmd, np.empty((3, 4)))
     got = np.empty(4)
     rotor_wrench(A, cmd, got)
     assert flag == SAT_YAW
@@ -65,12 +65,12 @@ def test_saturation_keeps_thrust_then_roll_pitch_before_yaw():
     assert 0 < got[3] < u[3]                                 # yaw reduced, same sign
     assert np.all(cmd**2 <= hi * (1 + 1e-12)) and np.all(cmd**2 >= lo * (1 - 1e-12))
     u = np.array([14.6, 20.0, 0.0, 0.5])                     # roll beyond authority too
-    flag = allocate(Ai, u, lo, hi, cmd)
+    flag = allocate(Ai, u, lo, hi, cmd, np.empty((3, 4)))
     rotor_wrench(A, cmd, got)
     assert flag & SAT_RP and not flag & SAT_THRUST
     np.testing.assert_allclose(got[0], u[0], rtol=1e-9)      # thrust kept
     assert 0 < got[1] < u[1]
-    assert allocate(Ai, np.array([100.0, 0, 0, 0]), lo, hi, cmd) & SAT_THRUST
+    assert allocate(Ai, np.array([100.0, 0, 0, 0]), lo, hi, cmd, np.empty((3, 4))) & SAT_THRUST
 
 
 def test_motor_lag_matches_first_order_step_response():

@@ -12,6 +12,7 @@ from scipy.linalg import expm
 from aphi import load_config
 from aphi.model.frames import (
     euler_from_quat,
+    quat_conj_mul,
     quat_exp,
     quat_from_euler,
     quat_log,
@@ -57,6 +58,10 @@ def test_quaternion_kernels_agree_with_rotation_matrices():
         np.testing.assert_allclose(d2, d, atol=1e-12)
     quat_log(-dq, d2)                                    # both signs of q
     np.testing.assert_allclose(d2, d, atol=1e-12)
+    # q^-1 (q Exp(d)) = Exp(d): the relative rotation the filter's residuals use
+    rel = np.empty(4)
+    quat_conj_mul(q, qd, rel)
+    np.testing.assert_allclose(rel, dq, atol=1e-12)
 
 
 def _buffers(latency, x0):

@@ -32,6 +32,7 @@ __all__ = [
     "euler_rate_matrix_inv",
     "hat",
     "matvec3",
+    "quat_conj_mul",
     "quat_exp",
     "quat_from_euler",
     "quat_log",
@@ -176,6 +177,17 @@ def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
     out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+
+
+@njit(cache=True)
+def quat_conj_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = a^-1 b`` for unit quaternions (the rotation from ``a`` to ``b`` in ``a``'s
+    body frame); ``out`` must not alias ``a`` or ``b``."""
+    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
+    out[0] = aw * b[0] - ax * b[1] - ay * b[2] - az * b[3]
+    out[1] = aw * b[1] + ax * b[0] + ay * b[3] - az * b[2]
+    out[2] = aw * b[2] - ax * b[3] + ay * b[0] + az * b[1]
+    out[3] = aw * b[3] + ax * b[2] - ay * b[1] + az * b[0]
 
 
 @njit(cache=True)

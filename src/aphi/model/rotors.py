@@ -81,12 +81,13 @@ def _max_scale(base: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
 
 @njit(cache=True)
 def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
-             omega_cmd: np.ndarray) -> int:
+             omega_cmd: np.ndarray, tmp: np.ndarray) -> int:
     """Rotor speed commands ``omega_cmd`` (rad/s) for the input ``u``; returns the saturation
-    flag (0: ``u`` is produced exactly). ``w_min``, ``w_max``: bounds of ``Omega^2``."""
-    base = np.empty(4)
-    rp = np.empty(4)
-    yaw = np.empty(4)
+    flag (0: ``u`` is produced exactly). ``w_min``, ``w_max``: bounds of ``Omega^2``;
+    ``tmp``: (3, 4) scratch."""
+    base = tmp[0]
+    rp = tmp[1]
+    yaw = tmp[2]
     for i in range(4):
         base[i] = A_inv[i, 0] * u[0]
         rp[i] = A_inv[i, 1] * u[1] + A_inv[i, 2] * u[2]

@@ -47,6 +47,7 @@ from aphi.model.frames import (
     attitude_is_regular,
     euler_from_quat,
     euler_rate_matrix,
+    quat_conj_mul,
     quat_exp,
     quat_log,
     quat_mul,
@@ -162,13 +163,7 @@ def state_difference(a: np.ndarray, b: np.ndarray, q4: np.ndarray, out: np.ndarr
     """``out = a [-] b``, the tangent vector with ``b [+] out = a``."""
     for j in range(6):
         out[j] = a[j] - b[j]
-    # q_b^-1 q_a
-    bw, bx, by, bz = b[X_Q], -b[X_Q + 1], -b[X_Q + 2], -b[X_Q + 3]
-    aw, ax, ay, az = a[X_Q], a[X_Q + 1], a[X_Q + 2], a[X_Q + 3]
-    q4[0] = bw * aw - bx * ax - by * ay - bz * az
-    q4[1] = bw * ax + bx * aw + by * az - bz * ay
-    q4[2] = bw * ay - bx * az + by * aw + bz * ax
-    q4[3] = bw * az + bx * ay - by * ax + bz * aw
+    quat_conj_mul(b[X_Q:X_Q + 4], a[X_Q:X_Q + 4], q4)
     quat_log(q4, out[6:9])
     for j in range(6):
         out[9 + j] = a[X_BA + j] - b[X_BA + j]
@@ -328,11 +323,7 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
     # innovation y [-] h(x) minus the mean deviation
     for r in range(3):
         nu[r] = z[r] - x[r] - zm[r]
-    qw, qx, qy, qz = x[X_Q], -x[X_Q + 1], -x[X_Q + 2], -x[X_Q + 3]
-    q4[0] = qw * z[3] - qx * z[4] - qy * z[5] - qz * z[6]
-    q4[1] = qw * z[4] + qx * z[3] + qy * z[6] - qz * z[5]
-    q4[2] = qw * z[5] - qx * z[6] + qy * z[3] + qz * z[4]
-    q4[3] = qw * z[6] + qx * z[5] - qy * z[4] + qz * z[3]
+    quat_conj_mul(x[X_Q:X_Q + 4], z[3:7], q4)
     quat_log(q4[0:4], q4[4:7])
     for r in range(3):
         nu[3 + r] = q4[4 + r] - zm[3 + r]

@@ -359,7 +359,7 @@ def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
         return STATUS_NONFINITE
     if P.act_enabled[i] != 0:
         S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
-                            S.omega_cmd[i])
+                            S.omega_cmd[i], sc.ctmp[0:3, 0:4])
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
         S.w_ref[i] += (desired_potential(sc.q, sc.eta_star, P.m_d[i], P.g[i], P.K_p[i])
@@ -468,8 +468,7 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             if P.contact_enabled[i] != 0:
                 closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], sc.w_ctrl, deriv, R,
                                        work[6:16, :6], S.omega_cmd[i])
-            else:
-                rotation_zyx(x[6:9], R)
+            else:                          # R: the true rotation, from measure_state
                 scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, sc.w_ctrl,
                                  sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
