@@ -1,14 +1,25 @@
-"""Command line: ``aphi run``, ``aphi reproduce``, ``aphi config show``, ``aphi list``."""
+"""Command line: ``aphi run``, ``aphi reproduce``, ``aphi sweep``, ``aphi config show``,
+``aphi list``.
+
+Exit codes: 0 done; 1 the work ran but failed (a simulation diverged, no sweep sample
+succeeded); 2 bad input (configuration, experiment name, output folder, sweep spec), always
+reported before any work starts, with a message naming the field and the reason; 130
+interrupted (Ctrl-C): an interrupted run leaves its output folder as it was, an interrupted
+sweep keeps its finished chunks for ``--resume``.
+"""
 
 from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from aphi.config import ConfigError, Remark1Warning, list_presets, load_config
@@ -31,22 +42,38 @@ StackOpt = Annotated[str, typer.Option(
     "UKF state estimate).")]
 
 
-def _fail(message: str) -> typer.Exit:
-    console.print(f"[bold red]error:[/] {message}")
-    return typer.Exit(code=2)
+def _fail(message: str, code: int = 2) -> typer.Exit:
+    console.print(f"[bold red]error:[/] {escape(message)}")
+    return typer.Exit(code=code)
+
+
+@contextmanager
+def _warnings_once() -> Iterator[None]:
+    """Show each distinct warning once, through the console (a Remark 1 warning is raised
+    again by every configuration copy an experiment makes)."""
+    seen: set[str] = set()
+
+    def show(message: Warning | str, category: type[Warning], *args: Any, **kw: Any) -> None:
+        text = str(message)
+        if text not in seen:
+            seen.add(text)
+            console.print(f"[yellow]warning:[/] {escape(text)}")
+
+    old = warnings.showwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", Remark1Warning)
+        warnings.showwarning = show  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            warnings.showwarning = old
 
 
 def _load(config: str, overrides: list[str] | None) -> AphiConfig:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", Remark1Warning)
-        try:
-            cfg = load_config(config, overrides or [])
-        except ConfigError as exc:
-            raise _fail(str(exc)) from None
-    for w in caught:
-        if issubclass(w.category, Remark1Warning):
-            console.print(f"[yellow]warning:[/] {w.message}")
-    return cfg
+    try:
+        return load_config(config, overrides or [])
+    except ConfigError as exc:
+        raise _fail(str(exc)) from None
 
 
 def _with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
@@ -58,28 +85,52 @@ def _with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
         raise _fail(f"--stack: {exc}") from None
 
 
-def _run_one(name: str, cfg: AphiConfig, out: Path) -> dict:
-    from aphi.experiments import REGISTRY, run_experiment
-    from aphi.sim.simulator import SimulationError
+def _progress_bar(label: str) -> Progress:
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                    TextColumn(label), TimeElapsedColumn(), TimeRemainingColumn(),
+                    console=console, transient=True)
+
+
+def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-def]
+    """Every check of a run before any work (exit 2 with the reason)."""
+    from aphi.experiments import REGISTRY
+    from aphi.experiments.registry import prepare_experiment
 
     if name not in REGISTRY:
         raise _fail(f"unknown experiment {name!r}; registered: {', '.join(sorted(REGISTRY))}")
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=console, transient=True) as bar:
+    try:
+        return prepare_experiment(name, cfg, out)
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+
+
+def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
+    from aphi.experiments.registry import claims_summary
+    from aphi.sim.simulator import SimulationError
+
+    name = prepared.experiment.name
+    with _progress_bar("{task.percentage:>3.0f}%") as bar:
         task = bar.add_task(name, total=1.0)
 
         def progress(stage: str, fraction: float) -> None:
-            bar.update(task, completed=fraction, description=f"{name}: {stage}")
+            bar.update(task, completed=fraction, description=f"{name}: {escape(stage)}")
 
         try:
-            result = run_experiment(name, cfg, out, progress)
-        except (SimulationError, ValueError) as exc:
+            result = prepared.run(progress)
+        except SimulationError as exc:
+            raise _fail(f"{name}: {exc}", code=1) from None
+        except ValueError as exc:
             raise _fail(f"{name}: {exc}") from None
-    ok = all(c.holds for c in result.claims)
-    mark = "[green]claims hold[/]" if ok else "[red]some claims do not hold[/]"
-    out_console.print(f"{name}: {result.summary} ({mark}) -> {out}/metrics.json")
-    return {"ok": ok}
+    mark = claims_summary(result.claims)
+    color = "red" if any(c.holds is False for c in result.claims) else "green"
+    out_console.print(f"{escape(name)}: {escape(result.summary)} ([{color}]{escape(mark)}[/]) "
+                      f"-> {escape(str(shown_out))}/metrics.json")
+    return {"ok": all(c.holds is not False for c in result.claims)}
+
+
+def _interrupted(what: str) -> typer.Exit:
+    console.print(f"[bold red]interrupted:[/] {escape(what)}")
+    return typer.Exit(code=130)
 
 
 @app.command()
@@ -90,9 +141,21 @@ def run(
     set_: SetOpt = None,
     stack: StackOpt = "ideal",
 ) -> None:
-    """Run one experiment; writes metrics.json, figures and logs into --out."""
-    cfg = _with_stack(_load(config, set_), stack)
-    _run_one(experiment, cfg, out or Path("runs") / experiment)
+    """Run one experiment; writes metrics.json, figures and logs into --out (replacing an
+    earlier run of the same experiment there only once the new one is complete)."""
+    with _warnings_once():
+        cfg = _with_stack(_load(config, set_), stack)
+        dest = out or Path("runs") / experiment
+        prepared = _prepare(experiment, cfg, dest)
+        try:
+            _execute(prepared, dest)
+        except KeyboardInterrupt:
+            raise _interrupted(f"nothing was written; {dest} is as it was") from None
+
+
+def _legacy_report(folder: Path) -> bool:
+    """A report written before manifests existed (it may be replaced)."""
+    return (folder / "index.html").is_file() and (folder / "stack_comparison.json").is_file()
 
 
 @app.command()
@@ -103,31 +166,53 @@ def reproduce(
 ) -> None:
     """Run every registered experiment and write OUT/index.html; the experiments with key
     metrics (hover-push, ceiling) run again with the realistic flight stack (OUT/NAME-realistic)
-    and the report shows both side by side (also in OUT/stack_comparison.json)."""
+    and the report shows both side by side (also in OUT/stack_comparison.json). OUT is
+    replaced as a whole once the report is complete."""
     from aphi.experiments import REGISTRY
     from aphi.experiments.registry import compare_stacks
     from aphi.report import write_index
+    from aphi.report.outputs import OutputError, OutputFolder, atomic_write_text
 
-    cfg = _load(config, set_)
-    out.mkdir(parents=True, exist_ok=True)
-    dirs = {}
-    for name in REGISTRY:
-        dirs[name] = out / name
-        _run_one(name, cfg, dirs[name])
-    comparison = {}
-    realistic = _with_stack(cfg, "realistic")
-    for name, exp in REGISTRY.items():
-        if not exp.key_metrics:
-            continue
-        d = out / f"{name}-realistic"
-        dirs[f"{name}-realistic"] = d
-        _run_one(name, realistic, d)
-        ideal_m = json.loads((dirs[name] / "metrics.json").read_text())["metrics"]
-        real_m = json.loads((d / "metrics.json").read_text())["metrics"]
-        comparison[name] = compare_stacks(ideal_m, real_m, exp.key_metrics)
-    (out / "stack_comparison.json").write_text(json.dumps(comparison, indent=2))
-    index = write_index(out, dirs, comparison)
-    out_console.print(f"report: {index}")
+    with _warnings_once():
+        cfg = _load(config, set_)
+        realistic = _with_stack(cfg, "realistic")
+        plan: list[tuple[str, str, AphiConfig]] = [(n, n, cfg) for n in REGISTRY]
+        plan += [(f"{n}-realistic", n, realistic) for n, e in REGISTRY.items()
+                 if e.key_metrics]
+        folder = OutputFolder(out, "reproduce", "reproduce", legacy=_legacy_report)
+        try:
+            folder.check()
+        except OutputError as exc:
+            raise _fail(str(exc)) from None
+        try:
+            # every experiment's checks, before the first one runs
+            for sub, name, c in plan:
+                _prepare(name, c, folder.tmp / sub).discard()   # type: ignore[operator]
+            with folder as tmp:
+                dirs: dict[str, Path] = {}
+                for sub, name, c in plan:
+                    dirs[sub] = tmp / sub
+                    _execute(_prepare(name, c, dirs[sub]), out / sub)
+                comparison = {}
+                for name, exp in REGISTRY.items():
+                    if exp.key_metrics:
+                        ideal_m = json.loads((dirs[name] / "metrics.json").read_text())
+                        real_m = json.loads((dirs[f"{name}-realistic"] / "metrics.json"
+                                             ).read_text())
+                        comparison[name] = compare_stacks(ideal_m["metrics"],
+                                                          real_m["metrics"], exp.key_metrics)
+                atomic_write_text(tmp / "stack_comparison.json",
+                                  json.dumps(comparison, indent=2))
+                write_index(tmp, dirs, comparison)
+        except KeyboardInterrupt:
+            folder.discard()
+            raise _interrupted(f"nothing was written; {out} is as it was") from None
+        except typer.Exit:
+            folder.discard()
+            raise
+        except OutputError as exc:
+            raise _fail(str(exc), code=1) from None
+    out_console.print(f"report: {escape(str(out / 'index.html'))}")
 
 
 @app.command()
@@ -135,16 +220,19 @@ def sweep(
     spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sweep"),
     resume: Annotated[bool, typer.Option(help="Continue a sweep: compute missing chunks.")] = False,
-    workers: Annotated[int, typer.Option(help="Start a local Dask cluster of N workers.")] = 0,
+    workers: Annotated[int, typer.Option(min=0, help="Start a local Dask cluster of N "
+                                                     "workers.")] = 0,
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT.")] = None,
     csv: Annotated[bool, typer.Option(help="Also write samples.csv.")] = False,
     sample: Annotated[int | None, typer.Option(
         help="Rerun this one sample alone (by its index) and print its row.")] = None,
 ) -> None:
-    """Run a parameter sweep; writes samples.parquet, summary.json and figures into --out."""
+    """Run a parameter sweep; writes samples.parquet, figures and (last) summary.json into
+    --out. Finished chunks are kept: an interrupted sweep continues with --resume."""
     from aphi.sweep import load_spec, run_chunk, run_sweep, samples
-    from aphi.sweep.plots import heatmap, metric_vs_param
 
+    if workers and scheduler:
+        raise _fail("give --workers (a local cluster) or --scheduler (a running one), not both")
     try:
         sp = load_spec(spec)
     except ConfigError as exc:
@@ -155,29 +243,30 @@ def sweep(
             raise _fail(f"--sample must be in [0, {len(rows) - 1}], got {sample}")
         out_console.print_json(json.dumps(run_chunk(sp.model_dump_json(), [rows[sample]])[0]))
         return
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} chunks"), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=console, transient=True) as bar:
-        task = bar.add_task(f"sweep {sp.name}", total=None)
+    with _progress_bar("{task.completed}/{task.total} chunks") as bar:
+        task = bar.add_task(f"sweep {escape(sp.name)}", total=None)
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
         try:
             res = run_sweep(sp, out, resume=resume, workers=workers, scheduler=scheduler,
-                            csv=csv, progress=progress)
+                            csv=csv, progress=progress, figures=True)
         except ConfigError as exc:
             raise _fail(str(exc)) from None
-    keys = [p.key for p in sp.param]
-    for metric in sp.metrics:
-        safe = metric.replace("/", "_")
-        metric_vs_param(res.rows, keys[0], metric, out / f"{safe}_vs_{keys[0]}.png")
-        if len(keys) >= 2:
-            heatmap(res.rows, keys[0], keys[1], metric, out / f"{safe}_heatmap.png")
+        except KeyboardInterrupt:
+            raise _interrupted(f"the finished chunks are kept in {out}/chunks; continue "
+                               f"with: aphi sweep {spec} --out {out} --resume") from None
+    for notice in res.notices:
+        console.print(f"[yellow]note:[/] {escape(notice)}")
     n_ok = sum(r["status"] == "ok" for r in res.rows)
-    out_console.print(f"sweep {sp.name}: {len(res.rows)} samples ({n_ok} ok, "
+    out_console.print(f"sweep {escape(sp.name)}: {len(res.rows)} samples ({n_ok} ok, "
                       f"{len(res.rows) - n_ok} failed or invalid; {res.computed} chunks "
-                      f"computed) -> {out}/samples.parquet")
+                      f"computed) -> {escape(str(out))}/samples.parquet")
+    if n_ok == 0:
+        bad = res.rows[0]
+        raise _fail(f"no sample succeeded (sample 0: {bad['status']}: {bad['error']})",
+                    code=1)
 
 
 @app.command("list")
@@ -186,7 +275,7 @@ def list_experiments() -> None:
     from aphi.experiments import REGISTRY
 
     for exp in REGISTRY.values():
-        out_console.print(f"{exp.name:<14} {exp.title} ({exp.paper_section})")
+        out_console.print(f"{exp.name:<14} {escape(exp.title)} ({escape(exp.paper_section)})")
 
 
 @config_app.command("show")
@@ -195,7 +284,8 @@ def config_show(
     set_: SetOpt = None,
 ) -> None:
     """Print a validated configuration as JSON (after overrides)."""
-    cfg = _load(name, set_)
+    with _warnings_once():
+        cfg = _load(name, set_)
     out_console.print_json(json.dumps(cfg.model_dump(mode="json")))
     k_R_ok = cfg.idapbc.remark1_holds
     console.print(f"Remark 1 (K_R positive definite): {'holds' if k_R_ok else 'does NOT hold'}")

@@ -1,4 +1,11 @@
-"""Load configurations from shipped presets or TOML files, with ``key=value`` overrides."""
+"""Load configurations from shipped presets or TOML files, with ``key=value`` overrides.
+
+Layers, lowest first: a preset (or a file's ``base``, which may itself have a ``base``), the
+file's own entries, then the ``--set`` overrides. The entries the user wrote (the file's own
+and the overrides, not the preset's) are recorded as *explicit* on the returned config
+(:mod:`aphi.config.explicit`): an experiment never replaces an explicit entry with a value of
+its own.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +16,11 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from aphi.config.explicit import leaf_paths, mark_explicit
 from aphi.config.models import AphiConfig
 
-__all__ = ["ConfigError", "apply_overrides", "list_presets", "load_config", "parse_override"]
+__all__ = ["ConfigError", "apply_overrides", "config_from_dict", "list_presets",
+           "load_config", "parse_override", "read_layers"]
 
 
 class ConfigError(ValueError):
@@ -24,25 +33,74 @@ def list_presets() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
-def _read_source(source: str | Path) -> dict[str, Any]:
-    path = Path(source)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ConfigError(f"config file not found: {path}")
-        text = path.read_text()
-        where = str(path)
-    else:
-        name = str(source)
-        if name not in list_presets():
-            raise ConfigError(
-                f"unknown preset {name!r}: presets are {list_presets()}, or give a .toml path"
-            )
-        text = (resources.files("aphi.config") / "presets" / f"{name}.toml").read_text()
-        where = f"preset {name!r}"
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of ``path``; :class:`ConfigError` naming ``what`` and the reason
+    otherwise (missing, a folder, unreadable, not UTF-8)."""
+    if path.is_dir():
+        raise ConfigError(f"{what} {path} is a folder, not a file")
+    if not path.is_file():
+        raise ConfigError(f"{what} not found: {path}")
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not UTF-8 text (byte {exc.start}: "
+                          f"{exc.reason}); save it as UTF-8") from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {path} cannot be read: {exc.strerror}") from None
+
+
+def _parse_toml(text: str, where: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{where}: not valid TOML: {exc}") from exc
+        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
+
+
+def _read_one(source: str | Path, relative_to: Path | None) -> tuple[dict[str, Any], str,
+                                                                      Path | None]:
+    """``(data, where, file)`` of a preset name or a TOML path (``file`` None for presets).
+    A relative path is taken relative to ``relative_to`` (the folder of the file naming it)."""
+    name = str(source)
+    path = Path(name)
+    if relative_to is not None and not path.is_absolute():
+        path = relative_to / path
+    if path.suffix == ".toml" or path.exists() or "/" in name:
+        text = read_text_file(path, "config file")
+        return _parse_toml(text, str(path)), str(path), path
+    if name not in list_presets():
+        raise ConfigError(
+            f"unknown preset {name!r}: presets are {list_presets()}, or give a .toml path")
+    text = (resources.files("aphi.config") / "presets" / f"{name}.toml").read_text("utf-8")
+    return _parse_toml(text, f"preset {name!r}"), f"preset {name!r}", None
+
+
+def read_layers(source: str | Path) -> tuple[dict[str, Any], set[str]]:
+    """The raw (unvalidated) config of ``source`` with its ``base`` chain merged in, and the
+    dotted paths the user wrote (a preset's entries are not the user's)."""
+    chain: list[dict[str, Any]] = []
+    seen: list[str] = []
+    explicit: set[str] = set()
+    src: str | Path = source
+    rel: Path | None = None
+    while True:
+        data, where, path = _read_one(src, rel)
+        if where in seen:
+            raise ConfigError(f"config base chain loops: {' -> '.join([*seen, where])}")
+        seen.append(where)
+        base = data.pop("base", None)
+        if path is not None:
+            explicit |= leaf_paths(data)
+        chain.append(data)
+        if base is None:
+            break
+        if not isinstance(base, str) or not base:
+            raise ConfigError(f"{where}: base must be a preset name or a TOML path, got "
+                              f"{base!r}")
+        src, rel = base, (path.parent if path is not None else None)
+    merged: dict[str, Any] = {}
+    for layer in reversed(chain):
+        merged = _deep_merge(merged, layer)
+    return merged, explicit
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
@@ -51,28 +109,38 @@ def parse_override(item: str) -> tuple[list[str], Any]:
         raise ConfigError(f"override {item!r} must look like key=value (e.g. idapbc.k_d=2.0)")
     key, raw = item.split("=", 1)
     key = key.strip()
-    if not key or any(not part for part in key.split(".")):
+    if not key or any(not part.strip() for part in key.split(".")):
         raise ConfigError(f"override {item!r} has an empty key")
+    raw = raw.strip()
+    if not raw:
+        raise ConfigError(f"override {item!r} has no value")
     try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return key.split("."), value
+        value = raw
+    return [p.strip() for p in key.split(".")], value
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Apply dotted ``key=value`` overrides to a raw (unvalidated) config dict."""
+def apply_overrides(data: dict[str, Any], overrides: list[str],
+                    explicit: set[str] | None = None) -> dict[str, Any]:
+    """Apply dotted ``key=value`` overrides to a raw (unvalidated) config dict; the paths
+    they set are added to ``explicit`` when given."""
     for item in overrides:
         path, value = parse_override(item)
         node = data
-        for part in path[:-1]:
+        for j, part in enumerate(path[:-1]):
             child = node.get(part)
             if child is None:
                 child = node[part] = {}
             if not isinstance(child, dict):
-                raise ConfigError(f"override {item!r}: {part!r} is not a section")
+                raise ConfigError(f"override {item!r}: {'.'.join(path[:j + 1])!r} is a value, "
+                                  "not a section")
             node = child
         node[path[-1]] = value
+        if explicit is not None:
+            dotted = ".".join(path)
+            explicit |= ({f"{dotted}.{p}" for p in leaf_paths(value)}
+                         if isinstance(value, dict) else {dotted})
     return data
 
 
@@ -87,28 +155,31 @@ def _format_validation_error(exc: ValidationError) -> str:
     return "invalid configuration:\n  " + "\n  ".join(lines)
 
 
-def config_from_dict(data: dict[str, Any]) -> AphiConfig:
-    """Validate a raw dict into an :class:`AphiConfig` (errors as :class:`ConfigError`)."""
+def config_from_dict(data: dict[str, Any], explicit: set[str] | None = None) -> AphiConfig:
+    """Validate a raw dict into an :class:`AphiConfig` (errors as :class:`ConfigError`).
+
+    ``explicit``: the dotted paths the user set; None takes every entry of ``data`` as
+    explicit (pydantic's rule for the fields given to a model)."""
     try:
-        return AphiConfig.model_validate(data)
+        cfg = AphiConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format_validation_error(exc)) from None
+    if explicit is not None:
+        mark_explicit(cfg, explicit)
+    return cfg
 
 
 def load_config(source: str | Path = "paper", overrides: list[str] | None = None) -> AphiConfig:
     """Load a preset by name (``"paper"``) or a TOML file, then apply ``key=value`` overrides.
 
-    A file may start from a preset with a top-level ``base = "paper"`` key; its own entries
-    override the preset's.
+    A file may start from a preset or another file with a top-level ``base = "paper"`` key
+    (a relative path is relative to the file); its own entries override the base's. The
+    entries of the file and of ``overrides`` are the user's explicit settings
+    (:func:`aphi.config.explicit.explicit_paths`).
     """
-    data = _read_source(source)
-    base = data.pop("base", None)
-    if base is not None:
-        merged = _read_source(str(base))
-        merged.pop("base", None)
-        data = _deep_merge(merged, data)
-    data = apply_overrides(data, list(overrides or []))
-    return config_from_dict(data)
+    data, explicit = read_layers(source)
+    data = apply_overrides(data, list(overrides or []), explicit)
+    return config_from_dict(data, explicit)
 
 
 def _deep_merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:

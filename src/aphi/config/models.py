@@ -123,7 +123,7 @@ class StrictModel(BaseModel):
     """Base: unknown keys are errors, values are validated on assignment too."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False,
-                              arbitrary_types_allowed=True)
+                              arbitrary_types_allowed=True, allow_inf_nan=False)
 
 
 class ToolConfig(StrictModel):
@@ -607,17 +607,29 @@ class EstimationConfig(StrictModel):
                                                                  0.1, -0.1, 0.05]))
     """Trapezoid heights at the tool tip: force world (N) x, y, z, then torque world (N m).
     The three forces have the same size so that the axes compare fairly."""
-    state_noise: Annotated[list[NonNegFloat], Field(min_length=12, max_length=12)] = Field(
-        default_factory=lambda: [0.001] * 3 + [0.002] * 3 + [0.01] * 3 + [0.02] * 3)
-    """Std of the noise (34) on position (m), attitude (rad), velocity (m/s), Euler rates
-    (rad/s): motion-capture/UKF-like levels."""
+    position_noise_m: Vector3 = Field(default_factory=lambda: np.full(3, 0.001))
+    """Noise (34) of this experiment on the position (std, m): motion-capture/UKF-like
+    levels. Runs as ``sensing.noise.position_m`` unless that is set explicitly."""
+    attitude_noise_rad: Vector3 = Field(default_factory=lambda: np.full(3, 0.002))
+    """As ``sensing.noise.attitude_rad`` (std, rad)."""
+    velocity_noise_mps: Vector3 = Field(default_factory=lambda: np.full(3, 0.01))
+    """As ``sensing.noise.velocity_mps`` (std, m/s)."""
+    euler_rate_noise_radps: Vector3 = Field(default_factory=lambda: np.full(3, 0.02))
+    """As ``sensing.noise.euler_rate_radps`` (std, rad/s)."""
     mass_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.03
-    """Relative mass error of the observers' model."""
+    """Relative mass error of the observers' model (as ``sensing.observer.mass_error``)."""
     attitude_bias_rad: Vector3 = Field(default_factory=lambda: np.array([0.005, -0.005, 0.0]))
     """Constant attitude-estimate error of the ``biased`` variant (the ``white`` variant has
     none): about 0.3 deg, the order of a motion-capture marker/IMU misalignment."""
     wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
-    """What feeds the controller during the experiment (the paper flew on the sensor)."""
+    """What feeds the controller during the experiment (the paper flew on the sensor); as
+    ``sensing.wrench_source``."""
+
+    @field_validator("position_noise_m", "attitude_noise_rad", "velocity_noise_mps",
+                     "euler_rate_noise_radps")
+    @classmethod
+    def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
+        return _nonneg_vec(getattr(info, "field_name", "noise"), v)
 
     @model_validator(mode="after")
     def _fits(self) -> EstimationConfig:

@@ -13,6 +13,20 @@ Each is the wrench the noisy component adds to the target dynamics,
   cross term; this is the exact expression.)
 
 Here ``~`` marks the noisy measurement: ``q~ = q + q_N``, ``w~ = w + w_N`` (34), (51).
+
+**The torque part of (53)-(55) is not the closed-loop effect.** ``(I - N) tau_N`` is what the
+noisy torque does through the wrench compensation ``u_w`` alone, i.e. to the pre-compensated
+system (9). The same measured torque also enters the pre-compensation (8) through
+``(I - T M_qr^-1) tau~``. Applied to the physical plant (7), the pre-compensated Euler
+acceleration is ``eta_dd = -k_d eta_d + u_r_bar + tau~ - T M_qr^-1 tau_N`` and ``u_r_bar``
+holds ``(N^-1 - I) tau~``, so the closed loop (28) becomes
+
+    N eta_dd = -K_p (eta - eta*) - K_bar_R eta_d + tau_ext + N u_o,r + (I - N T M_qr^-1) tau_N
+
+(:func:`closed_loop_torque_noise`). It vanishes when ``N T = M_qr`` (the physical inertia is
+kept) and, at hover with ``N = 0.008`` and ``M_qr,yy = 0.0172``, is about half of the printed
+``(I - N) tau_N``. :func:`target_rotational_residual` measures the left side minus the target on
+the physical plant, which is how the tests and the ``robustness`` experiment check it.
 """
 
 from __future__ import annotations
@@ -21,10 +35,12 @@ import numpy as np
 
 from aphi._validation import as_vector
 from aphi.config.models import IdaPbcConfig, VehicleConfig
-from aphi.model.frames import check_attitude
+from aphi.model.frames import check_attitude, euler_rate_matrix, euler_rate_matrix_dot
+from aphi.model.plant import plant_derivative
 from aphi.model.port_hamiltonian import thrust_axis
 
-__all__ = ["damping_injection_disturbance", "energy_shaping_disturbance",
+__all__ = ["closed_loop_torque_noise", "damping_injection_disturbance",
+           "energy_shaping_disturbance", "target_rotational_residual",
            "wrench_compensation_disturbance"]
 
 
@@ -74,3 +90,46 @@ def wrench_compensation_disturbance(
     force = D * b * (bm @ wm[:3] - b @ w[:3])
     torque = (np.eye(3) - np.asarray(gains.N)) @ (wm[3:] - w[3:])
     return np.r_[force, torque]
+
+
+def closed_loop_torque_noise(eta: np.ndarray, tau_noise: np.ndarray, vehicle: VehicleConfig,
+                             gains: IdaPbcConfig) -> np.ndarray:
+    """``(I - N T(eta) M_qr^-1) tau_N`` (3,): the torque a noise ``tau_N`` on the measured
+    torque adds to ``N eta_dd`` of the closed loop on the physical plant (module docstring;
+    the printed (53)-(55) give ``(I - N) tau_N``, the effect through ``u_w`` alone)."""
+    eta = as_vector("eta", eta, 3)
+    tau_noise = as_vector("tau_noise", tau_noise, 3)
+    check_attitude(eta, "eta")
+    T = np.empty((3, 3))
+    euler_rate_matrix(eta, T)
+    N = np.asarray(gains.N, dtype=float)
+    J = np.asarray(vehicle.M_qr, dtype=float)
+    return np.asarray(tau_noise - N @ T @ np.linalg.solve(J, tau_noise))
+
+
+def target_rotational_residual(x: np.ndarray, u: np.ndarray, w_ext: np.ndarray,
+                               eta_star: np.ndarray, u_o: np.ndarray, vehicle: VehicleConfig,
+                               gains: IdaPbcConfig) -> np.ndarray:
+    """How far the physical plant's rotation is from the target dynamics (28) at one instant
+    (3, N m): ``N eta_dd + K_p (eta - eta*) + K_bar_R eta_d - tau_ext - N u_o,r``, with
+    ``eta_dd = Tdot omega + T omega_dot`` of the plant (6)-(7) under the applied input ``u``
+    and the true external wrench ``w_ext``. Zero for the exact controller with exact
+    signals; the disturbance that noisy signals add otherwise.
+
+    ``x``: plant state ``[p, v, eta, omega]`` (12,); ``u``: ``[u_t, u_r body]``; ``u_o``:
+    ``[u_o,t, u_o,r]`` of the tracker."""
+    x = as_vector("x", x, 12)
+    u, w_ext = as_vector("u", u, 4), as_vector("w_ext", w_ext, 6)
+    eta_star, u_o = as_vector("eta_star", eta_star, 3), as_vector("u_o", u_o, 4)
+    check_attitude(x[6:9], "x[6:9]")
+    J = np.ascontiguousarray(vehicle.M_qr, dtype=float)
+    dx = np.empty(12)
+    plant_derivative(x, u, w_ext, float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J), dx)
+    T, Td = np.empty((3, 3)), np.empty((3, 3))
+    euler_rate_matrix(x[6:9], T)
+    eta_dot = dx[6:9].copy()
+    euler_rate_matrix_dot(x[6:9], eta_dot, Td)
+    eta_dd = Td @ x[9:12] + T @ dx[9:12]
+    N = np.asarray(gains.N, dtype=float)
+    return np.asarray(N @ eta_dd + np.asarray(gains.K_p) @ (x[6:9] - eta_star)
+                      + np.asarray(gains.K_bar_R) @ eta_dot - w_ext[3:] - N @ u_o[1:])

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from aphi._validation import as_vector
+from aphi._validation import as_finite, as_vector, require_finite
 from aphi.config.models import TrackerConfig, VehicleConfig
 
 __all__ = ["PositionTracker", "position_tracker", "soft_saturation", "tracker_integral"]
@@ -138,12 +138,14 @@ class PositionTracker:
         p_d = as_vector("p_d", p_d, 3)
         v_d = as_vector("v_d", np.zeros(3) if v_d is None else v_d, 3)
         a_ff = as_vector("a_ff", np.zeros(3) if a_ff is None else a_ff, 3)
+        f_press = as_finite("f_press", f_press)
         eta_star = np.empty(3)
         u_o = np.empty(4)
         ok = position_tracker(
             q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, self.m, self.g, self.K_p_pos,
-            self.K_d_pos, self.s_max, self.psi_star, float(f_press), eta_star, u_o,
+            self.K_d_pos, self.s_max, self.psi_star, f_press, eta_star, u_o,
         )
         if not ok:
             raise ValueError("tracker: c_phi c_theta is (nearly) zero; eq. (73) is singular")
+        require_finite("PositionTracker.command", np.r_[eta_star, u_o])
         return eta_star, u_o

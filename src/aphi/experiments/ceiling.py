@@ -29,26 +29,38 @@ from typing import Any
 
 import numpy as np
 
+from aphi.config.explicit import explicit_paths, mark_explicit, set_path
+from aphi.config.loader import apply_overrides, config_from_dict
 from aphi.config.models import AphiConfig
 from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.experiments.settings import ExperimentSettings, ModelSetting
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, simulate_batch
+from aphi.sim.simulator import Scenario, check_run_size, simulate_batch
 
-__all__ = ["case_configs", "ceiling_metrics", "ceiling_scenario", "phases", "run_ceiling"]
+__all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario", "phases",
+           "preflight", "run_ceiling"]
+
+SETTINGS = ExperimentSettings(
+    "ceiling", "ceiling",
+    model=(ModelSetting("rates.physics_hz", "physics_hz"),
+           ModelSetting("sensing.wrench_source", "wrench_source"),
+           ModelSetting("tracker.K_i_pos", "tracker_K_i_pos"),
+           ModelSetting("tracker.integral_limit_mps2", "tracker_integral_limit_mps2")),
+    per_case=(("idapbc.N", "experiments.ceiling.N_small and N_big"),),
+)
 
 
 def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
-    """The two cases of Fig. 8 with this experiment's physics rate and wrench source."""
-    e = cfg.experiments.ceiling
+    """The two cases of Fig. 8, everything equal but ``N``, on the model with this
+    experiment's settings (:data:`SETTINGS`: physics rate, wrench source, tracker integral
+    action; a user's explicit model setting wins)."""
+    base = SETTINGS.resolve(cfg)
+    e = base.experiments.ceiling
     out = {}
     for name, N in (("small", e.N_small), ("big", e.N_big)):
-        c = cfg.model_copy(deep=True)
-        c.idapbc.N = np.array(N)
-        c.rates.physics_hz = e.physics_hz
-        c.sensing.wrench_source = e.wrench_source
-        c.tracker.K_i_pos = np.array(e.tracker_K_i_pos)
-        c.tracker.integral_limit_mps2 = e.tracker_integral_limit_mps2
+        c = base.model_copy(deep=True)
+        set_path(c, "idapbc.N", np.array(N))
         out[name] = c
     return out
 
@@ -107,25 +119,42 @@ def ceiling_scenario(cfg: AphiConfig) -> Scenario:
     return Scenario(reference=ref, duration_s=ph["end"], ceiling=prof)
 
 
+CONTACT_METRICS = ("contact_loss_fraction", "n_contact_losses", "normal_force_mean_N",
+                   "normal_force_std_N", "ft_normal_force_mean_N", "ft_normal_force_std_N",
+                   "z_std_m", "roll_std_rad", "pitch_std_rad", "max_penetration_m")
+
+
 def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    """Metrics of one case over the sliding phase (from the first touch); the contact
+    metrics are None, with the reason in ``not_measured``, if the tool never touched the
+    ceiling before the end of the slide."""
     ph = phases(cfg)
     t = log.t
     contact = log["penetration"] > 0.0
-    touched = np.nonzero(contact)[0]
-    first = float(t[touched[0]]) if touched.size else float("inf")
-    win = (t >= max(ph["slide_start"], first)) & (t <= ph["slide_end"])
+    touched = np.nonzero(contact & (t <= ph["slide_end"]))[0]
+    tip_x = log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0]
+    out: dict[str, Any] = {
+        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= _features_end(cfg)),
+        "N": np.asarray(cfg.idapbc.N).tolist(),
+        "first_touch_s": float(t[touched[0]]) if touched.size else None,
+        **stack_metrics(cfg, log),
+    }
+    win = (t >= max(ph["slide_start"], float(t[touched[0]]) if touched.size else np.inf)) \
+        & (t <= ph["slide_end"])
+    if not np.any(win):
+        why = ("the tool never touched the ceiling before the end of the slide" if
+               not touched.size else "no logged sample between the first touch and the end "
+               "of the slide")
+        out.update(dict.fromkeys(CONTACT_METRICS))
+        out["not_measured"] = dict.fromkeys(CONTACT_METRICS, why)
+        return out
     c = contact[win]
-    losses = _count_losses(c, max(1, round(0.005 * cfg.rates.control_hz)))
     fn = log["f_normal"][win]
     ft_fz = log["ft_tip"][win, 2]
     eta = log["eta"][win]
-    tip_x = log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0]
-    return {
-        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= _features_end(cfg)),
-        "N": np.asarray(cfg.idapbc.N).tolist(),
-        "first_touch_s": first,
-        "contact_loss_fraction": float(1.0 - c.mean()) if c.size else 1.0,
-        "n_contact_losses": losses,
+    out.update({
+        "contact_loss_fraction": float(1.0 - c.mean()),
+        "n_contact_losses": _count_losses(c, max(1, round(0.005 * cfg.rates.control_hz))),
         "normal_force_mean_N": float(fn.mean()),
         "normal_force_std_N": float(fn.std()),
         "ft_normal_force_mean_N": float(ft_fz.mean()),
@@ -134,8 +163,8 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "roll_std_rad": float(eta[:, 0].std()),
         "pitch_std_rad": float(eta[:, 1].std()),
         "max_penetration_m": float(log["penetration"][win].max()),
-        **stack_metrics(cfg, log),
-    }
+    })
+    return out
 
 
 def _count_losses(contact: np.ndarray, min_gap: int) -> int:
@@ -175,23 +204,35 @@ def _variations(cfg: AphiConfig) -> list[tuple[str, float | str, list[str]]]:
         kk = kb.copy()
         kk[:2, :2] *= f
         out.append(("K_bar_R_factor", f, [f"idapbc.K_bar_R={kk.tolist()}"]))
-    out.append(("wrench_source", "true", ["experiments.ceiling.wrench_source='true'"]))
+    out.append(("wrench_source", "true", ["sensing.wrench_source='true'"]))
     return out
+
+
+def _scan_configs(cfg: AphiConfig) -> tuple[list[AphiConfig], list[tuple[str, Any, str]]]:
+    """Both cases of every variation of the condition scan (the variations apply to the
+    model this experiment runs on, so they win over the experiment's own settings)."""
+    base = SETTINGS.resolve(cfg)
+    data = base.model_dump(mode="json")
+    explicit = explicit_paths(base)
+    cfgs, keys = [], []
+    # the experiment's own fields are already on the model: a variation of a model entry
+    # (the wrench source) must not read as a conflict with them
+    explicit -= {f"experiments.ceiling.{m.field}" for m in SETTINGS.model}
+    for param, value, overrides in _variations(base):
+        ex = set(explicit)
+        varied = config_from_dict(apply_overrides(copy.deepcopy(data), overrides, ex))
+        mark_explicit(varied, ex)
+        for name, c in case_configs(varied).items():
+            cfgs.append(c)
+            keys.append((param, value, name))
+    return cfgs, keys
 
 
 def condition_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     """Both cases under one-at-a-time variations of the pressing force, sliding speed, contact
     stiffness, F/T filter cut-off, rotational damping and wrench source: where does the
     paper's finding hold, and where not?"""
-    from aphi.config.loader import apply_overrides, config_from_dict
-
-    base = cfg.model_dump(mode="json")
-    cfgs, keys = [], []
-    for param, value, overrides in _variations(cfg):
-        varied = config_from_dict(apply_overrides(copy.deepcopy(base), overrides))
-        for name, c in case_configs(varied).items():
-            cfgs.append(c)
-            keys.append((param, value, name))
+    cfgs, keys = _scan_configs(cfg)
     logs = simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs], raise_on_failure=False)
     rows: dict[tuple[str, Any], dict[str, Any]] = {}
     for (param, value, name), c, log in zip(keys, cfgs, logs, strict=True):
@@ -207,9 +248,9 @@ def condition_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     out = []
     for row in rows.values():
         s, b = row.get("small_contact_loss_fraction"), row.get("big_contact_loss_fraction")
-        row["big_keeps_contact_better"] = bool(
-            s is not None and b is not None and b <= s
-            and row["small_slide_completed"] and row["big_slide_completed"]
+        # None (not tested): a case failed or never touched the ceiling
+        row["big_keeps_contact_better"] = None if s is None or b is None else bool(
+            b <= s and row["small_slide_completed"] and row["big_slide_completed"]
             and row["big_normal_force_std_N"] < row["small_normal_force_std_N"])
         out.append(row)
     return out
@@ -305,20 +346,76 @@ def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:
     return dict(zip(cases, logs, strict=True))
 
 
+def _mujoco_installed() -> bool:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def preflight(cfg: AphiConfig) -> None:
+    """Build both cases, their scenarios and the condition scan's, and check the MuJoCo
+    backend's requirements and the log sizes."""
+    cases = list(case_configs(cfg).values())
+    scen = [ceiling_scenario(c) for c in cases]
+    check_run_size(cases, scen)
+    for c in cases:
+        if c.sensing.wrench_source == "ft_sensor":
+            c.check_ft_rates()
+        if c.physics == "mujoco" or (cfg.experiments.ceiling.cross_check
+                                     and _mujoco_installed()):
+            from aphi.sim.mujoco_backend import check_mujoco_config
+
+            check_mujoco_config(c)
+    if cfg.physics == "builtin":
+        scan, _ = _scan_configs(cfg)
+        check_run_size(scan, [ceiling_scenario(c) for c in scan])
+        for c in scan:
+            if c.sensing.wrench_source == "ft_sensor":
+                c.check_ft_rates()
+
+
 KEY_METRICS = ("slide_completed", "contact_loss_fraction", "n_contact_losses",
                "normal_force_mean_N", "normal_force_std_N", "z_std_m", "roll_std_rad",
                "pitch_std_rad", "estimate_position_rmse_m", "estimate_attitude_rmse_rad",
                "estimate_mean_nees", "rotor_saturation_fraction")
 
 
-@register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8", KEY_METRICS)
+def _pct(v: float | None) -> str:
+    return "not measured" if v is None else f"{100 * v:.1f} %"
+
+
+def _num(v: float | None, f: str = ".2f") -> str:
+    return "not measured" if v is None else format(v, f)
+
+
+def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, Any],
+                   where: str) -> Claim:
+    measured = (f"contact lost {_pct(s['contact_loss_fraction'])} of the slide "
+                f"({s['n_contact_losses']} lift-offs) with small N vs "
+                f"{_pct(b['contact_loss_fraction'])} ({b['n_contact_losses']}) with big N; "
+                f"normal force std {_num(s['normal_force_std_N'])} vs "
+                f"{_num(b['normal_force_std_N'])} N ({where})")
+    if s["contact_loss_fraction"] is None or b["contact_loss_fraction"] is None:
+        why = (s.get("not_measured") or b.get("not_measured") or {}).get(
+            "contact_loss_fraction", "")
+        return Claim(statement, paper, f"not tested: {why}; {measured}", None)
+    holds = bool(s["slide_completed"] and b["slide_completed"]
+                 and b["contact_loss_fraction"] <= s["contact_loss_fraction"]
+                 and b["normal_force_std_N"] < s["normal_force_std_N"])
+    return Claim(statement, paper, measured, holds)
+
+
+@register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8", KEY_METRICS,
+          SETTINGS, preflight)
 def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     progress(f"both cases ({cfg.physics})", 0.05)
     logs = run_cases(cfg)
     metrics: dict[str, Any] = {}
+    cases = case_configs(cfg)
     for name, log in logs.items():
-        c = case_configs(cfg)[name]
-        metrics[name] = ceiling_metrics(c, log)
+        metrics[name] = ceiling_metrics(cases[name], log)
         log.to_parquet(out_dir / f"log_{name}.parquet")
     metrics["physics"] = cfg.physics
     figures = _figures(cfg, logs, out_dir)
@@ -327,63 +424,59 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
         if cfg.experiments.ceiling.cross_check:
-            try:
-                import mujoco  # noqa: F401
-            except ImportError:
+            if not _mujoco_installed():
                 notes.append("MuJoCo is not installed: no cross-check")
             else:
                 progress("MuJoCo cross-check", 0.6)
                 mj_cfg = cfg.model_copy(deep=True)
-                mj_cfg.physics = "mujoco"
+                set_path(mj_cfg, "physics", "mujoco")
                 mj_logs = run_cases(mj_cfg)
-                metrics["mujoco"] = {name: ceiling_metrics(case_configs(mj_cfg)[name], log)
+                mj_cases = case_configs(mj_cfg)
+                metrics["mujoco"] = {name: ceiling_metrics(mj_cases[name], log)
                                      for name, log in mj_logs.items()}
                 figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+                for name, log in mj_logs.items():
+                    notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
+    elif cfg.physics == "mujoco":
+        for name, log in logs.items():
+            notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
     progress("figures", 0.95)
     progress("done", 1.0)
     s, b = metrics["small"], metrics["big"]
-    holds = (s["slide_completed"] and b["slide_completed"]
-             and b["contact_loss_fraction"] <= s["contact_loss_fraction"]
-             and b["normal_force_std_N"] < s["normal_force_std_N"])
-    claims = [Claim(
+    claims = [_contact_claim(
         "A bigger desired inertia N keeps contact better while sliding (fewer losses, steadier "
         "contact force)",
         "Sec. 4.5, Fig. 8: 'the system with a bigger desired inertia preserves its contact with "
-        "the ceiling much better'",
-        f"contact lost {100 * s['contact_loss_fraction']:.1f} % of the slide "
-        f"({s['n_contact_losses']} losses) with small N vs "
-        f"{100 * b['contact_loss_fraction']:.1f} % "
-        f"({b['n_contact_losses']}) with big N; normal force std {s['normal_force_std_N']:.2f}"
-        f" vs {b['normal_force_std_N']:.2f} N ({cfg.physics} physics)", holds)]
-    osc_holds = (b["z_std_m"] <= s["z_std_m"] and b["roll_std_rad"] <= s["roll_std_rad"]
-                 and b["pitch_std_rad"] <= s["pitch_std_rad"])
+        "the ceiling much better'", s, b, f"{cfg.physics} physics")]
+    osc_measured = (f"std over the slide, small vs big: z {_num(s['z_std_m'], '.4f')} vs "
+                    f"{_num(b['z_std_m'], '.4f')} m, roll {_num(s['roll_std_rad'], '.4f')} vs "
+                    f"{_num(b['roll_std_rad'], '.4f')} rad, pitch "
+                    f"{_num(s['pitch_std_rad'], '.4f')} vs {_num(b['pitch_std_rad'], '.4f')} "
+                    "rad")
+    if s["z_std_m"] is None or b["z_std_m"] is None:
+        osc: bool | None = None
+        osc_measured = "not tested: no contact during the slide; " + osc_measured
+    else:
+        osc = bool(b["z_std_m"] <= s["z_std_m"] and b["roll_std_rad"] <= s["roll_std_rad"]
+                   and b["pitch_std_rad"] <= s["pitch_std_rad"])
     claims.append(Claim(
         "A bigger N gives fewer oscillations in z, roll and pitch",
         "Sec. 4.5: 'a smaller desired inertia ... causes more oscillations for the system along "
-        "the z_W axis and also around its rotational axes'",
-        f"std over the slide, small vs big: z {1000 * s['z_std_m']:.1f} vs "
-        f"{1000 * b['z_std_m']:.1f} mm, roll {s['roll_std_rad']:.4f} vs {b['roll_std_rad']:.4f}"
-        f" rad, pitch {s['pitch_std_rad']:.4f} vs {b['pitch_std_rad']:.4f} rad", osc_holds))
+        "the z_W axis and also around its rotational axes'", osc_measured, osc))
     scan = metrics.get("condition_scan")
     if scan:
-        n_hold = sum(r["big_keeps_contact_better"] for r in scan)
-        claims[0].measured += f"; holds in {n_hold}/{len(scan)} conditions of the scan"
+        n_hold = sum(r["big_keeps_contact_better"] is True for r in scan)
+        n_tested = sum(r["big_keeps_contact_better"] is not None for r in scan)
+        claims[0].measured += f"; holds in {n_hold}/{n_tested} tested conditions of the scan"
     mj = metrics.get("mujoco")
     if mj:
-        ms, mb = mj["small"], mj["big"]
-        claims.append(Claim(
+        claims.append(_contact_claim(
             "[MuJoCo cross-check] A bigger N keeps contact better and the force steadier",
-            "Sec. 4.5, Fig. 8 (same claim, another physics engine)",
-            f"MuJoCo: contact lost {100 * ms['contact_loss_fraction']:.1f} % "
-            f"({ms['n_contact_losses']} lift-offs) with small N vs "
-            f"{100 * mb['contact_loss_fraction']:.1f} % "
-            f"({mb['n_contact_losses']}); normal force std {ms['normal_force_std_N']:.2f} vs "
-            f"{mb['normal_force_std_N']:.2f} N",
-            mb["contact_loss_fraction"] <= ms["contact_loss_fraction"]
-            and mb["normal_force_std_N"] < ms["normal_force_std_N"]))
-    summary = (f"contact loss small {100 * s['contact_loss_fraction']:.1f} % vs big "
-               f"{100 * b['contact_loss_fraction']:.1f} %; force std "
-               f"{s['normal_force_std_N']:.2f} vs {b['normal_force_std_N']:.2f} N")
+            "Sec. 4.5, Fig. 8 (same claim, another physics engine)", mj["small"], mj["big"],
+            "MuJoCo"))
+    summary = (f"contact loss small {_pct(s['contact_loss_fraction'])} vs big "
+               f"{_pct(b['contact_loss_fraction'])}; force std "
+               f"{_num(s['normal_force_std_N'])} vs {_num(b['normal_force_std_N'])} N")
     return ExperimentResult("ceiling", metrics=metrics, claims=claims, figures=figures,
                             logs=[f"log_{n}.parquet" for n in logs], summary=summary,
                             notes=notes)

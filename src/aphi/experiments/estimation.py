@@ -3,9 +3,10 @@
 Scenario: the quadrotor hovers under IDA-PBC with the F/T pipeline in the loop (the
 controller's wrench comes from the sensor), while a sequence of trapezoidal forces and torques
 along every axis is applied at the tool tip. The state used by the controller and the
-observers carries the noise (34) of ``experiments.estimation.state_noise``; the observers'
-model has a small mass error (``mass_error``). Both observers and every pipeline stage run
-side by side on the same flight.
+observers carries the noise (34) of ``experiments.estimation.*_noise_*``; the observers'
+model has a small mass error (``mass_error``). These run as the model's ``sensing.noise.*``
+and ``sensing.observer.mass_error`` unless the user sets those explicitly (:data:`SETTINGS`).
+Both observers and every pipeline stage run side by side on the same flight.
 
 Two variants fly the same pushes: ``white`` (white state noise only) and ``biased`` (the same
 noise plus a constant attitude-estimate error ``attitude_bias_rad`` of about 0.3 deg, the
@@ -28,14 +29,16 @@ from typing import Any
 
 import numpy as np
 
+from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig, WrenchProfileConfig
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.experiments.settings import ExperimentSettings, ModelSetting, Requirement
 from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, simulate
+from aphi.sim.simulator import Scenario, check_run_size, simulate
 
-__all__ = ["AXES", "SOURCES", "VARIANTS", "estimation_metrics", "experiment_config",
+__all__ = ["AXES", "SETTINGS", "SOURCES", "VARIANTS", "estimation_metrics", "experiment_config",
            "push_sequence", "run_estimation", "source_signals"]
 
 AXES = ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z")
@@ -63,20 +66,57 @@ def push_sequence(cfg: AphiConfig) -> list[WrenchProfileConfig]:
 
 VARIANTS = ("white", "biased")
 
+SETTINGS = ExperimentSettings(
+    "estimation", "estimation",
+    model=(ModelSetting("sensing.wrench_source", "wrench_source"),
+           ModelSetting("sensing.observer.mass_error", "mass_error"),
+           ModelSetting("sensing.noise.position_m", "position_noise_m"),
+           ModelSetting("sensing.noise.attitude_rad", "attitude_noise_rad"),
+           ModelSetting("sensing.noise.velocity_mps", "velocity_noise_mps"),
+           ModelSetting("sensing.noise.euler_rate_radps", "euler_rate_noise_radps")),
+    per_case=(("sensing.noise.attitude_bias_rad",
+               "experiments.estimation.attitude_bias_rad (the biased variant; the white "
+               "variant has none)"),),
+    requires=(Requirement("physics", "builtin", "runs on the built-in physics only"),),
+)
+
 
 def experiment_config(cfg: AphiConfig, variant: str = "biased") -> AphiConfig:
-    e = cfg.experiments.estimation
-    c = cfg.model_copy(deep=True)
-    c.sensing.noise.attitude_bias_rad = (np.array(e.attitude_bias_rad) if variant == "biased"
-                                         else np.zeros(3))
-    c.sensing.noise.position_m = np.array(e.state_noise[0:3])
-    c.sensing.noise.attitude_rad = np.array(e.state_noise[3:6])
-    c.sensing.noise.velocity_mps = np.array(e.state_noise[6:9])
-    c.sensing.noise.euler_rate_radps = np.array(e.state_noise[9:12])
-    c.sensing.observer.mass_error = e.mass_error
-    c.sensing.wrench_source = e.wrench_source
-    c.check_ft_rates()
+    """The model of the experiment's ``variant`` (:data:`SETTINGS`; a user's explicit model
+    setting wins over the experiment's own value)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    c = SETTINGS.resolve(cfg)
+    bias = c.experiments.estimation.attitude_bias_rad
+    set_path(c, "sensing.noise.attitude_bias_rad",
+             np.array(bias) if variant == "biased" else np.zeros(3))
+    if c.sensing.wrench_source == "ft_sensor":
+        c.check_ft_rates()
     return c
+
+
+def preflight(cfg: AphiConfig) -> None:
+    """Build both variants' flights and the closed-loop flights; check the quiet hover
+    before the first push and the log sizes."""
+    cfgs = [experiment_config(cfg, v) for v in VARIANTS]
+    cfgs[0].check_ft_rates()                 # the F/T pipeline runs in every flight
+    e = cfg.experiments.estimation
+    tare = cfg.sensing.ft_pipeline.bias_initial_window_s
+    if e.first_push_s - 0.05 - tare < 0.1:
+        raise ValueError(
+            f"experiments.estimation.first_push_s ({e.first_push_s:g} s) leaves less than "
+            f"0.1 s of quiet hover after the F/T tare window "
+            f"(sensing.ft_pipeline.bias_initial_window_s = {tare:g} s) to measure offsets "
+            "and noise")
+    check_run_size(cfgs, [_scenario(c) for c in cfgs])
+
+
+def _scenario(c: AphiConfig) -> Scenario:
+    e = c.experiments.estimation
+    sc = Scenario.hover(c, e.duration_s, c.experiments.hover_push.hover_position_world_m,
+                        push_sequence(c))
+    sc.sensing = "all"
+    return sc
 
 
 def source_signals(log: SimLog, cfg: AphiConfig) -> dict[str, np.ndarray]:
@@ -188,17 +228,18 @@ def _figure(cfg: AphiConfig, log: SimLog, out_dir: Path, filename: str) -> str:
 
 
 def closed_loop_by_source(cfg: AphiConfig) -> dict[str, Any]:
-    """The hover-push flight (small N) with each wrench source feeding the controller, under
-    the state noise and model error of the ``biased`` variant: what the source does to the
-    interaction (identified inertia, settling, position error, wrench error)."""
-    from aphi.experiments.hover_push import case_configs, case_metrics
+    """The hover-push flight with each wrench source feeding the controller, under the
+    state noise and model error of the ``biased`` variant, with the model's ``N`` (the
+    preset's is hover-push's small case): what the source does to the interaction
+    (identified inertia, settling, position error, wrench error). The source is this
+    study's variable, so it replaces ``sensing.wrench_source`` in each flight."""
+    from aphi.experiments.hover_push import case_metrics
     from aphi.experiments.hover_push import scenario as hover_push_scenario
 
     out: dict[str, Any] = {}
     for source in ("true", "ft_sensor", "observer", "momentum_observer"):
         c = experiment_config(cfg, "biased")
-        c.sensing.wrench_source = source
-        c = case_configs(c)["small"]
+        set_path(c, "sensing.wrench_source", source)
         log = simulate(c, hover_push_scenario(c))
         m = case_metrics(c, log)
         err = log["w_ctrl"] - log["w_ext"]
@@ -214,17 +255,15 @@ def closed_loop_by_source(cfg: AphiConfig) -> dict[str, Any]:
     return out
 
 
-@register("estimation", "Wrench sensing: F/T sensor versus observers", "Sec. 3.3, Fig. 5")
+@register("estimation", "Wrench sensing: F/T sensor versus observers", "Sec. 3.3, Fig. 5",
+          settings=SETTINGS, preflight=preflight)
 def run_estimation(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     metrics: dict[str, Any] = {}
     logs: dict[str, SimLog] = {}
     cfgs: dict[str, AphiConfig] = {}
     for j, variant in enumerate(VARIANTS):
         c = cfgs[variant] = experiment_config(cfg, variant)
-        e = c.experiments.estimation
-        sc = Scenario.hover(c, e.duration_s, c.experiments.hover_push.hover_position_world_m,
-                            push_sequence(c))
-        sc.sensing = "all"
+        sc = _scenario(c)
 
         def flight_progress(f: float, j: int = j, variant: str = variant) -> None:
             progress(f"flight ({variant})", 0.9 * (j + f) / len(VARIANTS))
@@ -243,36 +282,53 @@ def run_estimation(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
         return float(metrics[variant][src][axis][key])
 
     c = cfgs["biased"]
+    amp = np.asarray(c.experiments.estimation.amplitudes)
     predicted = -c.sensing.observer.mass_error * c.vehicle.m * c.vehicle.g
     claims = []
     for v in VARIANTS:
         sensor_xy = max(m(v, "ft_unbiased", "f_x"), m(v, "ft_unbiased", "f_y"))
         obs_xy = min(m(v, "observer", "f_x"), m(v, "observer", "f_y"))
+        xy_pushed = bool(amp[0] != 0.0 or amp[1] != 0.0)
         claims.append(Claim(
             f"[{v}] The unbiased F/T sensor is more accurate than the observer on f_x, f_y",
             "Sec. 3.3, Fig. 5: 'for f_ex and f_ey, the observer performs worse than the sensor "
             "data'",
-            f"RMSE f_x / f_y: sensor {m(v, 'ft_unbiased', 'f_x'):.3f} / "
+            ("" if xy_pushed else "not tested: no f_x or f_y push (experiments.estimation."
+             "amplitudes); ")
+            + f"RMSE f_x / f_y: sensor {m(v, 'ft_unbiased', 'f_x'):.3f} / "
             f"{m(v, 'ft_unbiased', 'f_y'):.3f} N, observer {m(v, 'observer', 'f_x'):.3f} / "
-            f"{m(v, 'observer', 'f_y'):.3f} N", sensor_xy < obs_xy))
+            f"{m(v, 'observer', 'f_y'):.3f} N", sensor_xy < obs_xy if xy_pushed else None))
         z = m(v, "observer", "f_z", "tracking_rmse")
         xy = min(m(v, "observer", "f_x", "tracking_rmse"),
                  m(v, "observer", "f_y", "tracking_rmse"))
+        z_pushed = bool(amp[2] != 0.0 and xy_pushed)
         claims.append(Claim(
             f"[{v}] Apart from its offset, the observer tracks f_z (fully actuated) better "
             "than f_x, f_y",
             "Sec. 3.3: 'for f_ez, the observer tracks the sensor data much better ... although "
             "the model errors ... still causes some offsets, the overall estimation is less "
             "oscillatory'",
-            f"observer tracking RMSE f_z {z:.3f} N vs f_x "
+            ("" if z_pushed else "not tested: f_z and f_x or f_y must both be pushed "
+             "(experiments.estimation.amplitudes); ")
+            + f"observer tracking RMSE f_z {z:.3f} N vs f_x "
             f"{m(v, 'observer', 'f_x', 'tracking_rmse'):.3f}, f_y "
-            f"{m(v, 'observer', 'f_y', 'tracking_rmse'):.3f} N", z < xy))
+            f"{m(v, 'observer', 'f_y', 'tracking_rmse'):.3f} N", z < xy if z_pushed else None))
     offset = m("biased", "observer", "f_z", "offset")
+    mass_err = c.sensing.observer.mass_error != 0.0
     claims.append(Claim(
         "A model (mass) error gives the observer a steady offset",
         "Sec. 3.3: 'imprecise mass of the system still causes some offsets'",
-        f"observer f_z offset in hover {offset:.3f} N; predicted -(m_hat - m) g = "
-        f"{predicted:.3f} N", abs(offset - predicted) < 0.2 * abs(predicted)))
+        ("" if mass_err else "not tested: the observers' model has no mass error "
+         "(sensing.observer.mass_error = 0); ")
+        + f"observer f_z offset in hover {offset:.3f} N; predicted -(m_hat - m) g = "
+        f"{predicted:.3f} N", abs(offset - predicted) < 0.2 * abs(predicted) if mass_err
+        else None))
+    if c.sensing.state_source == "estimated":
+        notes_state = ["sensing.state_source = 'estimated': the controller and observers see "
+                       "the UKF estimate, so the state noise of experiments.estimation (and "
+                       "the attitude bias of the biased variant) is not used"]
+    else:
+        notes_state = []
     notes = [
         "The Lyapunov observer is isotropic in translation (B = m I): with an exact model and "
         "white state noise its f_x, f_y and f_z errors are the same first-order lag and noise. "
@@ -287,6 +343,7 @@ def run_estimation(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
         "translational one at the same scalar c_o, so with noisy Euler rates its torque "
         "estimate is nearly unfiltered (tau noise ~ c_o x rate noise); per-axis gains "
         "(sensing.observer.c_o = 6 numbers) fix that.",
+        *notes_state,
     ]
     summary = ("biased: f_x,f_y RMSE sensor "
                f"{max(m('biased', 'ft_unbiased', 'f_x'), m('biased', 'ft_unbiased', 'f_y')):.3f}"

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
 from aphi.experiments.metrics import (
     energy_balance,
@@ -32,21 +33,31 @@ from aphi.experiments.metrics import (
     stack_metrics,
 )
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.experiments.settings import ExperimentSettings, Requirement
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, simulate, simulate_batch
+from aphi.sim.simulator import Scenario, check_run_size, simulate, simulate_batch
 
-__all__ = ["case_configs", "case_metrics", "damping_scan", "motor_lag_scan", "run_hover_push"]
+__all__ = ["SETTINGS", "case_configs", "case_metrics", "damping_scan", "motor_lag_scan",
+           "preflight", "run_hover_push"]
 
 PITCH, ROLL = 1, 0
+
+SETTINGS = ExperimentSettings(
+    "hover-push", "hover_push",
+    per_case=(("idapbc.N", "experiments.hover_push.N_small and N_big"),),
+    requires=(Requirement("physics", "builtin", "runs on the built-in physics only (MuJoCo "
+                                               "is the contact experiments' cross-check)"),),
+)
 
 
 def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
     """The two cases of Fig. 7: everything equal but ``N``."""
-    hp = cfg.experiments.hover_push
+    base = SETTINGS.resolve(cfg)
+    hp = base.experiments.hover_push
     out = {}
     for name, N in (("small", hp.N_small), ("big", hp.N_big)):
-        c = cfg.model_copy(deep=True)
-        c.idapbc.N = np.array(N)
+        c = base.model_copy(deep=True)
+        set_path(c, "idapbc.N", np.array(N))
         out[name] = c
     return out
 
@@ -56,41 +67,72 @@ def scenario(cfg: AphiConfig) -> Scenario:
     return Scenario.hover(cfg, hp.duration_s, hp.hover_position_world_m, hp.push)
 
 
-def push_window(cfg: AphiConfig) -> tuple[float, float]:
-    """First push start and last push end (s)."""
-    push = cfg.experiments.hover_push.push
+def push_window(cfg: AphiConfig) -> tuple[float, float] | None:
+    """First start and last end (s) of the pushes that start inside the run; None if no push
+    starts before the end of the run (then nothing is excited and nothing can be measured)."""
+    hp = cfg.experiments.hover_push
+    push = [p for p in hp.push if p.start_s < hp.duration_s]
     if not push:
-        return 0.0, 0.0
+        return None
     return min(p.start_s for p in push), max(p.start_s + p.duration_s for p in push)
 
 
+NO_PUSH = ("no push starts inside the run (experiments.hover_push.push is empty or starts "
+           "after duration_s): there is no response to measure")
+
+
+def preflight(cfg: AphiConfig) -> None:
+    """Build both cases and their scenarios (and the scans') and check the log sizes."""
+    cases = list(case_configs(cfg).values())
+    check_run_size(cases, [scenario(c) for c in cases])
+    n_scan = len(cfg.experiments.hover_push.damping_scan) + (
+        len(cfg.experiments.hover_push.motor_lag_scan_s) if cfg.vehicle.rotors.enabled else 0)
+    check_run_size(cases * max(1, n_scan), [scenario(c) for c in cases] * max(1, n_scan))
+
+
 def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    """Metrics of one case; those that need the push's response are None when no push
+    starts inside the run, with the reason in ``not_measured``."""
     hp = cfg.experiments.hover_push
     t = log.t
-    t0, _ = push_window(cfg)
-    theta = log["eta"][:, PITCH]
-    err = theta - log["eta_star"][:, PITCH]
-    before = max(0.0, t0 - 0.2)
-    ident = {axis: identify_axis(log, k, before, float(t[-1])).as_dict()
-             for axis, k in (("roll", ROLL), ("pitch", PITCH))}
+    window = push_window(cfg)
     n_cmd = float(cfg.idapbc.N[PITCH, PITCH])
     pos_err = np.linalg.norm(log["p"] - log["p_d"], axis=1)
     energy = energy_balance(log)
-    return {
+    out: dict[str, Any] = {
         "N": np.asarray(cfg.idapbc.N).tolist(),
-        "settling_time_s": settling_time(t, theta, t0, hp.settle_band),
-        "attitude_error_settling_time_s": settling_time(t, err, t0, hp.settle_band),
-        "peak_pitch_rad": float(np.max(np.abs(theta - theta[t <= t0].mean()))),
         "max_position_error_m": float(pos_err.max()),
-        "identified_N": ident["pitch"]["N"],
-        "identified_N_relative_error": abs(ident["pitch"]["N"] - n_cmd) / n_cmd,
-        "identified": ident,
         "damping_ratio_pitch": float(cfg.idapbc.K_bar_R[PITCH, PITCH]
                                      / (2.0 * math.sqrt(cfg.idapbc.K_p[PITCH, PITCH] * n_cmd))),
         "energy": energy,
         "energy_balance_residual": energy["residual_relative"],
         **stack_metrics(cfg, log),
     }
+    response = ("settling_time_s", "attitude_error_settling_time_s", "peak_pitch_rad",
+                "identified_N", "identified_N_relative_error", "identified")
+    if window is None:
+        out.update(dict.fromkeys(response))
+        out["not_measured"] = dict.fromkeys(response, NO_PUSH)
+        if out["energy_balance_residual"] is None:
+            out["not_measured"]["energy_balance_residual"] = energy["residual_note"]
+        return out
+    t0 = window[0]
+    theta = log["eta"][:, PITCH]
+    err = theta - log["eta_star"][:, PITCH]
+    before = max(0.0, t0 - 0.2)
+    ident = {axis: identify_axis(log, k, before, float(t[-1])).as_dict()
+             for axis, k in (("roll", ROLL), ("pitch", PITCH))}
+    out.update({
+        "settling_time_s": settling_time(t, theta, t0, hp.settle_band),
+        "attitude_error_settling_time_s": settling_time(t, err, t0, hp.settle_band),
+        "peak_pitch_rad": float(np.max(np.abs(theta[t >= t0] - theta[t <= t0].mean()))),
+        "identified_N": ident["pitch"]["N"],
+        "identified_N_relative_error": abs(ident["pitch"]["N"] - n_cmd) / n_cmd,
+        "identified": ident,
+    })
+    if out["energy_balance_residual"] is None:
+        out["not_measured"] = {"energy_balance_residual": energy["residual_note"]}
+    return out
 
 
 def _scan(cfg: AphiConfig, key: str, values: list[float],
@@ -107,7 +149,9 @@ def _scan(cfg: AphiConfig, key: str, values: list[float],
             cfgs.append(cc)
             names.append((v, name))
     logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
-    t0, _ = push_window(cfg)
+    window = push_window(cfg)
+    assert window is not None, "scans need a push inside the run"
+    t0 = window[0]
     band = cfg.experiments.hover_push.settle_band
     rows: dict[float, dict[str, Any]] = {}
     for (v, name), c, log in zip(names, cfgs, logs, strict=True):
@@ -129,7 +173,9 @@ def _scan(cfg: AphiConfig, key: str, values: list[float],
     for row in rows.values():
         s, b = row["small_settling_time_s"], row["big_settling_time_s"]
         both_ok = row["small_status"] == "ok" and row["big_status"] == "ok"
-        row["claim_holds"] = bool(both_ok and s is not None and (b is None or b > s))
+        # None (not tested): neither case settled, so the two cannot be compared
+        row["claim_holds"] = (None if both_ok and s is None and b is None else
+                              bool(both_ok and s is not None and (b is None or b > s)))
         out.append(row)
     return out
 
@@ -165,7 +211,8 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[st
     import matplotlib.pyplot as plt
 
     colors = {"small": "#d4a017", "big": "#7b2d8b"}
-    t0, t1 = push_window(cfg)
+    window = push_window(cfg)
+    t0, t1 = window if window is not None else (0.0, 0.0)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True,
                              gridspec_kw={"height_ratios": [2, 1]})
     for name, log in logs.items():
@@ -179,7 +226,8 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[st
                      color="k" if name == "small" else "m", ls=ls, lw=1.2,
                      label=rf"$\tau_{{e,y}}^{{{name[0]}}}$")
     for ax in axes:
-        ax.axvspan(t0, t1, color="0.9", zorder=0)
+        if window is not None:
+            ax.axvspan(t0, t1, color="0.9", zorder=0)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[0].set_ylabel("pitch (rad)")
@@ -217,7 +265,7 @@ KEY_METRICS = ("settling_time_s", "attitude_error_settling_time_s", "peak_pitch_
 
 
 @register("hover-push", "Hover and push: shaping the rotational inertia", "Sec. 4.4, Fig. 7",
-          KEY_METRICS)
+          KEY_METRICS, SETTINGS, preflight)
 def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     cases = case_configs(cfg)
     logs: dict[str, SimLog] = {}
@@ -230,60 +278,105 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
         logs[name] = simulate(c, scenario(c), progress=case_progress)
         metrics[name] = case_metrics(c, logs[name])
         logs[name].to_parquet(out_dir / f"log_{name}.parquet")
-    progress("damping scan", 2 / 3)
-    scan = damping_scan(cfg)
-    metrics["damping_scan"] = scan
+    window = push_window(cfg)
     notes: list[str] = []
-    if cfg.vehicle.rotors.enabled:
-        progress("motor lag scan", 0.8)
-        lag_scan = motor_lag_scan(cfg)
-        metrics["motor_lag_scan"] = lag_scan
-        notes.append("motor time constant (s) -> big-N pitch settling (s) / N error: " + ", ".join(
-            f"{r['tau_motor_s']:g} -> "
-            + ("diverged" if r["big_status"] != "ok" else
-               f"{'not settled' if r['big_settling_time_s'] is None else r['big_settling_time_s']}"
-               f" / {100 * r['big_identified_N_relative_error']:.0f} %")
-            for r in lag_scan))
+    hp = cfg.experiments.hover_push
+    if window is None:
+        notes.append(NO_PUSH)
+        metrics["damping_scan"] = None
+        metrics["not_measured"] = {"damping_scan": NO_PUSH}
+    else:
+        if window[1] > hp.duration_s:
+            notes.append(f"the push ends at {window[1]:g} s, after the end of the run "
+                         f"({hp.duration_s:g} s): the response is cut short")
+        progress("damping scan", 2 / 3)
+        scan = damping_scan(cfg)
+        metrics["damping_scan"] = scan
+        if cfg.vehicle.rotors.enabled:
+            progress("motor lag scan", 0.8)
+            lag_scan = motor_lag_scan(cfg)
+            metrics["motor_lag_scan"] = lag_scan
+            notes.append("motor time constant (s) -> big-N pitch settling (s) / N error: "
+                         + ", ".join(_lag_row(r) for r in lag_scan))
     progress("figures", 0.95)
     figures = _figures(cfg, logs, out_dir)
     progress("done", 1.0)
-
+    claims = _claims(cfg, metrics)
     s, b = metrics["small"], metrics["big"]
-    settle_holds = s["settling_time_s"] is not None and (
-        b["settling_time_s"] is None or b["settling_time_s"] > s["settling_time_s"])
-    ident_ok = all(metrics[k]["identified_N_relative_error"] < 0.02 for k in ("small", "big"))
-
-    def fmt(v: float | None) -> str:
-        return "not settled" if v is None else f"{v:.2f} s"
-
-    n_hold = sum(r["claim_holds"] for r in scan)
-    claims = [
-        Claim("Bigger desired inertia N settles more slowly after a push",
-              "Sec. 4.4, Fig. 7: 'when the desired inertia is bigger, it takes longer for the "
-              "system to reach its steady state'",
-              f"pitch settling (2 %): small {fmt(s['settling_time_s'])}, big "
-              f"{fmt(b['settling_time_s'])}; attitude error: small "
-              f"{fmt(s['attitude_error_settling_time_s'])}, big "
-              f"{fmt(b['attitude_error_settling_time_s'])}. Holds in {n_hold}/{len(scan)} "
-              "damping levels of the scan: only while both cases are underdamped",
-              settle_holds),
-        Claim("IDA-PBC assigns the commanded apparent rotational inertia",
-              "Sec. 2.3, eq. (28): the closed loop is a mass-spring-damper with inertia N",
-              f"identified N_yy: small {s['identified_N']:.5f} (commanded "
-              f"{s['N'][1][1]:g}), big {b['identified_N']:.5f} (commanded {b['N'][1][1]:g}); "
-              f"errors {100 * s['identified_N_relative_error']:.2f} %, "
-              f"{100 * b['identified_N_relative_error']:.2f} %", ident_ok),
-        Claim("The controlled system is (cyclo-)passive: energy stored + dissipated = supplied",
-              "Proposition 2, eqs. (30)-(31)",
-              f"relative energy-balance residual: small {s['energy_balance_residual']:.2e}, "
-              f"big {b['energy_balance_residual']:.2e} (zero-order hold at "
-              f"{cfg.rates.control_hz:g} Hz)",
-              max(s["energy_balance_residual"], b["energy_balance_residual"]) < 1e-2),
-    ]
-    summary = (f"settling small {fmt(s['settling_time_s'])} < big {fmt(b['settling_time_s'])}; "
-               f"identified N {s['identified_N']:.4f}/{b['identified_N']:.4f}; energy residual "
-               f"{max(s['energy_balance_residual'], b['energy_balance_residual']):.1e}")
+    if window is None:
+        summary = "nothing measured: " + NO_PUSH
+    else:
+        summary = (f"settling small {_fmt_s(s['settling_time_s'])}, big "
+                   f"{_fmt_s(b['settling_time_s'])}; identified N {s['identified_N']:.4f}/"
+                   f"{b['identified_N']:.4f}; energy residual {_fmt_e(s, b)}")
     return ExperimentResult(
         name="hover-push", metrics=metrics, claims=claims, figures=figures,
         logs=["log_small.parquet", "log_big.parquet"], summary=summary, notes=notes,
     )
+
+
+def _lag_row(r: dict[str, Any]) -> str:
+    if r["big_status"] != "ok":
+        return f"{r['tau_motor_s']:g} -> diverged"
+    return (f"{r['tau_motor_s']:g} -> {_fmt_s(r['big_settling_time_s'])} / "
+            f"{100 * r['big_identified_N_relative_error']:.0f} %")
+
+
+def _fmt_s(v: float | None) -> str:
+    return "not settled" if v is None else f"{v:.2f} s"
+
+
+def _fmt_e(s: dict[str, Any], b: dict[str, Any]) -> str:
+    r = [m["energy_balance_residual"] for m in (s, b)]
+    return "not measured" if None in r else f"{max(r):.1e}"
+
+
+def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
+    """The paper's claims of Fig. 7 against the two cases' metrics; "not tested" (None)
+    where the run measured nothing that could test them."""
+    s, b = metrics["small"], metrics["big"]
+    pushed = push_window(cfg) is not None
+    settle_paper = ("Sec. 4.4, Fig. 7: 'when the desired inertia is bigger, it takes longer for "
+                    "the system to reach its steady state'")
+    ident_paper = "Sec. 2.3, eq. (28): the closed loop is a mass-spring-damper with inertia N"
+    energy_paper = "Proposition 2, eqs. (30)-(31)"
+    settle_st = "Bigger desired inertia N settles more slowly after a push"
+    ident_st = "IDA-PBC assigns the commanded apparent rotational inertia"
+    energy_st = "The controlled system is (cyclo-)passive: energy stored + dissipated = supplied"
+    if not pushed:
+        return [Claim(settle_st, settle_paper, NO_PUSH, None),
+                Claim(ident_st, ident_paper, NO_PUSH, None),
+                Claim(energy_st, energy_paper, NO_PUSH, None)]
+    ss, bs = s["settling_time_s"], b["settling_time_s"]
+    settle: bool | None
+    if ss is None and bs is None:
+        settle = None
+    else:
+        settle = ss is not None and (bs is None or bs > ss)
+    scan = metrics.get("damping_scan") or []
+    n_hold = sum(r["claim_holds"] is True for r in scan)
+    settle_txt = (f"pitch settling (2 %): small {_fmt_s(ss)}, big {_fmt_s(bs)}; attitude "
+                  f"error: small {_fmt_s(s['attitude_error_settling_time_s'])}, big "
+                  f"{_fmt_s(b['attitude_error_settling_time_s'])}. Holds in {n_hold}/"
+                  f"{len(scan)} damping levels of the scan: only while both cases are "
+                  "underdamped")
+    if settle is None:
+        settle_txt = "neither case settled within the run, so their settling cannot be " \
+                     "compared; " + settle_txt
+    ident_ok = all(metrics[k]["identified_N_relative_error"] < 0.02 for k in ("small", "big"))
+    residuals = [s["energy_balance_residual"], b["energy_balance_residual"]]
+    energy: bool | None = None if None in residuals else max(residuals) < 1e-2
+    return [
+        Claim(settle_st, settle_paper, settle_txt, settle),
+        Claim(ident_st, ident_paper,
+              f"identified N_yy: small {s['identified_N']:.5f} (commanded "
+              f"{s['N'][1][1]:g}), big {b['identified_N']:.5f} (commanded {b['N'][1][1]:g}); "
+              f"errors {100 * s['identified_N_relative_error']:.2f} %, "
+              f"{100 * b['identified_N_relative_error']:.2f} %", ident_ok),
+        Claim(energy_st, energy_paper,
+              f"relative energy-balance residual: small {_fmt_e(s, s)}, big {_fmt_e(b, b)} "
+              f"(zero-order hold at {cfg.rates.control_hz:g} Hz)"
+              + ("" if energy is not None else
+                 f"; not measured: {s.get('not_measured', {}).get('energy_balance_residual')}"),
+              energy),
+    ]

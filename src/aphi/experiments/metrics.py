@@ -21,6 +21,7 @@ Definitions (used by every experiment and quoted in the README):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -87,19 +88,25 @@ def energy_residual(log: SimLog) -> np.ndarray:
     return (Hd - Hd[0]) - (log["E_in"] - log["E_diss"] + log["W_ref"])
 
 
-def energy_balance(log: SimLog) -> dict[str, float]:
-    """Energy bookkeeping of Proposition 2 over a run (J) and the relative residual."""
+def energy_balance(log: SimLog) -> dict[str, Any]:
+    """Energy bookkeeping of Proposition 2 over a run (J) and the relative residual; the
+    relative residual is None (with ``residual_note``) when no energy moved at all, since a
+    ratio to nothing measures nothing."""
     Hd = log["H_d"]
     res = energy_residual(log)
     scale = float(log["E_abs"][-1] + log["E_diss"][-1] + np.abs(np.diff(log["W_ref"])).sum())
-    return {
+    out: dict[str, Any] = {
         "delta_H_d_J": float(Hd[-1] - Hd[0]),
         "supplied_J": float(log["E_in"][-1]),
         "dissipated_J": float(log["E_diss"][-1]),
         "set_point_work_J": float(log["W_ref"][-1]),
         "residual_max_J": float(np.abs(res).max()),
-        "residual_relative": float(np.abs(res).max() / scale) if scale > 0 else 0.0,
+        "residual_relative": float(np.abs(res).max() / scale) if scale > 0 else None,
     }
+    if scale <= 0:
+        out["residual_note"] = ("no energy was supplied, dissipated or moved by the set point "
+                                "during the run, so the balance was not exercised")
+    return out
 
 
 def stack_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, float]:

@@ -1,8 +1,13 @@
 """Registry of experiments: ``aphi run NAME`` and ``aphi reproduce`` find them here.
 
 An experiment is a function ``run(cfg, out_dir, progress) -> ExperimentResult`` registered with
-:func:`register`. It writes its figures and logs into ``out_dir``; :func:`run_experiment` adds
-``metrics.json`` (metrics, the paper's claims beside what was measured, run info).
+:func:`register`, with the declaration of what it sets on the model
+(:class:`~aphi.experiments.settings.ExperimentSettings`) and a ``preflight(cfg)`` that builds
+everything a run needs without running it. :func:`prepare_experiment` checks all of that and
+the output folder before any work; :meth:`PreparedRun.run` then writes the figures, logs,
+``metrics.json`` (metrics, the paper's claims beside what was measured, run info) and
+``config.json`` into a temporary folder that becomes ``out_dir`` only when complete
+(:mod:`aphi.report.outputs`).
 """
 
 from __future__ import annotations
@@ -18,14 +23,19 @@ from typing import Any
 import numpy as np
 
 from aphi.config.models import AphiConfig
+from aphi.experiments.settings import ExperimentSettings
+from aphi.report.outputs import OutputFolder, atomic_write_text
 
 __all__ = [
     "REGISTRY",
     "Claim",
     "Experiment",
     "ExperimentResult",
+    "PreparedRun",
     "Progress",
+    "claims_summary",
     "compare_stacks",
+    "prepare_experiment",
     "register",
     "run_experiment",
     "stack_name",
@@ -37,12 +47,33 @@ Progress = Callable[[str, float], None]
 
 @dataclass
 class Claim:
-    """One statement of the paper and what this simulation measured."""
+    """One statement of the paper and what this simulation measured.
+
+    ``holds`` is True (holds), False (does not hold) or None (**not tested**: the run did not
+    measure what the claim needs; ``measured`` then says why)."""
 
     statement: str
     paper: str
     measured: str
-    holds: bool
+    holds: bool | None
+
+    @property
+    def status(self) -> str:
+        return {True: "holds", False: "does not hold", None: "not tested"}[self.holds]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "status": self.status}
+
+
+def claims_summary(claims: list[Claim]) -> str:
+    """``claims hold`` / ``some claims do not hold`` / ... with the not-tested count."""
+    if not claims:
+        return "no claims"
+    bad = sum(c.holds is False for c in claims)
+    untested = sum(c.holds is None for c in claims)
+    head = "some claims do not hold" if bad else ("claims hold" if untested < len(claims)
+                                                   else "no claim tested")
+    return head + (f", {untested} not tested" if untested and untested < len(claims) else "")
 
 
 @dataclass
@@ -57,6 +88,10 @@ class ExperimentResult:
     notes: list[str] = field(default_factory=list)
 
 
+def _no_preflight(cfg: AphiConfig) -> None:
+    return None
+
+
 @dataclass(frozen=True)
 class Experiment:
     name: str
@@ -66,13 +101,18 @@ class Experiment:
     key_metrics: tuple[str, ...] = ()
     """Per-case metrics that ``aphi reproduce`` compares between the ideal and the realistic
     flight stack (empty: the experiment is not compared)."""
+    settings: ExperimentSettings | None = None
+    preflight: Callable[[AphiConfig], None] = _no_preflight
+    """Builds what a run needs (case configs, scenarios, log sizes) and raises ValueError
+    naming the problem; runs nothing."""
 
 
 REGISTRY: dict[str, Experiment] = {}
 
 
 def register(name: str, title: str, paper_section: str,
-             key_metrics: tuple[str, ...] = ()) -> Callable[
+             key_metrics: tuple[str, ...] = (), settings: ExperimentSettings | None = None,
+             preflight: Callable[[AphiConfig], None] | None = None) -> Callable[
     [Callable[[AphiConfig, Path, Progress], ExperimentResult]],
     Callable[[AphiConfig, Path, Progress], ExperimentResult],
 ]:
@@ -81,7 +121,8 @@ def register(name: str, title: str, paper_section: str,
     ]:
         if name in REGISTRY:
             raise ValueError(f"experiment {name!r} registered twice")
-        REGISTRY[name] = Experiment(name, title, paper_section, fn, key_metrics)
+        REGISTRY[name] = Experiment(name, title, paper_section, fn, key_metrics, settings,
+                                    preflight or _no_preflight)
         return fn
 
     return deco
@@ -129,30 +170,83 @@ def compare_stacks(ideal: dict[str, Any], realistic: dict[str, Any],
     return rows
 
 
-def run_experiment(
-    name: str, cfg: AphiConfig, out_dir: Path, progress: Progress | None = None
-) -> ExperimentResult:
-    """Run a registered experiment into ``out_dir`` and write ``metrics.json`` there."""
+def _legacy(name: str) -> Callable[[Path], bool]:
+    """A run of ``name`` written before manifests existed (its ``metrics.json`` says so)."""
+
+    def same(folder: Path) -> bool:
+        try:
+            data = json.loads((folder / "metrics.json").read_text("utf-8"))
+        except (OSError, ValueError):
+            return False
+        return isinstance(data, dict) and data.get("experiment") == name
+
+    return same
+
+
+@dataclass
+class PreparedRun:
+    """A run whose inputs and output folder were checked (:func:`prepare_experiment`)."""
+
+    experiment: Experiment
+    cfg: AphiConfig
+    folder: OutputFolder
+    notes: list[str]
+
+    @property
+    def out(self) -> Path:
+        return self.folder.out
+
+    def discard(self) -> None:
+        self.folder.discard()
+
+    def run(self, progress: Progress | None = None) -> ExperimentResult:
+        """Run into the temporary folder; it becomes ``out`` when everything is written (an
+        exception or an interrupt leaves ``out`` as it was)."""
+        exp, cfg = self.experiment, self.cfg
+        with self.folder as tmp:
+            t0 = time.perf_counter()
+            result = exp.run(cfg, tmp, progress or (lambda task, frac: None))
+            result.notes[:0] = self.notes
+            payload = {
+                "experiment": exp.name,
+                "title": exp.title,
+                "paper_section": exp.paper_section,
+                "metrics": result.metrics,
+                "claims": [c.as_dict() for c in result.claims],
+                "figures": result.figures,
+                "logs": result.logs,
+                "notes": result.notes,
+                "summary": result.summary,
+                "run": {"wall_time_s": time.perf_counter() - t0,
+                        "python": platform.python_version(), "stack": stack_name(cfg),
+                        "config": cfg.model_dump(mode="json")},
+            }
+            atomic_write_text(tmp / "metrics.json", json.dumps(_jsonable(payload), indent=2))
+            atomic_write_text(tmp / "config.json",
+                              json.dumps(cfg.model_dump(mode="json"), indent=2))
+            self.folder.info = {"stack": stack_name(cfg)}
+        return result
+
+
+def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path) -> PreparedRun:
+    """Check everything a run of ``name`` needs before any work: the experiment exists, the
+    user's explicit settings agree with it, its inputs build (:attr:`Experiment.preflight`),
+    and ``out_dir`` can be written or replaced. Raises ValueError (:class:`ConfigError`,
+    :class:`~aphi.report.outputs.OutputError`) naming the problem."""
     from aphi import experiments  # noqa: F401  (registers the built-in experiments)
 
     if name not in REGISTRY:
         raise KeyError(f"unknown experiment {name!r}; registered: {sorted(REGISTRY)}")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    result = REGISTRY[name].run(cfg, out_dir, progress or (lambda task, frac: None))
-    payload = {
-        "experiment": name,
-        "title": REGISTRY[name].title,
-        "paper_section": REGISTRY[name].paper_section,
-        "metrics": result.metrics,
-        "claims": [asdict(c) for c in result.claims],
-        "figures": result.figures,
-        "logs": result.logs,
-        "notes": result.notes,
-        "summary": result.summary,
-        "run": {"wall_time_s": time.perf_counter() - t0, "python": platform.python_version(),
-                "stack": stack_name(cfg), "config": cfg.model_dump(mode="json")},
-    }
-    (out_dir / "metrics.json").write_text(json.dumps(_jsonable(payload), indent=2))
-    (out_dir / "config.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=2))
-    return result
+    exp = REGISTRY[name]
+    notes = exp.settings.check(cfg) if exp.settings is not None else []
+    exp.preflight(cfg)
+    folder = OutputFolder(Path(out_dir), "run", name, legacy=_legacy(name))
+    folder.check()
+    return PreparedRun(exp, cfg, folder, notes)
+
+
+def run_experiment(
+    name: str, cfg: AphiConfig, out_dir: Path, progress: Progress | None = None
+) -> ExperimentResult:
+    """Run a registered experiment into ``out_dir`` (checked first, written atomically)."""
+    return prepare_experiment(name, cfg, out_dir).run(progress)

@@ -8,6 +8,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from aphi.report.outputs import atomic_write_text
+
 __all__ = ["write_index"]
 
 _STYLE = """
@@ -16,8 +18,33 @@ h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-t
 table{border-collapse:collapse;margin:1em 0;font-size:.9em}
 td,th{border:1px solid #ccc;padding:.3em .6em;text-align:left;vertical-align:top}
 th{background:#f4f4f4} .ok{color:#1a7f37;font-weight:600} .no{color:#b42318;font-weight:600}
+.nt{color:#8a6d00;font-weight:600}
 img{max-width:100%;border:1px solid #eee;margin:.5em 0} code{background:#f4f4f4;padding:0 .2em}
 """
+
+
+_CLASS = {"holds": "ok", "does not hold": "no", "not tested": "nt"}
+
+
+def _status(claim: dict[str, Any]) -> str:
+    if "status" in claim:
+        return str(claim["status"])
+    return {True: "holds", False: "does not hold", None: "not tested"}[claim.get("holds")]
+
+
+def _not_measured(metrics: dict[str, Any]) -> str:
+    """The reasons of the metrics that are null."""
+    items = []
+    for case, m in metrics.items():
+        if isinstance(m, dict) and isinstance(m.get("not_measured"), dict):
+            for k, why in m["not_measured"].items():
+                items.append(f"<li><code>{html.escape(case)}.{html.escape(k)}</code>: not "
+                             f"measured: {html.escape(str(why))}</li>")
+    if isinstance(metrics.get("not_measured"), dict):
+        for k, why in metrics["not_measured"].items():
+            items.append(f"<li><code>{html.escape(k)}</code>: not measured: "
+                         f"{html.escape(str(why))}</li>")
+    return f"<ul>{''.join(items)}</ul>" if items else ""
 
 
 def _fmt(v: Any) -> str:
@@ -98,8 +125,7 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
         claims = "".join(
             f"<tr><td>{html.escape(c['statement'])}</td><td>{html.escape(c['paper'])}</td>"
             f"<td>{html.escape(c['measured'])}</td>"
-            f"<td class={'ok' if c['holds'] else 'no'}>{'holds' if c['holds'] else 'does not hold'}"
-            "</td></tr>" for c in data["claims"])
+            f"<td class={_CLASS[_status(c)]}>{_status(c)}</td></tr>" for c in data["claims"])
         figs = "".join(f'<img src="{rel}/{html.escape(f)}" alt="{html.escape(f)}">'
                        for f in data["figures"])
         notes = "".join(f"<li>{html.escape(n)}</li>" for n in data.get("notes", []))
@@ -113,7 +139,7 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
             "<table><tr><th>claim</th><th>paper</th><th>measured</th><th></th></tr>"
             f"{claims}</table>{figs}"
             + (f"<ul>{notes}</ul>" if notes else "")
-            + _metrics_table(data["metrics"]))
+            + _metrics_table(data["metrics"]) + _not_measured(data["metrics"]))
     stacks_link = ("<li><a href=#stacks>Ideal versus realistic flight stack</a></li>"
                    if comparison else "")
     page = (
@@ -125,5 +151,5 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
         f"this run measured.</p><ul>{''.join(toc)}{stacks_link}</ul>{''.join(sections)}"
         f"{_comparison(comparison or {})}</body></html>")
     path = out_dir / "index.html"
-    path.write_text(page)
+    atomic_write_text(path, page)
     return path

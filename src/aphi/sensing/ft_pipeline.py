@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from aphi._validation import as_attitude, as_vector
 from aphi.config.models import FtPipelineConfig, ToolConfig
 from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
@@ -181,15 +182,20 @@ class FtPipeline:
 
     def update(self, w_meas: np.ndarray, eta: np.ndarray, saturated: bool = False,
                contact: bool | None = None) -> FtPipelineOutput:
-        """Process one reading ``w_meas`` (sensor frame) at attitude ``eta``."""
-        raw = np.asarray(w_meas, dtype=float).reshape(-1)
-        if raw.shape != (6,):
-            raise ValueError(f"w_meas must have 6 entries, got shape {np.shape(w_meas)}")
+        """Process one reading ``w_meas`` (6, sensor frame, N and N m) at attitude ``eta``
+        (rad, ZYX). A reading that is not finite, or ``saturated``, is a bad sample: it is
+        held (the last good one is used) and counted, never passed on. ``eta`` must be 3
+        finite angles away from the singularity (ValueError otherwise)."""
+        raw = as_vector("w_meas", w_meas, 6, finite=False)
         R = np.empty((3, 3))
-        rotation_zyx(np.asarray(eta, dtype=float), R)
+        rotation_zyx(as_attitude("eta", eta), R)
+        if not isinstance(saturated, bool | np.bool_):
+            raise ValueError(f"saturated must be True or False, got {saturated!r}")
         use_flag = self.cfg.contact_detection == "flag"
         if use_flag and contact is None:
             raise ValueError("contact_detection = 'flag' needs the contact flag")
+        if contact is not None and not isinstance(contact, bool | np.bool_):
+            raise ValueError(f"contact must be True, False or None, got {contact!r}")
         c = self.cfg
         ft_pipeline_step(raw, bool(saturated), bool(contact), R, self._R_SB, self._d_s,
                          self._d_l, self.sos, self.zi, self.z, self.state, self.dt,

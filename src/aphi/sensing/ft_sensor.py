@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from aphi._validation import as_attitude, as_vector, require_finite
 from aphi.config.models import FtSensorConfig, ToolConfig
 from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
@@ -116,6 +117,8 @@ class FtSensor:
                  seed: int = 0) -> None:
         self.cfg = cfg
         self.tool = tool
+        if not (math.isfinite(g) and g > 0):
+            raise ValueError(f"g must be > 0 (m/s^2), got {g}")
         self.g = float(g)
         self.dt = 1.0 / cfg.rate_hz
         self.bias = np.array(cfg.offset, dtype=float)
@@ -131,21 +134,30 @@ class FtSensor:
         omega_body: np.ndarray | None = None,
         omega_dot_body: np.ndarray | None = None,
     ) -> tuple[np.ndarray, bool]:
-        """One reading in ``F_S`` (N, N m) and the saturation flag."""
+        """One reading in ``F_S`` (N, N m) and the saturation flag.
+
+        ``eta`` (rad, ZYX), ``w_tip_world`` the tool-tip wrench ``[f, tau]`` (world frame, N,
+        N m); the optional CoM acceleration (world, m/s^2), body rate (rad/s) and body
+        angular acceleration (rad/s^2) load the tool's mass. Every argument is checked
+        (shape, finite numbers; ValueError naming it)."""
         R = np.empty((3, 3))
-        rotation_zyx(np.asarray(eta, dtype=float), R)
+        rotation_zyx(as_attitude("eta", eta), R)
         z3 = np.zeros(3)
+        w_tip = as_vector("w_tip_world", w_tip_world, 6)
+        p_dd = z3 if p_dd_world is None else as_vector("p_dd_world", p_dd_world, 3)
+        om = z3 if omega_body is None else as_vector("omega_body", omega_body, 3)
+        om_d = z3 if omega_dot_body is None else as_vector("omega_dot_body", omega_dot_body, 3)
         out = np.empty(6)
+        bias = self.bias.copy()
         sat = ft_sensor_measure(
-            R, np.asarray(w_tip_world, dtype=float),
-            z3 if p_dd_world is None else np.asarray(p_dd_world, dtype=float),
-            z3 if omega_body is None else np.asarray(omega_body, dtype=float),
-            z3 if omega_dot_body is None else np.asarray(omega_dot_body, dtype=float),
+            R, w_tip, p_dd, om, om_d,
             self.g, self._R_SB, np.asarray(self.tool.d_s_body_m, dtype=float),
             self.tool.d_l_body_m, self.cfg.tool_mass_kg, self._r_c,
             np.asarray(self.cfg.noise_std, dtype=float),
             np.asarray(self.cfg.drift_std_per_sqrt_s, dtype=float),
-            np.asarray(self.cfg.range, dtype=float), self.dt, self.bias, self.rng, out,
+            np.asarray(self.cfg.range, dtype=float), self.dt, bias, self.rng, out,
             np.empty(6),
         )
+        require_finite("FtSensor.measure", out)
+        self.bias = bias
         return out, bool(sat)

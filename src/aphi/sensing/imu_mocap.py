@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from aphi._validation import as_finite, as_vector, require_finite
 from aphi.model.frames import euler_from_quat, quat_exp, quat_from_euler, quat_mul, rotation_zyx
 from aphi.sensing.noise import STREAM_IMU, STREAM_MOCAP, gaussian, seed_streams, uniform01
 
@@ -90,22 +91,31 @@ class ImuModel:
                         ("gyro_walk", gyro_walk)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")
+        if not (math.isfinite(g) and g > 0):
+            raise ValueError(f"g must be > 0 (m/s^2), got {g}")
         self.dt = 1.0 / rate_hz
         self.g = float(g)
         self.acc_std, self.gyro_std = float(acc_std), float(gyro_std)
         self.acc_walk, self.gyro_walk = float(acc_walk), float(gyro_walk)
-        self.bias = np.r_[np.zeros(3) if acc_bias is None else acc_bias,
-                          np.zeros(3) if gyro_bias is None else gyro_bias].astype(float)
+        self.bias = np.r_[np.zeros(3) if acc_bias is None else as_vector("acc_bias", acc_bias, 3),
+                          np.zeros(3) if gyro_bias is None else
+                          as_vector("gyro_bias", gyro_bias, 3)]
         self.rng = seed_streams(seed)
 
     def measure(self, eta: np.ndarray, p_dd_world: np.ndarray, omega_body: np.ndarray
                 ) -> np.ndarray:
+        """``[a_m (m/s^2), w_m (rad/s)]`` (6, body) for the attitude ``eta`` (rad, ZYX), the
+        acceleration ``p_dd_world`` (m/s^2) and the rate ``omega_body`` (rad/s); every
+        argument is checked (ValueError naming it)."""
         R = np.empty((3, 3))
-        rotation_zyx(np.asarray(eta, dtype=float), R)
+        rotation_zyx(as_vector("eta", eta, 3), R)
         out = np.empty(6)
-        imu_measure(R, np.asarray(p_dd_world, dtype=float), np.asarray(omega_body, dtype=float),
-                    self.g, self.acc_std, self.gyro_std, self.acc_walk, self.gyro_walk,
-                    self.dt, self.bias, self.rng, out)
+        bias = self.bias.copy()
+        imu_measure(R, as_vector("p_dd_world", p_dd_world, 3),
+                    as_vector("omega_body", omega_body, 3), self.g, self.acc_std,
+                    self.gyro_std, self.acc_walk, self.gyro_walk, self.dt, bias, self.rng, out)
+        require_finite("ImuModel.measure", out)
+        self.bias = bias
         return out
 
 
@@ -135,8 +145,17 @@ class MocapModel:
                  dropout_windows: list[tuple[float, float]] | None = None, seed: int = 0) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
-        if latency_s < 0 or not 0.0 <= dropout_probability < 1.0:
-            raise ValueError("latency_s must be >= 0 and dropout_probability in [0, 1)")
+        if not (math.isfinite(latency_s) and latency_s >= 0):
+            raise ValueError(f"latency_s must be >= 0, got {latency_s}")
+        if not 0.0 <= dropout_probability < 1.0:
+            raise ValueError(f"dropout_probability must be in [0, 1), got {dropout_probability}")
+        for name, v in (("position_std", position_std), ("attitude_std", attitude_std)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        for a, b in dropout_windows or []:
+            if not (math.isfinite(a) and math.isfinite(b) and b > a):
+                raise ValueError(f"dropout_windows: each window must be (t0, t1) with t1 > t0, "
+                                 f"got ({a}, {b})")
         self.period = 1.0 / rate_hz
         self.position_std, self.attitude_std = float(position_std), float(attitude_std)
         self.latency = float(latency_s)
@@ -148,7 +167,11 @@ class MocapModel:
         self._tmp = np.empty(7)
 
     def sample(self, t: float, position_world_m: np.ndarray, eta_rad: np.ndarray) -> None:
-        """Offer the true pose at ``t``; a capture is taken when one is due."""
+        """Offer the true pose at ``t`` (s; position world m, ZYX angles rad); a capture is
+        taken when one is due. Arguments are checked (ValueError naming them)."""
+        t = as_finite("t", t)
+        position_world_m = as_vector("position_world_m", position_world_m, 3)
+        eta_rad = as_vector("eta_rad", eta_rad, 3)
         if t + 1e-12 < self._next:
             return
         self._next += self.period
@@ -163,6 +186,7 @@ class MocapModel:
 
     def deliver(self, t: float) -> list[MocapSample]:
         """Samples that arrive by time ``t`` (oldest first)."""
+        t = as_finite("t", t)
         out = []
         while self._queue and self._queue[0].t_measured + self.latency <= t + 1e-12:
             out.append(self._queue.popleft())

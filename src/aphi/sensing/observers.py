@@ -41,7 +41,7 @@ import math
 import numpy as np
 from numba import njit
 
-from aphi._validation import as_vector
+from aphi._validation import as_vector, require_finite
 from aphi.config.models import ObserverConfig, VehicleConfig
 from aphi.model.frames import (
     attitude_is_regular,
@@ -260,15 +260,21 @@ class WrenchObserver(_ObserverBase):
         return cls(vehicle, cfg.gains("c_o"), dt, cfg.mass_error, cfg.inertia_error)
 
     def update(self, q: np.ndarray, q_dot: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The estimate ``[f world (N), tau body (N m)]`` after the step to ``(q, q_dot)``
+        under the input ``u`` applied over it. Inputs are checked (shapes, finite numbers,
+        the Euler singularity); a step whose result would not be finite raises
+        FloatingPointError and leaves the observer as it was."""
         q, q_dot, u = self._args(q, q_dot, u)
+        w_q, w_hat = self.w_q.copy(), self.w_hat.copy()
         if self._prev is None:
             T = np.empty((3, 3))
             euler_rate_matrix(q[3:6], T)
-            self.w_q[3:] = np.linalg.solve(T.T, self.w_hat[3:])    # tau = T^T w_q,rot
+            w_q[3:] = np.linalg.solve(T.T, w_hat[3:])    # tau = T^T w_q,rot
         else:
             lyapunov_observer_update(self._prev[0], self._prev[1], q, q_dot, u, self.dt,
-                                     self.m, self.g, self.J, self.c_o, self.w_q, self.w_hat,
-                                     self._tmp)
+                                     self.m, self.g, self.J, self.c_o, w_q, w_hat, self._tmp)
+        require_finite("WrenchObserver.update", np.r_[w_q, w_hat])
+        self.w_q, self.w_hat = w_q, w_hat
         self._prev = (q, q_dot)
         return self.w_hat.copy()
 
@@ -288,9 +294,13 @@ class MomentumObserver(_ObserverBase):
         return cls(vehicle, cfg.gains("momentum_gain"), dt, cfg.mass_error, cfg.inertia_error)
 
     def update(self, q: np.ndarray, q_dot: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """As :meth:`WrenchObserver.update`."""
         q, q_dot, u = self._args(q, q_dot, u)
+        w_hat = self.w_hat.copy()
         if self._prev is not None:
             momentum_observer_update(self._prev[0], self._prev[1], q, q_dot, u, self.dt,
-                                     self.m, self.g, self.J, self.K, self.w_hat, self._tmp)
+                                     self.m, self.g, self.J, self.K, w_hat, self._tmp)
+        require_finite("MomentumObserver.update", w_hat)
+        self.w_hat = w_hat
         self._prev = (q, q_dot)
         return self.w_hat.copy()

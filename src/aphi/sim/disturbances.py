@@ -113,13 +113,16 @@ def scheduled_wrench(
 def encode_schedule(
     profiles: Sequence[WrenchProfileConfig], tool: ToolConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Validated profiles -> ``(schedule (S, 12), table (W, 7))`` for the compiled loop."""
+    """Validated profiles -> ``(schedule (S, 16), table (W, 7))`` for the compiled loop."""
     rows = []
     tables = [np.zeros((0, 7))]
     n_tab = 0
     for p in profiles:
+        # ``point`` is a name or a body-frame vector: compare names only when it is a string
+        # (an array compared with a string gives an elementwise, ambiguous truth value)
+        via_tool = isinstance(p.point, str) and p.point == "tool_tip"
         if isinstance(p.point, str):
-            r = tool.tip_body_m if p.point == "tool_tip" else np.zeros(3)
+            r = tool.tip_body_m if via_tool else np.zeros(3)
         else:
             r = np.asarray(p.point, dtype=float)
         row = np.zeros(SCHEDULE_WIDTH)
@@ -130,7 +133,7 @@ def encode_schedule(
         row[6:9] = p.torque_world_Nm
         row[9:12] = r
         row[12:15] = p.torque_body_Nm
-        row[15] = 1.0 if p.point == "tool_tip" else 0.0
+        row[15] = 1.0 if via_tool else 0.0
         if p.profile == "table":
             tab = np.asarray(p.table, dtype=float)
             row[2], row[3] = n_tab, len(tab)

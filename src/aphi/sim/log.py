@@ -19,9 +19,12 @@ class SimLog:
     Names, widths and units: :data:`aphi.sim.loop.LOG_FIELDS`.
     """
 
-    def __init__(self, data: np.ndarray, status: str = "ok") -> None:
+    def __init__(self, data: np.ndarray, status: str = "ok",
+                 warnings: list[str] | None = None) -> None:
         self.data = data
         self.status = status
+        self.warnings: list[str] = list(warnings or [])
+        """What the physics engine reported during the run (MuJoCo's warnings)."""
 
     @property
     def names(self) -> list[str]:

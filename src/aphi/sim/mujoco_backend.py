@@ -48,10 +48,11 @@ from aphi.sim.simulator import (
     SimulationError,
     build_params,
     build_state,
+    check_run_size,
     initial_state,
 )
 
-__all__ = ["build_mjcf", "simulate_mujoco"]
+__all__ = ["build_mjcf", "check_mujoco_config", "simulate_mujoco"]
 
 C = np.diag([1.0, -1.0, -1.0])
 TIP_RADIUS_M = 0.003
@@ -121,6 +122,14 @@ def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> tuple[str, np.ndarray]:
     return xml, data
 
 
+def check_mujoco_config(cfg: AphiConfig) -> None:
+    """ValueError unless ``cfg`` can run on the MuJoCo backend (checked before a run)."""
+    if abs(cfg.sensing.ft_sensor.rate_hz - cfg.rates.control_hz) > 1e-9:
+        raise ValueError("the MuJoCo backend reads the F/T sensor at the control rate: "
+                         f"sensing.ft_sensor.rate_hz ({cfg.sensing.ft_sensor.rate_hz:g}) must "
+                         f"equal rates.control_hz ({cfg.rates.control_hz:g})")
+
+
 def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     """Run one vehicle with MuJoCo physics; returns a :class:`SimLog` like the built-in loop
     (energy columns are NaN: MuJoCo's contact dissipation is not booked).
@@ -135,9 +144,27 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     (RK4 of the same first-order model) at the physics rate."""
     import mujoco
 
-    if abs(cfg.sensing.ft_sensor.rate_hz - cfg.rates.control_hz) > 1e-9:
-        raise ValueError("the MuJoCo backend reads the F/T sensor at the control rate: "
-                         "sensing.ft_sensor.rate_hz must equal rates.control_hz")
+    check_mujoco_config(cfg)
+    check_run_size([cfg], [scenario])
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    # MuJoCo's warnings go to the run (SimLog.warnings), not to a MUJOCO_LOG.TXT in the
+    # working folder
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        out = _run(cfg, scenario)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    out.warnings[:0] = messages
+    if out.status != "ok":
+        raise SimulationError(f"MuJoCo run stopped at t = {out.t[-1] if len(out) else 0.0:.3f}"
+                              f" s: {out.status}", out)
+    return out
+
+
+def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
+    import mujoco
+
     xml, hdata = build_mjcf(cfg, scenario)
     model = mujoco.MjModel.from_xml_string(xml)
     model.hfield_data[:] = hdata.ravel()
@@ -220,8 +247,10 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
             status = "MuJoCo state became non-finite"
             break
     out = SimLog(log[:rows].copy(), status=status)
-    if status != "ok":
-        raise SimulationError(f"MuJoCo run stopped at t = {rows * dt_c:.3f} s: {status}", out)
+    for i, w in enumerate(data.warning):
+        if w.number > 0:
+            out.warnings.append(f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} "
+                                f"times (last info {w.lastinfo})")
     return out
 
 

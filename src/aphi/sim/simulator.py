@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -36,7 +37,8 @@ from aphi.sim.params import (
 )
 from aphi.sim.reference import hover_reference
 
-__all__ = ["STATUS_TEXT", "Scenario", "SimulationError", "build_params", "initial_estimate",
+__all__ = ["STATUS_TEXT", "Scenario", "SimulationError", "build_params", "check_run_size",
+           "initial_estimate",
            "initial_state", "mocap_latency_steps", "simulate", "simulate_batch"]
 
 ProgressFn = Callable[[float], None]
@@ -366,6 +368,35 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
     )
 
 
+def _free_memory_bytes() -> int:
+    """Free physical memory (bytes), or the total if the system does not say."""
+    try:
+        pages = os.sysconf("SC_AVPHYS_PAGES")
+        size = os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 8 << 30
+    return int(pages) * int(size)
+
+
+def check_run_size(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
+    """The bytes of the log array a batch of these runs allocates; ValueError naming the
+    durations when it would not fit in half of the free memory (checked before anything is
+    allocated or run)."""
+    steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
+    rows = max((n - 1) // max(1, int(s.log_every)) + 1
+               for n, s in zip(steps, scenarios, strict=True))
+    need = len(cfgs) * rows * LOG_WIDTH * 8
+    free = _free_memory_bytes()
+    if need > free // 2:
+        longest = max(s.duration_s for s in scenarios)
+        raise ValueError(
+            f"the log of this run would take {need / 2**30:.3g} GiB ({len(cfgs)} vehicle(s) x "
+            f"{rows} logged steps x {LOG_WIDTH} numbers x 8 bytes), more than half of the "
+            f"{free / 2**30:.3g} GiB of free memory; shorten the run (longest duration "
+            f"{longest:g} s) or log fewer steps (log_every)")
+    return need
+
+
 STATUS_TEXT = {1: "attitude reached the Euler singularity (|cos theta| < 1e-3)",
                 2: "a non-finite number appeared (input or state); the input was not applied",
                 3: "the state estimator failed (covariance not positive definite or a "
@@ -384,6 +415,7 @@ def simulate_batch(
     The loop runs in chunks of ``chunk_s`` simulated seconds so that ``progress(fraction)`` can
     be reported; chunking does not change the result (the loop state carries over exactly).
     """
+    check_run_size(cfgs, scenarios)
     P = build_params(cfgs, scenarios)
     S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]

@@ -3,17 +3,32 @@ and heatmaps over two parameters."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["heatmap", "metric_vs_param"]
+from aphi.report.outputs import save_figure
+
+__all__ = ["heatmap", "metric_vs_param", "sweep_figures"]
 
 
 MAX_LEVELS = 20
 """A parameter with more distinct values (random/LHS sampling) is binned into this many."""
+
+
+def _numeric(rows: list[dict[str, Any]], key: str) -> tuple[np.ndarray, list[str] | None]:
+    """The values of ``key`` as numbers, and the category labels when they are strings or
+    booleans (then the numbers are category indices)."""
+    vals = [r[key] for r in rows]
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
+        return np.array(vals, dtype=float), None
+    # rows read back from Parquet hold lists as their JSON text
+    text = [v if isinstance(v, str) else json.dumps(v) for v in vals]
+    labels = list(dict.fromkeys(text))            # in the order of the samples
+    return np.array([labels.index(t) for t in text], dtype=float), labels
 
 
 def _levels(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -28,7 +43,11 @@ def _levels(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _ok(rows: list[dict[str, Any]], *keys: str) -> list[np.ndarray]:
     ok = [r for r in rows if r["status"] == "ok"]
-    return [np.array([float(r[k]) for r in ok]) for k in keys]
+    return [_numeric(ok, k)[0] for k in keys]
+
+
+def _labels(rows: list[dict[str, Any]], key: str) -> list[str] | None:
+    return _numeric([r for r in rows if r["status"] == "ok"], key)[1]
 
 
 def _grouped(rows: list[dict[str, Any]], key: str, metric: str) -> tuple[np.ndarray, ...]:
@@ -40,6 +59,25 @@ def _grouped(rows: list[dict[str, Any]], key: str, metric: str) -> tuple[np.ndar
     return centres[keep], mean, mean - std, mean + std
 
 
+def sweep_figures(spec: Any, rows: list[dict[str, Any]], out: Path) -> list[str]:
+    """Each metric against the first parameter, and a heatmap over the first two; file
+    names (none if no sample succeeded)."""
+    if not any(r["status"] == "ok" for r in rows):
+        return []
+    keys = [p.key for p in spec.param]
+    files = []
+    for metric in spec.metrics:
+        safe = metric.replace("/", "_")
+        name = f"{safe}_vs_{keys[0]}.png"
+        metric_vs_param(rows, keys[0], metric, out / name)
+        files.append(name)
+        if len(keys) >= 2:
+            name = f"{safe}_heatmap.png"
+            heatmap(rows, keys[0], keys[1], metric, out / name)
+            files.append(name)
+    return files
+
+
 def metric_vs_param(rows: list[dict[str, Any]], key: str, metric: str, path: Path,
                     prediction: Callable[[np.ndarray], np.ndarray] | None = None,
                     prediction_label: str = "analytic prediction", title: str = "") -> Path:
@@ -49,19 +87,22 @@ def metric_vs_param(rows: list[dict[str, Any]], key: str, metric: str, path: Pat
     import matplotlib.pyplot as plt
 
     x, m, lo, hi = _grouped(rows, key, metric)
+    labels = _labels(rows, key)
     fig, ax = plt.subplots(figsize=(6.5, 4))
     ax.fill_between(x, lo, hi, alpha=0.25, color="tab:blue", label="simulated: mean +- std")
     ax.plot(x, m, "o-", color="tab:blue", label="simulated: mean")
     if prediction is not None:
         xx = np.linspace(x.min(), x.max(), 200)
         ax.plot(xx, prediction(xx), "k--", label=prediction_label)
+    if labels is not None:
+        ax.set_xticks(range(len(labels)), labels)
     ax.set_xlabel(key)
     ax.set_ylabel(metric)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -83,12 +124,14 @@ def heatmap(rows: list[dict[str, Any]], kx: str, ky: str, metric: str, path: Pat
         grid = np.where(count > 0, total / count, np.nan)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [f"{x:.3g}" for x in xs], rotation=60, fontsize=7)
-    ax.set_yticks(range(len(ys)), [f"{y:.3g}" for y in ys])
+    lx, ly = _labels(rows, kx), _labels(rows, ky)
+    ax.set_xticks(range(len(xs)), [lx[int(x)] if lx else f"{x:.3g}" for x in xs], rotation=60,
+                  fontsize=7)
+    ax.set_yticks(range(len(ys)), [ly[int(y)] if ly else f"{y:.3g}" for y in ys])
     ax.set_xlabel(kx)
     ax.set_ylabel(ky)
     fig.colorbar(im, ax=ax, label=metric)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path

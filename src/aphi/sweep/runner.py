@@ -4,88 +4,143 @@ resumes from them.
 
 Output folder::
 
+    spec.json                        the spec that produced it (checked on --resume)
     chunks/chunk_00000.parquet ...   one file per finished chunk (written atomically)
     samples.parquet  (or .csv)       all rows, sorted by sample, once the sweep is complete
-    summary.json                     counts, failures, per-metric statistics
-    spec.json                        the spec that produced it (checked on --resume)
+    *.png                            figures (from the command line)
+    summary.json                     written last: counts, failures, per-metric statistics,
+                                     and the SHA-256 of every output file
+
+Every row records ``config_sha256``, a hash of the fully resolved configuration of its sample
+(base file, overrides, parameter values, seed) and of the scenario; ``--resume`` recomputes it
+for every sample and refuses chunks computed with another configuration, so a table never
+mixes two. A chunk file that cannot be read (a truncated write) or that holds other samples
+is named and recomputed.
+
+Before any sample runs, the whole sweep is checked: the spec, every sample's configuration
+(an invalid combination becomes a row with status ``invalid``; a sweep in which no sample is
+valid is refused), the log size of a chunk, the output folder and the Dask scheduler.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
-import os
 import time
-from collections.abc import Callable, Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from aphi.config.loader import ConfigError, _deep_merge, _read_source, apply_overrides
-from aphi.config.loader import config_from_dict as _validate
+from aphi.config.loader import ConfigError, apply_overrides, config_from_dict, read_layers
+from aphi.config.models import AphiConfig
+from aphi.report.outputs import atomic_write_bytes, atomic_write_text
 from aphi.sweep.scenarios import METRICS, SCENARIOS
 from aphi.sweep.spec import SweepSpec, samples
 
-__all__ = ["SweepResult", "run_chunk", "run_sweep"]
+__all__ = ["SweepResult", "base_config", "config_sha256", "run_chunk", "run_sweep",
+           "sample_config"]
 
 Progress = Callable[[int, int], None]
 
 
-def _base_dict(spec: SweepSpec) -> dict[str, Any]:
-    data = _read_source(spec.base)
-    base = data.pop("base", None)
-    if base is not None:
-        data = _deep_merge(_read_source(str(base)), data)
-    return apply_overrides(data, list(spec.overrides))
+def _base_layers(spec: SweepSpec, base_json: str | None = None
+                 ) -> tuple[dict[str, Any], set[str]]:
+    """The raw base config (``spec.base``, or ``base_json`` when given) with the spec's
+    overrides, and the paths set explicitly."""
+    if base_json is None:
+        data, explicit = read_layers(spec.base)
+    else:
+        data, explicit = json.loads(base_json), set()
+    return apply_overrides(data, list(spec.overrides), explicit), explicit
+
+
+def base_config(spec: SweepSpec, base_json: str | None = None) -> AphiConfig:
+    """The validated base configuration of the sweep (before the swept parameters)."""
+    data, explicit = _base_layers(spec, base_json)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return config_from_dict(data, explicit)
 
 
 def _value_literal(v: Any) -> str:
-    """A sample value as a TOML literal for an override (JSON numbers, strings and arrays
-    are valid TOML)."""
+    """A sample value as a TOML literal for an override (JSON numbers, strings, booleans and
+    arrays are valid TOML)."""
     return json.dumps(v)
 
 
-def sample_config(spec: SweepSpec, row: dict[str, Any], base: dict[str, Any] | None = None):
+def sample_config(spec: SweepSpec, row: dict[str, Any],
+                  base: tuple[dict[str, Any], set[str]] | None = None) -> AphiConfig:
     """The validated config of one sample (raises ConfigError for an invalid combination)."""
-    data = copy.deepcopy(_base_dict(spec) if base is None else base)
+    data, explicit = _base_layers(spec) if base is None else base
+    data, explicit = copy.deepcopy(data), set(explicit)
     over = [f"{p.key}={_value_literal(row[p.key])}" for p in spec.param]
     over.append(f"seed={int(row['seed'])}")
-    return _validate(apply_overrides(data, over))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return config_from_dict(apply_overrides(data, over, explicit), explicit)
 
 
-def run_chunk(spec_json: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def config_sha256(spec: SweepSpec, cfg: AphiConfig) -> str:
+    """SHA-256 of what determines a sample's run: its resolved configuration and the
+    scenario (name, duration, log decimation)."""
+    blob = json.dumps({"config": cfg.model_dump(mode="json"), "scenario": spec.scenario,
+                       "duration_s": spec.duration_s, "log_every": spec.log_every},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+Prepared = tuple[dict[str, Any], AphiConfig | None, str]
+"""``(row, its config or None if invalid, its config hash or the error)``."""
+
+
+def _prepare(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
+             ) -> list[Prepared]:
+    """The :data:`Prepared` record of every row."""
+    base = _base_layers(spec, base_json)
+    out: list[Prepared] = []
+    for row in rows:
+        try:
+            cfg = sample_config(spec, row, base)
+            SCENARIOS[spec.scenario](cfg, spec.duration_s)
+        except (ConfigError, ValueError) as exc:
+            out.append((row, None, str(exc)))
+            continue
+        out.append((row, cfg, config_sha256(spec, cfg)))
+    return out
+
+
+def run_chunk(spec_json: str, rows: list[dict[str, Any]], base_json: str | None = None
+              ) -> list[dict[str, Any]]:
     """Run one chunk of samples as one batch; every row comes back with its metrics or its
     error (an invalid combination or a diverged run does not stop the chunk)."""
-    import warnings
-
     from aphi.sim.simulator import simulate_batch
 
     spec = SweepSpec.model_validate_json(spec_json)
-    base = _base_dict(spec)
     out: list[dict[str, Any]] = []
-    empty: dict[str, Any] = {name: None for name in spec.metrics}
+    empty: dict[str, Any] = dict.fromkeys(spec.metrics)
     cfgs, scenarios, ok_rows = [], [], []
-    for row in rows:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                cfg = sample_config(spec, row, base)
-            sc = SCENARIOS[spec.scenario](cfg, spec.duration_s)
-            sc.log_every = spec.log_every
-        except (ConfigError, ValueError) as exc:
-            out.append({**row, "status": "invalid", "error": str(exc), **empty})
+    for row, cfg, info in _prepare(spec, rows, base_json):
+        if cfg is None:
+            out.append({**row, "status": "invalid", "error": info, "config_sha256": None,
+                        **empty})
             continue
+        sc = SCENARIOS[spec.scenario](cfg, spec.duration_s)
+        sc.log_every = spec.log_every
         cfgs.append(cfg)
         scenarios.append(sc)
-        ok_rows.append(row)
+        ok_rows.append((row, info))
     if cfgs:
         logs = simulate_batch(cfgs, scenarios, raise_on_failure=False)
-        for row, cfg, log in zip(ok_rows, cfgs, logs, strict=True):
+        for (row, digest), cfg, log in zip(ok_rows, cfgs, logs, strict=True):
             if log.status != "ok":
-                out.append({**row, "status": "failed", "error": log.status, **empty})
+                out.append({**row, "status": "failed", "error": log.status,
+                            "config_sha256": digest, **empty})
                 continue
-            res = {**row, "status": "ok", "error": ""}
+            res = {**row, "status": "ok", "error": "", "config_sha256": digest}
             for name in spec.metrics:
                 res[name] = float(METRICS[name](cfg, log))
             out.append(res)
@@ -96,21 +151,27 @@ def _chunks(rows: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]
     return [rows[i: i + size] for i in range(0, len(rows), size)]
 
 
+def _stored(v: Any) -> Any:
+    """A value as a table stores it (lists and tables as their JSON text)."""
+    return json.dumps(v) if isinstance(v, list | dict) else v
+
+
 def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
+    import io
+
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    tmp = path.with_suffix(path.suffix + ".tmp")
     cols: dict[str, list[Any]] = {}
     for r in rows:
         for k in r:
             cols.setdefault(k, [])
     for r in rows:
         for k in cols:
-            v = r.get(k)
-            cols[k].append(json.dumps(v) if isinstance(v, list | dict) else v)
-    pq.write_table(pa.table(cols), tmp)
-    os.replace(tmp, path)                     # a chunk file is either complete or absent
+            cols[k].append(_stored(r.get(k)))
+    buf = io.BytesIO()
+    pq.write_table(pa.table(cols), buf)
+    atomic_write_bytes(path, buf.getvalue())   # a chunk file is either complete or absent
 
 
 def _read_table(path: Path) -> list[dict[str, Any]]:
@@ -120,14 +181,97 @@ def _read_table(path: Path) -> list[dict[str, Any]]:
 
 
 class SweepResult:
-    def __init__(self, out: Path, rows: list[dict[str, Any]], computed: int) -> None:
+    def __init__(self, out: Path, rows: list[dict[str, Any]], computed: int,
+                 notices: list[str] | None = None) -> None:
         self.out = out
         self.rows = rows
         self.computed = computed
         """How many chunks this call computed (the rest were found on disk)."""
+        self.notices = notices or []
+        """What the run found and handled (e.g. a truncated chunk it recomputed)."""
+
+    @property
+    def complete(self) -> bool:
+        return (self.out / "summary.json").exists()
 
     def column(self, name: str) -> np.ndarray:
         return np.array([r.get(name) for r in self.rows], dtype=float)
+
+
+def _check_folder(out: Path, resume: bool, spec_json: str) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    stamp = out / "spec.json"
+    chunk_dir = out / "chunks"
+    if out.is_dir():
+        entries = [p for p in out.iterdir() if not p.name.startswith(".")]
+        if entries and not stamp.exists():
+            raise ConfigError(f"{out} is not empty and holds no sweep (no spec.json); choose "
+                              "a new or empty folder for --out")
+        if stamp.exists():
+            has_chunks = chunk_dir.is_dir() and any(chunk_dir.glob("chunk_*.parquet"))
+            if has_chunks and not resume:
+                raise ConfigError(f"{out} already holds a sweep; pass --resume to continue it "
+                                  "or choose another --out")
+            try:
+                old = json.loads(stamp.read_text("utf-8"))
+            except (OSError, ValueError):
+                old = None
+            if resume and has_chunks and old != json.loads(spec_json):
+                raise ConfigError(f"{out} holds a different sweep spec; cannot resume it with "
+                                  "this one (choose another --out)")
+    try:
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-probe-{time.time_ns()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"cannot write into {out}: {exc.strerror}") from None
+
+
+def _verify_chunk(path: Path, i: int, expected: list[Prepared]) -> str | None:
+    """None if the chunk file holds exactly the expected samples computed with the same
+    configurations; ``"corrupt: ..."`` if it must be recomputed; raises ConfigError if it was
+    computed with another configuration."""
+    try:
+        rows = _read_table(path)
+    except Exception as exc:  # pyarrow raises many kinds of errors for a damaged file
+        return f"corrupt: {path.name} cannot be read ({type(exc).__name__}: {exc})"
+    if [r.get("sample") for r in rows] != [row["sample"] for row, _, _ in expected]:
+        return f"corrupt: {path.name} holds other samples than chunk {i}"
+    for r, (row, cfg, info) in zip(rows, expected, strict=True):
+        if any(r.get(k) != _stored(v) for k, v in row.items()):
+            return f"corrupt: {path.name} sample {row['sample']} has other parameter values"
+        want = info if cfg is not None else None
+        if r.get("config_sha256") != want:
+            raise ConfigError(
+                f"{path} (sample {row['sample']}) was computed with another configuration "
+                "than this spec gives now (its base file or the presets changed, or it was "
+                "written by an older aphi): resuming would mix two configurations in one "
+                "table; start a new --out")
+    return None
+
+
+def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+    """``(client, cluster)``: connected before any work, with a clear error if not."""
+    if not workers and not scheduler:
+        return None, None
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        if "://" not in scheduler:
+            raise ConfigError(f"--scheduler {scheduler!r} must be an address such as "
+                              "tcp://HOST:8786")
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}"
+                              ) from None
+    if workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {workers}")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None)
+    return Client(cluster), cluster
 
 
 def run_sweep(
@@ -139,37 +283,75 @@ def run_sweep(
     csv: bool = False,
     progress: Progress | None = None,
     stop_after_chunks: int | None = None,
+    base_json: str | None = None,
+    figures: bool = False,
 ) -> SweepResult:
     """Run (or resume) a sweep into ``out``. ``workers > 0`` starts a local Dask cluster of
     that many worker processes; ``scheduler`` connects to a running one; neither: in process.
-    ``stop_after_chunks`` stops early (used to test resuming)."""
-    out.mkdir(parents=True, exist_ok=True)
-    chunk_dir = out / "chunks"
-    chunk_dir.mkdir(exist_ok=True)
+    ``base_json``: a full configuration (JSON) to start from instead of ``spec.base``.
+    ``figures``: also draw each metric against the parameters. ``stop_after_chunks`` stops
+    early (used to test resuming)."""
+    out = Path(out)
     spec_json = spec.model_dump_json()
-    stamp = out / "spec.json"
-    if stamp.exists() and not resume and any(chunk_dir.glob("chunk_*.parquet")):
-        raise ConfigError(f"{out} already holds a sweep; pass --resume to continue it or "
-                          "choose another --out")
-    if resume and stamp.exists() and json.loads(stamp.read_text()) != json.loads(spec_json):
-        raise ConfigError(f"{out} holds a different sweep spec; cannot resume it with this one")
-    stamp.write_text(spec_json)
+    _check_folder(out, resume, spec_json)
     rows = samples(spec)
+    prepared = _prepare(spec, rows, base_json)
+    valid = [(r, c) for r, c, _ in prepared if c is not None]
+    if not valid:
+        raise ConfigError(f"sweep {spec.name}: no sample has a valid configuration; the "
+                          f"first: {prepared[0][2]}")
+    from aphi.sim.simulator import check_run_size
+
+    first = [c for _, c in valid[: spec.chunk_size]]
+    scen = [SCENARIOS[spec.scenario](c, spec.duration_s) for c in first]
+    for s in scen:
+        s.log_every = spec.log_every
+    try:
+        check_run_size(first, scen)
+    except ValueError as exc:
+        raise ConfigError(f"sweep {spec.name}, one chunk of {len(first)} samples: {exc}"
+                          ) from None
+    chunk_dir = out / "chunks"
     chunks = _chunks(rows, spec.chunk_size)
-    todo = [i for i in range(len(chunks))
-            if not (chunk_dir / f"chunk_{i:05d}.parquet").exists()]
+    expected = [prepared[i: i + spec.chunk_size] for i in range(0, len(prepared),
+                                                                 spec.chunk_size)]
+    notices: list[str] = []
+    for stale in chunk_dir.glob(".chunk_*.tmp-*"):
+        stale.unlink(missing_ok=True)
+    todo = []
+    for i in range(len(chunks)):
+        f = chunk_dir / f"chunk_{i:05d}.parquet"
+        if not f.exists():
+            todo.append(i)
+            continue
+        why = _verify_chunk(f, i, expected[i])
+        if why is not None:
+            notices.append(f"{why}; recomputing it")
+            f.unlink()
+            todo.append(i)
+    client, cluster = _client(workers, scheduler)
+    atomic_write_text(out / "spec.json", spec_json)
+    for name in ("summary.json", "samples.parquet", "samples.csv"):
+        if todo:
+            (out / name).unlink(missing_ok=True)   # a table that is being redone is not done
     done = len(chunks) - len(todo)
     if progress:
         progress(done, len(chunks))
     computed = 0
-    for i, result in _execute(spec_json, chunks, todo, workers, scheduler):
-        _write_table(result, chunk_dir / f"chunk_{i:05d}.parquet")
-        computed += 1
-        done += 1
-        if progress:
-            progress(done, len(chunks))
-        if stop_after_chunks is not None and computed >= stop_after_chunks:
-            break
+    try:
+        for i, result in _execute(spec_json, base_json, chunks, todo, client):
+            _write_table(result, chunk_dir / f"chunk_{i:05d}.parquet")
+            computed += 1
+            done += 1
+            if progress:
+                progress(done, len(chunks))
+            if stop_after_chunks is not None and computed >= stop_after_chunks:
+                break
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     all_rows: list[dict[str, Any]] = []
     for i in range(len(chunks)):
         f = chunk_dir / f"chunk_{i:05d}.parquet"
@@ -177,62 +359,67 @@ def run_sweep(
             all_rows += _read_table(f)
     all_rows.sort(key=lambda r: r["sample"])
     if done == len(chunks):
-        _write_table(all_rows, out / "samples.parquet")
-        if csv:
-            _write_csv(all_rows, out / "samples.csv")
-        _write_summary(spec, all_rows, out / "summary.json")
-    return SweepResult(out, all_rows, computed)
+        _finish(spec, all_rows, out, csv, figures)
+    return SweepResult(out, all_rows, computed, notices)
 
 
-def _execute(spec_json: str, chunks: list[list[dict[str, Any]]], todo: list[int],
-             workers: int, scheduler: str | None) -> Iterable[tuple[int, list[dict[str, Any]]]]:
-    if not workers and not scheduler:
+def _execute(spec_json: str, base_json: str | None, chunks: list[list[dict[str, Any]]],
+             todo: list[int], client: Any) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    if client is None:
         for i in todo:
-            yield i, run_chunk(spec_json, chunks[i])
+            yield i, run_chunk(spec_json, chunks[i], base_json)
         return
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
-    try:
-        futures = {client.submit(run_chunk, spec_json, chunks[i], key=f"aphi-chunk-{i}-"
-                                 f"{hash(spec_json) & 0xFFFFFFFF:x}", retries=2): i
-                   for i in todo}
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    tag = hashlib.sha256((spec_json + (base_json or "")).encode()).hexdigest()[:12]
+    futures = {client.submit(run_chunk, spec_json, chunks[i], base_json,
+                             key=f"aphi-chunk-{i}-{tag}", retries=2): i for i in todo}
+    for fut in as_completed(futures):
+        yield futures[fut], fut.result()
+
+
+def _finish(spec: SweepSpec, rows: list[dict[str, Any]], out: Path, csv: bool,
+            figures: bool) -> None:
+    """Write the table, the figures and, last, the summary (the mark of a complete sweep)."""
+    files = ["samples.parquet"]
+    _write_table(rows, out / "samples.parquet")
+    if csv:
+        _write_csv(rows, out / "samples.csv")
+        files.append("samples.csv")
+    if figures:
+        from aphi.sweep.plots import sweep_figures
+
+        files += sweep_figures(spec, rows, out)
+    _write_summary(spec, rows, out, files)
 
 
 def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     import csv as _csv
+    import io
 
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    with path.open("w", newline="") as fh:
-        w = _csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow(r)
+    buf = io.StringIO()
+    w = _csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(path, buf.getvalue())
 
 
-def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], path: Path) -> None:
+def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], out: Path,
+                   files: Iterable[str]) -> None:
     ok = [r for r in rows if r["status"] == "ok"]
     stats = {}
     for m in spec.metrics:
         v = np.array([r[m] for r in ok], dtype=float)
         stats[m] = ({"min": float(v.min()), "mean": float(v.mean()), "max": float(v.max())}
                     if v.size else None)
-    summary = {"name": spec.name, "samples": len(rows), "ok": len(ok),
+    digests = {f: hashlib.sha256((out / f).read_bytes()).hexdigest() for f in files}
+    summary = {"name": spec.name, "status": "complete", "samples": len(rows), "ok": len(ok),
                "failed": [{"sample": r["sample"], "status": r["status"], "error": r["error"]}
                           for r in rows if r["status"] != "ok"],
-               "metrics": stats, "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    path.write_text(json.dumps(summary, indent=2))
+               "metrics": stats, "files": digests,
+               "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))

@@ -13,8 +13,10 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 from aphi.control.robustness import (
+    closed_loop_torque_noise,
     damping_injection_disturbance,
     energy_shaping_disturbance,
+    target_rotational_residual,
     wrench_compensation_disturbance,
 )
 from aphi.sim.log import SimLog
@@ -70,6 +72,32 @@ def _es(cfg: AphiConfig, log: SimLog) -> np.ndarray:
                      for n in log["q_meas"][k, 3:6] - log["eta"][k]])
 
 
+def _torque_residual(cfg: AphiConfig, log: SimLog) -> np.ndarray:
+    """The target-dynamics residual of the rotation on the physical plant at each settled
+    logged step (the simulated closed-loop torque disturbance)."""
+    k = np.nonzero(_settled(log))[0]
+    x = np.c_[log["p"], log["v"], log["eta"], log["omega"]]
+    return np.array([target_rotational_residual(x[j], log["u_actual"][j], log["w_ext"][j],
+                                                log["eta_star"][j], log["u_o"][j],
+                                                cfg.vehicle, cfg.idapbc) for j in k])
+
+
+def _torque_noise(log: SimLog) -> tuple[np.ndarray, np.ndarray]:
+    k = _settled(log)
+    return log["eta"][k], (log["w_ctrl"] - log["w_ext"])[k, 3:]
+
+
+def _printed_torque(cfg: AphiConfig, log: SimLog) -> np.ndarray:
+    _, tn = _torque_noise(log)
+    return tn @ (np.eye(3) - np.asarray(cfg.idapbc.N)).T
+
+
+def _closed_loop_torque(cfg: AphiConfig, log: SimLog) -> np.ndarray:
+    eta, tn = _torque_noise(log)
+    return np.array([closed_loop_torque_noise(e, n, cfg.vehicle, cfg.idapbc)
+                     for e, n in zip(eta, tn, strict=True)])
+
+
 def _pos_err(log: SimLog) -> np.ndarray:
     return (log["p"] - log["p_d"])[_settled(log)]
 
@@ -90,5 +118,8 @@ METRICS: dict[str, Callable[[AphiConfig, SimLog], float]] = {
     "max_Kp_eta_noise_Nm": lambda c, lg: float(np.abs(
         (lg["q_meas"][:, 3:6] - lg["eta"]) @ np.asarray(c.idapbc.K_p).T).max()),
     "rms_wrench_error_force_N": lambda c, lg: _rms((lg["w_ctrl"] - lg["w_ext"])[:, :3]),
+    "rms_torque_residual_Nm": lambda c, lg: _rms(_torque_residual(c, lg)),
+    "rms_torque_noise_printed_Nm": lambda c, lg: _rms(_printed_torque(c, lg)),
+    "rms_torque_noise_closed_loop_Nm": lambda c, lg: _rms(_closed_loop_torque(c, lg)),
 }
 """Metric name -> (config, log) -> number."""

@@ -32,13 +32,25 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from aphi.config.loader import ConfigError
+from aphi.config.explicit import check_path
+from aphi.config.loader import ConfigError, list_presets, parse_override, read_text_file
 
 __all__ = ["ParamSpec", "SweepSpec", "load_spec", "samples"]
 
 
+
+def _finite_numbers(v: Any) -> bool:
+    """True for a non-empty (nested) list of finite numbers."""
+    if isinstance(v, list):
+        return bool(v) and all(_finite_numbers(x) for x in v)
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 class ParamSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """One swept config entry: ``values`` (grid; or picked from, for random/LHS) or a
+    continuous range ``[low, high]`` (random/LHS, ``log`` for a log scale)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     key: str
     values: list[Any] | None = None
@@ -48,10 +60,21 @@ class ParamSpec(BaseModel):
 
     @model_validator(mode="after")
     def _check(self) -> ParamSpec:
+        try:
+            check_path(self.key)
+        except KeyError as exc:
+            raise ValueError(f"param {self.key!r}: {exc.args[0]}") from None
+        if self.key == "seed":
+            raise ValueError("param 'seed': every sample gets its own seed (seed + index); "
+                             "vary repeats instead")
         if self.values is None and (self.low is None or self.high is None):
             raise ValueError(f"param {self.key!r}: give values (grid) or low and high")
-        if self.values is not None and len(self.values) == 0:
-            raise ValueError(f"param {self.key!r}: values is empty")
+        if self.values is not None:
+            if len(self.values) == 0:
+                raise ValueError(f"param {self.key!r}: values is empty")
+            self._check_values()
+            if self.low is not None or self.high is not None:
+                raise ValueError(f"param {self.key!r}: give values or low/high, not both")
         if self.low is not None and self.high is not None:
             if not self.high > self.low:
                 raise ValueError(f"param {self.key!r}: high must be > low")
@@ -59,19 +82,52 @@ class ParamSpec(BaseModel):
                 raise ValueError(f"param {self.key!r}: log sampling needs low > 0")
         return self
 
+    def _check_values(self) -> None:
+        vals = self.values or []
+        kinds = set()
+        for v in vals:
+            if isinstance(v, bool):
+                kinds.add("boolean")
+            elif isinstance(v, int | float):
+                if not math.isfinite(float(v)):
+                    raise ValueError(f"param {self.key!r}: values must be finite, got {v!r}")
+                kinds.add("number")
+            elif isinstance(v, str):
+                kinds.add("string")
+            elif isinstance(v, list) and _finite_numbers(v):
+                kinds.add("list")
+            else:
+                raise ValueError(
+                    f"param {self.key!r}: values must be numbers, strings, booleans or lists "
+                    f"of finite numbers (a vector or matrix entry), got {v!r}")
+        if len(kinds) > 1:
+            raise ValueError(f"param {self.key!r}: values mix {' and '.join(sorted(kinds))}s "
+                             f"({vals!r}); give one kind")
+        if len(set(map(repr, vals))) != len(vals):
+            raise ValueError(f"param {self.key!r}: values repeat ({vals!r}); use repeats for "
+                             "more seeds per point")
+
+    @property
+    def categorical(self) -> bool:
+        """True for string, boolean or list values (plotted as categories, in the order
+        given)."""
+        return self.values is not None and not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in self.values)
+
 
 class SweepSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    name: str
+    name: str = Field(min_length=1)
     scenario: str = "hover"
     base: str = "paper"
+    """A preset name or a TOML file (relative paths are relative to the spec's folder)."""
     overrides: list[str] = Field(default_factory=list)
     sampling: Literal["grid", "random", "lhs"] = "grid"
-    n_samples: Annotated[int, Field(ge=0)] = 0
-    repeats: Annotated[int, Field(ge=1)] = 1
-    seed: Annotated[int, Field(ge=0)] = 0
-    chunk_size: Annotated[int, Field(ge=1)] = 32
+    n_samples: Annotated[int, Field(ge=0, le=10_000_000)] = 0
+    repeats: Annotated[int, Field(ge=1, le=100_000)] = 1
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    chunk_size: Annotated[int, Field(ge=1, le=100_000)] = 32
     duration_s: Annotated[float, Field(gt=0)] | None = None
     log_every: Annotated[int, Field(ge=1)] = 10
     metrics: list[str] = Field(min_length=1)
@@ -87,27 +143,62 @@ class SweepSpec(BaseModel):
         unknown = [m for m in self.metrics if m not in METRICS]
         if unknown:
             raise ValueError(f"unknown metrics {unknown}; available: {sorted(METRICS)}")
+        if len(set(self.metrics)) != len(self.metrics):
+            raise ValueError(f"metrics repeat: {self.metrics}")
+        keys = [p.key for p in self.param]
+        dup = sorted({k for k in keys if keys.count(k) > 1})
+        if dup:
+            raise ValueError(f"param keys repeat: {dup} (each entry may be swept once; give "
+                             "all its values in one [[param]])")
+        for item in self.overrides:
+            try:
+                path, _ = parse_override(item)
+            except ConfigError as exc:
+                raise ValueError(str(exc)) from None
+            dotted = ".".join(path)
+            try:
+                check_path(dotted)
+            except KeyError as exc:
+                raise ValueError(f"overrides: {exc.args[0]}") from None
+            if dotted in keys:
+                raise ValueError(f"overrides: {dotted} is also a swept param; drop one")
         if self.sampling == "grid":
             if any(p.values is None for p in self.param):
                 raise ValueError("grid sampling needs values for every param")
+            n = math.prod(len(p.values or []) for p in self.param) * self.repeats
+            if n > 10_000_000:
+                raise ValueError(f"the grid has {n} samples; more than 10 million")
         elif self.n_samples < 1:
             raise ValueError(f"{self.sampling} sampling needs n_samples >= 1")
         return self
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep spec (errors as :class:`ConfigError`, naming the field)."""
+    """Read and validate a sweep spec (errors as :class:`ConfigError`, naming the field),
+    including its base configuration with the overrides."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"sweep spec not found: {p}")
+    text = read_text_file(p, "sweep spec")
     try:
-        return SweepSpec.model_validate(tomllib.loads(p.read_text()))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    base = data.get("base")
+    if isinstance(base, str) and base not in list_presets() and not Path(base).is_absolute():
+        data["base"] = str((p.parent / base).resolve())
+    try:
+        spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
         lines = [f"{'.'.join(str(x) for x in e['loc']) or '<root>'}: "
                  f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
         raise ConfigError(f"invalid sweep spec {p}:\n  " + "\n  ".join(lines)) from None
+    from aphi.sweep.runner import base_config
+
+    try:
+        base_config(spec)
+    except ConfigError as exc:
+        raise ConfigError(f"invalid sweep spec {p}: base {spec.base!r} with its overrides:\n"
+                          f"  {exc}") from None
+    return spec
 
 
 def _unit(spec: SweepSpec, rng: np.random.Generator) -> np.ndarray:
