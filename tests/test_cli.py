@@ -20,9 +20,10 @@ def test_run_hover_push_writes_metrics_and_figures(tmp_path):
                     "identified_N", "energy_balance_residual"):
             assert key in m[case], key
         assert m[case]["identified_N_relative_error"] < 0.02
-    assert m["big"]["settling_time_s"] is None or (
-        m["big"]["settling_time_s"] > m["small"]["settling_time_s"])
-    assert all(c["holds"] for c in data["claims"])
+    # on the ideal stack both cases settle, the bigger inertia later (Fig. 7)
+    assert m["small"]["settling_time_s"] is not None and m["big"]["settling_time_s"] is not None
+    assert m["big"]["settling_time_s"] > m["small"]["settling_time_s"]
+    assert all(c["status"] == "holds" for c in data["claims"])
     for f in ("pitch_response.png", "position_energy.png", "log_small.parquet",
               "log_big.parquet"):
         assert (out / f).stat().st_size > 1000
@@ -92,6 +93,7 @@ def test_sweep_command_writes_table_and_figures(tmp_path):
     row = pq.read_table(tmp_path / "o" / "samples.parquet").to_pylist()[2]
     res = runner.invoke(app, ["sweep", str(spec), "--sample", "2"])
     assert res.exit_code == 0 and json.loads(res.output) == row      # rerun alone: identical
-    spec.write_text('name = "c"\nmetrics = ["nope"]\n[[param]]\nkey = "x"\nvalues = [1]\n')
+    spec.write_text('name = "c"\nmetrics = ["nope"]\n[[param]]\nkey = "idapbc.k_d"\n'
+                    'values = [1]\n')
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "p")])
     assert res.exit_code == 2 and "unknown metrics" in res.output

@@ -41,7 +41,7 @@ def test_mocap_rate_latency_noise_and_dropouts():
     mc = MocapModel(rate_hz=120.0, position_std=1e-3, attitude_std=2e-3, latency_s=0.01,
                     dropout_windows=[(0.5, 0.6)], seed=1)
     got = []
-    for k in range(1001):                                   # 1 kHz loop over 1 s
+    for k in range(10001):                                  # 1 kHz loop over 10 s
         t = k * 1e-3
         mc.sample(t, np.array([t, 0.0, -1.0]), np.zeros(3))
         for s in mc.deliver(t):
@@ -49,8 +49,10 @@ def test_mocap_rate_latency_noise_and_dropouts():
     times = np.array([s.t_measured for _, s in got])
     assert all(abs(tr - s.t_measured - 0.01) < 1.1e-3 for tr, s in got)   # latency
     assert not np.any((times >= 0.5) & (times < 0.6))                      # dropout window
-    assert abs(len(times) - (120 - 12)) <= 2                               # 120 Hz minus loss
+    assert abs(len(times) - (1200 - 12)) <= 2                              # 120 Hz minus loss
     err = np.array([s.position_world_m - [s.t_measured, 0, -1] for _, s in got])
-    np.testing.assert_allclose(err.std(), 1e-3, rtol=0.25)
+    # a sample std of n Gaussian values has a relative standard error 1/sqrt(2 n)
+    n = err.size
+    np.testing.assert_allclose(err.std(), 1e-3, rtol=4.0 / math.sqrt(2 * n))
     with pytest.raises(ValueError, match="dropout_probability"):
         MocapModel(dropout_probability=1.5)

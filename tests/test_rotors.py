@@ -21,20 +21,34 @@ from aphi.sim import Scenario, simulate
 CF, CT, D = 1e-5, 1.6e-7, 0.25
 
 
+@pytest.mark.parametrize("spin_first", [1, -1])
 @pytest.mark.parametrize("layout,angles", [("plus", [0, 90, 180, 270]),
                                            ("x", [45, 135, 225, 315])])
-def test_allocation_matrix_is_rigid_body_mechanics(layout, angles):
-    A = allocation_matrix(layout, D, CF, CT)
+def test_allocation_matrix_is_rigid_body_mechanics(layout, angles, spin_first):
+    """Each rotor i at r_i (body, NED) pushes f_i = c_f Omega_i^2 along -z_B and spins with
+    angular velocity w_i = -s_i Omega_i e3 (s_i = +1: counter-clockwise seen from above, the
+    rotation vector points up). Air drag acts on the rotor against its spin,
+    -c_t Omega_i^2 w_i / |w_i|; the motor holds the rotor against it, so the body receives
+    that drag torque. Rotor 0 turns with s_0 = spin_first and the spins alternate."""
+    A = allocation_matrix(layout, D, CF, CT, spin_first)
     omega = np.array([500.0, 620.0, 580.0, 700.0])
     u = np.empty(4)
     rotor_wrench(A, omega, u)
-    f = CF * omega**2
-    torque = np.zeros(3)
+    e3 = np.array([0.0, 0.0, 1.0])
+    thrust, torque = 0.0, np.zeros(3)
     for i, a in enumerate(np.deg2rad(angles)):
         r = D * np.array([math.cos(a), math.sin(a), 0.0])
-        torque += np.cross(r, [0.0, 0.0, -f[i]])              # thrust along -z_B
-        torque[2] += (1 if i % 2 == 0 else -1) * CT * omega[i] ** 2
-    np.testing.assert_allclose(u, np.r_[f.sum(), torque], rtol=1e-12)
+        f = CF * omega[i] ** 2
+        s_i = spin_first * (-1) ** i
+        w_rotor = -s_i * omega[i] * e3
+        drag_on_rotor = -CT * omega[i] ** 2 * w_rotor / np.linalg.norm(w_rotor)
+        thrust += f
+        torque += np.cross(r, -f * e3) + drag_on_rotor
+    np.testing.assert_allclose(u, np.r_[thrust, torque], rtol=1e-12)
+    # spin_first = 1: the first rotor turns counter-clockwise seen from above, so its drag
+    # yaws the body clockwise seen from above, which is +z_B in NED
+    yaw_first = A[3, 0] * omega[0] ** 2
+    assert np.sign(yaw_first) == spin_first
 
 
 def test_allocation_round_trips_within_limits():

@@ -53,8 +53,17 @@ def test_observer_error_follows_matrix_exponential(c_o):
     for k in (5, 50, 300, 900):
         pred = expm(-np.diag(c) @ np.linalg.inv(B) * log.t[k]) @ e0
         np.testing.assert_allclose(e[k], pred, atol=1e-6 + 1e-4 * np.abs(e0).max())
-    rates = c / np.diag(B)
-    assert rates[5] / rates[2] > 10 if np.isscalar(c_o) else True   # rotation ~ m/J faster
+    # the decay rates measured from the log (f_z and tau_z are the excited channels) are
+    # c_i / B_ii; with one scalar gain the rotational channel is m / M_zz (54) times faster
+    dt = float(log.t[1] - log.t[0])
+    measured = {}
+    for i in (2, 5):
+        rate = c[i] / B[i, i]
+        k = max(1, round(1.0 / (rate * dt)))              # about one time constant
+        measured[i] = -np.log(e[k, i] / e0[i]) / log.t[k]
+        assert measured[i] == pytest.approx(rate, rel=2e-3)
+    if np.isscalar(c_o):
+        assert measured[5] / measured[2] == pytest.approx(B[2, 2] / B[5, 5], rel=3e-3)
 
 
 def test_momentum_observer_decays_at_its_gain():

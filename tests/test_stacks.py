@@ -4,6 +4,7 @@ options reach every entry point with clear errors."""
 
 import numpy as np
 import pytest
+import scipy.stats as st
 
 from aphi import load_config
 from aphi.config import with_stack
@@ -78,8 +79,20 @@ def test_mujoco_backend_runs_the_realistic_stack_through_the_shared_control_step
     err = np.linalg.norm(log["q_meas"][:, :3] - log["p"], axis=1)
     assert err[log.t > 0.5].max() < 2e-3
     assert np.isfinite(log["est_nees"]).all()
-    hover = 0.5 * (log["rotor_speed"].max() + log["rotor_speed"].min())
-    assert 400.0 < hover < 800.0                       # about the hover speed, 605 rad/s
+    # before the tool touches the ceiling the rotors alone carry and accelerate the vehicle:
+    # over that window m (v_z(t1) - v_z(t0)) = sum (m g - f b_z) dt (impulse balance, NED),
+    # with the thrust f = c_f sum Omega^2 of the logged rotor speeds
+    touch = int(np.nonzero(log["penetration"] > 0)[0][0])
+    w = slice(100, touch)
+    rot = c.vehicle.rotors
+    f = rot.c_f * (log["rotor_speed"][w] ** 2).sum(axis=1)
+    eta = log["eta"][w]
+    b_z = np.cos(eta[:, 0]) * np.cos(eta[:, 1])
+    dt = float(log.t[1] - log.t[0])
+    m, g = c.vehicle.m, c.vehicle.g
+    dv = log["v"][touch, 2] - log["v"][100, 2]
+    np.testing.assert_allclose(np.sum(m * g - f * b_z) * dt, m * dv, atol=2e-3 * m * g
+                               * (touch - 100) * dt)
     # the rotors produce what was commanded, within their lag
     np.testing.assert_allclose(log["u_actual"][-1000:, 0].mean(), log["u"][-1000:, 0].mean(),
                                rtol=0.01)
@@ -87,9 +100,9 @@ def test_mujoco_backend_runs_the_realistic_stack_through_the_shared_control_step
 
 def test_ceiling_contact_runs_on_the_realistic_stack():
     """The contact task on rotors + UKF: the estimate stays good in contact, and the filter
-    does not drift off (a single run's mean NEES within the spread that single runs of a
-    consistent filter show, 8-26 in the Monte Carlo test; consistency itself is checked
-    there)."""
+    stays consistent there: the NEES of each instant in contact (chi-square, 15 dof, for a
+    consistent filter) lies inside its two-sided 95 % band at nearly 95 % of the instants
+    (0.90 allows for their serial correlation)."""
     c = with_stack(ceiling_cases(load_config("paper"))["big"], "realistic")
     sc = ceiling_scenario(c)
     sc.duration_s = 12.0
@@ -98,4 +111,6 @@ def test_ceiling_contact_runs_on_the_realistic_stack():
     assert contact.mean() > 0.2
     err = np.linalg.norm(log["q_meas"][:, :3] - log["p"], axis=1)
     assert err[contact].max() < 2e-3
-    assert 8.0 < np.nanmean(log["est_nees"]) < 26.0
+    lo, hi = st.chi2.ppf([0.025, 0.975], 15)
+    nees = log["est_nees"][contact]
+    assert np.mean((nees > lo) & (nees < hi)) > 0.90, np.mean((nees > lo) & (nees < hi))

@@ -192,9 +192,15 @@ def test_ukf_is_consistent_over_monte_carlo_runs_of_hover_and_push():
     anees = nees.mean(axis=0)
     lo, hi = st.chi2.ppf([0.025, 0.975], 15 * M) / M
     inside = np.mean((anees > lo) & (anees < hi))
-    assert inside > 0.85, (inside, anees.min(), anees.max())
-    lo99, hi99 = st.chi2.ppf([0.005, 0.995], 15 * M) / M
-    assert lo99 < anees.mean() < hi99
+    # a consistent filter has its ANEES inside the 95 % band at 95 % of the instants (0.985
+    # measured); the instants are serially correlated, so the fraction scatters more than a
+    # binomial one would: 0.90 is the allowance for that, not for an inconsistency
+    assert inside > 0.90, (inside, anees.min(), anees.max())
+    # each run's time-averaged NEES is one independent sample per run: their mean lies
+    # within the 99 % t-interval of 15 (the band of a single instant would be far looser)
+    per_run = nees.mean(axis=1)
+    t_stat = (per_run.mean() - 15.0) / (per_run.std(ddof=1) / np.sqrt(M))
+    assert abs(t_stat) < st.t.ppf(0.995, M - 1), (per_run.mean(), t_stat)
     nis = np.concatenate([lg["est_nis"] for lg in logs])
     nis = nis[np.isfinite(nis)]
     assert len(nis) > 1000

@@ -181,7 +181,10 @@ class RotorConfig(StrictModel):
     omega_max_radps: PositiveFloat = 1000.0
     tau_motor_s: PositiveFloat = 0.03
     spin_first: Literal[1, -1] = 1
-    """Spin sign of the first rotor (front / front-right); the others alternate."""
+    """Spin of the first rotor (front for ``plus``, front-right for ``x``); the others
+    alternate. ``1``: it turns counter-clockwise seen from above (its rotation vector points
+    up, along ``-z_B``); the drag on it reacts on the body as a yaw torque
+    ``+c_t Omega^2`` about ``z_B`` (clockwise seen from above). ``-1``: the mirror image."""
 
     @model_validator(mode="after")
     def _range(self) -> RotorConfig:

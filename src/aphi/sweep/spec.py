@@ -101,8 +101,8 @@ class ParamSpec(BaseModel):
                     f"param {self.key!r}: values must be numbers, strings, booleans or lists "
                     f"of finite numbers (a vector or matrix entry), got {v!r}")
         if len(kinds) > 1:
-            raise ValueError(f"param {self.key!r}: values mix {' and '.join(sorted(kinds))}s "
-                             f"({vals!r}); give one kind")
+            mix = " and ".join(f"{k}s" for k in sorted(kinds))
+            raise ValueError(f"param {self.key!r}: values mix {mix} ({vals!r}); give one kind")
         if len(set(map(repr, vals))) != len(vals):
             raise ValueError(f"param {self.key!r}: values repeat ({vals!r}); use repeats for "
                              "more seeds per point")
