@@ -69,8 +69,11 @@ def _venv(path: Path) -> Path:
 
 
 def _peer(py: Path, code: str, *args: str) -> dict:
+    # run inside the peers' environment folder: crazyflow attaches its drone models with an
+    # empty MuJoCo prefix (``attach_body(body, "", ...)``), which makes MuJoCo warn into a
+    # MUJOCO_LOG.TXT in the working folder; that file belongs there, not in the repository
     r = subprocess.run([str(py), "-c", code, *args], capture_output=True, text=True,
-                       timeout=1800)
+                       timeout=1800, cwd=py.parent.parent)
     if r.returncode != 0:
         return {"error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
     return json.loads(r.stdout.strip().splitlines()[-1])

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,3 +55,17 @@ def paper() -> AphiConfig:
     from aphi import load_config
 
     return load_config("paper")
+
+
+@contextmanager
+def immutable_folder(path: Path) -> Iterator[Path]:
+    """A new folder made immutable (``chattr +i``: not even root may write or rename it);
+    skips the test where the file system or the user cannot do that."""
+    path.mkdir()
+    if shutil.which("chattr") is None or subprocess.run(
+            ["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here")
+    try:
+        yield path
+    finally:
+        subprocess.run(["chattr", "-i", str(path)], check=True)

@@ -9,8 +9,6 @@ the Python API (signals) and interrupted runs and resumes.
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +35,7 @@ from aphi.control.robustness import (
 )
 from aphi.sensing.imu_mocap import ImuModel, MocapModel
 from aphi.sim import Scenario, simulate
+from conftest import immutable_folder
 
 runner = CliRunner()
 
@@ -155,6 +154,9 @@ CLI_CASES: list[tuple[str, list[str], int, list[str]]] = [
     ("unknown experiment", [R, "fly", "--out", "{tmp}/x"], 2, ["unknown experiment 'fly'",
                                                                "hover-push"]),
     ("unknown stack", [*HP, "--stack", "fancy"], 2, ["--stack", "ideal, realistic"]),
+    ("stack against a setting", [*HP, "--stack", "realistic", "--set",
+                                 "sensing.state_source=true"], 2,
+     ["realistic stack sets sensing.state_source = 'estimated'", "you set it to 'true'"]),
     ("unknown preset", [*HP, "--config", "papr"], 2, ["unknown preset 'papr'"]),
     ("config file missing", [*HP, "--config", "{tmp}/none.toml"], 2, ["not found"]),
     ("config is a folder", [*HP, "--config", "{tmp}/adir"], 2, ["is a folder"]),
@@ -510,21 +512,14 @@ def test_sweep_over_strings_and_vectors_plots(tmp_path):
 
 
 def test_immutable_output_folder_is_refused_before_the_work(tmp_path):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    if shutil.which("chattr") is None or subprocess.run(
-            ["chattr", "+i", str(locked)], capture_output=True).returncode != 0:
-        pytest.skip("chattr +i is not available here")
-    try:
-        _sweep_specs(tmp_path)
+    _sweep_specs(tmp_path)
+    with immutable_folder(tmp_path / "locked") as locked:
         for argv in (["run", "hover-push", "--out", str(locked / "hp")],
                      ["reproduce", "--out", str(locked / "r")],
                      ["sweep", str(tmp_path / "sweep_ok.toml"), "--out", str(locked / "s")]):
             res = runner.invoke(app, argv)
             assert res.exit_code == 2, (argv, res.output)
             assert "cannot" in res.output
-    finally:
-        subprocess.run(["chattr", "-i", str(locked)], check=True)
 
 
 # ---------------------------------------------------------------------------------------

@@ -4,7 +4,6 @@ files are refused before any work, and the manifest proves what a folder holds."
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -15,6 +14,7 @@ import pytest
 from aphi import load_config
 from aphi.experiments.registry import prepare_experiment, run_experiment
 from aphi.report.outputs import MANIFEST, OutputError, OutputFolder, verify_manifest
+from conftest import immutable_folder
 
 SHORT = ["experiments.hover_push.duration_s=2.0", "experiments.hover_push.damping_scan=[1.0]"]
 
@@ -85,18 +85,11 @@ def test_other_runs_and_foreign_folders_are_refused_before_any_work(tmp_path):
 
 
 def test_an_immutable_folder_is_refused_before_any_work(tmp_path):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    if shutil.which("chattr") is None or subprocess.run(
-            ["chattr", "+i", str(locked)], capture_output=True).returncode != 0:
-        pytest.skip("chattr +i is not available here")
-    try:
+    with immutable_folder(tmp_path / "locked") as locked:
         with pytest.raises(OutputError, match="cannot"):
             prepare_experiment("hover-push", _cfg(), locked / "run")
         with pytest.raises(OutputError, match="cannot be replaced"):
             OutputFolder(locked, "run", "hover-push").check()
-    finally:
-        subprocess.run(["chattr", "-i", str(locked)], check=True)
 
 
 def test_a_killed_run_leaves_the_folder_as_it_was_and_says_incomplete(tmp_path):

@@ -136,3 +136,27 @@ def test_divergence_stops_cleanly_without_nan_inputs(paper):
     log = info.value.log
     assert log is not None and len(log) > 10
     assert np.all(np.isfinite(log["u"]))
+
+
+def test_wrench_at_an_explicit_body_point_is_r_cross_f():
+    """A force applied at a body point r (3 numbers, not a named point) acts on the CoM as
+    the force and the torque r x (R^T f) (rigid-body statics, with scipy's rotation): the
+    same override a user types on the command line."""
+    from conftest import rot
+
+    push = ("experiments.hover_push.push=[{profile='step', start_s=0.1, "
+            "force_world_N=[0.3, -0.2, 1.0], point=[0.1, -0.05, 0.02]}]")
+    cfg = load_config("paper", [push])
+    sc = Scenario.hover(cfg, 0.6, wrenches=cfg.experiments.hover_push.push)
+    log = simulate(cfg, sc)
+    on = log.t >= 0.1 - 1e-9
+    f = np.array([0.3, -0.2, 1.0])
+    r = np.array([0.1, -0.05, 0.02])
+    np.testing.assert_allclose(log["w_ext"][on, :3], np.tile(f, (on.sum(), 1)), atol=1e-15)
+    expected = np.array([np.cross(r, rot(eta).T @ f) for eta in log["eta"][on]])
+    np.testing.assert_allclose(log["w_ext"][on, 3:], expected, atol=1e-12)
+    assert np.abs(log["w_ext"][~on]).max() == 0.0
+    # the vehicle responds to it: the torque tilts it
+    assert np.abs(log["eta"][-1, :2]).max() > 1e-3
+    # a body point does not pass through the F/T sensor (only the tool tip does)
+    assert np.abs(log["w_tip"]).max() == 0.0

@@ -14,6 +14,7 @@ from typing import Literal
 
 from pydantic import ValidationError
 
+from aphi.config.explicit import get_path, is_explicit
 from aphi.config.models import AphiConfig
 
 __all__ = ["STACKS", "Stack", "with_stack"]
@@ -28,6 +29,11 @@ def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
         raise ValueError(f"stack must be one of {', '.join(STACKS)}, got {stack!r}")
     out = cfg.model_copy(deep=True)
     if stack == "realistic":
+        for path, value in (("vehicle.rotors.enabled", True),
+                            ("sensing.state_source", "estimated")):
+            if is_explicit(cfg, path) and get_path(cfg, path) != value:
+                raise ValueError(f"the realistic stack sets {path} = {value!r}, but you set it "
+                                 f"to {get_path(cfg, path)!r}; drop one of the two")
         out.vehicle.rotors.enabled = True
         try:
             out.sensing.state_source = "estimated"

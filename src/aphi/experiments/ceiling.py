@@ -132,9 +132,9 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     t = log.t
     contact = log["penetration"] > 0.0
     touched = np.nonzero(contact & (t <= ph["slide_end"]))[0]
-    tip_x = log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0]
+    tip_x = (log["p"][:, 0] + cfg.vehicle.tool.tip_body_m[0])[t >= ph["slide_start"]]
     out: dict[str, Any] = {
-        "slide_completed": bool(tip_x[t >= ph["slide_start"]].max() >= _features_end(cfg)),
+        "slide_completed": bool(tip_x.size and tip_x.max() >= _features_end(cfg)),
         "N": np.asarray(cfg.idapbc.N).tolist(),
         "first_touch_s": float(t[touched[0]]) if touched.size else None,
         **stack_metrics(cfg, log),

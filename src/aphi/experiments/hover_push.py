@@ -156,7 +156,8 @@ def _scan(cfg: AphiConfig, key: str, values: list[float],
     rows: dict[float, dict[str, Any]] = {}
     for (v, name), c, log in zip(names, cfgs, logs, strict=True):
         row = rows.setdefault(v, {key: v,
-                                  "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH])})
+                                  "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH]),
+                                  "k_d": float(c.idapbc.k_d)})
         th = log["eta"][:, PITCH]
         ok = log.status == "ok"
         n = float(c.idapbc.N[PITCH, PITCH])

@@ -273,17 +273,18 @@ def _claims_d(rows: list[dict[str, Any]], cfg: AphiConfig, metrics: dict[str, An
     sim = np.array([v["rms_torque_residual_Nm"] for v in d.values()])
     printed = np.array([v["rms_torque_noise_printed_Nm"] for v in d.values()])
     closed = np.array([v["rms_torque_noise_closed_loop_Nm"] for v in d.values()])
-    err_p = float(np.max(np.abs(printed - sim) / np.maximum(sim, 1e-12)))
     scale = float(np.max(sim))
+    err_p = float(np.max(np.abs(printed - sim))) / scale
     err_c = float(np.max(np.abs(closed - sim))) / scale
-    j = int(np.argmin(np.abs(n - 0.008))) if np.any(np.isclose(n, 0.008)) else 0
     txt = (f"simulated rms {', '.join(f'{v:.4f}' for v in sim)} N m at N_yy = "
            f"{', '.join(f'{x:g}' for x in n)}; printed prediction "
            f"{', '.join(f'{v:.4f}' for v in printed)}; closed loop "
            f"{', '.join(f'{v:.4f}' for v in closed)}")
+    ratio = ", ".join(f"{p / s:.2f}" if s > 1e-2 * scale else f"{p:.4f} N m vs ~0"
+                      for p, s in zip(printed, sim, strict=True))
     return [
-        Claim(st1, paper, f"{txt}; the printed value is off by up to {100 * err_p:.0f} % "
-              f"(at N_yy = {n[j]:g}: {printed[j]:.4f} vs {sim[j]:.4f} N m)", bool(err_p < 0.05)),
+        Claim(st1, paper, f"{txt}; printed / simulated: {ratio}; largest difference "
+              f"{100 * err_p:.0f} % of the largest value", bool(err_p < 0.05)),
         Claim(st2, paper, f"{txt}; largest difference {100 * err_c:.1e} % of the largest "
               "value", bool(err_c < 1e-6)),
     ]

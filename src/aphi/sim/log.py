@@ -59,10 +59,16 @@ class SimLog:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        import io
+
+        from aphi.report.outputs import atomic_write_bytes
+
         table = pa.table(self.columns())
         table = table.replace_schema_metadata({"status": self.status})
         path = Path(path)
-        pq.write_table(table, path)
+        buf = io.BytesIO()
+        pq.write_table(table, buf)
+        atomic_write_bytes(path, buf.getvalue())      # complete or absent, never half
         return path
 
     @classmethod
