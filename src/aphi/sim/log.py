@@ -56,10 +56,10 @@ class SimLog:
         return cols
 
     def to_parquet(self, path: str | Path) -> Path:
+        import io
+
         import pyarrow as pa
         import pyarrow.parquet as pq
-
-        import io
 
         from aphi.report.outputs import atomic_write_bytes
 
