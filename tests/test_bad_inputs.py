@@ -422,17 +422,22 @@ def test_interrupted_run_says_so_and_keeps_the_folder(tmp_path, monkeypatch):
         (out_dir / "log_small.parquet").write_bytes(b"half")
         raise KeyboardInterrupt
 
-    monkeypatch.setitem(REGISTRY, "hover-push", exp.__class__(
-        exp.name, exp.title, exp.paper_section, interrupted, exp.key_metrics, exp.settings,
-        exp.preflight))
+    def patched(e):
+        return e.__class__(e.name, e.title, e.paper_section, interrupted, e.key_metrics,
+                           e.settings, e.preflight)
+
+    monkeypatch.setitem(REGISTRY, "hover-push", patched(exp))
     res = runner.invoke(app, ["run", "hover-push", "--out", str(out), *short])
     assert res.exit_code == 130
     assert "interrupted" in res.output and "as it was" in res.output
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert not list(tmp_path.glob(".hp.*"))
     # the same for the report of reproduce: nothing of a half-done report appears
+    for name, e in list(REGISTRY.items()):
+        monkeypatch.setitem(REGISTRY, name, patched(e))
     res = runner.invoke(app, ["reproduce", "--out", str(tmp_path / "report"), *short])
     assert res.exit_code == 130 and not (tmp_path / "report").exists()
+    assert not list(tmp_path.glob(".report.*"))
 
 
 def test_interrupted_sweep_keeps_its_chunks_and_resumes(tmp_path, monkeypatch):

@@ -93,6 +93,15 @@ Vector3 = Annotated[
     BeforeValidator(lambda v: _as_vector(v, 3)),
     PlainSerializer(_to_list, return_type=list),
 ]
+def _true_name(v: object) -> object:
+    """The option named ``"true"`` (the true wrench or state) also from a TOML boolean:
+    ``--set sensing.state_source=true`` reads ``true`` as a boolean."""
+    return "true" if v is True else v
+
+
+WrenchSource = Annotated[Literal["true", "ft_sensor", "observer", "momentum_observer"],
+                         BeforeValidator(_true_name)]
+StateSource = Annotated[Literal["true", "estimated"], BeforeValidator(_true_name)]
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -512,8 +521,8 @@ class SensingConfig(StrictModel):
     plus the noise (34) of ``noise``; ``"estimated"`` gives them the UKF's estimate from the
     IMU and motion capture (``noise`` is then not applied to the state)."""
 
-    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "true"
-    state_source: Literal["true", "estimated"] = "true"
+    wrench_source: WrenchSource = "true"
+    state_source: StateSource = "true"
     imu: ImuConfig = Field(default_factory=ImuConfig)
     mocap: MocapConfig = Field(default_factory=MocapConfig)
     ukf: UkfConfig = Field(default_factory=UkfConfig)
@@ -624,7 +633,7 @@ class EstimationConfig(StrictModel):
     attitude_bias_rad: Vector3 = Field(default_factory=lambda: np.array([0.005, -0.005, 0.0]))
     """Constant attitude-estimate error of the ``biased`` variant (the ``white`` variant has
     none): about 0.3 deg, the order of a motion-capture marker/IMU misalignment."""
-    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
+    wrench_source: WrenchSource = "ft_sensor"
     """What feeds the controller during the experiment (the paper flew on the sensor); as
     ``sensing.wrench_source``."""
 
@@ -741,7 +750,7 @@ class CeilingConfig(StrictModel):
     """Sliding stops this far (tool tip) from each end of the ceiling."""
     physics_hz: PositiveFloat = 4000.0
     """Physics rate of this experiment (the contact needs a finer step than free flight)."""
-    wrench_source: Literal["true", "ft_sensor", "observer", "momentum_observer"] = "ft_sensor"
+    wrench_source: WrenchSource = "ft_sensor"
     cross_check: bool = True
     """With the built-in physics, also run both cases in MuJoCo (when it is installed) and
     report the two backends side by side."""
