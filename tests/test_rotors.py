@@ -87,8 +87,11 @@ def test_saturation_keeps_thrust_then_roll_pitch_before_yaw():
     assert allocate(Ai, np.array([100.0, 0, 0, 0]), lo, hi, cmd, np.empty((3, 4))) & SAT_THRUST
 
 
-def test_motor_lag_matches_first_order_step_response():
-    tau, h = 0.03, 1e-4
+@pytest.mark.parametrize("tau_up,tau_down", [(0.03, 0.03), (0.0125, 0.025)])
+def test_motor_lag_matches_first_order_step_response(tau_up, tau_down):
+    """Each rotor follows exp(-t / tau) towards its command, with the spin-up constant when
+    it speeds up and the spin-down one when it slows down (RotorS-like 12.5 / 25 ms)."""
+    h = 1e-4
     w = np.full(4, 600.0)
     cmd = np.array([700.0, 500.0, 650.0, 600.0])
     d = np.empty(4)
@@ -96,10 +99,11 @@ def test_motor_lag_matches_first_order_step_response():
         k = []
         for c in (0.0, 0.5, 0.5, 1.0):
             y = w + c * h * (k[-1] if k else 0.0)
-            motor_derivative(y, cmd, tau, d)
+            motor_derivative(y, cmd, tau_up, tau_down, d)
             k.append(d.copy())
         w = w + h / 6 * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
-    np.testing.assert_allclose(w, cmd + (600.0 - cmd) * math.exp(-0.05 / tau), rtol=1e-10)
+    tau = np.where(cmd >= 600.0, tau_up, tau_down)
+    np.testing.assert_allclose(w, cmd + (600.0 - cmd) * np.exp(-0.05 / tau), rtol=1e-10)
 
 
 def test_hover_with_actuators_is_an_equilibrium():

@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 __all__ = [
+    "ActuatorCompensationConfig",
     "AphiConfig",
     "FtPipelineConfig",
     "FtSensorConfig",
@@ -35,6 +36,8 @@ __all__ = [
     "IdaPbcConfig",
     "RatesConfig",
     "Remark1Warning",
+    "RotorConfig",
+    "RotorTelemetryConfig",
     "ToolConfig",
     "TrackerConfig",
     "VehicleConfig",
@@ -170,13 +173,32 @@ class ToolConfig(StrictModel):
         return np.asarray(self.d_s_body_m + self.d_l_body_m, dtype=float)
 
 
+class RotorTelemetryConfig(StrictModel):
+    """Rotor-speed measurement of the ESCs (telemetry): each rotor's speed sampled at
+    ``rate_hz`` (a divisor of the control rate), with white noise and a delay (rounded to
+    whole control periods). Off by default. The defaults are estimates for ESC telemetry of a
+    closed-loop speed controller (the paper gives none)."""
+
+    enabled: bool = False
+    rate_hz: PositiveFloat = 500.0
+    noise_std_radps: NonNegFloat = 5.0
+    """White noise per sample (rad/s); 5 rad/s is about 1 % of the hover speed."""
+    delay_s: NonNegFloat = 0.002
+
+
 class RotorConfig(StrictModel):
     """Rotors and motors (paper Fig. 1, Sec. 4.1). Off by default: the plant then receives
     ``[u_t, u_r]`` exactly. The values are estimates for the paper's MikroKopter quadrotor
     (1.49 kg, 10-inch propellers, BL-Ctrl 2.0 with the LAAS speed controller): hover at
     ``Omega = sqrt(m g / (4 c_f))`` = 605 rad/s (5 800 rpm), thrust-to-weight 2.7 at
-    ``omega_max``, drag/thrust ratio ``c_t / c_f`` = 16 mm, motor time constant 30 ms
-    (closed-loop speed control, Franchi and Mallet 2017)."""
+    ``omega_max``, drag/thrust ratio ``c_t / c_f`` = 16 mm.
+
+    The motor is first order, ``Omega_dot = (Omega_cmd - Omega) / tau`` with ``tau`` =
+    ``tau_motor_s`` while the rotor speeds up and ``tau_motor_down_s`` while it slows down.
+    **Both are estimates**: no public source gives the time constant of the paper's closed-loop
+    speed-controlled ESCs; 30 ms (an open-loop ESC with 10-inch propellers, as on x500-class
+    vehicles) is kept as the stress case; simulators use 12.5 ms up / 25 ms down (RotorS,
+    PX4 Gazebo) to 50 ms (PX4 SIH, Flightmare)."""
 
     enabled: bool = False
     layout: Literal["plus", "x"] = "plus"
@@ -189,6 +211,11 @@ class RotorConfig(StrictModel):
     omega_min_radps: NonNegFloat = 100.0
     omega_max_radps: PositiveFloat = 1000.0
     tau_motor_s: PositiveFloat = 0.03
+    """Motor time constant while spinning up (and down, unless ``tau_motor_down_s``), s."""
+    tau_motor_down_s: PositiveFloat | None = None
+    """Time constant while spinning down (s); None: ``tau_motor_s``. Real ESCs brake slower
+    than they accelerate (e.g. 25 ms against 12.5 ms)."""
+    telemetry: RotorTelemetryConfig = Field(default_factory=RotorTelemetryConfig)
     spin_first: Literal[1, -1] = 1
     """Spin of the first rotor (front for ``plus``, front-right for ``x``); the others
     alternate. ``1``: it turns counter-clockwise seen from above (its rotation vector points
@@ -200,6 +227,12 @@ class RotorConfig(StrictModel):
         if self.omega_min_radps >= self.omega_max_radps:
             raise ValueError("omega_min_radps must be below omega_max_radps")
         return self
+
+    @property
+    def tau_down_s(self) -> float:
+        """The spin-down time constant (s)."""
+        return float(self.tau_motor_down_s if self.tau_motor_down_s is not None
+                     else self.tau_motor_s)
 
 
 class VehicleConfig(StrictModel):
@@ -302,6 +335,43 @@ class TrackerConfig(StrictModel):
     @classmethod
     def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
         return _nonneg_vec(getattr(info, "field_name", "gain"), v)
+
+
+CompensationMethod = Literal["none", "inverse_model", "rotor_speed_feedback"]
+COMPENSATION_METHODS: tuple[CompensationMethod, ...] = ("none", "inverse_model",
+                                                        "rotor_speed_feedback")
+
+
+class ActuatorCompensationConfig(StrictModel):
+    """Compensation of the motor lag in the control step
+    (:mod:`aphi.control.actuator_compensation`), with the controller's own model of the
+    actuators (``None``: the plant's value, so plant and controller differ only where set
+    here).
+
+    ``method``: ``none`` (the IDA-PBC input is allocated and commanded as is); ``inverse_model``
+    (``Omega_cmd = Omega_des + tau_hat dOmega_des/dt``, the derivative of the IDA-PBC and
+    pre-compensation input along the target dynamics); ``rotor_speed_feedback``
+    (``Omega_cmd = Omega_hat + tau_hat (dOmega_des/dt - k (Omega_hat - Omega_des))`` on the
+    rotor speeds ``Omega_hat`` of ``rotor_speed_source``: the controller's internal motor model
+    or the ESC telemetry). Needs ``vehicle.rotors.enabled``."""
+
+    method: CompensationMethod = "none"
+    tau_up_s: PositiveFloat | None = None
+    """The controller's spin-up time constant (s); None: ``vehicle.rotors.tau_motor_s``."""
+    tau_down_s: PositiveFloat | None = None
+    """The controller's spin-down time constant (s); None: the plant's spin-down one."""
+    c_f: PositiveFloat | None = None
+    """The controller's thrust coefficient (N s^2); None: ``vehicle.rotors.c_f``."""
+    c_t: PositiveFloat | None = None
+    """The controller's drag-torque coefficient (N m s^2); None: ``vehicle.rotors.c_t``."""
+    rotor_speed_source: Literal["model", "telemetry"] = "model"
+    """What ``rotor_speed_feedback`` feeds back: the controller's own first-order motor model
+    driven by its commands, or ``vehicle.rotors.telemetry`` (must be enabled)."""
+    feedback_gain_per_s: PositiveFloat = 100.0
+    """``k`` of ``rotor_speed_feedback`` (1/s): the rotor-speed error decays as ``exp(-k t)``."""
+    wrench_derivative_time_constant_s: NonNegFloat = 0.0
+    """Low-pass (s) on the slope of the controller's wrench (0: the slope of the source's own
+    output over one control period; the F/T pipeline's is already low-passed)."""
 
 
 class RatesConfig(StrictModel):
@@ -601,8 +671,19 @@ class HoverPushConfig(StrictModel):
     )
     """Factors on ``K_bar_R`` (roll, pitch) for the scan of where the settling claim holds."""
     motor_lag_scan_s: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.005, 0.01, 0.02, 0.03, 0.05])
-    """Motor time constants scanned when the rotor model is on (the realistic stack)."""
+        default_factory=lambda: [0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06])
+    """Motor time constants scanned when the rotor model is on (the realistic stack), for
+    each method of ``compensation_scan``."""
+    compensation_scan: list[CompensationMethod] = Field(
+        default_factory=lambda: list(COMPENSATION_METHODS), min_length=1)
+    """Actuator compensations compared when the rotor model is on."""
+    tau_mismatch_scan: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.5, 0.75, 1.0, 1.25, 1.5])
+    """Ratios ``tau_hat / tau`` of the controller's motor model to the plant's scanned when
+    the rotor model is on."""
+    asymmetric_down_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 2.0
+    """The model-mismatch scan also flies a plant that spins down this many times slower
+    than up, under a controller with a symmetric model (the spin-up constant)."""
 
 
 
@@ -778,6 +859,8 @@ class AphiConfig(StrictModel):
     rates: RatesConfig = Field(default_factory=RatesConfig)
     sensing: SensingConfig = Field(default_factory=SensingConfig)
     contact: ContactConfig = Field(default_factory=ContactConfig)
+    actuator_compensation: ActuatorCompensationConfig = Field(
+        default_factory=ActuatorCompensationConfig)
     physics: Literal["builtin", "mujoco"] = "builtin"
     """Physics engine of the contact experiments: the built-in RK4 model or MuJoCo."""
     experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
@@ -789,6 +872,25 @@ class AphiConfig(StrictModel):
         if self.sensing.wrench_source == "ft_sensor":
             self.check_ft_rates()
         return self
+
+    def check_actuators(self) -> None:
+        """Raise ValueError unless the actuator compensation and the rotor telemetry can run
+        on this configuration (checked before a run: the flight stack may switch the rotor
+        model on after loading)."""
+        rot, comp = self.vehicle.rotors, self.actuator_compensation
+        if comp.method != "none" and not rot.enabled:
+            raise ValueError(f"actuator_compensation.method = {comp.method!r} needs the rotor "
+                             "model: set vehicle.rotors.enabled = true (or --stack realistic)")
+        if (comp.method == "rotor_speed_feedback" and comp.rotor_speed_source == "telemetry"
+                and not rot.telemetry.enabled):
+            raise ValueError("actuator_compensation.rotor_speed_source = 'telemetry' needs "
+                             "vehicle.rotors.telemetry.enabled = true")
+        if rot.telemetry.enabled:
+            ratio = self.rates.control_hz / rot.telemetry.rate_hz
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+                raise ValueError(f"vehicle.rotors.telemetry.rate_hz ({rot.telemetry.rate_hz:g}) "
+                                 f"must divide rates.control_hz ({self.rates.control_hz:g}) by "
+                                 "an integer")
 
     def check_ft_rates(self) -> None:
         """Raise ValueError unless the F/T sensor rate fits the physics rate (and Nyquist)."""

@@ -38,8 +38,8 @@ from aphi.experiments.settings import ExperimentSettings, ModelSetting
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate_batch
 
-__all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario", "phases",
-           "preflight", "run_ceiling"]
+__all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario",
+           "compensation_comparison", "phases", "preflight", "run_ceiling"]
 
 SETTINGS = ExperimentSettings(
     "ceiling", "ceiling",
@@ -346,6 +346,31 @@ def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:
     return dict(zip(cases, logs, strict=True))
 
 
+def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
+    """With the rotor model on: both cases with each actuator compensation of
+    ``experiments.hover_push.compensation_scan`` (built-in physics)."""
+    cfgs, keys = [], []
+    for m in cfg.experiments.hover_push.compensation_scan:
+        v = cfg.model_copy(deep=True)
+        set_path(v, "actuator_compensation.method", m)
+        for name, c in case_configs(v).items():
+            cfgs.append(c)
+            keys.append((m, name))
+    logs = simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs], raise_on_failure=False)
+    out: dict[str, dict[str, Any]] = {}
+    for (m, name), c, log in zip(keys, cfgs, logs, strict=True):
+        out.setdefault(m, {})[name] = (
+            ceiling_metrics(c, log) | {"status": "ok"} if log.status == "ok" else
+            {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
+             "first_touch_s": _first_touch(c, log)})
+    return out
+
+
+def _first_touch(cfg: AphiConfig, log: SimLog) -> float | None:
+    touched = np.nonzero(log["penetration"] > 0.0)[0]
+    return float(log.t[touched[0]]) if touched.size else None
+
+
 def _mujoco_installed() -> bool:
     try:
         import mujoco  # noqa: F401
@@ -407,6 +432,26 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
     return Claim(statement, paper, measured, holds)
 
 
+def _compensation_claim(method: str, cases: dict[str, Any]) -> Claim:
+    """The contact claim on the motors with one compensation. A small-N case that diverges
+    while the big-N one keeps contact is the finding in its strongest form (it lost the
+    contact, and the vehicle); a big-N case that diverges is not."""
+    st = (f"[rotors, compensation {method}] A bigger N keeps contact better and the force "
+          "steadier")
+    paper = "Sec. 4.5, Fig. 8 (on the motors, with this compensation)"
+    s, b = cases["small"], cases["big"]
+    if b.get("status") != "ok":
+        return Claim(st, paper, f"the big-N case diverged at {b['stopped_at_s']:.2f} s: "
+                     f"{b['status']}", False)
+    if s.get("status") != "ok":
+        kept = b["contact_loss_fraction"]
+        return Claim(st, paper, f"the small-N case diverged at {s['stopped_at_s']:.2f} s "
+                     f"(first touch {s['first_touch_s']} s): {s['status']}; big N lost "
+                     f"contact {_pct(kept)} of the slide", bool(
+                         kept is not None and b["slide_completed"]))
+    return _contact_claim(st, paper, s, b, f"built-in physics, {method}")
+
+
 @register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8", KEY_METRICS,
           SETTINGS, preflight)
 def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
@@ -420,6 +465,9 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     metrics["physics"] = cfg.physics
     figures = _figures(cfg, logs, out_dir)
     notes: list[str] = []
+    if cfg.physics == "builtin" and cfg.vehicle.rotors.enabled:
+        progress("actuator compensation", 0.2)
+        metrics["compensation"] = compensation_comparison(cfg)
     if cfg.physics == "builtin":
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
@@ -468,6 +516,8 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         n_hold = sum(r["big_keeps_contact_better"] is True for r in scan)
         n_tested = sum(r["big_keeps_contact_better"] is not None for r in scan)
         claims[0].measured += f"; holds in {n_hold}/{n_tested} tested conditions of the scan"
+    for m, cases in (metrics.get("compensation") or {}).items():
+        claims.append(_compensation_claim(m, cases))
     mj = metrics.get("mujoco")
     if mj:
         claims.append(_contact_claim(

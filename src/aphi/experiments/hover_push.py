@@ -25,6 +25,7 @@ import numpy as np
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
+from aphi.control.actuator_compensation import SAT_COMP
 from aphi.experiments.metrics import (
     energy_balance,
     energy_residual,
@@ -37,8 +38,9 @@ from aphi.experiments.settings import ExperimentSettings, Requirement
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate, simulate_batch
 
-__all__ = ["SETTINGS", "case_configs", "case_metrics", "damping_scan", "motor_lag_scan",
-           "preflight", "run_hover_push"]
+__all__ = ["SETTINGS", "case_configs", "case_metrics", "compensation_comparison",
+           "damping_scan", "mismatch_scan", "motor_lag_scan", "preflight", "run_hover_push",
+           "where_methods_hold"]
 
 PITCH, ROLL = 1, 0
 
@@ -85,8 +87,12 @@ def preflight(cfg: AphiConfig) -> None:
     """Build both cases and their scenarios (and the scans') and check the log sizes."""
     cases = list(case_configs(cfg).values())
     check_run_size(cases, [scenario(c) for c in cases])
-    n_scan = len(cfg.experiments.hover_push.damping_scan) + (
-        len(cfg.experiments.hover_push.motor_lag_scan_s) if cfg.vehicle.rotors.enabled else 0)
+    hp = cfg.experiments.hover_push
+    n_scan = len(hp.damping_scan)
+    if cfg.vehicle.rotors.enabled:
+        n = len(hp.compensation_scan)
+        n_scan = max(n_scan, n * len(hp.motor_lag_scan_s), n * len(hp.tau_mismatch_scan) + n,
+                     n + 1)
     check_run_size(cases * max(1, n_scan), [scenario(c) for c in cases] * max(1, n_scan))
 
 
@@ -135,27 +141,27 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     return out
 
 
-def _scan(cfg: AphiConfig, key: str, values: list[float],
-          modify: Callable[[AphiConfig, float], None]) -> list[dict[str, Any]]:
-    """Both cases for each value of a parameter (set by ``modify``): settling times, damping
-    ratio, identified N and whether the settling claim holds. A variant that diverges is
-    recorded with its status, not fatal."""
+def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
+          modify: Callable[[AphiConfig, dict[str, Any]], None]) -> list[dict[str, Any]]:
+    """Both cases at each point of a scan (a dict of what is varied, applied by ``modify``):
+    settling times, damping ratio, identified N, the energy residual, and whether the
+    settling claim holds. A variant that diverges is recorded with its status, not fatal."""
     cases = case_configs(cfg)
     cfgs, names = [], []
-    for v in values:
+    for j, point in enumerate(points):
         for name, c in cases.items():
             cc = c.model_copy(deep=True)
-            modify(cc, v)
+            modify(cc, point)
             cfgs.append(cc)
-            names.append((v, name))
+            names.append((j, name))
     logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
     window = push_window(cfg)
     assert window is not None, "scans need a push inside the run"
     t0 = window[0]
     band = cfg.experiments.hover_push.settle_band
-    rows: dict[float, dict[str, Any]] = {}
-    for (v, name), c, log in zip(names, cfgs, logs, strict=True):
-        row = rows.setdefault(v, {key: v,
+    rows: dict[int, dict[str, Any]] = {}
+    for (j, name), c, log in zip(names, cfgs, logs, strict=True):
+        row = rows.setdefault(j, {**points[j],
                                   "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH]),
                                   "k_d": float(c.idapbc.k_d)})
         th = log["eta"][:, PITCH]
@@ -170,6 +176,11 @@ def _scan(cfg: AphiConfig, key: str, values: list[float],
         row[f"{name}_identified_N_relative_error"] = abs(
             identify_axis(log, PITCH, max(0.0, t0 - 0.2), float(log.t[-1])).N - n) / n \
             if ok else None
+        row[f"{name}_energy_balance_residual"] = (
+            energy_balance(log)["residual_relative"] if ok else None)
+        if c.vehicle.rotors.enabled:
+            row[f"{name}_compensation_cut_fraction"] = (
+                float(np.mean((log["saturation"].astype(int) & SAT_COMP) > 0)) if ok else None)
     out = []
     for row in rows.values():
         s, b = row["small_settling_time_s"], row["big_settling_time_s"]
@@ -184,25 +195,124 @@ def _scan(cfg: AphiConfig, key: str, values: list[float],
 def damping_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     """Both cases with ``K_bar_R`` (roll, pitch) scaled by each factor of the scan."""
 
-    def scale(c: AphiConfig, f: float) -> None:
+    def scale(c: AphiConfig, point: dict[str, Any]) -> None:
         kb = np.array(c.idapbc.K_bar_R, dtype=float)
-        kb[:2, :2] *= f
+        kb[:2, :2] *= point["K_bar_R_factor"]
         # keep Remark 1 (K_bar_R - k_d N > 0) at the lowest damping; k_d does not enter
         # the closed loop (28), so the scan still varies K_bar_R alone
         c.idapbc.k_d = min(c.idapbc.k_d, 0.5 * float(np.min(np.diag(kb)[:2]
                                                             / np.diag(c.idapbc.N)[:2])))
         c.idapbc.K_bar_R = kb
 
-    return _scan(cfg, "K_bar_R_factor", list(cfg.experiments.hover_push.damping_scan), scale)
+    return _scan(cfg, [{"K_bar_R_factor": f} for f in cfg.experiments.hover_push.damping_scan],
+                 scale)
+
+
+def _compensations(cfg: AphiConfig) -> list[str]:
+    return list(cfg.experiments.hover_push.compensation_scan)
 
 
 def motor_lag_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
-    """With the rotor model on: both cases for each motor time constant of the scan."""
+    """With the rotor model on: both cases for each motor time constant of the scan and each
+    actuator compensation (the controller's model follows the plant's lag)."""
 
-    def lag(c: AphiConfig, tau: float) -> None:
-        c.vehicle.rotors.tau_motor_s = tau
+    def lag(c: AphiConfig, point: dict[str, Any]) -> None:
+        set_path(c, "vehicle.rotors.tau_motor_s", point["tau_motor_s"])
+        set_path(c, "vehicle.rotors.tau_motor_down_s", None)
+        set_path(c, "actuator_compensation.method", point["method"])
 
-    return _scan(cfg, "tau_motor_s", list(cfg.experiments.hover_push.motor_lag_scan_s), lag)
+    return _scan(cfg, [{"tau_motor_s": tau, "method": m}
+                       for m in _compensations(cfg)
+                       for tau in cfg.experiments.hover_push.motor_lag_scan_s], lag)
+
+
+def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """With the rotor model on: the controller's motor model wrong by a factor
+    (``tau_hat / tau``, both directions), and a plant that spins down
+    ``asymmetric_down_factor`` times slower than up under a controller with a symmetric
+    model (``tau_hat = tau``), for each compensation and for rotor-speed feedback on measured
+    speeds (the ESC telemetry)."""
+    hp = cfg.experiments.hover_push
+    tau = cfg.vehicle.rotors.tau_motor_s
+
+    def mismatch(c: AphiConfig, point: dict[str, Any]) -> None:
+        set_path(c, "actuator_compensation.method", point["method"])
+        if point["rotor_speed_source"] == "telemetry":
+            set_path(c, "vehicle.rotors.telemetry.enabled", True)
+            set_path(c, "actuator_compensation.rotor_speed_source", "telemetry")
+        down = point["plant_tau_down_s"]
+        set_path(c, "vehicle.rotors.tau_motor_down_s", None if down == tau else down)
+        set_path(c, "actuator_compensation.tau_up_s", point["tau_hat_ratio"] * tau)
+        set_path(c, "actuator_compensation.tau_down_s", point["tau_hat_ratio"] * tau)
+
+    variants = [(m, "model") for m in _compensations(cfg) if m != "none"]
+    if "rotor_speed_feedback" in _compensations(cfg):
+        # the same feedback on measured rotor speeds (ESC telemetry) absorbs the model error
+        variants.append(("rotor_speed_feedback", "telemetry"))
+    points: list[dict[str, Any]] = [
+        {"method": m, "rotor_speed_source": src, "tau_hat_ratio": r, "plant_tau_down_s": tau}
+        for m, src in variants for r in hp.tau_mismatch_scan]
+    points += [{"method": m, "rotor_speed_source": src, "tau_hat_ratio": 1.0,
+                "plant_tau_down_s": hp.asymmetric_down_factor * tau}
+               for m, src in [("none", "model"), *variants]]
+    return _scan(cfg, points, mismatch)
+
+
+def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
+    """With the rotor model on: both cases with each compensation, and the ideal stack (no
+    rotor model, the true state) as the reference, with their full case metrics."""
+    out: dict[str, dict[str, Any]] = {}
+    cfgs, keys = [], []
+    variants: list[tuple[str, AphiConfig]] = []
+    for m in _compensations(cfg):
+        c = cfg.model_copy(deep=True)
+        set_path(c, "actuator_compensation.method", m)
+        variants.append((m, c))
+    ideal = cfg.model_copy(deep=True)
+    set_path(ideal, "actuator_compensation.method", "none")
+    set_path(ideal, "vehicle.rotors.enabled", False)
+    set_path(ideal, "sensing.state_source", "true")
+    variants.append(("ideal stack", ideal))
+    for label, v in variants:
+        for name, c in case_configs(v).items():
+            cfgs.append(c)
+            keys.append((label, name))
+    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
+    for (label, name), c, log in zip(keys, cfgs, logs, strict=True):
+        entry = out.setdefault(label, {})
+        if log.status != "ok":
+            entry[name] = {"status": log.status}
+            continue
+        cm = case_metrics(c, log)
+        cm["status"] = "ok"
+        if c.vehicle.rotors.enabled:
+            cm["compensation_cut_fraction"] = float(
+                np.mean((log["saturation"].astype(int) & SAT_COMP) > 0))
+        entry[name] = cm
+    return out
+
+
+def where_methods_hold(lag_scan: list[dict[str, Any]], ideal_big_settle: float | None,
+                       n_tolerance: float = 0.05, settle_tolerance: float = 0.15
+                       ) -> dict[str, Any]:
+    """Per compensation: the largest motor time constant of the scan up to which, at every
+    scanned value, both identified N are within ``n_tolerance`` and the big case settles
+    within ``settle_tolerance`` of the ideal stack (None: not even the smallest)."""
+    out: dict[str, Any] = {}
+    for m in dict.fromkeys(r["method"] for r in lag_scan):
+        rows = sorted((r for r in lag_scan if r["method"] == m), key=lambda r: r["tau_motor_s"])
+        best = None
+        for r in rows:
+            errs = [r[f"{c}_identified_N_relative_error"] for c in ("small", "big")]
+            b = r["big_settling_time_s"]
+            ok = (None not in errs and max(errs) < n_tolerance and b is not None
+                  and ideal_big_settle is not None
+                  and abs(b - ideal_big_settle) <= settle_tolerance * ideal_big_settle)
+            if not ok:
+                break
+            best = r["tau_motor_s"]
+        out[m] = best
+    return out
 
 
 def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> list[str]:
@@ -294,15 +404,28 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
         scan = damping_scan(cfg)
         metrics["damping_scan"] = scan
         if cfg.vehicle.rotors.enabled:
+            progress("actuator compensation", 0.72)
+            comparison = compensation_comparison(cfg)
+            metrics["compensation"] = comparison
             progress("motor lag scan", 0.8)
             lag_scan = motor_lag_scan(cfg)
             metrics["motor_lag_scan"] = lag_scan
-            notes.append("motor time constant (s) -> big-N pitch settling (s) / N error: "
-                         + ", ".join(_lag_row(r) for r in lag_scan))
+            progress("model mismatch scan", 0.88)
+            metrics["mismatch_scan"] = mismatch_scan(cfg)
+            ideal_big = comparison["ideal stack"]["big"].get("settling_time_s")
+            metrics["holds_up_to_tau_s"] = where_methods_hold(lag_scan, ideal_big)
+            for m in dict.fromkeys(r["method"] for r in lag_scan):
+                notes.append(f"{m}: motor time constant (s) -> big-N pitch settling (s) / N "
+                             "error: " + ", ".join(_lag_row(r) for r in lag_scan
+                                                   if r["method"] == m))
     progress("figures", 0.95)
     figures = _figures(cfg, logs, out_dir)
+    if "motor_lag_scan" in metrics:
+        figures.append(_lag_figure(cfg, metrics, out_dir))
     progress("done", 1.0)
     claims = _claims(cfg, metrics)
+    if "compensation" in metrics:
+        claims += _compensation_claims(cfg, metrics)
     s, b = metrics["small"], metrics["big"]
     if window is None:
         summary = "nothing measured: " + NO_PUSH
@@ -381,3 +504,87 @@ def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
                  f"; not measured: {s.get('not_measured', {}).get('energy_balance_residual')}"),
               energy),
     ]
+
+
+def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
+    """With the rotor model: per compensation, whether the commanded inertia, the settling and
+    the energy balance of the ideal stack are recovered on the motors (the issue's targets:
+    N within 5 %, big-N settling within 15 % of the ideal stack, residual <= 2 %)."""
+    comp = metrics["compensation"]
+    ideal = comp["ideal stack"]
+    tau = cfg.vehicle.rotors.tau_motor_s
+    out = []
+    for m, cases in comp.items():
+        if m == "ideal stack":
+            continue
+        st = (f"[rotors, {tau * 1e3:g} ms motors, compensation {m}] the commanded N, the "
+              "settling and the energy balance of the ideal stack are recovered")
+        paper = "Sec. 2.3 / 4.4 (the paper's robot showed them in flight)"
+        if any(c.get("status") != "ok" for c in cases.values()):
+            bad = next(n for n, c in cases.items() if c.get("status") != "ok")
+            out.append(Claim(st, paper, f"the {bad} case did not run: "
+                             f"{cases[bad].get('status')}", False))
+            continue
+        s, b = cases["small"], cases["big"]
+        errs = [s["identified_N_relative_error"], b["identified_N_relative_error"]]
+        res = [s["energy_balance_residual"], b["energy_balance_residual"]]
+        ib = ideal["big"].get("settling_time_s")
+        bs = b["settling_time_s"]
+        settle_ok = bs is not None and ib is not None and abs(bs - ib) <= 0.15 * ib
+        holds = bool(None not in errs and max(errs) < 0.05 and settle_ok
+                     and None not in res and max(res) <= 0.02)
+        out.append(Claim(st, paper,
+                         f"identified N_yy error small {100 * errs[0]:.1f} %, big "
+                         f"{100 * errs[1]:.1f} % (target < 5 %); big-N settling "
+                         f"{_fmt_s(bs)} vs {_fmt_s(ib)} on the ideal stack (target within 15 "
+                         f"%); energy residual {_fmt_e(s, b)} (target <= 2 %); holds up to "
+                         f"tau = {_fmt_tau(metrics['holds_up_to_tau_s'].get(m))} in the lag "
+                         "scan", holds))
+    return out
+
+
+def _fmt_tau(v: float | None) -> str:
+    return "none of the scanned values" if v is None else f"{v * 1e3:g} ms"
+
+
+def _lag_figure(cfg: AphiConfig, metrics: dict[str, Any], out_dir: Path) -> str:
+    """Identified-N error and big-N settling against the motor time constant, per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scan = metrics["motor_lag_scan"]
+    ideal_big = metrics["compensation"]["ideal stack"]["big"].get("settling_time_s")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    styles = {"none": ("tab:red", "o"), "inverse_model": ("tab:blue", "s"),
+              "rotor_speed_feedback": ("tab:green", "^")}
+    for m in dict.fromkeys(r["method"] for r in scan):
+        rows = sorted((r for r in scan if r["method"] == m), key=lambda r: r["tau_motor_s"])
+        color, mk = styles.get(m, ("k", "x"))
+        tau = np.array([r["tau_motor_s"] for r in rows]) * 1e3
+        for case, ls in (("small", "--"), ("big", "-")):
+            err = [np.nan if r[f"{case}_identified_N_relative_error"] is None else
+                   100 * r[f"{case}_identified_N_relative_error"] for r in rows]
+            axes[0].plot(tau, err, ls, marker=mk, color=color, label=f"{m}, {case} N")
+        st = [np.nan if r["big_settling_time_s"] is None else r["big_settling_time_s"]
+              for r in rows]
+        axes[1].plot(tau, st, "-", marker=mk, color=color, label=m)
+    axes[0].axhline(5.0, color="0.5", lw=0.8, ls=":")
+    axes[0].set_xlabel("motor time constant tau (ms)")
+    axes[0].set_ylabel("identified N_yy error (%)")
+    axes[0].set_yscale("log")
+    axes[0].legend(fontsize=7)
+    if ideal_big is not None:
+        axes[1].axhspan(0.85 * ideal_big, 1.15 * ideal_big, color="0.9",
+                        label="ideal stack +- 15 %")
+    axes[1].set_xlabel("motor time constant tau (ms)")
+    axes[1].set_ylabel("big-N pitch settling (s); missing: not settled / diverged")
+    axes[1].legend(fontsize=7)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("Realistic stack: motor lag against the commanded inertia, per compensation")
+    fig.tight_layout()
+    fig.savefig(out_dir / "motor_lag_scan.png", dpi=110)
+    plt.close(fig)
+    return "motor_lag_scan.png"

@@ -15,7 +15,11 @@ Definitions (used by every experiment and quoted in the README):
   (6 dof); with the rotor model, the fraction of control steps at which the allocation
   saturated.
 * **energy balance residual**: ``max_t |H_d(t) - H_d(0) - (E_in - E_diss + W_ref)(t)|`` divided
-  by the total absolute supplied energy ``int |P_in| dt`` (Proposition 2).
+  by the total absolute supplied energy ``int |P_in| dt`` (Proposition 2). With the rotor model
+  the rotors' deviation from the IDA-PBC input is a port of its own, ``E_act``
+  (:mod:`aphi.sim.integrator`); ``residual_with_actuator_port_relative`` books it, which
+  checks the bookkeeping, while ``residual_relative`` (without it) measures how far the
+  actuators break the balance of Proposition 2.
 """
 
 from __future__ import annotations
@@ -106,6 +110,13 @@ def energy_balance(log: SimLog) -> dict[str, Any]:
     if scale <= 0:
         out["residual_note"] = ("no energy was supplied, dissipated or moved by the set point "
                                 "during the run, so the balance was not exercised")
+    e_act = log["E_act"]
+    if np.any(np.isfinite(e_act)) and np.any(e_act != 0.0):
+        # the rotors' deviation from the IDA-PBC input, booked as a port of its own
+        res_act = res - e_act
+        out["actuator_port_J"] = float(e_act[-1])
+        out["residual_with_actuator_port_relative"] = (
+            float(np.abs(res_act).max() / scale) if scale > 0 else None)
     return out
 
 

@@ -157,16 +157,26 @@ def stack_name(cfg: AphiConfig) -> str:
 
 def compare_stacks(ideal: dict[str, Any], realistic: dict[str, Any],
                    key_metrics: tuple[str, ...]) -> list[dict[str, Any]]:
-    """Rows ``{case, metric, ideal, realistic}`` of two runs' ``metrics`` (per-case dicts);
-    ``"n/a"`` where a run has no such metric (e.g. estimator metrics of the ideal stack)."""
+    """Rows ``{case, metric, ideal, realistic, "realistic, METHOD"...}`` of two runs'
+    ``metrics`` (per-case dicts; one column per actuator compensation the realistic run
+    compared); ``"n/a"`` where a run has no such metric (e.g. estimator metrics of the ideal
+    stack)."""
+    comp = realistic.get("compensation") or {}
+    methods = [k for k in comp if k != "ideal stack"]
     rows = []
     for case, m in ideal.items():
-        if not isinstance(m, dict) or not isinstance(realistic.get(case), dict):
+        if case in ("compensation", "mujoco") or not isinstance(m, dict) \
+                or not isinstance(realistic.get(case), dict):
             continue
         for key in key_metrics:
             if key in m or key in realistic[case]:
-                rows.append({"case": case, "metric": key, "ideal": m.get(key, "n/a"),
-                             "realistic": realistic[case].get(key, "n/a")})
+                row = {"case": case, "metric": key, "ideal": m.get(key, "n/a"),
+                       "realistic": realistic[case].get(key, "n/a")}
+                for meth in methods:
+                    c = comp[meth].get(case, {})
+                    row[f"realistic, {meth}"] = (c.get(key, "n/a") if c.get("status", "ok")
+                                                 == "ok" else f"diverged: {c['status']}")
+                rows.append(row)
     return rows
 
 
@@ -239,6 +249,7 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path) -> PreparedRun
         raise KeyError(f"unknown experiment {name!r}; registered: {sorted(REGISTRY)}")
     exp = REGISTRY[name]
     notes = exp.settings.check(cfg) if exp.settings is not None else []
+    cfg.check_actuators()
     exp.preflight(cfg)
     folder = OutputFolder(Path(out_dir), "run", name, legacy=_legacy(name))
     folder.check()

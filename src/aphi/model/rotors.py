@@ -15,7 +15,8 @@ feasible factor in [0, 1]); if that is not enough the roll/pitch torques are sca
 if the thrust alone is out of range, the squared speeds are clipped. The returned flag says
 what was done (bits: 1 yaw reduced, 2 roll/pitch reduced, 4 thrust clipped).
 
-Motor dynamics: ``Omega_dot = (Omega_cmd - Omega) / tau_m`` per rotor.
+Motor dynamics: ``Omega_dot = (Omega_cmd - Omega) / tau`` per rotor, with separate time
+constants for spinning up and down.
 """
 
 from __future__ import annotations
@@ -125,8 +126,10 @@ def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
 
 
 @njit(cache=True)
-def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_m: float,
-                     out: np.ndarray) -> None:
-    """First-order motor dynamics ``Omega_dot = (Omega_cmd - Omega) / tau_m``."""
+def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
+                     tau_down: float, out: np.ndarray) -> None:
+    """First-order motor dynamics ``Omega_dot = (Omega_cmd - Omega) / tau`` with ``tau`` =
+    ``tau_up`` while the rotor speeds up and ``tau_down`` while it slows down (s)."""
     for i in range(4):
-        out[i] = (omega_cmd[i] - omega[i]) / tau_m
+        d = omega_cmd[i] - omega[i]
+        out[i] = d / (tau_up if d >= 0.0 else tau_down)

@@ -62,8 +62,16 @@ def _fmt(v: Any) -> str:
     return html.escape(str(v))
 
 
+def _nested(v: Any) -> bool:
+    """A dict of per-case dicts (e.g. ``compensation``: method -> case -> metrics)."""
+    return isinstance(v, dict) and bool(v) and all(
+        isinstance(x, dict) and any(isinstance(y, dict) for y in x.values())
+        for x in v.values())
+
+
 def _metrics_table(metrics: dict[str, Any]) -> str:
-    cases = {k: v for k, v in metrics.items() if isinstance(v, dict)}
+    cases = {k: v for k, v in metrics.items()
+             if isinstance(v, dict) and k != "not_measured" and not _nested(v)}
     scalars = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     parts = []
     if cases:
@@ -81,6 +89,8 @@ def _metrics_table(metrics: dict[str, Any]) -> str:
                        for k, v in scalars.items())
         parts.append(f"<table>{rows}</table>")
     for k, v in metrics.items():
+        if _nested(v):
+            parts.append(f"<h3>{html.escape(k)}</h3>" + _metrics_table(v))
         if isinstance(v, list) and v and isinstance(v[0], dict):
             cols = list(v[0])
             head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
@@ -94,18 +104,27 @@ def _comparison(comparison: dict[str, list[dict[str, Any]]]) -> str:
     """The ideal-versus-realistic table of ``aphi reproduce``."""
     if not comparison:
         return ""
+    extra: list[str] = []
+    for rs in comparison.values():
+        for r in rs:
+            extra += [k for k in r if k not in ("case", "metric", "ideal", "realistic")
+                      and k not in extra]
     rows = "".join(
         f"<tr><td>{html.escape(name)}</td><td>{html.escape(r['case'])}</td>"
         f"<td>{html.escape(r['metric'])}</td><td>{_fmt(r['ideal'])}</td>"
-        f"<td>{_fmt(r['realistic'])}</td></tr>"
+        f"<td>{_fmt(r['realistic'])}</td>"
+        + "".join(f"<td>{_fmt(r.get(k, 'n/a'))}</td>" for k in extra) + "</tr>"
         for name, rs in comparison.items() for r in rs)
     return ('<h2 id="stacks">Ideal versus realistic flight stack</h2>'
             "<p>ideal: the plant receives the controller's thrust and torque exactly and the "
             "controller sees the true state (plus the configured noise (34)); realistic: rotor "
             "allocation with speed limits and first-order motors, and the state from the UKF "
             "fusing the 1 kHz IMU with 120 Hz motion capture (latency, noise). Folders "
-            "<code>NAME-realistic/</code>.</p><table><tr><th>experiment</th><th>case</th>"
-            f"<th>metric</th><th>ideal</th><th>realistic</th></tr>{rows}</table>")
+            "<code>NAME-realistic/</code>; the last columns are the realistic stack with each "
+            "actuator compensation.</p><table><tr><th>experiment</th><th>case</th>"
+            "<th>metric</th><th>ideal</th><th>realistic</th>"
+            + "".join(f"<th>{html.escape(k)}</th>" for k in extra)
+            + f"</tr>{rows}</table>")
 
 
 def write_index(out_dir: Path, experiment_dirs: dict[str, Path],

@@ -4,7 +4,8 @@ other components draw numbers.
 
 Streams (rows of the ``(n, N_STREAMS)`` uint64 state): ``STREAM_STATE`` (state noise, eq. 34),
 ``STREAM_WRENCH`` (wrench-measurement noise, eq. 51), ``STREAM_FT`` (F/T white noise and drift),
-``STREAM_IMU`` (IMU noise and bias walk), ``STREAM_MOCAP`` (motion-capture noise, dropouts).
+``STREAM_IMU`` (IMU noise and bias walk), ``STREAM_MOCAP`` (motion-capture noise, dropouts),
+``STREAM_TELEMETRY`` (rotor-speed telemetry noise).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ __all__ = [
     "STREAM_IMU",
     "STREAM_MOCAP",
     "STREAM_STATE",
+    "STREAM_TELEMETRY",
     "STREAM_WRENCH",
     "add_noise",
     "gaussian",
@@ -28,7 +30,8 @@ __all__ = [
 ]
 
 STREAM_STATE, STREAM_WRENCH, STREAM_FT, STREAM_IMU, STREAM_MOCAP = 0, 1, 2, 3, 4
-N_STREAMS = 5
+STREAM_TELEMETRY = 5
+N_STREAMS = 6
 GAUSSIAN, UNIFORM = 0, 1
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

@@ -1,14 +1,22 @@
 """Fixed-step RK4 of the physical plant under a held input, with the energy quadratures.
 
-The integrated state is ``[plant x (12), E_in, E_diss, E_abs]``: the energy supplied through
-the ports of Proposition 2, the energy dissipated by ``R_d`` and the integral of the absolute
-supplied power, all along the *true* motion and the *true* external wrench, so that
-``H_d(t) - H_d(0) = E_in - E_diss + W_ref + residual`` where ``W_ref`` is the work of the
-moving set point and the residual is what the sampled controller (zero-order hold) and any
-mismatch between the controller's and the plant's wrench add.
+The integrated state is ``[plant x (12), E_in, E_diss, E_abs, Omega (4), E_act]``: the energy
+supplied through the ports of Proposition 2, the energy dissipated by ``R_d``, the integral of
+the absolute supplied power, all along the *true* motion and the *true* external wrench, so
+that ``H_d(t) - H_d(0) = E_in - E_diss + W_ref + residual`` where ``W_ref`` is the work of the
+moving set point and the residual is what the sampled controller (zero-order hold), any
+mismatch between the controller's and the plant's wrench, and the actuators add. With the
+rotor model, ``E_act`` books the actuator port: the rotors produce ``u_a = A Omega^2`` instead
+of the held IDA-PBC input ``u``, which adds to ``dH_d/dt`` (notes, (28) with ``u + du``)
+
+    P_act = -(m_d/m) (u_a,t - u_t) b^T p_dot + eta_dot^T N T M_qr^-1 (u_a,r - u_r)
+
+so ``H_d(t) - H_d(0) = E_in - E_diss + W_ref + E_act`` up to the zero-order hold.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -66,12 +74,13 @@ def closed_loop_derivative(
     scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w, tmp[6])
     if P.contact_enabled[i] != 0:
         _add_contact(P, i, x, R, w, tmp)
-    if P.act_enabled[i] != 0:
+    act = P.act_enabled[i] != 0
+    if act:
         # the rotors produce the input from their speeds; the motors track their commands
         ua = tmp[4, 0:4]
         rotor_wrench(P.act_A[i], x[15:19], ua)
         plant_derivative(x, ua, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
-        motor_derivative(x[15:19], omega_cmd, P.act_w[i, 2], out[15:19])
+        motor_derivative(x[15:19], omega_cmd, P.act_w[i, 2], P.act_w[i, 3], out[15:19])
     else:
         plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
         for j in range(15, 19):
@@ -82,10 +91,35 @@ def closed_loop_derivative(
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
+    out[19] = _actuator_port_power(P, i, x, u, tmp[4, 0:4], q_dot, b) if act else 0.0
     p_in = port_power(q_dot, b, w, u_o, P.m[i], P.m_d[i], P.N[i], P.N_inv[i], tmp)
     out[12] = p_in
     out[13] = desired_dissipation_power(b, q_dot, P.k_bar_T[i], P.K_bar_R[i])
     out[14] = abs(p_in)
+
+
+@njit(cache=True)
+def _actuator_port_power(P: SimParams, i: int, x: np.ndarray, u: np.ndarray, ua: np.ndarray,
+                         q_dot: np.ndarray, b: np.ndarray) -> float:
+    """``P_act`` of the module docstring: what ``u_a - u`` adds to ``dH_d/dt`` (W)."""
+    dut = ua[0] - u[0]
+    # M_qr^-1 du_r, then T of the true attitude
+    J_inv = P.J_inv[i]
+    d0, d1, d2 = ua[1] - u[1], ua[2] - u[2], ua[3] - u[3]
+    a0 = J_inv[0, 0] * d0 + J_inv[0, 1] * d1 + J_inv[0, 2] * d2
+    a1 = J_inv[1, 0] * d0 + J_inv[1, 1] * d1 + J_inv[1, 2] * d2
+    a2 = J_inv[2, 0] * d0 + J_inv[2, 1] * d1 + J_inv[2, 2] * d2
+    cf, sf = math.cos(x[6]), math.sin(x[6])
+    ct, st = math.cos(x[7]), math.sin(x[7])
+    e0 = a0 + sf * st / ct * a1 + cf * st / ct * a2
+    e1 = cf * a1 - sf * a2
+    e2 = (sf * a1 + cf * a2) / ct
+    N = P.N[i]
+    rot = 0.0
+    for j in range(3):
+        rot += q_dot[3 + j] * (N[j, 0] * e0 + N[j, 1] * e1 + N[j, 2] * e2)
+    bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
+    return -(P.m_d[i] / P.m[i]) * dut * bp + rot
 
 
 WORK_ROWS = 16

@@ -15,8 +15,10 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
    or the momentum observer,
 6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
    non-finite input stops that vehicle with a status code (nothing non-finite is applied);
-   with the actuator model, ``u`` is allocated to rotor-speed commands (with saturation)
-   and the motors' first-order dynamics produce the actual input,
+   with the actuator model, ``u`` is allocated to rotor speeds (with saturation), the
+   optional compensation of the motor lag leads them (:mod:`aphi.control.actuator_compensation`,
+   on the ESC telemetry or the controller's motor model), and the motors' first-order
+   dynamics produce the actual input,
 7. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
 
 Vehicles are independent and run in parallel (``prange``); a run is resumable: the loop
@@ -30,6 +32,15 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from aphi.control.actuator_compensation import (
+    NONE,
+    SAT_COMP,
+    SOURCE_TELEMETRY,
+    compensated_command,
+    model_rotor_speed,
+    rotor_speed_rate,
+    target_acceleration,
+)
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
 from aphi.control.tracker import position_tracker, tracker_integral
 from aphi.model.frames import (
@@ -55,7 +66,7 @@ from aphi.sensing.ft_pipeline import (
 )
 from aphi.sensing.ft_sensor import ft_sensor_measure
 from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
-from aphi.sensing.noise import STREAM_STATE, STREAM_WRENCH, add_noise
+from aphi.sensing.noise import STREAM_STATE, STREAM_TELEMETRY, STREAM_WRENCH, add_noise, gaussian
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
 from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
 from aphi.sim.disturbances import scheduled_wrench
@@ -91,6 +102,7 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("u_actual", 4), ("rotor_speed", 4), ("saturation", 1),
     ("imu", 6), ("est_omega", 3), ("est_bias", 6), ("est_sigma", 15), ("est_nees", 1),
     ("est_nis", 1), ("mocap_age", 1),
+    ("omega_des", 4), ("omega_cmd", 4), ("rotor_speed_fb", 4), ("E_act", 1), ("P_act", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -105,7 +117,11 @@ reduced, 4 thrust clipped). With ``state_source = estimated`` (NaN otherwise): `
 (``[a_m (m/s^2), w_m (rad/s)]``, body), the filter's angular velocity (body) and biases
 ``[b_a, b_g]``, the standard deviations of its 15 error states ``[p, v, theta (body), b_a,
 b_g]``, its NEES against the true state (chi-square, 15 dof), the NIS of a pose fused at that
-step (6 dof; NaN when none) and the age of the newest fused pose (s)."""
+step (6 dof; NaN when none) and the age of the newest fused pose (s). With the rotor model:
+``omega_des`` the rotor speeds of the IDA-PBC input, ``omega_cmd`` what was commanded (the
+same without compensation), ``rotor_speed_fb`` the rotor speeds the compensation fed back
+(telemetry or the controller's model; NaN without compensation), ``E_act``/``P_act`` the
+actuator port of the energy balance (J, W)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -121,7 +137,8 @@ def _offsets() -> tuple[int, ...]:
  C_VD, C_WEXT, C_WCTRL, C_HD, C_EIN, C_EDISS, C_EABS, C_WREF, C_PIN, C_PDISS,
  C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
  C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
- C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, LOG_WIDTH) = _offsets()
+ C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, C_OMDES, C_OMCMD, C_OMFB,
+ C_EACT, C_PACT, LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -185,6 +202,7 @@ class LoopScratch(NamedTuple):
     u_o: np.ndarray        # (4,)
     w_ctrl: np.ndarray     # (6,) the wrench the controller uses
     w_tip: np.ndarray      # (6,)
+    comp: np.ndarray       # (COMP_ROWS, 6) actuator-compensation scratch
 
 
 @njit(cache=True, inline="always")
@@ -195,7 +213,12 @@ def new_scratch() -> LoopScratch:
         np.empty(NXS), np.empty(6), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),
         np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.zeros(3),
         np.empty(16), np.empty(3), np.empty(3), np.zeros(3), np.zeros(1), np.empty(3),
-        np.empty(4), np.empty(6), np.empty(6))
+        np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)))
+
+
+COMP_ROWS = 20
+COMP_STEP_S = 1e-5
+"""Step of the central difference of the control law along the target dynamics (s)."""
 
 
 @njit(cache=True, inline="always")
@@ -312,6 +335,99 @@ def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.nda
     return 0
 
 
+@njit(cache=True)
+def _telemetry_sample(P: SimParams, S: SimState, i: int, k: int) -> None:
+    """ESC telemetry: remember the true rotor speeds of this control step; when a sample is
+    due, read the ones of ``delay`` steps ago with white noise (held until the next)."""
+    tp = P.telem[i]
+    L = S.telem_buf.shape[1]
+    S.telem_buf[i, k % L, :] = S.x[i, 15:19]
+    if k % int(tp[1]) == 0:
+        j = max(k - int(tp[3]), 0) % L
+        for r in range(4):
+            S.telem_meas[i, r] = S.telem_buf[i, j, r]
+            if tp[2] > 0.0:
+                S.telem_meas[i, r] += tp[2] * gaussian(S.rng[i], STREAM_TELEMETRY)
+
+
+@njit(cache=True)
+def _control_law(P: SimParams, i: int, t: float, q: np.ndarray, qd: np.ndarray,
+                 w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray, u: np.ndarray,
+                 ctmp: np.ndarray) -> bool:
+    """The tracker and IDA-PBC + pre-compensation input at ``(t, q, qd, w)`` with the
+    tracker's integral held (``a_ff``), without touching the loop state."""
+    p_d, v_d, eta_star, u_o = cs[9, 0:3], cs[9, 3:6], cs[10, 0:3], cs[11, 0:4]
+    ref = P.reference[i, : P.n_reference[i]]
+    f_press = reference_at(t, ref, p_d, v_d)
+    if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
+                            P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
+                            f_press, eta_star, u_o):
+        return False
+    return idapbc_plant_input(q, qd, w, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
+                              P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i], P.k_d[i],
+                              P.k_T[i], P.K_R[i], cs[12:17, 0:4], u, ctmp)
+
+
+@njit(cache=True)
+def _compensate(P: SimParams, S: SimState, i: int, k: int, t: float, sc: LoopScratch
+                ) -> bool:
+    """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
+    ``S.omega_cmd`` from ``S.omega_des``; False if something is not finite."""
+    cs, qm, qdm, w = sc.comp, sc.qm, sc.qdm, sc.w_ctrl
+    dt = P.dt_control[i]
+    cp = P.comp_p[i]
+    # the slope of the controller's wrench over the last period (low-passed if configured)
+    wr = S.w_rate[i]
+    a = 1.0 if cp[3] <= 0.0 else dt / (cp[3] + dt)
+    for j in range(6):
+        slope = (w[j] - S.w_prev[i, j]) / dt if k > 0 else 0.0
+        wr[j] += a * (slope - wr[j])
+        S.w_prev[i, j] = w[j]
+    # q_ddot of the closed loop (28), then the control law at t -+ h along it
+    qdd = cs[6]
+    b = cs[7, 0:3]
+    for j in range(3):
+        b[j] = sc.R_meas[j, 2]
+    target_acceleration(qdm, qm[3:6], sc.eta_star, w, sc.u_o, b, P.c_m[i], P.g[i], P.m_d[i],
+                        P.N_inv[i], P.K_p[i], P.K_bar_R[i], P.k_bar_T[i], qdd)
+    h = COMP_STEP_S
+    u_p, u_m, u_dot = cs[17, 0:4], cs[18, 0:4], cs[19, 0:4]
+    for sgn in (1.0, -1.0):
+        q, qd, ws = cs[0], cs[1], cs[2]
+        for j in range(6):
+            q[j] = qm[j] + sgn * h * qdm[j]
+            qd[j] = qdm[j] + sgn * h * qdd[j]
+            ws[j] = w[j] + sgn * h * wr[j]
+        if not attitude_is_regular(q[3:6]):
+            return False
+        if not _control_law(P, i, t + sgn * h, q, qd, ws, sc.a_ff, cs,
+                            u_p if sgn > 0.0 else u_m, sc.ctmp):
+            return False
+    for j in range(4):
+        u_dot[j] = (u_p[j] - u_m[j]) / (2.0 * h)
+    rate, cmd = cs[3, 0:4], cs[4, 0:4]
+    rotor_speed_rate(P.act_A_inv[i], u_dot, S.omega_des[i], rate)
+    fb = S.telem_meas[i] if int(cp[4]) == SOURCE_TELEMETRY else S.omega_hat[i]
+    compensated_command(P.comp[i], S.omega_des[i], rate, fb, cp[0], cp[1], cp[2], cmd)
+    # through the allocation's priority saturation again, as the wrench A Omega |Omega|
+    w2, uc = cs[5, 0:4], cs[8, 0:4]
+    for r in range(4):
+        w2[r] = cmd[r] * abs(cmd[r])
+        if not np.isfinite(w2[r]):
+            return False
+    for r in range(4):
+        acc = 0.0
+        for c in range(4):
+            acc += P.act_A_ctrl[i, r, c] * w2[c]
+        uc[r] = acc
+    if allocate(P.act_A_inv[i], uc, P.act_w[i, 0], P.act_w[i, 1], S.omega_cmd[i],
+                sc.ctmp[0:3, 0:4]) != 0:
+        S.sat[i] |= SAT_COMP
+    S.rotor_fb[i, :] = fb
+    model_rotor_speed(S.omega_hat[i], S.omega_cmd[i], cp[0], cp[1], dt)
+    return True
+
+
 @njit(cache=True, inline="always")
 def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
                   sc: LoopScratch) -> int:
@@ -358,8 +474,17 @@ def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
                               P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], sc.ctmp):
         return STATUS_NONFINITE
     if P.act_enabled[i] != 0:
-        S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
-                            S.omega_cmd[i], sc.ctmp[0:3, 0:4])
+        if P.telem[i, 0] != 0.0:
+            _telemetry_sample(P, S, i, k)
+        if P.comp[i] == NONE:
+            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
+                                S.omega_cmd[i], sc.ctmp[0:3, 0:4])
+            S.omega_des[i, :] = S.omega_cmd[i]
+        else:
+            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
+                                S.omega_des[i], sc.ctmp[0:3, 0:4])
+            if not _compensate(P, S, i, k, t, sc):
+                return STATUS_NONFINITE
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
         S.w_ref[i] += (desired_potential(sc.q, sc.eta_star, P.m_d[i], P.g[i], P.K_p[i])
@@ -414,6 +539,11 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
         row[C_UACT:C_UACT + 4] = S.u[i]
     for j in range(4):
         row[C_ROTOR + j] = x[15 + j]
+    if P.act_enabled[i] != 0:
+        for j in range(4):
+            row[C_OMDES + j] = S.omega_des[i, j]
+            row[C_OMCMD + j] = S.omega_cmd[i, j]
+            row[C_OMFB + j] = S.rotor_fb[i, j] if P.comp[i] != NONE else np.nan
     row[C_SAT] = S.sat[i]
     row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
     row[C_FTBAD] = S.ftp[i, FTP_BAD]
@@ -498,6 +628,8 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             row[C_WREF] = S.w_ref[i]
             row[C_PIN] = deriv[12]
             row[C_PDISS] = deriv[13]
+            row[C_EACT] = x[19]
+            row[C_PACT] = deriv[19]
         # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
             if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:

@@ -242,7 +242,8 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
             mujoco.mj_step(model, data)
             accumulate_body_rate(S, 0, w_before, data.qvel[3:6], h)
             if P.act_enabled[0] != 0:
-                _motor_rk4(x[15:19], S.omega_cmd[0], float(P.act_w[0, 2]), h, kr)
+                _motor_rk4(x[15:19], S.omega_cmd[0], float(P.act_w[0, 2]),
+                           float(P.act_w[0, 3]), h, kr)
         if not np.all(np.isfinite(data.qpos)):
             status = "MuJoCo state became non-finite"
             break
@@ -254,16 +255,16 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     return out
 
 
-def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, tau: float, h: float, k: np.ndarray
-               ) -> None:
+def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, tau_up: float, tau_down: float, h: float,
+               k: np.ndarray) -> None:
     """One RK4 step of the motor model :func:`motor_derivative` (``k``: (5, 4) scratch)."""
-    motor_derivative(omega, cmd, tau, k[0])
+    motor_derivative(omega, cmd, tau_up, tau_down, k[0])
     k[4] = omega + 0.5 * h * k[0]
-    motor_derivative(k[4], cmd, tau, k[1])
+    motor_derivative(k[4], cmd, tau_up, tau_down, k[1])
     k[4] = omega + 0.5 * h * k[1]
-    motor_derivative(k[4], cmd, tau, k[2])
+    motor_derivative(k[4], cmd, tau_up, tau_down, k[2])
     k[4] = omega + h * k[2]
-    motor_derivative(k[4], cmd, tau, k[3])
+    motor_derivative(k[4], cmd, tau_up, tau_down, k[3])
     omega += h / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
 
 

@@ -15,9 +15,10 @@ import numpy as np
 __all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR",
            "WRENCH_SOURCES", "SimParams", "SimState"]
 
-NXS = 19
+NXS = 20
 """Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,
-rad/s; constant when the actuator model is off)."""
+rad/s; constant when the actuator model is off), energy through the actuator port (J: what the
+rotors' deviation from the IDA-PBC input adds to ``H_d``; 0 without the actuator model)."""
 
 STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = 0, 1, 2, 3
 
@@ -99,7 +100,13 @@ class SimParams(NamedTuple):
     act_enabled: np.ndarray    # (n,) int64
     act_A: np.ndarray          # (n, 4, 4) [u_t, u_r] = A Omega^2
     act_A_inv: np.ndarray      # (n, 4, 4)
-    act_w: np.ndarray          # (n, 3) [Omega_min^2, Omega_max^2, tau_motor]
+    act_w: np.ndarray          # (n, 4) [Omega_min^2, Omega_max^2, tau_up, tau_down] (plant)
+    act_A_ctrl: np.ndarray     # (n, 4, 4) the controller's A (act_A_inv is its inverse)
+    comp: np.ndarray           # (n,) int64 actuator compensation method (METHODS)
+    comp_p: np.ndarray         # (n, 5) [tau_hat_up, tau_hat_down, k (1/s), wrench
+    #                            derivative low-pass (s), rotor-speed source]
+    telem: np.ndarray          # (n, 4) [enabled, control steps per sample, noise std (rad/s),
+    #                            delay (control steps)]
     # state estimation: IMU, motion capture, UKF (state_source = "estimated")
     est_enabled: np.ndarray    # (n,) int64
     imu_noise: np.ndarray      # (n, 4) [acc std, gyro std, acc walk, gyro walk]
@@ -145,3 +152,10 @@ class SimState(NamedTuple):
     ukf_meas: np.ndarray   # (n, B, 8) pose captured at each slot [p, q, flag]
     est_nis: np.ndarray    # (n,) NIS of the pose fused at the last step (NaN: none)
     est_fused_t: np.ndarray  # (n,) capture time of the last fused pose (s)
+    omega_des: np.ndarray  # (n, 4) rotor speeds that produce the IDA-PBC input (rad/s)
+    omega_hat: np.ndarray  # (n, 4) the controller's motor model (rad/s)
+    telem_buf: np.ndarray  # (n, L, 4) true rotor speeds of the last L control steps
+    telem_meas: np.ndarray  # (n, 4) the latest telemetry reading (rad/s)
+    w_prev: np.ndarray     # (n, 6) the controller's wrench at the previous control step
+    w_rate: np.ndarray     # (n, 6) its (low-passed) slope
+    rotor_fb: np.ndarray   # (n, 4) the rotor speeds the compensation used last (rad/s)

@@ -18,6 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from aphi.config.models import AphiConfig, WrenchProfileConfig
+from aphi.control.actuator_compensation import METHODS, SOURCE_MODEL, SOURCE_TELEMETRY
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.rotors import allocation_matrix
 from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, butterworth_sos
@@ -162,8 +163,33 @@ def _filters(cfgs: Sequence[AphiConfig]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _allocation(cfg: AphiConfig) -> np.ndarray:
+    """The plant's ``A``: what the rotors produce."""
     r = cfg.vehicle.rotors
     return allocation_matrix(r.layout, r.arm_m, r.c_f, r.c_t, r.spin_first)
+
+
+def _controller_allocation(cfg: AphiConfig) -> np.ndarray:
+    """The controller's ``A`` (its own thrust and drag coefficients where set)."""
+    r, c = cfg.vehicle.rotors, cfg.actuator_compensation
+    return allocation_matrix(r.layout, r.arm_m, r.c_f if c.c_f is None else c.c_f,
+                             r.c_t if c.c_t is None else c.c_t, r.spin_first)
+
+
+def _compensation(cfg: AphiConfig) -> list[float]:
+    """``[tau_hat_up, tau_hat_down, k, wrench-rate low-pass, source]`` of the controller."""
+    r, c = cfg.vehicle.rotors, cfg.actuator_compensation
+    up = r.tau_motor_s if c.tau_up_s is None else c.tau_up_s
+    down = r.tau_down_s if c.tau_down_s is None else c.tau_down_s
+    return [up, down, c.feedback_gain_per_s, c.wrench_derivative_time_constant_s,
+            float(SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else SOURCE_MODEL)]
+
+
+def _telemetry(cfg: AphiConfig) -> list[float]:
+    t = cfg.vehicle.rotors.telemetry
+    if not t.enabled:
+        return [0.0, 1.0, 0.0, 0.0]
+    return [1.0, float(round(cfg.rates.control_hz / t.rate_hz)), t.noise_std_radps,
+            float(round(t.delay_s * cfg.rates.control_hz))]
 
 
 def hover_rotor_speed(cfg: AphiConfig) -> float:
@@ -205,6 +231,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         if _uses(c, s, WS_FT):
             c.check_ft_rates()
         _check_estimator(c)
+        c.check_actuators()
     J = [np.asarray(c.vehicle.M_qr) for c in cfgs]
     N = [np.asarray(c.idapbc.N) for c in cfgs]
     sched, tabs = zip(*(encode_schedule(s.wrenches, c.vehicle.tool)
@@ -212,6 +239,7 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
     sens = [c.sensing for c in cfgs]
     sos, zi = _filters(cfgs)
     A = [_allocation(c) for c in cfgs]
+    A_ctrl = [_controller_allocation(c) for c in cfgs]
     R_SB = [np.asarray(c.vehicle.tool.R_sensor_to_body) for c in cfgs]
     return SimParams(
         m=_stack([c.vehicle.m for c in cfgs]),
@@ -289,10 +317,14 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
         log_every=_stack([int(s.log_every) for s in scenarios], np.int64),
         act_enabled=_stack([c.vehicle.rotors.enabled for c in cfgs], np.int64),
         act_A=_stack(A),
-        act_A_inv=_stack([np.linalg.inv(a) for a in A]),
+        act_A_inv=_stack([np.linalg.inv(a) for a in A_ctrl]),
         act_w=_stack([[c.vehicle.rotors.omega_min_radps ** 2,
-                       c.vehicle.rotors.omega_max_radps ** 2, c.vehicle.rotors.tau_motor_s]
-                      for c in cfgs]),
+                       c.vehicle.rotors.omega_max_radps ** 2, c.vehicle.rotors.tau_motor_s,
+                       c.vehicle.rotors.tau_down_s] for c in cfgs]),
+        act_A_ctrl=_stack(A_ctrl),
+        comp=_stack([METHODS[c.actuator_compensation.method] for c in cfgs], np.int64),
+        comp_p=_stack([_compensation(c) for c in cfgs]),
+        telem=_stack([_telemetry(c) for c in cfgs]),
         est_enabled=_stack([c.sensing.state_source == "estimated" for c in cfgs], np.int64),
         imu_noise=_stack([[x.imu.acc_noise_std_mps2, x.imu.gyro_noise_std_radps,
                            x.imu.acc_bias_walk_mps2_per_sqrt_s,
@@ -342,6 +374,8 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
     est = [c.sensing.state_source == "estimated" for c in cfgs]
     B = max([mocap_latency_steps(c) + 2 for c, e in zip(cfgs, est, strict=True) if e],
             default=1)
+    L = max(round(c.vehicle.rotors.telemetry.delay_s * c.rates.control_hz) + 1
+            for c in cfgs)
     ukf_x = np.zeros((n, B, UKF_NX))
     ukf_P = np.zeros((n, B, UKF_NE, UKF_NE))
     for i, (c, e) in enumerate(zip(cfgs, est, strict=True)):
@@ -365,6 +399,9 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         ukf_x=ukf_x, ukf_P=ukf_P, ukf_imu=np.zeros((n, B, 6)),
         ukf_meas=np.zeros((n, B, MEAS_WIDTH)), est_nis=np.full(n, np.nan),
         est_fused_t=np.full(n, -np.inf),
+        omega_des=omega.copy(), omega_hat=omega.copy(),
+        telem_buf=np.repeat(omega[:, None, :], L, axis=1), telem_meas=omega.copy(),
+        w_prev=np.zeros((n, 6)), w_rate=np.zeros((n, 6)), rotor_fb=omega.copy(),
     )
 
 
