@@ -45,6 +45,23 @@ def test_reproduce_writes_index(tmp_path):
     real = json.loads((tmp_path / "ceiling-realistic" / "metrics.json").read_text())
     assert real["run"]["stack"] == "realistic"
     assert real["metrics"]["big"]["estimate_position_rmse_m"] < 2e-3
+    # on the 30 ms motors the compensations recover the ideal stack's inertia, settling and
+    # energy balance (issue 11's targets), and the report shows them beside 'none'
+    hp = json.loads((tmp_path / "hover-push-realistic" / "metrics.json").read_text())
+    comp = hp["metrics"]["compensation"]
+    ideal_big = comp["ideal stack"]["big"]["settling_time_s"]
+    for method in ("inverse_model", "rotor_speed_feedback"):
+        for case in ("small", "big"):
+            m = comp[method][case]
+            assert m["identified_N_relative_error"] < 0.05, (method, case)
+            assert m["energy_balance_residual"] <= 0.02, (method, case)
+        assert abs(comp[method]["big"]["settling_time_s"] - ideal_big) <= 0.15 * ideal_big
+    assert comp["none"]["big"]["identified_N_relative_error"] > 0.1     # the problem itself
+    assert hp["metrics"]["holds_up_to_tau_s"]["rotor_speed_feedback"] >= 0.05
+    row = next(r for r in comparison["hover-push"]
+               if r["case"] == "big" and r["metric"] == "identified_N_relative_error")
+    assert row["realistic, rotor_speed_feedback"] < 0.05
+    assert "realistic, inverse_model" in page
 
 
 def test_run_accepts_the_stack_option(tmp_path):
