@@ -32,13 +32,16 @@ again (as the wrench ``A Omega_cmd |Omega_cmd|``); when that cuts it the flag
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-__all__ = ["INVERSE_MODEL", "METHODS", "NONE", "ROTOR_SPEED_FEEDBACK", "SAT_COMP",
-           "SOURCE_MODEL", "SOURCE_TELEMETRY", "compensated_command", "model_rotor_speed",
-           "rotor_speed_rate", "target_acceleration"]
+__all__ = [
+    "INVERSE_MODEL", "METHODS", "NONE", "ROTOR_SPEED_FEEDBACK", "SAT_COMP", "SOURCE_MODEL",
+    "SOURCE_TELEMETRY", "Compensation", "compensated_command", "compensation_at",
+    "compensation_record", "model_rotor_speed", "rotor_speed_rate", "target_acceleration",
+]
 
 NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK = 0, 1, 2
 METHODS = {"none": NONE, "inverse_model": INVERSE_MODEL,
@@ -117,3 +120,32 @@ def model_rotor_speed(omega_hat: np.ndarray, omega_cmd: np.ndarray, tau_up: floa
     for r in range(4):
         tau = tau_up if omega_cmd[r] >= omega_hat[r] else tau_down
         omega_hat[r] = omega_cmd[r] + (omega_hat[r] - omega_cmd[r]) * math.exp(-dt / tau)
+
+
+class Compensation(NamedTuple):
+    """The controller's motor model and compensation (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    method: Any     # int: NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK
+    tau_up: Any     # s, the controller's model
+    tau_down: Any   # s
+    k: Any          # 1/s, feedback gain
+    tau_w: Any      # s, low-pass of the wrench slope (0: none)
+    source: Any     # int: SOURCE_MODEL or SOURCE_TELEMETRY
+
+
+def compensation_record(cfg: Any) -> Compensation:
+    """The record of an :class:`~aphi.config.models.AphiConfig`'s compensation (unset model
+    values are the plant's)."""
+    r, c = cfg.vehicle.rotors, cfg.actuator_compensation
+    return Compensation(METHODS[c.method], r.tau_motor_s if c.tau_up_s is None else c.tau_up_s,
+                        r.tau_down_s if c.tau_down_s is None else c.tau_down_s,
+                        float(c.feedback_gain_per_s), float(c.wrench_derivative_time_constant_s),
+                        SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else
+                        SOURCE_MODEL)
+
+
+@njit(cache=True)
+def compensation_at(b: Any, i: int) -> Compensation:
+    return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i],
+                        b.source[i])

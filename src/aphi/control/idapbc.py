@@ -20,6 +20,7 @@ Applied to the plant (6)-(7), the closed loop is exactly (notes, eq. 28):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -42,20 +43,10 @@ from aphi.model.port_hamiltonian import (
 )
 
 __all__ = [
-    "CONTROLLER_TMP_ROWS",
-    "ROW_U_DI",
-    "ROW_U_ES",
-    "ROW_U_I",
-    "ROW_U_O",
-    "ROW_U_W",
-    "IdaPbc",
-    "IdaPbcComponents",
-    "damping_injection_input",
-    "energy_shaping_input",
-    "idapbc_components",
-    "idapbc_plant_input",
-    "port_power",
-    "wrench_compensation_input",
+    "CONTROLLER_TMP_ROWS", "ROW_U_DI", "ROW_U_ES", "ROW_U_I", "ROW_U_O", "ROW_U_W",
+    "Controller", "IdaPbc", "IdaPbcComponents", "controller_at", "controller_record",
+    "damping_injection_input", "energy_shaping_input", "idapbc_components",
+    "idapbc_plant_input", "port_power", "wrench_compensation_input",
 ]
 
 ROW_U_ES, ROW_U_DI, ROW_U_W, ROW_U_O, ROW_U_I = 0, 1, 2, 3, 4
@@ -335,3 +326,38 @@ class IdaPbc:
     ) -> np.ndarray:
         """Physical plant input ``[u_t (N), u_r (body, N m)]`` (4,)."""
         return self.components(q, q_dot, w_ext, eta_star, u_o).u
+
+
+class Controller(NamedTuple):
+    """IDA-PBC with the controller's own model of the vehicle (one vehicle; a batch has a
+    leading vehicle axis): what the control step and the energy monitor use."""
+
+    m: Any          # the controller's mass (kg)
+    g: Any          # m/s^2
+    J: Any          # (3, 3) the controller's M_qr
+    J_inv: Any      # (3, 3)
+    m_d: Any        # kg
+    N: Any          # (3, 3)
+    N_inv: Any      # (3, 3)
+    K_p: Any        # (3, 3)
+    K_bar_R: Any    # (3, 3)
+    K_R: Any        # (3, 3) Remark 1
+    k_d: Any        # 1/s
+    k_T: Any        # Remark 1
+    k_bar_T: Any    # N s/m
+
+
+def controller_record(vehicle: VehicleConfig, gains: IdaPbcConfig) -> Controller:
+    """The record of a vehicle (the controller's model) and its IDA-PBC gains."""
+    J = np.asarray(vehicle.M_qr, dtype=float)
+    N = np.asarray(gains.N, dtype=float)
+    return Controller(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J), float(gains.m_d),
+                      N, np.linalg.inv(N), np.asarray(gains.K_p, dtype=float),
+                      np.asarray(gains.K_bar_R, dtype=float), np.asarray(gains.K_R, dtype=float),
+                      float(gains.k_d), float(gains.k_T(vehicle.m)), float(gains.k_bar_T))
+
+
+@njit(cache=True)
+def controller_at(b: Any, i: int) -> Controller:
+    return Controller(b.m[i], b.g[i], b.J[i], b.J_inv[i], b.m_d[i], b.N[i], b.N_inv[i],
+                      b.K_p[i], b.K_bar_R[i], b.K_R[i], b.k_d[i], b.k_T[i], b.k_bar_T[i])

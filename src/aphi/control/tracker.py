@@ -26,6 +26,7 @@ commanded free fall cannot divide by zero; ``u_o,t`` itself is not floored.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -33,7 +34,10 @@ from numba import njit
 from aphi._validation import as_finite, as_vector, require_finite
 from aphi.config.models import TrackerConfig, VehicleConfig
 
-__all__ = ["PositionTracker", "position_tracker", "soft_saturation", "tracker_integral"]
+__all__ = [
+    "PositionTracker", "Tracker", "position_tracker", "soft_saturation", "tracker_at",
+    "tracker_integral", "tracker_record",
+]
 
 
 @njit(cache=True)
@@ -149,3 +153,25 @@ class PositionTracker:
             raise ValueError("tracker: c_phi c_theta is (nearly) zero; eq. (73) is singular")
         require_finite("PositionTracker.command", np.r_[eta_star, u_o])
         return eta_star, u_o
+
+
+class Tracker(NamedTuple):
+    """Gains of the position tracker (one vehicle; a batch has a leading vehicle axis)."""
+
+    K_p: Any        # (3,) 1/s^2
+    K_d: Any        # (3,) 1/s
+    K_i: Any        # (3,) 1/s^3
+    i_max: Any      # anti-windup bound (m/s^2)
+    s_max: Any      # sin of the tilt limit
+    psi: Any        # desired yaw (rad)
+
+
+def tracker_record(cfg: TrackerConfig) -> Tracker:
+    return Tracker(np.asarray(cfg.K_p_pos, dtype=float), np.asarray(cfg.K_d_pos, dtype=float),
+                   np.asarray(cfg.K_i_pos, dtype=float), float(cfg.integral_limit_mps2),
+                   math.sin(cfg.tilt_limit_rad), float(cfg.psi_star_rad))
+
+
+@njit(cache=True)
+def tracker_at(b: Any, i: int) -> Tracker:
+    return Tracker(b.K_p[i], b.K_d[i], b.K_i[i], b.i_max[i], b.s_max[i], b.psi[i])

@@ -12,11 +12,15 @@ Input ``u = [u_t (N, along -z_B), u_r (body, N m)]``; external wrench
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-__all__ = ["NX", "add_point_wrench", "apply_wrench_at_point", "plant_derivative"]
+__all__ = [
+    "NX", "Body", "add_point_wrench", "apply_wrench_at_point", "body_at", "body_record",
+    "plant_derivative",
+]
 
 NX = 12
 """Length of the plant state vector."""
@@ -96,3 +100,23 @@ def apply_wrench_at_point(
     """Array form of :func:`add_point_wrench`."""
     add_point_wrench(f_world[0], f_world[1], f_world[2], tau_world[0], tau_world[1],
                      tau_world[2], r_body, R, out)
+
+
+class Body(NamedTuple):
+    """The plant's rigid body (one vehicle; a batch has a leading vehicle axis)."""
+
+    m: Any          # kg
+    g: Any          # m/s^2, along +z (NED)
+    J: Any          # (3, 3) M_qr, kg m^2, body
+    J_inv: Any      # (3, 3)
+
+
+def body_record(vehicle: Any) -> Body:
+    """The record of a :class:`~aphi.config.models.VehicleConfig`."""
+    J = np.asarray(vehicle.M_qr, dtype=float)
+    return Body(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J))
+
+
+@njit(cache=True)
+def body_at(b: Any, i: int) -> Body:
+    return Body(b.m[i], b.g[i], b.J[i], b.J_inv[i])

@@ -22,18 +22,15 @@ constants for spinning up and down.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 __all__ = [
-    "SAT_RP",
-    "SAT_THRUST",
-    "SAT_YAW",
-    "allocate",
-    "allocation_matrix",
-    "motor_derivative",
-    "rotor_wrench",
+    "SAT_RP", "SAT_THRUST", "SAT_YAW", "Rotors", "Telemetry", "allocate", "allocation_matrix",
+    "motor_derivative", "rotor_wrench", "rotors_at", "rotors_record", "telemetry_at",
+    "telemetry_record",
 ]
 
 SAT_YAW, SAT_RP, SAT_THRUST = 1, 2, 4
@@ -133,3 +130,56 @@ def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
     for i in range(4):
         d = omega_cmd[i] - omega[i]
         out[i] = d / (tau_up if d >= 0.0 else tau_down)
+
+
+class Rotors(NamedTuple):
+    """Rotors, motors and the controller's allocation (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    enabled: Any    # int: the rotor model is on
+    A: Any          # (4, 4) the plant's [u_t, u_r] = A Omega^2
+    A_ctrl: Any     # (4, 4) the controller's A
+    A_ctrl_inv: Any  # (4, 4)
+    w2_min: Any     # Omega_min^2
+    w2_max: Any     # Omega_max^2
+    tau_up: Any     # s
+    tau_down: Any   # s
+
+
+class Telemetry(NamedTuple):
+    """ESC telemetry of the rotor speeds (one vehicle; a batch has a leading vehicle axis)."""
+
+    enabled: Any    # int
+    div: Any        # int: control steps per sample
+    noise: Any      # rad/s
+    delay: Any      # int: control steps
+
+
+def rotors_record(vehicle: Any, comp: Any) -> Rotors:
+    """The plant's rotors (``vehicle.rotors``) and the controller's allocation (its own
+    ``c_f``, ``c_t`` from :class:`~aphi.config.models.ActuatorCompensationConfig` where set)."""
+    r = vehicle.rotors
+    A = allocation_matrix(r.layout, r.arm_m, r.c_f, r.c_t, r.spin_first)
+    A_c = allocation_matrix(r.layout, r.arm_m, r.c_f if comp.c_f is None else comp.c_f,
+                            r.c_t if comp.c_t is None else comp.c_t, r.spin_first)
+    return Rotors(int(r.enabled), A, A_c, np.linalg.inv(A_c), r.omega_min_radps ** 2,
+                  r.omega_max_radps ** 2, float(r.tau_motor_s), float(r.tau_down_s))
+
+
+def telemetry_record(rotors: Any, control_hz: float) -> Telemetry:
+    t = rotors.telemetry
+    if not t.enabled:
+        return Telemetry(0, 1, 0.0, 0)
+    return Telemetry(1, round(control_hz / t.rate_hz), float(t.noise_std_radps),
+                     round(t.delay_s * control_hz))
+
+
+@njit(cache=True)
+def rotors_at(b: Any, i: int) -> Rotors:
+    return Rotors(b.enabled[i], b.A[i], b.A_ctrl[i], b.A_ctrl_inv[i], b.w2_min[i],
+                  b.w2_max[i], b.tau_up[i], b.tau_down[i])
+
+
+@njit(cache=True)
+def telemetry_at(b: Any, i: int) -> Telemetry:
+    return Telemetry(b.enabled[i], b.div[i], b.noise[i], b.delay[i])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -29,7 +30,10 @@ from aphi.config.models import FtPipelineConfig, ToolConfig
 from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
 
-__all__ = ["FTP_WIDTH", "FtPipeline", "FtPipelineOutput", "butterworth_sos", "ft_pipeline_step"]
+__all__ = [
+    "FTP_WIDTH", "MAX_SECTIONS", "FtPipeline", "FtPipelineOutput", "FtPipelineParams",
+    "butterworth_sos", "ft_pipeline_at", "ft_pipeline_record", "ft_pipeline_step",
+]
 
 (FTP_HOLD, FTP_BIAS, FTP_SUM, FTP_RAW, FTP_FILT, FTP_UNB, FTP_COM, FTP_TIP) = (
     0, 6, 12, 18, 24, 30, 36, 42)
@@ -208,3 +212,42 @@ class FtPipeline:
             tip=st[FTP_TIP:FTP_TIP + 6].copy(), bias=st[FTP_BIAS:FTP_BIAS + 6].copy(),
             contact=bool(st[FTP_CONTACT]), bad_samples=int(st[FTP_BAD]),
         )
+
+
+MAX_SECTIONS = 4
+"""Second-order sections of the low-pass in a run's records (order <= 8); unused ones pass
+the signal through exactly."""
+
+
+class FtPipelineParams(NamedTuple):
+    """The F/T pipeline's low-pass and bias learning (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    sos: Any        # (MAX_SECTIONS, 6)
+    zi: Any         # (MAX_SECTIONS, 2)
+    bias_tau: Any   # s
+    t_initial: Any  # s, tare window
+    f_thr: Any      # N, contact threshold
+    tau_thr: Any    # N m
+    hold: Any       # s
+    use_flag: Any   # int: contact from the simulator's flag
+
+
+def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float) -> FtPipelineParams:
+    a, b = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
+    sos = np.zeros((MAX_SECTIONS, 6))
+    sos[:, 0] = 1.0
+    sos[:, 3] = 1.0                                        # pass-through sections
+    zi = np.zeros((MAX_SECTIONS, 2))
+    sos[: a.shape[0]] = a
+    zi[: b.shape[0]] = b
+    return FtPipelineParams(sos, zi, float(cfg.bias_time_constant_s),
+                            float(cfg.bias_initial_window_s), float(cfg.contact_force_N),
+                            float(cfg.contact_torque_Nm), float(cfg.contact_hold_s),
+                            int(cfg.contact_detection == "flag"))
+
+
+@njit(cache=True)
+def ft_pipeline_at(b: Any, i: int) -> FtPipelineParams:
+    return FtPipelineParams(b.sos[i], b.zi[i], b.bias_tau[i], b.t_initial[i], b.f_thr[i],
+                            b.tau_thr[i], b.hold[i], b.use_flag[i])

@@ -15,6 +15,7 @@ saturation at the measurement range (flagged).
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -25,7 +26,10 @@ from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
 from aphi.sensing.noise import STREAM_FT, gaussian, seed_streams
 
-__all__ = ["FtSensor", "ft_sensor_imperfections", "ft_sensor_measure"]
+__all__ = [
+    "FtSensor", "FtSensorParams", "ft_sensor_at", "ft_sensor_imperfections",
+    "ft_sensor_measure", "ft_sensor_record",
+]
 
 
 @njit(cache=True)
@@ -161,3 +165,37 @@ class FtSensor:
         require_finite("FtSensor.measure", out)
         self.bias = bias
         return out, bool(sat)
+
+
+class FtSensorParams(NamedTuple):
+    """The onboard F/T sensor and the tool geometry (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    enabled: Any    # int: sampled in this run
+    div: Any        # int: physics steps per sample
+    dt: Any         # s, sample period
+    noise: Any      # (6,)
+    drift: Any      # (6,)
+    range: Any      # (6,)
+    tool_mass: Any  # kg
+    r_c: Any        # (3,) tool CoM from P_S, body-aligned
+    R_SB: Any       # (3, 3)
+    d_s: Any        # (3,)
+    d_l: Any        # (3,) body-aligned
+
+
+def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool: ToolConfig
+                     ) -> FtSensorParams:
+    R_SB = np.asarray(tool.R_sensor_to_body, dtype=float)
+    return FtSensorParams(int(enabled), max(1, round(physics_hz / cfg.rate_hz)),
+                          1.0 / cfg.rate_hz, np.asarray(cfg.noise_std, dtype=float),
+                          np.asarray(cfg.drift_std_per_sqrt_s, dtype=float),
+                          np.asarray(cfg.range, dtype=float), float(cfg.tool_mass_kg),
+                          R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float), R_SB,
+                          np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+
+
+@njit(cache=True)
+def ft_sensor_at(b: Any, i: int) -> FtSensorParams:
+    return FtSensorParams(b.enabled[i], b.div[i], b.dt[i], b.noise[i], b.drift[i], b.range[i],
+                          b.tool_mass[i], b.r_c[i], b.R_SB[i], b.d_s[i], b.d_l[i])

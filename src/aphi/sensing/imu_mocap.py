@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -30,8 +31,10 @@ from aphi._validation import as_finite, as_vector, require_finite
 from aphi.model.frames import euler_from_quat, quat_exp, quat_from_euler, quat_mul, rotation_zyx
 from aphi.sensing.noise import STREAM_IMU, STREAM_MOCAP, gaussian, seed_streams, uniform01
 
-__all__ = ["ImuModel", "MocapModel", "MocapSample", "imu_measure", "mocap_dropped",
-           "mocap_measure"]
+__all__ = [
+    "Imu", "ImuModel", "Mocap", "MocapModel", "MocapSample", "imu_at", "imu_measure",
+    "imu_record", "mocap_at", "mocap_dropped", "mocap_measure", "mocap_record",
+]
 
 
 @njit(cache=True)
@@ -191,3 +194,47 @@ class MocapModel:
         while self._queue and self._queue[0].t_measured + self.latency <= t + 1e-12:
             out.append(self._queue.popleft())
         return out
+
+
+class Imu(NamedTuple):
+    """IMU noise (one vehicle; a batch has a leading vehicle axis)."""
+
+    acc_std: Any
+    gyro_std: Any
+    acc_walk: Any
+    gyro_walk: Any
+
+
+class Mocap(NamedTuple):
+    """Motion capture (one vehicle; a batch has a leading vehicle axis, windows padded)."""
+
+    period: Any     # s
+    pos_std: Any    # m
+    att_std: Any    # rad
+    p_drop: Any
+    latency: Any    # int: control steps
+    windows: Any    # (W, 2) dropout windows [t0, t1) s
+    n_windows: Any  # int
+
+
+def imu_record(cfg: Any) -> Imu:
+    return Imu(float(cfg.acc_noise_std_mps2), float(cfg.gyro_noise_std_radps),
+               float(cfg.acc_bias_walk_mps2_per_sqrt_s), float(cfg.gyro_bias_walk_radps_per_sqrt_s))
+
+
+def mocap_record(cfg: Any, latency_steps: int) -> Mocap:
+    return Mocap(1.0 / cfg.rate_hz, float(cfg.position_std_m), float(cfg.attitude_std_rad),
+                 float(cfg.dropout_probability), int(latency_steps),
+                 np.array(cfg.dropout_windows_s, dtype=float).reshape(-1, 2),
+                 len(cfg.dropout_windows_s))
+
+
+@njit(cache=True)
+def imu_at(b: Any, i: int) -> Imu:
+    return Imu(b.acc_std[i], b.gyro_std[i], b.acc_walk[i], b.gyro_walk[i])
+
+
+@njit(cache=True)
+def mocap_at(b: Any, i: int) -> Mocap:
+    return Mocap(b.period[i], b.pos_std[i], b.att_std[i], b.p_drop[i], b.latency[i],
+                 b.windows[i], b.n_windows[i])

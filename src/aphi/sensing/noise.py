@@ -11,22 +11,15 @@ Streams (rows of the ``(n, N_STREAMS)`` uint64 state): ``STREAM_STATE`` (state n
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 __all__ = [
-    "N_STREAMS",
-    "STREAM_FT",
-    "STREAM_IMU",
-    "STREAM_MOCAP",
-    "STREAM_STATE",
-    "STREAM_TELEMETRY",
-    "STREAM_WRENCH",
-    "add_noise",
-    "gaussian",
-    "seed_streams",
-    "uniform01",
+    "N_STREAMS", "STREAM_FT", "STREAM_IMU", "STREAM_MOCAP", "STREAM_STATE", "STREAM_TELEMETRY",
+    "STREAM_WRENCH", "Noise", "add_noise", "gaussian", "noise_at", "noise_record",
+    "seed_streams", "uniform01",
 ]
 
 STREAM_STATE, STREAM_WRENCH, STREAM_FT, STREAM_IMU, STREAM_MOCAP = 0, 1, 2, 3, 4
@@ -87,3 +80,26 @@ def seed_streams(seed: int) -> np.ndarray:
         z = (int(seed) * 0xD1B54A32D192ED03 + (j + 1) * 0x8CB92BA72F3D8DD7) % (1 << 64)
         out[j] = _mix(np.uint64(z))
     return out
+
+
+class Noise(NamedTuple):
+    """Measurement noise (34), (51) of the state and the wrench (one vehicle; a batch has a
+    leading vehicle axis)."""
+
+    kind: Any       # int: GAUSSIAN or UNIFORM
+    state: Any      # (12,) [position, attitude, velocity, Euler rate] levels
+    wrench: Any     # (6,) levels of the true wrench source
+    att_bias: Any   # (3,) constant attitude-estimate error (rad)
+
+
+def noise_record(cfg: Any) -> Noise:
+    """The record of a :class:`~aphi.config.models.NoiseConfig`."""
+    return Noise(GAUSSIAN if cfg.kind == "gaussian" else UNIFORM,
+                 np.r_[cfg.position_m, cfg.attitude_rad, cfg.velocity_mps, cfg.euler_rate_radps],
+                 np.asarray(cfg.wrench, dtype=float), np.asarray(cfg.attitude_bias_rad,
+                                                                  dtype=float))
+
+
+@njit(cache=True)
+def noise_at(b: Any, i: int) -> Noise:
+    return Noise(b.kind[i], b.state[i], b.wrench[i], b.att_bias[i])

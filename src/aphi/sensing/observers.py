@@ -37,6 +37,7 @@ differ from the plant's: ``ObserverConfig.mass_error``, ``inertia_error``).
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -55,11 +56,8 @@ from aphi.model.frames import (
 from aphi.model.port_hamiltonian import thrust_axis
 
 __all__ = [
-    "MomentumObserver",
-    "WrenchObserver",
-    "lyapunov_observer_update",
-    "momentum_observer_update",
-    "observer_dynamics_terms",
+    "MomentumObserver", "ObserverParams", "WrenchObserver", "lyapunov_observer_update",
+    "momentum_observer_update", "observer_at", "observer_dynamics_terms", "observer_record",
 ]
 
 
@@ -304,3 +302,27 @@ class MomentumObserver(_ObserverBase):
         self.w_hat = w_hat
         self._prev = (q, q_dot)
         return self.w_hat.copy()
+
+
+class ObserverParams(NamedTuple):
+    """Both wrench observers with their own model of the vehicle (one vehicle; a batch has a
+    leading vehicle axis)."""
+
+    lyap: Any       # int: the Lyapunov observer runs
+    c_o: Any        # (6,)
+    mom: Any        # int: the momentum observer runs
+    K: Any          # (6,) 1/s
+    m: Any          # kg, the observers' mass
+    J: Any          # (3, 3), their inertia
+
+
+def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: ObserverConfig
+                    ) -> ObserverParams:
+    return ObserverParams(int(lyap), cfg.gains("c_o"), int(mom), cfg.gains("momentum_gain"),
+                          float(vehicle.m) * (1.0 + cfg.mass_error),
+                          np.asarray(vehicle.M_qr, dtype=float) * (1.0 + cfg.inertia_error))
+
+
+@njit(cache=True)
+def observer_at(b: Any, i: int) -> ObserverParams:
+    return ObserverParams(b.lyap[i], b.c_o[i], b.mom[i], b.K[i], b.m[i], b.J[i])

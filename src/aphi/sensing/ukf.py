@@ -39,6 +39,7 @@ Numerical kernels on float64 arrays; nothing allocates per step (``ws`` is the s
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -54,24 +55,9 @@ from aphi.model.frames import (
 )
 
 __all__ = [
-    "UKF_NE",
-    "UKF_NX",
-    "UKF_WS_ROWS",
-    "X_BA",
-    "X_BG",
-    "X_P",
-    "X_Q",
-    "X_V",
-    "cholesky_lower",
-    "estimate_to_state",
-    "imu_propagate",
-    "state_difference",
-    "state_retract",
-    "ukf_nees",
-    "ukf_predict",
-    "ukf_step",
-    "ukf_update_pose",
-    "ukf_weights",
+    "UKF_NE", "UKF_NX", "UKF_WS_ROWS", "X_BA", "X_BG", "X_P", "X_Q", "X_V", "UkfParams",
+    "cholesky_lower", "estimate_to_state", "imu_propagate", "state_difference", "state_retract",
+    "ukf_at", "ukf_nees", "ukf_predict", "ukf_step", "ukf_update_pose", "ukf_weights",
 ]
 
 X_P, X_V, X_Q, X_BA, X_BG = 0, 3, 6, 10, 13
@@ -436,3 +422,15 @@ def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarra
         out += e[r] * y[r]
     return out
 
+
+class UkfParams(NamedTuple):
+    """The filter's assumptions (one vehicle; a batch has a leading vehicle axis)."""
+
+    Q: Any          # (15,) process noise per step
+    r: Any          # (6,) pose noise std
+    w: Any          # (4,) unscented weights
+
+
+@njit(cache=True)
+def ukf_at(b: Any, i: int) -> UkfParams:
+    return UkfParams(b.Q[i], b.r[i], b.w[i])

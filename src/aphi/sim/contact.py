@@ -21,11 +21,12 @@ Contact law at the tool tip (world frame):
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-__all__ = ["ceiling_height", "tip_contact_force"]
+__all__ = ["Contact", "ceiling_height", "contact_at", "contact_record", "tip_contact_force"]
 
 
 @njit(cache=True)
@@ -75,3 +76,33 @@ def tip_contact_force(
     out[1] = -scale * vt1
     out[2] = fn * n2 - scale * vt2
     return fn, delta
+
+
+class Contact(NamedTuple):
+    """Tool-tip contact with a ceiling profile (one vehicle; a batch has a leading vehicle
+    axis, profiles zero-padded)."""
+
+    enabled: Any    # int
+    k: Any          # N/m
+    lam: Any        # Hunt-Crossley lambda (s/m)
+    mu: Any         # friction coefficient
+    v_eps: Any      # stiction velocity (m/s)
+    profile: Any    # (P, 2) [x, z_c]
+    n: Any          # int: rows of the profile
+    r_tip: Any      # (3,) tool tip from the CoM, body (m)
+
+
+def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> Contact:
+    """The record of a :class:`~aphi.config.models.ContactConfig` with the scenario's ceiling
+    (None: no contact)."""
+    prof = np.zeros((2, 2)) if ceiling is None else np.asarray(ceiling, dtype=float)
+    return Contact(int(ceiling is not None), float(cfg.stiffness_N_per_m),
+                   float(cfg.hunt_crossley_s_per_m), float(cfg.friction_mu),
+                   float(cfg.stiction_velocity_mps), prof,
+                   0 if ceiling is None else int(prof.shape[0]), np.asarray(r_tip, dtype=float))
+
+
+@njit(cache=True)
+def contact_at(b: Any, i: int) -> Contact:
+    return Contact(b.enabled[i], b.k[i], b.lam[i], b.mu[i], b.v_eps[i], b.profile[i], b.n[i],
+                   b.r_tip[i])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -22,14 +23,8 @@ from aphi.config.models import ToolConfig, WrenchProfileConfig
 from aphi.model.plant import add_point_wrench
 
 __all__ = [
-    "HALF_SINE",
-    "PULSE",
-    "RAMP",
-    "STEP",
-    "TABLE",
-    "encode_schedule",
-    "profile_scale",
-    "scheduled_wrench",
+    "HALF_SINE", "PULSE", "RAMP", "STEP", "TABLE", "Schedule", "encode_schedule",
+    "profile_scale", "schedule_at", "schedule_record", "scheduled_wrench",
 ]
 
 NONE, STEP, PULSE, HALF_SINE, RAMP, TABLE = 0, 1, 2, 3, 4, 5
@@ -144,3 +139,20 @@ def encode_schedule(
         rows.append(row)
     schedule = np.array(rows, dtype=np.float64).reshape(-1, SCHEDULE_WIDTH)
     return schedule, np.ascontiguousarray(np.vstack(tables), dtype=np.float64)
+
+
+class Schedule(NamedTuple):
+    """The scheduled wrenches of a run (one vehicle; a batch has a leading vehicle axis and
+    zero rows, kind ``NONE``, as padding)."""
+
+    rows: Any       # (S, SCHEDULE_WIDTH)
+    table: Any      # (W, 7)
+
+
+def schedule_record(profiles: Sequence[WrenchProfileConfig], tool: ToolConfig) -> Schedule:
+    return Schedule(*encode_schedule(profiles, tool))
+
+
+@njit(cache=True)
+def schedule_at(b: Any, i: int) -> Schedule:
+    return Schedule(b.rows[i], b.table[i])

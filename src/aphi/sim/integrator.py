@@ -21,24 +21,24 @@ import math
 import numpy as np
 from numba import njit
 
-from aphi.control.idapbc import port_power
+from aphi.control.idapbc import Controller, port_power
 from aphi.model.frames import rotation_zyx
-from aphi.model.plant import add_point_wrench, plant_derivative
+from aphi.model.plant import Body, add_point_wrench, plant_derivative
 from aphi.model.port_hamiltonian import desired_dissipation_power
-from aphi.model.rotors import motor_derivative, rotor_wrench
-from aphi.sim.contact import tip_contact_force
-from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.params import NXS, SimParams
+from aphi.model.rotors import Rotors, motor_derivative, rotor_wrench
+from aphi.sim.contact import Contact, tip_contact_force
+from aphi.sim.disturbances import Schedule, scheduled_wrench
+from aphi.sim.params import NXS
 
 __all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
 
 
 @njit(cache=True)
-def _add_contact(P: SimParams, i: int, x: np.ndarray, R: np.ndarray, w: np.ndarray,
+def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
                  tmp: np.ndarray) -> None:
     """Tool-tip contact: add its wrench to ``w`` (CoM) and ``tmp[6]`` (tip); ``tmp[9]`` gets
     ``[fx, fy, fz (world), f_n, delta]``."""
-    r = P.r_tip[i]
+    r = contact.r_tip
     p_tip = tmp[8, 0:3]
     v_tip = tmp[8, 3:6]
     w0 = x[10] * r[2] - x[11] * r[1]          # omega x r (body)
@@ -48,9 +48,8 @@ def _add_contact(P: SimParams, i: int, x: np.ndarray, R: np.ndarray, w: np.ndarr
         p_tip[j] = x[j] + R[j, 0] * r[0] + R[j, 1] * r[1] + R[j, 2] * r[2]
         v_tip[j] = x[3 + j] + R[j, 0] * w0 + R[j, 1] * w1 + R[j, 2] * w2
     f = tmp[9, 0:3]
-    c = P.contact[i]
-    fn, delta = tip_contact_force(p_tip, v_tip, P.profile[i], P.n_profile[i], c[0], c[1], c[2],
-                                  c[3], f)
+    fn, delta = tip_contact_force(p_tip, v_tip, contact.profile, contact.n, contact.k,
+                                  contact.lam, contact.mu, contact.v_eps, f)
     tmp[9, 3] = fn
     tmp[9, 4] = delta
     add_point_wrench(f[0], f[1], f[2], 0.0, 0.0, 0.0, r, R, w)
@@ -60,29 +59,30 @@ def _add_contact(P: SimParams, i: int, x: np.ndarray, R: np.ndarray, w: np.ndarr
 
 @njit(cache=True)
 def closed_loop_derivative(
-    P: SimParams, i: int, t: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray,
-    w: np.ndarray, out: np.ndarray, R: np.ndarray, tmp: np.ndarray, omega_cmd: np.ndarray,
+    body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
+    x: np.ndarray, u: np.ndarray, u_o: np.ndarray, w: np.ndarray, out: np.ndarray,
+    R: np.ndarray, tmp: np.ndarray, omega_cmd: np.ndarray,
 ) -> None:
-    """``out = d/dt [x, E_in, E_diss, E_abs, Omega]``; ``w`` receives the true CoM wrench at
-    ``t``. With the actuator model on, the plant input is ``A Omega^2`` of the rotor-speed states
-    and ``omega_cmd`` drives the motors; otherwise ``u`` is applied directly.
+    """``out = d/dt [x, E_in, E_diss, E_abs, Omega, E_act]``; ``w`` receives the true CoM wrench
+    at ``t``. With the actuator model on, the plant input is ``A Omega^2`` of the rotor-speed
+    states and ``omega_cmd`` drives the motors; otherwise ``u`` is applied directly.
 
     ``R`` (3, 3) and ``tmp`` (>= (10, 6)) are caller-owned scratch (nothing is allocated).
     On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]`` and,
     with contact, ``tmp[9]`` the contact ``[fx, fy, fz, f_n, delta]``."""
     rotation_zyx(x[6:9], R)
-    scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, w, tmp[6])
-    if P.contact_enabled[i] != 0:
-        _add_contact(P, i, x, R, w, tmp)
-    act = P.act_enabled[i] != 0
+    scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
+    if contact.enabled != 0:
+        _add_contact(contact, x, R, w, tmp)
+    act = rotors.enabled != 0
     if act:
         # the rotors produce the input from their speeds; the motors track their commands
         ua = tmp[4, 0:4]
-        rotor_wrench(P.act_A[i], x[15:19], ua)
-        plant_derivative(x, ua, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
-        motor_derivative(x[15:19], omega_cmd, P.act_w[i, 2], P.act_w[i, 3], out[15:19])
+        rotor_wrench(rotors.A, x[15:19], ua)
+        plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
+        motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down, out[15:19])
     else:
-        plant_derivative(x, u, w, P.m[i], P.g[i], P.J[i], P.J_inv[i], out)
+        plant_derivative(x, u, w, body.m, body.g, body.J, body.J_inv, out)
         for j in range(15, 19):
             out[j] = 0.0
     q_dot = tmp[5]
@@ -91,20 +91,20 @@ def closed_loop_derivative(
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
-    out[19] = _actuator_port_power(P, i, x, u, tmp[4, 0:4], q_dot, b) if act else 0.0
-    p_in = port_power(q_dot, b, w, u_o, P.m[i], P.m_d[i], P.N[i], P.N_inv[i], tmp)
+    out[19] = _actuator_port_power(body, ctrl, x, u, tmp[4, 0:4], q_dot, b) if act else 0.0
+    p_in = port_power(q_dot, b, w, u_o, body.m, ctrl.m_d, ctrl.N, ctrl.N_inv, tmp)
     out[12] = p_in
-    out[13] = desired_dissipation_power(b, q_dot, P.k_bar_T[i], P.K_bar_R[i])
+    out[13] = desired_dissipation_power(b, q_dot, ctrl.k_bar_T, ctrl.K_bar_R)
     out[14] = abs(p_in)
 
 
 @njit(cache=True)
-def _actuator_port_power(P: SimParams, i: int, x: np.ndarray, u: np.ndarray, ua: np.ndarray,
-                         q_dot: np.ndarray, b: np.ndarray) -> float:
+def _actuator_port_power(body: Body, ctrl: Controller, x: np.ndarray, u: np.ndarray,
+                         ua: np.ndarray, q_dot: np.ndarray, b: np.ndarray) -> float:
     """``P_act`` of the module docstring: what ``u_a - u`` adds to ``dH_d/dt`` (W)."""
     dut = ua[0] - u[0]
     # M_qr^-1 du_r, then T of the true attitude
-    J_inv = P.J_inv[i]
+    J_inv = body.J_inv
     d0, d1, d2 = ua[1] - u[1], ua[2] - u[2], ua[3] - u[3]
     a0 = J_inv[0, 0] * d0 + J_inv[0, 1] * d1 + J_inv[0, 2] * d2
     a1 = J_inv[1, 0] * d0 + J_inv[1, 1] * d1 + J_inv[1, 2] * d2
@@ -114,12 +114,12 @@ def _actuator_port_power(P: SimParams, i: int, x: np.ndarray, u: np.ndarray, ua:
     e0 = a0 + sf * st / ct * a1 + cf * st / ct * a2
     e1 = cf * a1 - sf * a2
     e2 = (sf * a1 + cf * a2) / ct
-    N = P.N[i]
+    N = ctrl.N
     rot = 0.0
     for j in range(3):
         rot += q_dot[3 + j] * (N[j, 0] * e0 + N[j, 1] * e1 + N[j, 2] * e2)
     bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
-    return -(P.m_d[i] / P.m[i]) * dut * bp + rot
+    return -(ctrl.m_d / body.m) * dut * bp + rot
 
 
 WORK_ROWS = 16
@@ -128,8 +128,9 @@ WORK_ROWS = 16
 
 @njit(cache=True)
 def rk4_step(
-    P: SimParams, i: int, t: float, dt: float, x: np.ndarray, u: np.ndarray,
-    u_o: np.ndarray, work: np.ndarray, R: np.ndarray, omega_cmd: np.ndarray,
+    body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
+    dt: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray, work: np.ndarray, R: np.ndarray,
+    omega_cmd: np.ndarray,
 ) -> None:
     """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s).
 
@@ -137,15 +138,19 @@ def rk4_step(
     and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
     tmp = work[6:16, :6]
-    closed_loop_derivative(P, i, t, x, u, u_o, w, k1, R, tmp, omega_cmd)
+    closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, u, u_o, w, k1, R, tmp,
+                           omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k1[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k2, R, tmp, omega_cmd)
+    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + 0.5 * dt, xs, u, u_o, w, k2,
+                           R, tmp, omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + 0.5 * dt * k2[j]
-    closed_loop_derivative(P, i, t + 0.5 * dt, xs, u, u_o, w, k3, R, tmp, omega_cmd)
+    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + 0.5 * dt, xs, u, u_o, w, k3,
+                           R, tmp, omega_cmd)
     for j in range(NXS):
         xs[j] = x[j] + dt * k3[j]
-    closed_loop_derivative(P, i, t + dt, xs, u, u_o, w, k4, R, tmp, omega_cmd)
+    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + dt, xs, u, u_o, w, k4, R,
+                           tmp, omega_cmd)
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

@@ -27,7 +27,7 @@ advances ``SimState`` in place from its step counter up to ``k_end``.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -37,12 +37,13 @@ from aphi.control.actuator_compensation import (
     SAT_COMP,
     SOURCE_TELEMETRY,
     compensated_command,
+    compensation_at,
     model_rotor_speed,
     rotor_speed_rate,
     target_acceleration,
 )
-from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
-from aphi.control.tracker import position_tracker, tracker_integral
+from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, controller_at, idapbc_plant_input
+from aphi.control.tracker import Tracker, position_tracker, tracker_at, tracker_integral
 from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
@@ -52,8 +53,9 @@ from aphi.model.frames import (
     quat_rotation,
     rotation_zyx,
 )
+from aphi.model.plant import body_at
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
-from aphi.model.rotors import allocate, rotor_wrench
+from aphi.model.rotors import allocate, rotor_wrench, rotors_at, telemetry_at
 from aphi.sensing.ft_pipeline import (
     FTP_BAD,
     FTP_COM,
@@ -62,14 +64,23 @@ from aphi.sensing.ft_pipeline import (
     FTP_RAW,
     FTP_TIP,
     FTP_UNB,
+    ft_pipeline_at,
     ft_pipeline_step,
 )
-from aphi.sensing.ft_sensor import ft_sensor_measure
-from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
-from aphi.sensing.noise import STREAM_STATE, STREAM_TELEMETRY, STREAM_WRENCH, add_noise, gaussian
-from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
-from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
-from aphi.sim.disturbances import scheduled_wrench
+from aphi.sensing.ft_sensor import ft_sensor_at, ft_sensor_measure
+from aphi.sensing.imu_mocap import imu_at, imu_measure, mocap_at, mocap_dropped, mocap_measure
+from aphi.sensing.noise import (
+    STREAM_STATE,
+    STREAM_TELEMETRY,
+    STREAM_WRENCH,
+    add_noise,
+    gaussian,
+    noise_at,
+)
+from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update, observer_at
+from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_at, ukf_nees, ukf_step
+from aphi.sim.contact import contact_at
+from aphi.sim.disturbances import schedule_at, scheduled_wrench
 from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
 from aphi.sim.params import (
     NXS,
@@ -82,8 +93,12 @@ from aphi.sim.params import (
     WS_TRUE,
     SimParams,
     SimState,
+    VehicleParams,
+    VehicleState,
+    loop_at,
+    state_at,
 )
-from aphi.sim.reference import reference_at
+from aphi.sim.reference import Waypoints, reference_at, waypoints_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
            "control_input",
@@ -148,29 +163,30 @@ def log_slices() -> dict[str, slice]:
 
 
 @njit(cache=True)
-def _ft_sample(P: SimParams, S: SimState, i: int, t: float, x: np.ndarray, R: np.ndarray,
+def _ft_sample(V: VehicleParams, st: VehicleState, t: float, x: np.ndarray, R: np.ndarray,
                R_meas: np.ndarray, work: np.ndarray) -> None:
     """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
     deriv = work[0]
     wt = work[5, :6]
     tmp = work[6:16, :6]
     # true wrench at the tip (and, for a tool with mass, the accelerations)
-    closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], wt, deriv, R, tmp, S.omega_cmd[i])
+    closed_loop_derivative(V.body, V.ctrl, V.sched, V.contact, V.rotors, t, x, st.u, st.u_o, wt,
+                           deriv, R, tmp, st.omega_cmd)
     w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]
-    sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], P.g[i], P.R_SB[i],
-                            P.d_s[i], P.d_l[i], P.ft_tool_mass[i], P.ft_r_c[i], P.ft_noise[i],
-                            P.ft_drift[i], P.ft_range[i], P.ftp[i, 0], S.ft_bias[i], S.rng[i],
-                            S.ft_meas[i], work[4, :6])
+    ft = V.ft
+    sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], V.body.g, ft.R_SB,
+                            ft.d_s, ft.d_l, ft.tool_mass, ft.r_c, ft.noise, ft.drift, ft.range,
+                            ft.dt, st.ft_bias, st.rng, st.ft_meas, work[4, :6])
     in_contact = False
     for j in range(6):
         if w_tip[j] != 0.0:
             in_contact = True
-    f = P.ftp[i]
-    ft_pipeline_step(S.ft_meas[i], sat, in_contact, R_meas, P.R_SB[i], P.d_s[i], P.d_l[i],
-                     P.ft_sos[i], P.ft_zi[i], S.ft_z[i], S.ftp[i], f[0], f[1], f[2], f[3],
-                     f[4], f[5], f[6] != 0.0)
+    f = V.ftp
+    ft_pipeline_step(st.ft_meas, sat, in_contact, R_meas, ft.R_SB, ft.d_s, ft.d_l, f.sos, f.zi,
+                     st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial, f.f_thr, f.tau_thr, f.hold,
+                     f.use_flag != 0)
 
 
 class LoopScratch(NamedTuple):
@@ -222,33 +238,33 @@ COMP_STEP_S = 1e-5
 
 
 @njit(cache=True, inline="always")
-def accumulate_body_rate(S: SimState, i: int, omega_before: np.ndarray,
+def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
                          omega_after: np.ndarray, h: float) -> None:
     """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
     current sample period (trapezoid); every physics backend calls it after each step."""
     for j in range(3):
-        S.imu_w_int[i, j] += 0.5 * h * (omega_before[j] + omega_after[j])
+        st.imu_w_int[j] += 0.5 * h * (omega_before[j] + omega_after[j])
 
 
 @njit(cache=True, inline="always")
-def _imu_sample(P: SimParams, S: SimState, i: int, k: int, x: np.ndarray,
+def _imu_sample(V: VehicleParams, st: VehicleState, k: int, x: np.ndarray,
                 sc: LoopScratch) -> None:
     """The IMU reading at control step ``k``: the mean body rate and the mean specific force
     over the sample period that ends now (an anti-aliased IMU; a point sample of a stiff
     contact aliases), ``a = (v_k - v_(k-1)) / dt`` rotated with the mid-period attitude.
     At ``k = 0`` (no period yet) the instantaneous rate and a zero acceleration."""
-    dt = P.dt_control[i]
+    dt = V.loop.dt
     w_avg = sc.w_tmp[0:3]
     a_avg = sc.w_tmp[3:6]
     for j in range(3):
         if k > 0:
-            w_avg[j] = S.imu_w_int[i, j] / dt
-            a_avg[j] = (x[3 + j] - S.imu_v_prev[i, j]) / dt
+            w_avg[j] = st.imu_w_int[j] / dt
+            a_avg[j] = (x[3 + j] - st.imu_v_prev[j]) / dt
         else:
             w_avg[j] = x[9 + j]
             a_avg[j] = 0.0
-        S.imu_w_int[i, j] = 0.0
-        S.imu_v_prev[i, j] = x[3 + j]
+        st.imu_w_int[j] = 0.0
+        st.imu_v_prev[j] = x[3 + j]
     # mid-period attitude: q_k Exp(-w_avg dt / 2)
     q4 = sc.x_true
     quat_from_euler(x[6:9], q4[0:4])
@@ -257,40 +273,42 @@ def _imu_sample(P: SimParams, S: SimState, i: int, k: int, x: np.ndarray,
     quat_exp(q4[8:11], q4[4:8])
     quat_mul(q4[0:4], q4[4:8], q4[12:16])
     quat_rotation(q4[12:16], sc.T_est)
-    nz = P.imu_noise[i]
-    imu_measure(sc.T_est, a_avg, w_avg, P.g[i], nz[0], nz[1], nz[2], nz[3], dt,
-                S.imu_bias[i], S.rng[i], S.imu[i])
+    nz = V.imu
+    imu_measure(sc.T_est, a_avg, w_avg, V.body.g, nz.acc_std, nz.gyro_std, nz.acc_walk,
+                nz.gyro_walk, dt, st.imu_bias, st.rng, st.imu)
 
 
 @njit(cache=True, inline="always")
-def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+def _estimate_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch) -> int:
     """IMU sample of the true motion, motion-capture capture and one UKF step at control
     step ``k``; writes the controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and
     ``omega_hat`` from the estimate. Returns a STATUS_* code."""
-    dt = P.dt_control[i]
-    imu = S.imu[i]
-    _imu_sample(P, S, i, k, x, sc)
-    B = S.ukf_x.shape[1]
-    slot = S.ukf_meas[i, k % B]
+    dt = V.loop.dt
+    imu = st.imu
+    _imu_sample(V, st, k, x, sc)
+    B = st.ukf_x.shape[0]
+    slot = st.ukf_meas[k % B]
     slot[7] = 0.0
-    mc = P.mocap[i]
-    if t + 1e-9 >= S.mocap_next[i]:
-        S.mocap_next[i] += mc[0]
-        if not mocap_dropped(t, P.mocap_windows[i], P.n_mocap_windows[i], mc[3], S.rng[i]):
+    mc = V.mocap
+    if t + 1e-9 >= st.mocap_next[0]:
+        st.mocap_next[0] += mc.period
+        if not mocap_dropped(t, mc.windows, mc.n_windows, mc.p_drop, st.rng):
             q_true = sc.x_true[X_Q:X_Q + 4]
             quat_from_euler(x[6:9], q_true)
-            mocap_measure(x[0:3], q_true, mc[1], mc[2], S.rng[i], sc.ftwork[0, :7], slot)
+            mocap_measure(x[0:3], q_true, mc.pos_std, mc.att_std, st.rng, sc.ftwork[0, :7],
+                          slot)
             slot[7] = 1.0
-    lat = P.mocap_latency[i]
-    nis = ukf_step(S.ukf_x[i], S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], k, lat, imu, P.g[i],
-                   dt, P.ukf_Q[i], P.ukf_r[i], P.ukf_w[i], sc.ukf_ws)
-    S.est_nis[i] = nis
+    lat = mc.latency
+    uk = V.ukf
+    nis = ukf_step(st.ukf_x, st.ukf_P, st.ukf_imu, st.ukf_meas, k, lat, imu, V.body.g, dt,
+                   uk.Q, uk.r, uk.w, sc.ukf_ws)
+    st.est_nis[0] = nis
     if nis < 0.0:
         return STATUS_ESTIMATOR
     if np.isfinite(nis):
-        S.est_fused_t[i] = (k - lat) * dt
-    if not estimate_to_state(S.ukf_x[i, k % B], imu[3:6], sc.T_est, sc.qm, sc.qdm,
+        st.est_fused_t[0] = (k - lat) * dt
+    if not estimate_to_state(st.ukf_x[k % B], imu[3:6], sc.T_est, sc.qm, sc.qdm,
                              sc.omega_hat):
         return STATUS_SINGULAR
     for j in range(6):
@@ -300,7 +318,7 @@ def _estimate_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
 
 
 @njit(cache=True, inline="always")
-def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                   sc: LoopScratch) -> int:
     """Step 1 of a control step, for any physics backend: from the true plant state ``x``
     (``[p, v, eta, omega]``, ... rotor speeds at 15:19) the true ``q``, ``q_dot`` and the
@@ -317,18 +335,19 @@ def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.nda
         q[3 + j] = x[6 + j]
         q_dot[j] = x[3 + j]
         q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
-    if P.est_enabled[i] != 0:
-        code = _estimate_state(P, S, i, k, t, x, sc)
+    if V.loop.est != 0:
+        code = _estimate_state(V, st, k, t, x, sc)
         if code != 0:
             return code
     else:
         qm, qdm = sc.qm, sc.qdm
         qm[:] = q
         qdm[:] = q_dot
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 0:6], qm)
-        add_noise(S.rng[i], STREAM_STATE, P.noise_kind[i], P.noise_state[i, 6:12], qdm)
+        nz = V.noise
+        add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[0:6], qm)
+        add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[6:12], qdm)
         for j in range(3):
-            qm[3 + j] += P.noise_att_bias[i, j]
+            qm[3 + j] += nz.att_bias[j]
     if not attitude_is_regular(sc.qm[3:6]):
         return STATUS_SINGULAR
     rotation_zyx(sc.qm[3:6], sc.R_meas)
@@ -336,60 +355,58 @@ def measure_state(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.nda
 
 
 @njit(cache=True)
-def _telemetry_sample(P: SimParams, S: SimState, i: int, k: int) -> None:
+def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
     """ESC telemetry: remember the true rotor speeds of this control step; when a sample is
     due, read the ones of ``delay`` steps ago with white noise (held until the next)."""
-    tp = P.telem[i]
-    L = S.telem_buf.shape[1]
-    S.telem_buf[i, k % L, :] = S.x[i, 15:19]
-    if k % int(tp[1]) == 0:
-        j = max(k - int(tp[3]), 0) % L
+    tp = V.telem
+    L = st.telem_buf.shape[0]
+    st.telem_buf[k % L, :] = st.x[15:19]
+    if k % tp.div == 0:
+        j = max(k - tp.delay, 0) % L
         for r in range(4):
-            S.telem_meas[i, r] = S.telem_buf[i, j, r]
-            if tp[2] > 0.0:
-                S.telem_meas[i, r] += tp[2] * gaussian(S.rng[i], STREAM_TELEMETRY)
+            st.telem_meas[r] = st.telem_buf[j, r]
+            if tp.noise > 0.0:
+                st.telem_meas[r] += tp.noise * gaussian(st.rng, STREAM_TELEMETRY)
 
 
 @njit(cache=True)
-def _control_law(P: SimParams, i: int, t: float, q: np.ndarray, qd: np.ndarray,
-                 w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray, u: np.ndarray,
-                 ctmp: np.ndarray) -> bool:
+def _control_law(ctrl: Controller, trk: Tracker, ref: Waypoints, t: float, q: np.ndarray,
+                 qd: np.ndarray, w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray,
+                 u: np.ndarray, ctmp: np.ndarray) -> bool:
     """The tracker and IDA-PBC + pre-compensation input at ``(t, q, qd, w)`` with the
     tracker's integral held (``a_ff``), without touching the loop state."""
     p_d, v_d, eta_star, u_o = cs[9, 0:3], cs[9, 3:6], cs[10, 0:3], cs[11, 0:4]
-    ref = P.reference[i, : P.n_reference[i]]
-    f_press = reference_at(t, ref, p_d, v_d)
-    if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, P.c_m[i], P.g[i],
-                            P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
-                            f_press, eta_star, u_o):
+    f_press = reference_at(t, ref.points[: ref.n], p_d, v_d)
+    if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, ctrl.m, ctrl.g, trk.K_p,
+                            trk.K_d, trk.s_max, trk.psi, f_press, eta_star, u_o):
         return False
-    return idapbc_plant_input(q, qd, w, eta_star, u_o, P.c_m[i], P.g[i], P.c_J[i],
-                              P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i], P.k_d[i],
-                              P.k_T[i], P.K_R[i], cs[12:17, 0:4], u, ctmp)
+    return idapbc_plant_input(q, qd, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
+                              ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T,
+                              ctrl.K_R, cs[12:17, 0:4], u, ctmp)
 
 
 @njit(cache=True)
-def _compensate(P: SimParams, S: SimState, i: int, k: int, t: float, sc: LoopScratch
+def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
-    ``S.omega_cmd`` from ``S.omega_des``; False if something is not finite."""
+    ``st.omega_cmd`` from ``st.omega_des``; False if something is not finite."""
     cs, qm, qdm, w = sc.comp, sc.qm, sc.qdm, sc.w_ctrl
-    dt = P.dt_control[i]
-    cp = P.comp_p[i]
+    dt = V.loop.dt
+    cp, ctrl, rot = V.comp, V.ctrl, V.rotors
     # the slope of the controller's wrench over the last period (low-passed if configured)
-    wr = S.w_rate[i]
-    a = 1.0 if cp[3] <= 0.0 else dt / (cp[3] + dt)
+    wr = st.w_rate
+    a = 1.0 if cp.tau_w <= 0.0 else dt / (cp.tau_w + dt)
     for j in range(6):
-        slope = (w[j] - S.w_prev[i, j]) / dt if k > 0 else 0.0
+        slope = (w[j] - st.w_prev[j]) / dt if k > 0 else 0.0
         wr[j] += a * (slope - wr[j])
-        S.w_prev[i, j] = w[j]
+        st.w_prev[j] = w[j]
     # q_ddot of the closed loop (28), then the control law at t -+ h along it
     qdd = cs[6]
     b = cs[7, 0:3]
     for j in range(3):
         b[j] = sc.R_meas[j, 2]
-    target_acceleration(qdm, qm[3:6], sc.eta_star, w, sc.u_o, b, P.c_m[i], P.g[i], P.m_d[i],
-                        P.N_inv[i], P.K_p[i], P.K_bar_R[i], P.k_bar_T[i], qdd)
+    target_acceleration(qdm, qm[3:6], sc.eta_star, w, sc.u_o, b, ctrl.m, ctrl.g, ctrl.m_d,
+                        ctrl.N_inv, ctrl.K_p, ctrl.K_bar_R, ctrl.k_bar_T, qdd)
     h = COMP_STEP_S
     u_p, u_m, u_dot = cs[17, 0:4], cs[18, 0:4], cs[19, 0:4]
     for sgn in (1.0, -1.0):
@@ -400,15 +417,15 @@ def _compensate(P: SimParams, S: SimState, i: int, k: int, t: float, sc: LoopScr
             ws[j] = w[j] + sgn * h * wr[j]
         if not attitude_is_regular(q[3:6]):
             return False
-        if not _control_law(P, i, t + sgn * h, q, qd, ws, sc.a_ff, cs,
+        if not _control_law(ctrl, V.trk, V.ref, t + sgn * h, q, qd, ws, sc.a_ff, cs,
                             u_p if sgn > 0.0 else u_m, sc.ctmp):
             return False
     for j in range(4):
         u_dot[j] = (u_p[j] - u_m[j]) / (2.0 * h)
     rate, cmd = cs[3, 0:4], cs[4, 0:4]
-    rotor_speed_rate(P.act_A_inv[i], u_dot, S.omega_des[i], rate)
-    fb = S.telem_meas[i] if int(cp[4]) == SOURCE_TELEMETRY else S.omega_hat[i]
-    compensated_command(P.comp[i], S.omega_des[i], rate, fb, cp[0], cp[1], cp[2], cmd)
+    rotor_speed_rate(rot.A_ctrl_inv, u_dot, st.omega_des, rate)
+    fb = st.telem_meas if cp.source == SOURCE_TELEMETRY else st.omega_hat
+    compensated_command(cp.method, st.omega_des, rate, fb, cp.tau_up, cp.tau_down, cp.k, cmd)
     # through the allocation's priority saturation again, as the wrench A Omega |Omega|
     w2, uc = cs[5, 0:4], cs[8, 0:4]
     for r in range(4):
@@ -418,84 +435,85 @@ def _compensate(P: SimParams, S: SimState, i: int, k: int, t: float, sc: LoopScr
     for r in range(4):
         acc = 0.0
         for c in range(4):
-            acc += P.act_A_ctrl[i, r, c] * w2[c]
+            acc += rot.A_ctrl[r, c] * w2[c]
         uc[r] = acc
-    if allocate(P.act_A_inv[i], uc, P.act_w[i, 0], P.act_w[i, 1], S.omega_cmd[i],
+    if allocate(rot.A_ctrl_inv, uc, rot.w2_min, rot.w2_max, st.omega_cmd,
                 sc.ctmp[0:3, 0:4]) != 0:
-        S.sat[i] |= SAT_COMP
-    S.rotor_fb[i, :] = fb
-    model_rotor_speed(S.omega_hat[i], S.omega_cmd[i], cp[0], cp[1], dt)
+        st.sat[0] |= SAT_COMP
+    st.rotor_fb[:] = fb
+    model_rotor_speed(st.omega_hat, st.omega_cmd, cp.tau_up, cp.tau_down, dt)
     return True
 
 
 @njit(cache=True, inline="always")
-def control_input(P: SimParams, S: SimState, i: int, k: int, t: float,
+def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                   sc: LoopScratch) -> int:
     """Steps 3-6 of a control step, for any physics backend, after :func:`measure_state` and
     the F/T sample: observers, reference and tracker, the controller's wrench (for the
     ``true`` source ``sc.w_ctrl`` must hold the true CoM wrench on entry), IDA-PBC +
-    pre-compensation into ``S.u[i]``, rotor allocation, and the set-point work on ``H_d``.
-    Returns a STATUS_* code (nothing non-finite is written to ``S.u`` then)."""
+    pre-compensation into ``st.u``, rotor allocation, and the set-point work on ``H_d``.
+    Returns a STATUS_* code (nothing non-finite is written to ``st.u`` then)."""
     qm, qdm = sc.qm, sc.qdm
-    dt_c = P.dt_control[i]
+    dt_c = V.loop.dt
+    ctrl, trk, obs = V.ctrl, V.trk, V.obs
     # 3. observers: from the previous measured state over the held input
     if k > 0:
-        if P.obs_enabled[i] != 0:
-            lyapunov_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
-                                     P.obs_m[i], P.g[i], P.obs_J[i], P.obs_c[i],
-                                     S.obs_wq[i], S.obs_w[i], sc.otmp)
-        if P.mom_enabled[i] != 0:
-            momentum_observer_update(S.q_meas[i], S.qd_meas[i], qm, qdm, S.u[i], dt_c,
-                                     P.obs_m[i], P.g[i], P.obs_J[i], P.mom_K[i],
-                                     S.mom_w[i], sc.otmp)
-    S.q_meas[i, :] = qm
-    S.qd_meas[i, :] = qdm
+        if obs.lyap != 0:
+            lyapunov_observer_update(st.q_meas, st.qd_meas, qm, qdm, st.u, dt_c, obs.m,
+                                     V.body.g, obs.J, obs.c_o, st.obs_wq, st.obs_w, sc.otmp)
+        if obs.mom != 0:
+            momentum_observer_update(st.q_meas, st.qd_meas, qm, qdm, st.u, dt_c, obs.m,
+                                     V.body.g, obs.J, obs.K, st.mom_w, sc.otmp)
+    st.q_meas[:] = qm
+    st.qd_meas[:] = qdm
     # 4. reference and tracker
-    ref = P.reference[i, : P.n_reference[i]]
+    ref = V.ref.points[: V.ref.n]
     sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d)
-    tracker_integral(sc.p_d, qm[:3], P.trk_K_i[i], P.trk_i_max[i], dt_c, S.trk_int[i], sc.a_ff)
-    if not position_tracker(qm[:3], qdm[:3], qm[3:6], sc.p_d, sc.v_d, sc.a_ff, P.c_m[i],
-                            P.g[i], P.trk_K_p[i], P.trk_K_d[i], P.trk_s_max[i], P.trk_psi[i],
-                            sc.f_press[0], sc.eta_star, sc.u_o):
+    tracker_integral(sc.p_d, qm[:3], trk.K_i, trk.i_max, dt_c, st.trk_int, sc.a_ff)
+    if not position_tracker(qm[:3], qdm[:3], qm[3:6], sc.p_d, sc.v_d, sc.a_ff, ctrl.m,
+                            ctrl.g, trk.K_p, trk.K_d, trk.s_max, trk.psi, sc.f_press[0],
+                            sc.eta_star, sc.u_o):
         return STATUS_SINGULAR
     # 5. the wrench the controller uses
-    source = P.wrench_source[i]
+    source = V.loop.wrench_source
     if source == WS_FT:
-        sc.w_ctrl[:] = S.ftp[i, FTP_COM:FTP_COM + 6]
+        sc.w_ctrl[:] = st.ftp[FTP_COM:FTP_COM + 6]
     elif source == WS_OBSERVER:
-        sc.w_ctrl[:] = S.obs_w[i]
+        sc.w_ctrl[:] = st.obs_w
     elif source == WS_MOMENTUM:
-        sc.w_ctrl[:] = S.mom_w[i]
+        sc.w_ctrl[:] = st.mom_w
     else:
-        add_noise(S.rng[i], STREAM_WRENCH, P.noise_kind[i], P.noise_wrench[i], sc.w_ctrl)
+        add_noise(st.rng, STREAM_WRENCH, V.noise.kind, V.noise.wrench, sc.w_ctrl)
     # 6. IDA-PBC + pre-compensation on the measured state
-    if not idapbc_plant_input(qm, qdm, sc.w_ctrl, sc.eta_star, sc.u_o, P.c_m[i], P.g[i],
-                              P.c_J[i], P.c_J_inv[i], P.m_d[i], P.N[i], P.N_inv[i], P.K_p[i],
-                              P.k_d[i], P.k_T[i], P.K_R[i], S.comps[i], S.u[i], sc.ctmp):
+    if not idapbc_plant_input(qm, qdm, sc.w_ctrl, sc.eta_star, sc.u_o, ctrl.m, ctrl.g, ctrl.J,
+                              ctrl.J_inv, ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d,
+                              ctrl.k_T, ctrl.K_R, st.comps, st.u, sc.ctmp):
         return STATUS_NONFINITE
-    if P.act_enabled[i] != 0:
-        if P.telem[i, 0] != 0.0:
-            _telemetry_sample(P, S, i, k)
-        if P.comp[i] == NONE:
-            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
-                                S.omega_cmd[i], sc.ctmp[0:3, 0:4])
-            S.omega_des[i, :] = S.omega_cmd[i]
+    rot = V.rotors
+    if rot.enabled != 0:
+        if V.telem.enabled != 0:
+            _telemetry_sample(V, st, k)
+        if V.comp.method == NONE:
+            st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_cmd,
+                                 sc.ctmp[0:3, 0:4])
+            st.omega_des[:] = st.omega_cmd
         else:
-            S.sat[i] = allocate(P.act_A_inv[i], S.u[i], P.act_w[i, 0], P.act_w[i, 1],
-                                S.omega_des[i], sc.ctmp[0:3, 0:4])
-            if not _compensate(P, S, i, k, t, sc):
+            st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_des,
+                                 sc.ctmp[0:3, 0:4])
+            if not _compensate(V, st, k, t, sc):
                 return STATUS_NONFINITE
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
-        S.w_ref[i] += (desired_potential(sc.q, sc.eta_star, P.m_d[i], P.g[i], P.K_p[i])
-                       - desired_potential(sc.q, S.eta_star[i], P.m_d[i], P.g[i], P.K_p[i]))
-    S.eta_star[i, :] = sc.eta_star
-    S.u_o[i, :] = sc.u_o
+        g = V.body.g
+        st.w_ref[0] += (desired_potential(sc.q, sc.eta_star, ctrl.m_d, g, ctrl.K_p)
+                        - desired_potential(sc.q, st.eta_star, ctrl.m_d, g, ctrl.K_p))
+    st.eta_star[:] = sc.eta_star
+    st.u_o[:] = sc.u_o
     return 0
 
 
 @njit(cache=True, inline="always")
-def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.ndarray,
+def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch, row: np.ndarray) -> None:
     """The log columns every backend shares: state, inputs, controller, sensing, rotors and
     the estimator (the physics-specific wrench, contact and energy columns are the
@@ -503,7 +521,7 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
     # (fields bound once: each attribute access of a namedtuple member is a reference)
     q, q_dot, qm, qdm, w_ctrl = sc.q, sc.q_dot, sc.qm, sc.qdm, sc.w_ctrl
     eta_star, p_d, v_d = sc.eta_star, sc.p_d, sc.v_d
-    u, comps, ftp, obs_w, mom_w = S.u[i], S.comps[i], S.ftp[i], S.obs_w[i], S.mom_w[i]
+    u, comps, ftp, obs_w, mom_w = st.u, st.comps, st.ftp, st.obs_w, st.mom_w
     row[C_T] = t
     for j in range(3):
         row[C_P + j] = x[j]
@@ -533,25 +551,27 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
         row[C_WOBS + j] = obs_w[j]
         row[C_WMOM + j] = mom_w[j]
     row[C_FPRESS] = sc.f_press[0]
-    if P.act_enabled[i] != 0:
-        rotor_wrench(P.act_A[i], x[15:19], row[C_UACT:C_UACT + 4])
+    rot = V.rotors
+    if rot.enabled != 0:
+        rotor_wrench(rot.A, x[15:19], row[C_UACT:C_UACT + 4])
     else:
-        row[C_UACT:C_UACT + 4] = S.u[i]
+        row[C_UACT:C_UACT + 4] = st.u
     for j in range(4):
         row[C_ROTOR + j] = x[15 + j]
-    if P.act_enabled[i] != 0:
+    if rot.enabled != 0:
         for j in range(4):
-            row[C_OMDES + j] = S.omega_des[i, j]
-            row[C_OMCMD + j] = S.omega_cmd[i, j]
-            row[C_OMFB + j] = S.rotor_fb[i, j] if P.comp[i] != NONE else np.nan
-    row[C_SAT] = S.sat[i]
-    row[C_FTCONTACT] = S.ftp[i, FTP_CONTACT]
-    row[C_FTBAD] = S.ftp[i, FTP_BAD]
-    row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, P.m_d[i], P.N[i], P.K_p[i], P.g[i])
-    if P.est_enabled[i] != 0:
-        slot = k % S.ukf_x.shape[1]
-        xe = S.ukf_x[i, slot]
-        Pe = S.ukf_P[i, slot]
+            row[C_OMDES + j] = st.omega_des[j]
+            row[C_OMCMD + j] = st.omega_cmd[j]
+            row[C_OMFB + j] = st.rotor_fb[j] if V.comp.method != NONE else np.nan
+    row[C_SAT] = st.sat[0]
+    row[C_FTCONTACT] = st.ftp[FTP_CONTACT]
+    row[C_FTBAD] = st.ftp[FTP_BAD]
+    ctrl = V.ctrl
+    row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, ctrl.m_d, ctrl.N, ctrl.K_p, V.body.g)
+    if V.loop.est != 0:
+        slot = k % st.ukf_x.shape[0]
+        xe = st.ukf_x[slot]
+        Pe = st.ukf_P[slot]
         xt, omega_hat = sc.x_true, sc.omega_hat
         for j in range(3):
             xt[j] = x[j]
@@ -559,62 +579,65 @@ def log_control_row(P: SimParams, S: SimState, i: int, k: int, t: float, x: np.n
             row[C_EOMEGA + j] = omega_hat[j]
         quat_from_euler(x[6:9], xt[X_Q:X_Q + 4])
         for j in range(6):
-            xt[10 + j] = S.imu_bias[i, j]
-            row[C_IMU + j] = S.imu[i, j]
+            xt[10 + j] = st.imu_bias[j]
+            row[C_IMU + j] = st.imu[j]
             row[C_EBIAS + j] = xe[10 + j]
         for j in range(UKF_NE):
             row[C_ESIGMA + j] = np.sqrt(max(Pe[j, j], 0.0))
         row[C_ENEES] = ukf_nees(xe, Pe, xt, sc.ukf_ws)
-        row[C_ENIS] = S.est_nis[i]
-        row[C_MAGE] = t - S.est_fused_t[i]
+        row[C_ENIS] = st.est_nis[0]
+        row[C_MAGE] = t - st.est_fused_t[0]
 
 
 @njit(cache=True)
-def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndarray) -> None:
+def _advance_vehicle(V: VehicleParams, st: VehicleState, k_end: int, log: np.ndarray) -> None:
+    """Vehicle ``V`` from its step counter to ``k_end`` (``log``: its rows)."""
     sc = new_scratch()
     work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
+    body, ctrl, sched, contact, rotors = V.body, V.ctrl, V.sched, V.contact, V.rotors
     w_before = np.empty(3)
-    est = P.est_enabled[i] != 0            # the IMU integrates the body rate
-    x = S.x[i]
-    dt_c = P.dt_control[i]
-    n_sub = P.n_sub[i]
+    est = V.loop.est != 0                   # the IMU integrates the body rate
+    x = st.x
+    dt_c = V.loop.dt
+    n_sub = V.loop.n_sub
     h = dt_c / n_sub
-    while S.k[i] < k_end and S.status[i] == 0:
-        k = S.k[i]
+    ft_on, ft_div = V.ft.enabled != 0, V.ft.div
+    log_every = V.loop.log_every
+    while st.k[0] < k_end and st.status[0] == 0:
+        k = st.k[0]
         t = k * dt_c
         if not attitude_is_regular(x[6:9]):
-            S.status[i] = STATUS_SINGULAR
+            st.status[0] = STATUS_SINGULAR
             break
         # 1. the state the controller sees
-        code = measure_state(P, S, i, k, t, x, sc)
+        code = measure_state(V, st, k, t, x, sc)
         if code != 0:
-            S.status[i] = code
+            st.status[0] = code
             break
         # 2. F/T sample at the control instant
-        if P.ft_enabled[i] != 0 and (k * n_sub) % P.ft_div[i] == 0:
-            _ft_sample(P, S, i, t, x, R, sc.R_meas, sc.ftwork)
+        if ft_on and (k * n_sub) % ft_div == 0:
+            _ft_sample(V, st, t, x, R, sc.R_meas, sc.ftwork)
         # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
-        if P.wrench_source[i] == WS_TRUE:
-            if P.contact_enabled[i] != 0:
-                closed_loop_derivative(P, i, t, x, S.u[i], S.u_o[i], sc.w_ctrl, deriv, R,
-                                       work[6:16, :6], S.omega_cmd[i])
+        if V.loop.wrench_source == WS_TRUE:
+            if contact.enabled != 0:
+                closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, st.u, st.u_o,
+                                       sc.w_ctrl, deriv, R, work[6:16, :6], st.omega_cmd)
             else:                          # R: the true rotation, from measure_state
-                scheduled_wrench(t, P.schedule[i], P.wrench_table[i], R, sc.w_ctrl,
-                                 sc.w_tip)
+                scheduled_wrench(t, sched.rows, sched.table, R, sc.w_ctrl, sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
-        code = control_input(P, S, i, k, t, sc)
+        code = control_input(V, st, k, t, sc)
         if code != 0:
-            S.status[i] = code
+            st.status[0] = code
             break
         # 7. log (one control step in log_every)
-        if k % P.log_every[i] == 0 and k // P.log_every[i] < log.shape[1]:
-            row = log[i, k // P.log_every[i]]
+        if k % log_every == 0 and k // log_every < log.shape[0]:
+            row = log[k // log_every]
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(P, i, t, x, S.u[i], u_o, w_tmp, deriv, R, ltmp,
-                                   S.omega_cmd[i])
-            log_control_row(P, S, i, k, t, x, sc, row)
+            closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, st.u, u_o, w_tmp,
+                                   deriv, R, ltmp, st.omega_cmd)
+            log_control_row(V, st, k, t, x, sc, row)
             for j in range(6):
                 row[C_WEXT + j] = w_tmp[j]
                 row[C_WTIP + j] = ltmp[6, j]          # scheduled + contact, at the tip
@@ -625,29 +648,50 @@ def _advance_vehicle(P: SimParams, S: SimState, i: int, k_end: int, log: np.ndar
             row[C_EIN] = x[12]
             row[C_EDISS] = x[13]
             row[C_EABS] = x[14]
-            row[C_WREF] = S.w_ref[i]
+            row[C_WREF] = st.w_ref[0]
             row[C_PIN] = deriv[12]
             row[C_PDISS] = deriv[13]
             row[C_EACT] = x[19]
             row[C_PACT] = deriv[19]
         # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
-            if s > 0 and P.ft_enabled[i] != 0 and (k * n_sub + s) % P.ft_div[i] == 0:
-                _ft_sample(P, S, i, t + s * h, x, R, sc.R_meas, sc.ftwork)
+            if s > 0 and ft_on and (k * n_sub + s) % ft_div == 0:
+                _ft_sample(V, st, t + s * h, x, R, sc.R_meas, sc.ftwork)
             if est:
                 for j in range(3):
                     w_before[j] = x[9 + j]
-            rk4_step(P, i, t + s * h, h, x, S.u[i], u_o, work, R, S.omega_cmd[i])
+            rk4_step(body, ctrl, sched, contact, rotors, t + s * h, h, x, st.u, u_o, work, R,
+                     st.omega_cmd)
             if est:
-                accumulate_body_rate(S, i, w_before, x[9:12], h)
+                accumulate_body_rate(st, w_before, x[9:12], h)
         for j in range(NXS):
             if not np.isfinite(x[j]):
-                S.status[i] = STATUS_NONFINITE
-        S.k[i] = k + 1
+                st.status[0] = STATUS_NONFINITE
+        st.k[0] = k + 1
+
+
+@njit(cache=True)
+def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
+    """Advance every vehicle of the batch to control step ``k_end`` (in parallel)."""
+    # numba's parallel loop takes flat records as arguments, not a record of records
+    _advance_all(P.loop, P.body, P.ctrl, P.trk, P.ref, P.sched, P.contact, P.rotors, P.telem,
+                 P.comp, P.noise, P.ft, P.ftp, P.obs, P.imu, P.mocap, P.ukf, S, k_end, log)
+
+
+# (the parallel loop's generated code has a variable ``sched`` of its own: no argument may
+# be called that)
 
 
 @njit(cache=True, parallel=True)
-def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
-    """Advance every vehicle of the batch to control step ``k_end`` (in parallel)."""
+def _advance_all(loop: Any, body: Any, ctrl: Any, trk: Any, ref: Any, wrenches: Any,
+                 contact: Any, rotors: Any, telem: Any, comp: Any, noise: Any, ft: Any,
+                 ftp: Any, obs: Any, imu: Any, mocap: Any, ukf: Any, S: SimState, k_end: int,
+                 log: np.ndarray) -> None:
     for i in prange(S.k.shape[0]):
-        _advance_vehicle(P, S, i, k_end, log)
+        V = VehicleParams(
+            loop_at(loop, i), body_at(body, i), controller_at(ctrl, i), tracker_at(trk, i),
+            waypoints_at(ref, i), schedule_at(wrenches, i), contact_at(contact, i),
+            rotors_at(rotors, i), telemetry_at(telem, i), compensation_at(comp, i),
+            noise_at(noise, i), ft_sensor_at(ft, i), ft_pipeline_at(ftp, i),
+            observer_at(obs, i), imu_at(imu, i), mocap_at(mocap, i), ukf_at(ukf, i))
+        _advance_vehicle(V, state_at(S, i), k_end, log[i])

@@ -42,6 +42,7 @@ from aphi.sim.loop import (
     measure_state,
     new_scratch,
 )
+from aphi.sim.params import state_at, vehicle_at
 from aphi.sim.simulator import (
     STATUS_TEXT,
     Scenario,
@@ -176,9 +177,10 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
 
     P = build_params([cfg], [scenario])
     S = build_state([cfg], [scenario], P)
+    V, st = vehicle_at(P, 0), state_at(S, 0)
     sc = new_scratch()
-    x = S.x[0]
-    f = P.ftp[0]
+    x = st.x
+    f, ft, rot = V.ftp, V.ft, V.rotors
     dt_c = 1.0 / cfg.rates.control_hz
     n_sub = cfg.rates.substeps
     h = dt_c / n_sub
@@ -199,31 +201,31 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         x[6:9] = [math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
                   math.atan2(R[1, 0], R[0, 0])]
         x[9:12] = data.qvel[3:6]
-        code = measure_state(P, S, 0, k, t, x, sc)
+        code = measure_state(V, st, k, t, x, sc)
         if code != 0:
             status = STATUS_TEXT[code]
             break
         # F/T: MuJoCo's reading is the robot on the tool; aphi reports the tool on the robot
         w_ideal = -data.sensordata[:6]
-        sensor_to_body_aligned(P.R_SB[0], w_ideal, ws)
-        sensor_to_com(sc.R, P.d_s[0], ws, w_true)
+        sensor_to_body_aligned(ft.R_SB, w_ideal, ws)
+        sensor_to_com(sc.R, ft.d_s, ws, w_true)
         n_contact, fn, depth = _contact_summary(model, data, tool_geom, ceiling_geom)
-        if P.ft_enabled[0] != 0:
-            raw = S.ft_meas[0]
+        if ft.enabled != 0:
+            raw = st.ft_meas
             raw[:] = w_ideal
-            sat = ft_sensor_imperfections(P.ft_noise[0], P.ft_drift[0], P.ft_range[0], dt_c,
-                                          S.ft_bias[0], S.rng[0], raw)
-            ft_pipeline_step(raw, sat, n_contact > 0, sc.R_meas, P.R_SB[0], P.d_s[0],
-                             P.d_l[0], P.ft_sos[0], P.ft_zi[0], S.ft_z[0], S.ftp[0], f[0],
-                             f[1], f[2], f[3], f[4], f[5], f[6] != 0.0)
+            sat = ft_sensor_imperfections(ft.noise, ft.drift, ft.range, dt_c, st.ft_bias,
+                                          st.rng, raw)
+            ft_pipeline_step(raw, sat, n_contact > 0, sc.R_meas, ft.R_SB, ft.d_s, ft.d_l,
+                             f.sos, f.zi, st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial,
+                             f.f_thr, f.tau_thr, f.hold, f.use_flag != 0)
         sc.w_ctrl[:] = w_true                        # the true wrench, for that source
-        code = control_input(P, S, 0, k, t, sc)
+        code = control_input(V, st, k, t, sc)
         if code != 0:
             status = STATUS_TEXT[code]
             break
         row = log[k]
-        log_control_row(P, S, 0, k, t, x, sc, row)
-        sensor_to_tip(sc.R, P.d_l[0], ws, tip)
+        log_control_row(V, st, k, t, x, sc, row)
+        sensor_to_tip(sc.R, ft.d_l, ws, tip)
         row[sl["w_ext"]] = w_true
         row[sl["w_tip"]] = tip
         row[sl["f_contact"]] = tip[:3]
@@ -232,18 +234,18 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         rows = k + 1
         # apply the input (world-frame force and torque at the CoM) and step the physics
         for _ in range(n_sub):
-            if P.act_enabled[0] != 0:
-                rotor_wrench(P.act_A[0], x[15:19], u_now)
+            if rot.enabled != 0:
+                rotor_wrench(rot.A, x[15:19], u_now)
             else:
-                u_now[:] = S.u[0]
+                u_now[:] = st.u
             data.xfrc_applied[quad, :3] = C @ (-u_now[0] * R[:, 2])
             data.xfrc_applied[quad, 3:] = C @ (R @ u_now[1:4])
             w_before[:] = data.qvel[3:6]
             mujoco.mj_step(model, data)
-            accumulate_body_rate(S, 0, w_before, data.qvel[3:6], h)
-            if P.act_enabled[0] != 0:
-                _motor_rk4(x[15:19], S.omega_cmd[0], float(P.act_w[0, 2]),
-                           float(P.act_w[0, 3]), h, kr)
+            accumulate_body_rate(st, w_before, data.qvel[3:6], h)
+            if rot.enabled != 0:
+                _motor_rk4(x[15:19], st.omega_cmd, float(rot.tau_up), float(rot.tau_down), h,
+                           kr)
         if not np.all(np.isfinite(data.qpos)):
             status = "MuJoCo state became non-finite"
             break

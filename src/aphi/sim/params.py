@@ -1,19 +1,39 @@
-"""Compiled-loop containers: parameters and state of a batch of vehicles.
+"""Compiled-loop containers: the parameters and the state of a batch of vehicles.
 
-Every field has a leading vehicle dimension ``n``; a single run is ``n = 1``. The loop reads
-vehicle ``i`` as ``P.field[i]``. These are plain namedtuples of float64/int64 arrays so numba
-compiles (and caches) the loop for them; they are built from validated configs by
-:mod:`aphi.sim.simulator`, never by hand.
+``SimParams`` is the batch: one record per component (each defined next to its kernels:
+:class:`~aphi.model.plant.Body`, :class:`~aphi.control.idapbc.Controller`, ...) with a
+leading vehicle axis on every field, built from validated configs by
+:mod:`aphi.sim.simulator`. :func:`vehicle_at` takes vehicle ``i``'s records out of it once
+per loop call (views), and the kernels take only the records they use. ``SimState`` is the
+batch state (every field with a leading vehicle axis); :func:`state_at` gives one vehicle's
+views, with its scalars as length-1 arrays.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
+
+from aphi.control.actuator_compensation import Compensation, compensation_at
+from aphi.control.idapbc import Controller, controller_at
+from aphi.control.tracker import Tracker, tracker_at
+from aphi.model.plant import Body, body_at
+from aphi.model.rotors import Rotors, Telemetry, rotors_at, telemetry_at
+from aphi.sensing.ft_pipeline import FtPipelineParams, ft_pipeline_at
+from aphi.sensing.ft_sensor import FtSensorParams, ft_sensor_at
+from aphi.sensing.imu_mocap import Imu, Mocap, imu_at, mocap_at
+from aphi.sensing.noise import Noise, noise_at
+from aphi.sensing.observers import ObserverParams, observer_at
+from aphi.sensing.ukf import UkfParams, ukf_at
+from aphi.sim.contact import Contact, contact_at
+from aphi.sim.disturbances import Schedule, schedule_at
+from aphi.sim.reference import Waypoints, waypoints_at
 
 __all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR",
-           "WRENCH_SOURCES", "SimParams", "SimState"]
+           "WRENCH_SOURCES", "LoopParams", "SimParams", "SimState", "VehicleParams",
+           "VehicleState", "loop_at", "state_at", "vehicle_at"]
 
 NXS = 20
 """Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,
@@ -27,96 +47,74 @@ WRENCH_SOURCES = {"true": WS_TRUE, "ft_sensor": WS_FT, "observer": WS_OBSERVER,
                   "momentum_observer": WS_MOMENTUM}
 
 
+class LoopParams(NamedTuple):
+    """Timing and switches of the loop (one vehicle; a batch has a leading vehicle axis)."""
+
+    dt: Any             # control period (s)
+    n_sub: Any          # int: physics steps per control period
+    log_every: Any      # int: log one control step in this many
+    wrench_source: Any  # int: WS_*
+    est: Any            # int: the state is the UKF's estimate
+
+
+@njit(cache=True)
+def loop_at(b: Any, i: int) -> LoopParams:
+    return LoopParams(b.dt[i], b.n_sub[i], b.log_every[i], b.wrench_source[i], b.est[i])
+
+
 class SimParams(NamedTuple):
-    # vehicle (plant)
-    m: np.ndarray          # (n,) kg
-    g: np.ndarray          # (n,) m/s^2
-    J: np.ndarray          # (n, 3, 3) kg m^2, body
-    J_inv: np.ndarray      # (n, 3, 3)
-    # controller's model of the vehicle (may differ from the plant's)
-    c_m: np.ndarray        # (n,)
-    c_J: np.ndarray        # (n, 3, 3)
-    c_J_inv: np.ndarray    # (n, 3, 3)
-    # IDA-PBC
-    m_d: np.ndarray        # (n,)
-    N: np.ndarray          # (n, 3, 3)
-    N_inv: np.ndarray      # (n, 3, 3)
-    K_p: np.ndarray        # (n, 3, 3)
-    K_bar_R: np.ndarray    # (n, 3, 3)
-    K_R: np.ndarray        # (n, 3, 3)
-    k_d: np.ndarray        # (n,)
-    k_T: np.ndarray        # (n,)
-    k_bar_T: np.ndarray    # (n,)
-    # tracker
-    trk_K_p: np.ndarray    # (n, 3)
-    trk_K_d: np.ndarray    # (n, 3)
-    trk_K_i: np.ndarray    # (n, 3)
-    trk_i_max: np.ndarray  # (n,) anti-windup bound (m/s^2)
-    trk_s_max: np.ndarray  # (n,)
-    trk_psi: np.ndarray    # (n,)
-    # timing
-    dt_control: np.ndarray  # (n,) s
-    n_sub: np.ndarray       # (n,) int64 physics substeps per control period
-    # scheduled inputs (padded per vehicle)
-    reference: np.ndarray   # (n, R, 5) waypoints [t, x, y, z, press force N]
-    n_reference: np.ndarray  # (n,) int64
-    schedule: np.ndarray    # (n, S, SCHEDULE_WIDTH)
-    wrench_table: np.ndarray  # (n, W, 7)
-    # sensing: wrench source, noise (34)/(51)
-    wrench_source: np.ndarray  # (n,) int64 WS_*
-    noise_kind: np.ndarray     # (n,) int64 GAUSSIAN / UNIFORM
-    noise_state: np.ndarray    # (n, 12) [position, attitude, velocity, euler rate]
-    noise_wrench: np.ndarray   # (n, 6)
-    noise_att_bias: np.ndarray  # (n, 3) constant attitude-estimate error
-    # F/T sensor and pipeline
-    ft_enabled: np.ndarray     # (n,) int64
-    ft_div: np.ndarray         # (n,) int64 physics substeps per sensor sample
-    ft_noise: np.ndarray       # (n, 6)
-    ft_drift: np.ndarray       # (n, 6)
-    ft_range: np.ndarray       # (n, 6)
-    ft_tool_mass: np.ndarray   # (n,)
-    ft_r_c: np.ndarray         # (n, 3) tool CoM from P_S, body-aligned
-    R_SB: np.ndarray           # (n, 3, 3)
-    d_s: np.ndarray            # (n, 3)
-    d_l: np.ndarray            # (n, 3) body-aligned
-    ft_sos: np.ndarray         # (n, S, 6)
-    ft_zi: np.ndarray          # (n, S, 2)
-    ftp: np.ndarray            # (n, 7) [dt, bias_tau, t_initial, f_thr, tau_thr, hold, use_flag]
-    # observers (their own model of the vehicle)
-    obs_enabled: np.ndarray    # (n,) int64
-    obs_c: np.ndarray          # (n, 6)
-    mom_enabled: np.ndarray    # (n,) int64
-    mom_K: np.ndarray          # (n, 6)
-    obs_m: np.ndarray          # (n,)
-    obs_J: np.ndarray          # (n, 3, 3)
-    # tool-tip contact with a ceiling profile
-    contact_enabled: np.ndarray  # (n,) int64
-    contact: np.ndarray        # (n, 4) [k, lambda, mu, v_eps]
-    profile: np.ndarray        # (n, P, 2) [x, z_c]
-    n_profile: np.ndarray      # (n,) int64
-    r_tip: np.ndarray          # (n, 3) tool tip from the CoM, body frame
-    log_every: np.ndarray      # (n,) int64 log one control step in this many
-    # actuators (rotor allocation and motor dynamics)
-    act_enabled: np.ndarray    # (n,) int64
-    act_A: np.ndarray          # (n, 4, 4) [u_t, u_r] = A Omega^2
-    act_A_inv: np.ndarray      # (n, 4, 4)
-    act_w: np.ndarray          # (n, 4) [Omega_min^2, Omega_max^2, tau_up, tau_down] (plant)
-    act_A_ctrl: np.ndarray     # (n, 4, 4) the controller's A (act_A_inv is its inverse)
-    comp: np.ndarray           # (n,) int64 actuator compensation method (METHODS)
-    comp_p: np.ndarray         # (n, 5) [tau_hat_up, tau_hat_down, k (1/s), wrench
-    #                            derivative low-pass (s), rotor-speed source]
-    telem: np.ndarray          # (n, 4) [enabled, control steps per sample, noise std (rad/s),
-    #                            delay (control steps)]
-    # state estimation: IMU, motion capture, UKF (state_source = "estimated")
-    est_enabled: np.ndarray    # (n,) int64
-    imu_noise: np.ndarray      # (n, 4) [acc std, gyro std, acc walk, gyro walk]
-    mocap: np.ndarray          # (n, 4) [period s, position std m, attitude std rad, p_drop]
-    mocap_latency: np.ndarray  # (n,) int64 latency in control steps
-    mocap_windows: np.ndarray  # (n, W, 2) dropout windows [t0, t1) s
-    n_mocap_windows: np.ndarray  # (n,) int64
-    ukf_Q: np.ndarray          # (n, 15) process noise per step (filter's assumption)
-    ukf_r: np.ndarray          # (n, 6) pose noise std (filter's assumption)
-    ukf_w: np.ndarray          # (n, 4) unscented weights
+    """The batch: every component's record with a leading vehicle axis."""
+
+    loop: LoopParams
+    body: Body              # the plant
+    ctrl: Controller        # IDA-PBC and the controller's model of the vehicle
+    trk: Tracker
+    ref: Waypoints
+    sched: Schedule
+    contact: Contact
+    rotors: Rotors
+    telem: Telemetry
+    comp: Compensation
+    noise: Noise
+    ft: FtSensorParams
+    ftp: FtPipelineParams
+    obs: ObserverParams
+    imu: Imu
+    mocap: Mocap
+    ukf: UkfParams
+
+
+class VehicleParams(NamedTuple):
+    """One vehicle's records (the fields of :class:`SimParams`)."""
+
+    loop: LoopParams
+    body: Body
+    ctrl: Controller
+    trk: Tracker
+    ref: Waypoints
+    sched: Schedule
+    contact: Contact
+    rotors: Rotors
+    telem: Telemetry
+    comp: Compensation
+    noise: Noise
+    ft: FtSensorParams
+    ftp: FtPipelineParams
+    obs: ObserverParams
+    imu: Imu
+    mocap: Mocap
+    ukf: UkfParams
+
+
+@njit(cache=True)
+def vehicle_at(P: SimParams, i: int) -> VehicleParams:
+    """Vehicle ``i``'s records (views into the batch)."""
+    return VehicleParams(
+        loop_at(P.loop, i), body_at(P.body, i), controller_at(P.ctrl, i), tracker_at(P.trk, i),
+        waypoints_at(P.ref, i), schedule_at(P.sched, i), contact_at(P.contact, i),
+        rotors_at(P.rotors, i), telemetry_at(P.telem, i), compensation_at(P.comp, i),
+        noise_at(P.noise, i), ft_sensor_at(P.ft, i), ft_pipeline_at(P.ftp, i),
+        observer_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i))
 
 
 class SimState(NamedTuple):
@@ -159,3 +157,61 @@ class SimState(NamedTuple):
     w_prev: np.ndarray     # (n, 6) the controller's wrench at the previous control step
     w_rate: np.ndarray     # (n, 6) its (low-passed) slope
     rotor_fb: np.ndarray   # (n, 4) the rotor speeds the compensation used last (rad/s)
+
+
+class VehicleState(NamedTuple):
+    """One vehicle's state (views into :class:`SimState`; its scalars as (1,) arrays)."""
+
+    x: np.ndarray
+    u: np.ndarray
+    comps: np.ndarray
+    eta_star: np.ndarray
+    u_o: np.ndarray
+    w_ref: np.ndarray
+    k: np.ndarray
+    status: np.ndarray
+    trk_int: np.ndarray
+    omega_cmd: np.ndarray
+    sat: np.ndarray
+    rng: np.ndarray
+    q_meas: np.ndarray
+    qd_meas: np.ndarray
+    ft_bias: np.ndarray
+    ft_meas: np.ndarray
+    ftp: np.ndarray
+    ft_z: np.ndarray
+    obs_wq: np.ndarray
+    obs_w: np.ndarray
+    mom_w: np.ndarray
+    imu_bias: np.ndarray
+    imu: np.ndarray
+    imu_v_prev: np.ndarray
+    imu_w_int: np.ndarray
+    mocap_next: np.ndarray
+    ukf_x: np.ndarray
+    ukf_P: np.ndarray
+    ukf_imu: np.ndarray
+    ukf_meas: np.ndarray
+    est_nis: np.ndarray
+    est_fused_t: np.ndarray
+    omega_des: np.ndarray
+    omega_hat: np.ndarray
+    telem_buf: np.ndarray
+    telem_meas: np.ndarray
+    w_prev: np.ndarray
+    w_rate: np.ndarray
+    rotor_fb: np.ndarray
+
+
+@njit(cache=True)
+def state_at(S: SimState, i: int) -> VehicleState:
+    """Vehicle ``i``'s state (views; write through them)."""
+    j = slice(i, i + 1)
+    return VehicleState(
+        S.x[i], S.u[i], S.comps[i], S.eta_star[i], S.u_o[i], S.w_ref[j], S.k[j], S.status[j],
+        S.trk_int[i], S.omega_cmd[i], S.sat[j], S.rng[i], S.q_meas[i], S.qd_meas[i],
+        S.ft_bias[i], S.ft_meas[i], S.ftp[i], S.ft_z[i], S.obs_wq[i], S.obs_w[i], S.mom_w[i],
+        S.imu_bias[i], S.imu[i], S.imu_v_prev[i], S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i],
+        S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
+        S.omega_des[i], S.omega_hat[i], S.telem_buf[i], S.telem_meas[i], S.w_prev[i],
+        S.w_rate[i], S.rotor_fb[i])

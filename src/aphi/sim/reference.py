@@ -6,10 +6,12 @@ feed-forward acceleration is 0."""
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
 from numba import njit
 
-__all__ = ["hover_reference", "reference_at"]
+__all__ = ["Waypoints", "hover_reference", "reference_at", "waypoints_at", "waypoints_record"]
 
 
 @njit(cache=True)
@@ -38,3 +40,21 @@ def reference_at(t: float, table: np.ndarray, p_d: np.ndarray, v_d: np.ndarray) 
 def hover_reference(position_world_m: np.ndarray) -> np.ndarray:
     """A constant reference at ``position_world_m``."""
     return np.array([[0.0, *np.asarray(position_world_m, dtype=float), 0.0]])
+
+
+class Waypoints(NamedTuple):
+    """Waypoints of the position reference (one vehicle; a batch has a leading vehicle axis,
+    zero-padded to the longest)."""
+
+    points: Any     # (R, 5) [t_s, x, y, z, f_press_N]
+    n: Any          # int: how many rows are waypoints
+
+
+def waypoints_record(points: np.ndarray) -> Waypoints:
+    pts = np.asarray(points, dtype=float)
+    return Waypoints(pts, int(pts.shape[0]))
+
+
+@njit(cache=True)
+def waypoints_at(b: Any, i: int) -> Waypoints:
+    return Waypoints(b.points[i], b.n[i])

@@ -17,14 +17,22 @@ from typing import Any, Literal
 
 import numpy as np
 
+from aphi._records import stack
 from aphi.config.models import AphiConfig, WrenchProfileConfig
-from aphi.control.actuator_compensation import METHODS, SOURCE_MODEL, SOURCE_TELEMETRY
+from aphi.control.actuator_compensation import compensation_record
+from aphi.control.idapbc import controller_record
+from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
-from aphi.model.rotors import allocation_matrix
-from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, butterworth_sos
-from aphi.sensing.noise import GAUSSIAN, N_STREAMS, UNIFORM, seed_streams
-from aphi.sensing.ukf import MEAS_WIDTH, UKF_NE, UKF_NX, ukf_weights
-from aphi.sim.disturbances import SCHEDULE_WIDTH, encode_schedule
+from aphi.model.plant import body_record
+from aphi.model.rotors import rotors_record, telemetry_record
+from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, ft_pipeline_record
+from aphi.sensing.ft_sensor import ft_sensor_record
+from aphi.sensing.imu_mocap import imu_record, mocap_record
+from aphi.sensing.noise import N_STREAMS, noise_record, seed_streams
+from aphi.sensing.observers import observer_record
+from aphi.sensing.ukf import MEAS_WIDTH, UKF_NE, UKF_NX, UkfParams, ukf_weights
+from aphi.sim.contact import contact_record
+from aphi.sim.disturbances import schedule_record
 from aphi.sim.log import SimLog
 from aphi.sim.loop import LOG_WIDTH, advance
 from aphi.sim.params import (
@@ -33,10 +41,11 @@ from aphi.sim.params import (
     WS_FT,
     WS_MOMENTUM,
     WS_OBSERVER,
+    LoopParams,
     SimParams,
     SimState,
 )
-from aphi.sim.reference import hover_reference
+from aphi.sim.reference import hover_reference, waypoints_record
 
 __all__ = ["STATUS_TEXT", "Scenario", "SimulationError", "build_params", "check_run_size",
            "initial_estimate",
@@ -127,69 +136,8 @@ def n_steps(cfg: AphiConfig, scenario: Scenario) -> int:
     return round(scenario.duration_s * cfg.rates.control_hz) + 1
 
 
-def _stack(values: Sequence[Any], dtype: type = np.float64) -> np.ndarray:
-    return np.ascontiguousarray(np.stack([np.asarray(v, dtype=dtype) for v in values]))
-
-
-def _pad(arrays: list[np.ndarray], width: int) -> np.ndarray:
-    rows = max(1, max(a.shape[0] for a in arrays))
-    out = np.zeros((len(arrays), rows, width))
-    for i, a in enumerate(arrays):
-        out[i, : a.shape[0]] = a
-    return out
-
-
 def _uses(cfg: AphiConfig, scenario: Scenario, source: int) -> bool:
     return scenario.sensing == "all" or WRENCH_SOURCES[cfg.sensing.wrench_source] == source
-
-
-def _filters(cfgs: Sequence[AphiConfig]) -> tuple[np.ndarray, np.ndarray]:
-    sos, zi = [], []
-    for c in cfgs:
-        a, b = butterworth_sos(c.sensing.ft_pipeline.lowpass_order,
-                               c.sensing.ft_pipeline.lowpass_cutoff_hz,
-                               c.sensing.ft_sensor.rate_hz)
-        sos.append(a)
-        zi.append(b)
-    n_sec = max(a.shape[0] for a in sos)
-    out_sos = np.zeros((len(cfgs), n_sec, 6))
-    out_sos[:, :, 0] = 1.0
-    out_sos[:, :, 3] = 1.0                   # pass-through padding sections
-    out_zi = np.zeros((len(cfgs), n_sec, 2))
-    for i, (a, b) in enumerate(zip(sos, zi, strict=True)):
-        out_sos[i, : a.shape[0]] = a
-        out_zi[i, : b.shape[0]] = b
-    return out_sos, out_zi
-
-
-def _allocation(cfg: AphiConfig) -> np.ndarray:
-    """The plant's ``A``: what the rotors produce."""
-    r = cfg.vehicle.rotors
-    return allocation_matrix(r.layout, r.arm_m, r.c_f, r.c_t, r.spin_first)
-
-
-def _controller_allocation(cfg: AphiConfig) -> np.ndarray:
-    """The controller's ``A`` (its own thrust and drag coefficients where set)."""
-    r, c = cfg.vehicle.rotors, cfg.actuator_compensation
-    return allocation_matrix(r.layout, r.arm_m, r.c_f if c.c_f is None else c.c_f,
-                             r.c_t if c.c_t is None else c.c_t, r.spin_first)
-
-
-def _compensation(cfg: AphiConfig) -> list[float]:
-    """``[tau_hat_up, tau_hat_down, k, wrench-rate low-pass, source]`` of the controller."""
-    r, c = cfg.vehicle.rotors, cfg.actuator_compensation
-    up = r.tau_motor_s if c.tau_up_s is None else c.tau_up_s
-    down = r.tau_down_s if c.tau_down_s is None else c.tau_down_s
-    return [up, down, c.feedback_gain_per_s, c.wrench_derivative_time_constant_s,
-            float(SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else SOURCE_MODEL)]
-
-
-def _telemetry(cfg: AphiConfig) -> list[float]:
-    t = cfg.vehicle.rotors.telemetry
-    if not t.enabled:
-        return [0.0, 1.0, 0.0, 0.0]
-    return [1.0, float(round(cfg.rates.control_hz / t.rate_hz)), t.noise_std_radps,
-            float(round(t.delay_s * cfg.rates.control_hz))]
 
 
 def hover_rotor_speed(cfg: AphiConfig) -> float:
@@ -223,6 +171,36 @@ def _ukf_process_noise(cfg: AphiConfig) -> np.ndarray:
                       wg * wg * dt], 3)
 
 
+def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
+    """One vehicle's records, in the order of :class:`SimParams`."""
+    sens, tool = c.sensing, c.vehicle.tool
+    ukf = UkfParams(_ukf_process_noise(c),
+                    sens.ukf.mocap_noise_scale
+                    * np.repeat([sens.mocap.position_std_m, sens.mocap.attitude_std_rad], 3),
+                    ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa))
+    return (
+        LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
+                   WRENCH_SOURCES[sens.wrench_source], int(sens.state_source == "estimated")),
+        body_record(c.vehicle),
+        controller_record(c.vehicle, c.idapbc),
+        tracker_record(c.tracker),
+        waypoints_record(s.reference),
+        schedule_record(s.wrenches, tool),
+        contact_record(c.contact, s.ceiling, tool.tip_body_m),
+        rotors_record(c.vehicle, c.actuator_compensation),
+        telemetry_record(c.vehicle.rotors, c.rates.control_hz),
+        compensation_record(c),
+        noise_record(sens.noise),
+        ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
+        ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz),
+        observer_record(_uses(c, s, WS_OBSERVER), _uses(c, s, WS_MOMENTUM), c.vehicle,
+                        sens.observer),
+        imu_record(sens.imu),
+        mocap_record(sens.mocap, mocap_latency_steps(c)),
+        ukf,
+    )
+
+
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
     """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``."""
     if len(cfgs) != len(scenarios) or not cfgs:
@@ -232,115 +210,8 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
             c.check_ft_rates()
         _check_estimator(c)
         c.check_actuators()
-    J = [np.asarray(c.vehicle.M_qr) for c in cfgs]
-    N = [np.asarray(c.idapbc.N) for c in cfgs]
-    sched, tabs = zip(*(encode_schedule(s.wrenches, c.vehicle.tool)
-                        for c, s in zip(cfgs, scenarios, strict=True)), strict=True)
-    sens = [c.sensing for c in cfgs]
-    sos, zi = _filters(cfgs)
-    A = [_allocation(c) for c in cfgs]
-    A_ctrl = [_controller_allocation(c) for c in cfgs]
-    R_SB = [np.asarray(c.vehicle.tool.R_sensor_to_body) for c in cfgs]
-    return SimParams(
-        m=_stack([c.vehicle.m for c in cfgs]),
-        g=_stack([c.vehicle.g for c in cfgs]),
-        J=_stack(J),
-        J_inv=_stack([np.linalg.inv(j) for j in J]),
-        c_m=_stack([c.vehicle.m for c in cfgs]),
-        c_J=_stack(J),
-        c_J_inv=_stack([np.linalg.inv(j) for j in J]),
-        m_d=_stack([c.idapbc.m_d for c in cfgs]),
-        N=_stack(N),
-        N_inv=_stack([np.linalg.inv(n) for n in N]),
-        K_p=_stack([c.idapbc.K_p for c in cfgs]),
-        K_bar_R=_stack([c.idapbc.K_bar_R for c in cfgs]),
-        K_R=_stack([c.idapbc.K_R for c in cfgs]),
-        k_d=_stack([c.idapbc.k_d for c in cfgs]),
-        k_T=_stack([c.idapbc.k_T(c.vehicle.m) for c in cfgs]),
-        k_bar_T=_stack([c.idapbc.k_bar_T for c in cfgs]),
-        trk_K_p=_stack([c.tracker.K_p_pos for c in cfgs]),
-        trk_K_d=_stack([c.tracker.K_d_pos for c in cfgs]),
-        trk_K_i=_stack([c.tracker.K_i_pos for c in cfgs]),
-        trk_i_max=_stack([c.tracker.integral_limit_mps2 for c in cfgs]),
-        trk_s_max=_stack([math.sin(c.tracker.tilt_limit_rad) for c in cfgs]),
-        trk_psi=_stack([c.tracker.psi_star_rad for c in cfgs]),
-        dt_control=_stack([1.0 / c.rates.control_hz for c in cfgs]),
-        n_sub=_stack([c.rates.substeps for c in cfgs], np.int64),
-        reference=_pad([s.reference for s in scenarios], 5),
-        n_reference=_stack([s.reference.shape[0] for s in scenarios], np.int64),
-        schedule=_pad(list(sched), SCHEDULE_WIDTH),
-        wrench_table=_pad(list(tabs), 7),
-        wrench_source=_stack([WRENCH_SOURCES[x.wrench_source] for x in sens], np.int64),
-        noise_kind=_stack([GAUSSIAN if x.noise.kind == "gaussian" else UNIFORM for x in sens],
-                          np.int64),
-        noise_state=_stack([np.r_[x.noise.position_m, x.noise.attitude_rad,
-                                  x.noise.velocity_mps, x.noise.euler_rate_radps]
-                            for x in sens]),
-        noise_wrench=_stack([x.noise.wrench for x in sens]),
-        noise_att_bias=_stack([x.noise.attitude_bias_rad for x in sens]),
-        ft_enabled=_stack([_uses(c, s, WS_FT) for c, s in zip(cfgs, scenarios, strict=True)],
-                          np.int64),
-        ft_div=_stack([max(1, round(c.rates.physics_hz / c.sensing.ft_sensor.rate_hz))
-                       for c in cfgs], np.int64),
-        ft_noise=_stack([x.ft_sensor.noise_std for x in sens]),
-        ft_drift=_stack([x.ft_sensor.drift_std_per_sqrt_s for x in sens]),
-        ft_range=_stack([x.ft_sensor.range for x in sens]),
-        ft_tool_mass=_stack([x.ft_sensor.tool_mass_kg for x in sens]),
-        ft_r_c=_stack([r @ x.ft_sensor.tool_com_sensor_m for r, x in zip(R_SB, sens,
-                                                                          strict=True)]),
-        R_SB=_stack(R_SB),
-        d_s=_stack([c.vehicle.tool.d_s_body_m for c in cfgs]),
-        d_l=_stack([c.vehicle.tool.d_l_body_m for c in cfgs]),
-        ft_sos=sos,
-        ft_zi=zi,
-        ftp=_stack([[1.0 / x.ft_sensor.rate_hz, x.ft_pipeline.bias_time_constant_s,
-                     x.ft_pipeline.bias_initial_window_s, x.ft_pipeline.contact_force_N,
-                     x.ft_pipeline.contact_torque_Nm, x.ft_pipeline.contact_hold_s,
-                     float(x.ft_pipeline.contact_detection == "flag")] for x in sens]),
-        obs_enabled=_stack([_uses(c, s, WS_OBSERVER)
-                            for c, s in zip(cfgs, scenarios, strict=True)], np.int64),
-        obs_c=_stack([x.observer.gains("c_o") for x in sens]),
-        mom_enabled=_stack([_uses(c, s, WS_MOMENTUM)
-                            for c, s in zip(cfgs, scenarios, strict=True)], np.int64),
-        mom_K=_stack([x.observer.gains("momentum_gain") for x in sens]),
-        obs_m=_stack([c.vehicle.m * (1.0 + c.sensing.observer.mass_error) for c in cfgs]),
-        obs_J=_stack([j * (1.0 + c.sensing.observer.inertia_error)
-                      for j, c in zip(J, cfgs, strict=True)]),
-        contact_enabled=_stack([s.ceiling is not None for s in scenarios], np.int64),
-        contact=_stack([[c.contact.stiffness_N_per_m, c.contact.hunt_crossley_s_per_m,
-                         c.contact.friction_mu, c.contact.stiction_velocity_mps] for c in cfgs]),
-        profile=_pad([np.zeros((2, 2)) if s.ceiling is None else s.ceiling for s in scenarios],
-                     2),
-        n_profile=_stack([0 if s.ceiling is None else len(s.ceiling) for s in scenarios],
-                         np.int64),
-        r_tip=_stack([c.vehicle.tool.tip_body_m for c in cfgs]),
-        log_every=_stack([int(s.log_every) for s in scenarios], np.int64),
-        act_enabled=_stack([c.vehicle.rotors.enabled for c in cfgs], np.int64),
-        act_A=_stack(A),
-        act_A_inv=_stack([np.linalg.inv(a) for a in A_ctrl]),
-        act_w=_stack([[c.vehicle.rotors.omega_min_radps ** 2,
-                       c.vehicle.rotors.omega_max_radps ** 2, c.vehicle.rotors.tau_motor_s,
-                       c.vehicle.rotors.tau_down_s] for c in cfgs]),
-        act_A_ctrl=_stack(A_ctrl),
-        comp=_stack([METHODS[c.actuator_compensation.method] for c in cfgs], np.int64),
-        comp_p=_stack([_compensation(c) for c in cfgs]),
-        telem=_stack([_telemetry(c) for c in cfgs]),
-        est_enabled=_stack([c.sensing.state_source == "estimated" for c in cfgs], np.int64),
-        imu_noise=_stack([[x.imu.acc_noise_std_mps2, x.imu.gyro_noise_std_radps,
-                           x.imu.acc_bias_walk_mps2_per_sqrt_s,
-                           x.imu.gyro_bias_walk_radps_per_sqrt_s] for x in sens]),
-        mocap=_stack([[1.0 / x.mocap.rate_hz, x.mocap.position_std_m, x.mocap.attitude_std_rad,
-                       x.mocap.dropout_probability] for x in sens]),
-        mocap_latency=_stack([mocap_latency_steps(c) for c in cfgs], np.int64),
-        mocap_windows=_pad([np.array(x.mocap.dropout_windows_s, dtype=float).reshape(-1, 2)
-                            for x in sens], 2),
-        n_mocap_windows=_stack([len(x.mocap.dropout_windows_s) for x in sens], np.int64),
-        ukf_Q=_stack([_ukf_process_noise(c) for c in cfgs]),
-        ukf_r=_stack([x.ukf.mocap_noise_scale
-                      * np.repeat([x.mocap.position_std_m, x.mocap.attitude_std_rad], 3)
-                      for x in sens]),
-        ukf_w=_stack([ukf_weights(x.ukf.alpha, x.ukf.beta, x.ukf.kappa) for x in sens]),
-    )
+    per_vehicle = [_vehicle_records(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
+    return SimParams(*[stack(list(group)) for group in zip(*per_vehicle, strict=True)])
 
 
 def initial_estimate(cfg: AphiConfig, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -388,12 +259,12 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         sat=np.zeros(n, np.int64),
         rng=np.stack([seed_streams(c.seed) for c in cfgs]).reshape(n, N_STREAMS),
         q_meas=np.zeros((n, 6)), qd_meas=np.zeros((n, 6)),
-        ft_bias=_stack([c.sensing.ft_sensor.offset for c in cfgs]),
+        ft_bias=np.stack([np.asarray(c.sensing.ft_sensor.offset, dtype=float) for c in cfgs]),
         ft_meas=np.zeros((n, 6)), ftp=ftp,
-        ft_z=np.zeros((n, P.ft_sos.shape[1], 2, 6)),
+        ft_z=np.zeros((n, P.ftp.sos.shape[1], 2, 6)),
         obs_wq=np.zeros((n, 6)), obs_w=np.zeros((n, 6)), mom_w=np.zeros((n, 6)),
-        imu_bias=_stack([np.r_[c.sensing.imu.acc_bias_mps2, c.sensing.imu.gyro_bias_radps]
-                         for c in cfgs]),
+        imu_bias=np.stack([np.r_[c.sensing.imu.acc_bias_mps2, c.sensing.imu.gyro_bias_radps]
+                           for c in cfgs]),
         imu=np.zeros((n, 6)), imu_v_prev=x[:, 3:6].copy(), imu_w_int=np.zeros((n, 3)),
         mocap_next=np.zeros(n),
         ukf_x=ukf_x, ukf_P=ukf_P, ukf_imu=np.zeros((n, B, 6)),
