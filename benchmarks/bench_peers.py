@@ -4,10 +4,12 @@
 
 Installs crazyflow and rotorpy from PyPI into their own virtual environment (``--venv``,
 default ``.bench-peers`` beside this file; reused when present), runs the same hover for
-one vehicle with each (crazyflow: state control at 500 Hz, fused JAX steps; RotorPy: SE3
-controller at 500 Hz) and aphi's plain hover and full interaction loop in this environment,
-then prints steps per second and the ratios, so the comparison holds on whatever machine
-runs it. A peer that fails to install or run is reported, not hidden.
+one vehicle and a batch with each (crazyflow like for like: its RK4 integrator at aphi's
+2 kHz physics and 1 kHz control, and its Euler default at 500 Hz; fused JAX steps; RotorPy:
+SE3 controller at 500 Hz) and aphi's plain hover, full interaction loop and realistic stack in
+this environment, then prints physics steps per second, simulated vehicle-seconds per wall
+second and the like-for-like ratios, so the comparison holds on whatever machine runs it. A
+peer that fails to install or run is reported, not hidden.
 """
 
 from __future__ import annotations
@@ -26,9 +28,17 @@ CRAZYFLOW = textwrap.dedent("""
     import numpy as np
     from crazyflow.control import Control
     from crazyflow.sim import Sim
-    seconds, n = float(sys.argv[1]), int(sys.argv[2])
-    sim = Sim(n_worlds=n, n_drones=1, control=Control.state, freq=500, state_freq=500,
-              attitude_freq=500, device="cpu")
+    try:
+        from crazyflow.sim import Integrator
+    except ImportError:
+        from crazyflow.sim.integration import Integrator
+    seconds, n, mode = float(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    if mode == "rk4":          # like for like: RK4 at 2 kHz, state/attitude control at 1 kHz
+        sim = Sim(n_worlds=n, n_drones=1, control=Control.state, integrator=Integrator.rk4,
+                  freq=2000, state_freq=1000, attitude_freq=1000, device="cpu")
+    else:                      # its defaults: Euler at 500 Hz
+        sim = Sim(n_worlds=n, n_drones=1, control=Control.state, freq=500, state_freq=500,
+                  attitude_freq=500, device="cpu")
     sim.reset()
     cmd = np.zeros((sim.n_worlds, sim.n_drones, 16)); cmd[..., 2] = 1.0  # state command
     steps = int(seconds * sim.freq)
@@ -38,7 +48,7 @@ CRAZYFLOW = textwrap.dedent("""
     sim.state_control(cmd); sim.step(steps)          # one fused call: the peer's best case
     np.asarray(sim.data.states.pos)
     wall = time.perf_counter() - t
-    print(json.dumps({"steps_per_s": n * steps / wall}))
+    print(json.dumps({"steps_per_s": n * steps / wall, "sim_s_per_s": n * seconds / wall}))
 """)
 
 ROTORPY = textwrap.dedent("""
@@ -55,7 +65,7 @@ ROTORPY = textwrap.dedent("""
     t = time.perf_counter()
     env.run(t_final=seconds, plot=False, animate_bool=False, verbose=False)
     wall = time.perf_counter() - t
-    print(json.dumps({"steps_per_s": seconds * 500 / wall}))
+    print(json.dumps({"steps_per_s": seconds * 500 / wall, "sim_s_per_s": seconds / wall}))
 """)
 
 
@@ -79,19 +89,21 @@ def _peer(py: Path, code: str, *args: str) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def _aphi(seconds: float, n: int, workload: str) -> float:
+def _aphi(seconds: float, n: int, workload: str) -> dict:
     sys.path.insert(0, str(Path(__file__).parent))
     import bench_batch as b
 
     from aphi.sim import simulate_batch
 
-    build = b._hover if workload == "hover" else b._interaction
+    build = {"hover": b._hover, "interaction": b._interaction, "realistic": b._realistic}[workload]
     cfgs, scs, _ = build(1, 0.2)
     simulate_batch(cfgs, scs)
     cfgs, scs, steps = build(n, seconds)
     t = time.perf_counter()
     simulate_batch(cfgs, scs, chunk_s=1e9)
-    return n * steps / (time.perf_counter() - t)
+    wall = time.perf_counter() - t
+    sim_s = steps / cfgs[0].rates.physics_hz
+    return {"steps_per_s": n * steps / wall, "sim_s_per_s": n * sim_s / wall}
 
 
 def main() -> None:
@@ -101,24 +113,36 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=1000)
     args = ap.parse_args()
     py = _venv(args.venv)
+    sec, nb = str(args.seconds), str(args.batch)
     rows = {
-        "crazyflow, 1 vehicle": _peer(py, CRAZYFLOW, str(args.seconds), "1"),
-        f"crazyflow, {args.batch} vehicles": _peer(py, CRAZYFLOW, str(args.seconds),
-                                                   str(args.batch)),
-        "RotorPy, 1 vehicle": _peer(py, ROTORPY, str(args.seconds)),
-        "aphi hover, 1 vehicle": {"steps_per_s": _aphi(args.seconds, 1, "hover")},
-        f"aphi hover, {args.batch} vehicles": {"steps_per_s": _aphi(args.seconds, args.batch,
-                                                                    "hover")},
-        "aphi interaction loop, 1 vehicle": {"steps_per_s": _aphi(args.seconds, 1,
-                                                                  "interaction")},
+        "crazyflow RK4 2 kHz / 1 kHz, 1 vehicle": _peer(py, CRAZYFLOW, sec, "1", "rk4"),
+        f"crazyflow RK4 2 kHz / 1 kHz, {nb} vehicles": _peer(py, CRAZYFLOW, sec, nb, "rk4"),
+        "crazyflow Euler 500 Hz (default), 1 vehicle": _peer(py, CRAZYFLOW, sec, "1", "euler"),
+        f"crazyflow Euler 500 Hz (default), {nb} vehicles": _peer(py, CRAZYFLOW, sec, nb,
+                                                                 "euler"),
+        "RotorPy SE3 500 Hz, 1 vehicle": _peer(py, ROTORPY, sec),
+        "aphi hover RK4 2 kHz / 1 kHz, 1 vehicle": _aphi(args.seconds * 10, 1, "hover"),
+        f"aphi hover RK4 2 kHz / 1 kHz, {nb} vehicles": _aphi(args.seconds, args.batch, "hover"),
+        "aphi interaction loop, 1 vehicle": _aphi(args.seconds * 5, 1, "interaction"),
+        f"aphi interaction loop, {nb} vehicles": _aphi(args.seconds, args.batch, "interaction"),
+        f"aphi realistic stack, {nb} vehicles": _aphi(args.seconds, args.batch, "realistic"),
     }
-    ref = rows["aphi hover, 1 vehicle"]["steps_per_s"]
+    like = {"1 vehicle": ("aphi hover RK4 2 kHz / 1 kHz, 1 vehicle",
+                          "crazyflow RK4 2 kHz / 1 kHz, 1 vehicle"),
+            f"{nb} vehicles": (f"aphi hover RK4 2 kHz / 1 kHz, {nb} vehicles",
+                               f"crazyflow RK4 2 kHz / 1 kHz, {nb} vehicles")}
+    print(f"{'simulator, workload':<52} {'physics steps/s':>16} {'vehicle-s / wall-s':>19}")
     for name, r in rows.items():
         if "error" in r:
-            print(f"{name:<38} failed: {r['error']}")
+            print(f"{name:<52} failed: {r['error']}")
         else:
-            print(f"{name:<38} {r['steps_per_s']:>14,.0f} steps/s   aphi-hover/this "
-                  f"{ref / r['steps_per_s']:.2f}")
+            sim_s = r.get("sim_s_per_s", float("nan"))
+            print(f"{name:<52} {r['steps_per_s']:>16,.0f} {sim_s:>19,.1f}")
+    for label, (a, c) in like.items():
+        if "error" not in rows[a] and "error" not in rows[c]:
+            print(f"like for like, {label}: aphi / crazyflow RK4 = "
+                  f"{rows[a]['steps_per_s'] / rows[c]['steps_per_s']:.2f}")
+    print(json.dumps(rows))
 
 
 if __name__ == "__main__":

@@ -154,3 +154,48 @@ def test_bad_inputs_are_refused(paper):
         ctrl.input(z6, np.r_[np.nan, 0, 0, 0, 0, 0], z6, z3, z4)
     with pytest.raises(ValueError, match="w_ext must have 6"):
         ctrl.input(z6, z6, z3, z3, z4)
+
+
+def test_port_power_is_the_composed_operators(paper):
+    """The closed form of the port power of Proposition 2 (the compiled loop's) equals
+    q_dot^T M_d M^-1 (w + G (u_w(w) + u_o)) built from the port-Hamiltonian operators."""
+    from aphi.control.idapbc import port_power, wrench_compensation_input
+    from aphi.model.port_hamiltonian import desired_inertia_matrix, inertia_matrix, input_matrix
+
+    rng = np.random.default_rng(31)
+    for _ in range(100):
+        gains = random_gains(rng)
+        eta = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-3, 3)]
+        b = input_matrix(eta)[:3, 0] * -1.0
+        q_dot, w = rng.normal(size=6), rng.normal(size=6) * 3
+        u_o = np.r_[rng.uniform(5, 20), rng.normal(size=3)]
+        m = paper.vehicle.m
+        uw = np.empty(4)
+        wrench_compensation_input(w, b, m, gains.m_d, np.asarray(gains.N),
+                                  np.linalg.inv(gains.N), uw, np.empty((2, 6)))
+        G = input_matrix(eta)
+        ref = q_dot @ desired_inertia_matrix(gains.m_d, gains.N) @ np.linalg.solve(
+            inertia_matrix(m), w + G @ (uw + u_o))
+        got = port_power(q_dot, b, w, u_o, m, gains.m_d, np.asarray(gains.N))
+        assert got == pytest.approx(ref, rel=1e-12, abs=1e-12)
+
+
+def test_three_by_three_kernels_match_numpy():
+    from aphi._kernels import inv3, sym_eig3
+
+    rng = np.random.default_rng(32)
+    for _ in range(200):
+        A = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+        out = np.empty((3, 3))
+        inv3(A, out)
+        np.testing.assert_allclose(out, np.linalg.inv(A), rtol=1e-10, atol=1e-12)
+        S = A + A.T
+        lam, V, W = np.empty(3), np.empty((3, 3)), np.empty((3, 3))
+        sym_eig3(S, lam, V, W)
+        np.testing.assert_allclose(V @ np.diag(lam) @ V.T, S, atol=1e-12 * np.abs(S).max())
+        np.testing.assert_allclose(V.T @ V, np.eye(3), atol=1e-13)
+        np.testing.assert_allclose(np.sort(lam), np.linalg.eigvalsh(S), rtol=1e-12,
+                                   atol=1e-12)
+    lam, V, W = np.empty(3), np.empty((3, 3)), np.empty((3, 3))
+    sym_eig3(np.diag([3.0, 1.0, 2.0]), lam, V, W)              # already diagonal
+    np.testing.assert_array_equal(lam, [3.0, 1.0, 2.0])

@@ -51,7 +51,7 @@ SAT_COMP = 8
 """Saturation flag bit: the allocation cut the compensated command."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def target_acceleration(q_dot: np.ndarray, eta: np.ndarray, eta_star: np.ndarray,
                         w: np.ndarray, u_o: np.ndarray, b: np.ndarray, m: float, g: float,
                         m_d: float, N_inv: np.ndarray, K_p: np.ndarray, K_bar_R: np.ndarray,
@@ -84,7 +84,7 @@ def target_acceleration(q_dot: np.ndarray, eta: np.ndarray, eta_star: np.ndarray
         out[3 + j] = N_inv[j, 0] * r0 + N_inv[j, 1] * r1 + N_inv[j, 2] * r2 + u_o[1 + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rotor_speed_rate(A_inv: np.ndarray, u_dot: np.ndarray, omega_des: np.ndarray,
                      out: np.ndarray) -> None:
     """``out = dOmega_des/dt = (A^-1 du/dt) / (2 Omega_des)`` (rad/s^2) per rotor."""
@@ -95,7 +95,7 @@ def rotor_speed_rate(A_inv: np.ndarray, u_dot: np.ndarray, omega_des: np.ndarray
         out[r] = s / (2.0 * max(omega_des[r], 1e-9))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def compensated_command(method: int, omega_des: np.ndarray, omega_rate: np.ndarray,
                         omega_hat: np.ndarray, tau_up: float, tau_down: float, k: float,
                         out: np.ndarray) -> None:
@@ -112,7 +112,7 @@ def compensated_command(method: int, omega_des: np.ndarray, omega_rate: np.ndarr
         out[r] = base + tau * lead
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def model_rotor_speed(omega_hat: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
                       tau_down: float, dt: float) -> None:
     """Advance the controller's motor model ``omega_hat`` by ``dt`` under the held command

@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from aphi._kernels import copy_into
 from aphi._validation import as_vector
 from aphi.config.models import IdaPbcConfig, VehicleConfig
 from aphi.control.precompensation import precompensation
@@ -36,7 +37,6 @@ from aphi.model.port_hamiltonian import (
     hamiltonian_grad_q,
     inertia_apply,
     inertia_inv_apply,
-    input_map,
     input_map_pinv,
     input_map_transpose,
     thrust_axis,
@@ -56,7 +56,7 @@ CONTROLLER_TMP_ROWS = 6 + 12
 """Rows of the (rows, 6) scratch of :func:`idapbc_plant_input`."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def energy_shaping_input(
     q: np.ndarray,
     b: np.ndarray,
@@ -80,7 +80,7 @@ def energy_shaping_input(
     input_map_pinv(b, a6, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def damping_injection_input(
     q_dot: np.ndarray,
     b: np.ndarray,
@@ -103,7 +103,7 @@ def damping_injection_input(
         out[1 + i] = -(K_R[i, 0] * r4[1] + K_R[i, 1] * r4[2] + K_R[i, 2] * r4[3])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def wrench_compensation_input(
     w_ext: np.ndarray,
     b: np.ndarray,
@@ -126,7 +126,7 @@ def wrench_compensation_input(
     input_map_pinv(b, c6, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def idapbc_components(
     q: np.ndarray,
     q_dot: np.ndarray,
@@ -152,45 +152,32 @@ def idapbc_components(
     energy_shaping_input(q, b, eta_star, m, g, m_d, N_inv, K_p, out[0], tmp)
     damping_injection_input(q_dot, b, m, m_d, N, k_T, K_R, out[1], tmp)
     wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, out[2], tmp)
-    out[3, :] = u_o
+    copy_into(out[3], u_o)
     for j in range(4):
         out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
 
 
-@njit(cache=True)
-def port_power(
-    q_dot: np.ndarray,
-    b: np.ndarray,
-    w_ext: np.ndarray,
-    u_o: np.ndarray,
-    m: float,
-    m_d: float,
-    N: np.ndarray,
-    N_inv: np.ndarray,
-    tmp: np.ndarray,
-) -> float:
+@njit(cache=True, _nrt=False, inline="always")
+def port_power(q_dot: np.ndarray, b: np.ndarray, w_ext: np.ndarray, u_o: np.ndarray,
+               m: float, m_d: float, N: np.ndarray) -> float:
     """Power supplied through the ports of Proposition 2 (W):
     ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
-    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes).
-    ``tmp``: scratch, >= (5, 6)."""
-    uw = tmp[2, :4]
-    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, uw, tmp)
-    for j in range(4):
-        uw[j] += u_o[j]
-    a6 = tmp[3]
-    c6 = tmp[4]
-    input_map(b, uw, a6)
-    for i in range(6):
-        a6[i] += w_ext[i]
-    inertia_inv_apply(m, a6, c6)
-    desired_inertia_apply(m_d, N, c6, a6)
-    s = 0.0
-    for i in range(6):
-        s += q_dot[i] * a6[i]
+    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes),
+    ``M_d M^-1 G u_o = [-(m_d/m) b u_o,t, N u_o,r]``, ``P = b b^T`` (``b = R e3``, unit), in
+    closed form (the composition of the operators of :mod:`aphi.model.port_hamiltonian` gives
+    the same, ``test_port_power_is_the_composed_operators``)."""
+    bf = b[0] * w_ext[0] + b[1] * w_ext[1] + b[2] * w_ext[2]
+    bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
+    pf = q_dot[0] * w_ext[0] + q_dot[1] * w_ext[1] + q_dot[2] * w_ext[2]
+    r = m_d / m
+    s = bp * bf + r * (pf - bp * bf) - r * bp * u_o[0]
+    for i in range(3):
+        s += q_dot[3 + i] * (w_ext[3 + i] + N[i, 0] * u_o[1] + N[i, 1] * u_o[2]
+                             + N[i, 2] * u_o[3])
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def idapbc_plant_input(
     q: np.ndarray,
     q_dot: np.ndarray,

@@ -24,7 +24,7 @@ from aphi.model.frames import (
 __all__ = ["precompensation"]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def precompensation(
     eta: np.ndarray,
     eta_dot: np.ndarray,

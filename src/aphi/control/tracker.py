@@ -40,14 +40,14 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def soft_saturation(s: float, s_max: float) -> float:
     """``(2 s_max / pi) atan(pi s / (2 s_max))``: slope 1 at 0, bounded by ``s_max``."""
     k = 2.0 * s_max / math.pi
     return k * math.atan(s / k)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tracker_integral(
     p_d: np.ndarray, p: np.ndarray, K_i: np.ndarray, limit: float, dt: float,
     integral: np.ndarray, a_ff: np.ndarray,
@@ -67,7 +67,7 @@ def tracker_integral(
         a_ff[j] = min(max(a, -limit), limit)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def position_tracker(
     p: np.ndarray,
     v: np.ndarray,

@@ -51,7 +51,7 @@ class SingularAttitudeError(ValueError):
     """The attitude is at (or too near) the Euler singularity ``theta = +-pi/2``."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def attitude_is_regular(eta: np.ndarray) -> bool:
     """True when ``|cos(theta)| >= COS_THETA_MIN`` and the angles are finite."""
     c = math.cos(eta[1])
@@ -67,7 +67,7 @@ def check_attitude(eta: np.ndarray, name: str = "eta") -> None:
         )
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out = a x b`` (3-vectors; ``out`` must not alias ``a`` or ``b``)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -75,14 +75,14 @@ def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def matvec3(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``out = A x`` for a 3x3 ``A`` (explicit loop: no BLAS call, no allocation)."""
     for i in range(3):
         out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def hat(a: np.ndarray, out: np.ndarray) -> None:
     """Skew-symmetric matrix with ``hat(a) b = a x b``."""
     out[0, 0] = 0.0
@@ -96,7 +96,7 @@ def hat(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rotation_x(angle: float, out: np.ndarray) -> None:
     """Elementary rotation about x."""
     c, s = math.cos(angle), math.sin(angle)
@@ -105,7 +105,7 @@ def rotation_x(angle: float, out: np.ndarray) -> None:
     out[2, 0], out[2, 1], out[2, 2] = 0.0, s, c
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rotation_z(angle: float, out: np.ndarray) -> None:
     """Elementary rotation about z."""
     c, s = math.cos(angle), math.sin(angle)
@@ -114,7 +114,7 @@ def rotation_z(angle: float, out: np.ndarray) -> None:
     out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def rotation_zyx(eta: np.ndarray, out: np.ndarray) -> None:
     """``R(eta) = Rz(psi) Ry(theta) Rx(phi)``: body -> world (NED)."""
     cf, sf = math.cos(eta[0]), math.sin(eta[0])
@@ -131,7 +131,7 @@ def rotation_zyx(eta: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = ct * cf
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def euler_rate_matrix(eta: np.ndarray, out: np.ndarray) -> None:
     """``T(eta)`` of ``eta_dot = T omega`` (notes, Conventions). Singular at cos(theta) = 0."""
     cf, sf = math.cos(eta[0]), math.sin(eta[0])
@@ -141,7 +141,7 @@ def euler_rate_matrix(eta: np.ndarray, out: np.ndarray) -> None:
     out[2, 0], out[2, 1], out[2, 2] = 0.0, sf / ct, cf / ct
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def euler_rate_matrix_inv(eta: np.ndarray, out: np.ndarray) -> None:
     """``T(eta)^-1``: ``omega = T^-1 eta_dot`` (regular everywhere, but T is not)."""
     cf, sf = math.cos(eta[0]), math.sin(eta[0])
@@ -151,7 +151,7 @@ def euler_rate_matrix_inv(eta: np.ndarray, out: np.ndarray) -> None:
     out[2, 0], out[2, 1], out[2, 2] = 0.0, -sf, cf * ct
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def euler_rate_matrix_dot(eta: np.ndarray, eta_dot: np.ndarray, out: np.ndarray) -> None:
     """``d/dt T(eta)`` along ``eta_dot``, analytic."""
     cf, sf = math.cos(eta[0]), math.sin(eta[0])
@@ -170,7 +170,7 @@ def euler_rate_matrix_dot(eta: np.ndarray, eta_dot: np.ndarray, out: np.ndarray)
     out[2, 2] = -sf * fd / ct + cf * st * td * sec2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """Hamilton product ``out = a b`` (``out`` must not alias ``a`` or ``b``)."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -179,7 +179,7 @@ def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_conj_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out = a^-1 b`` for unit quaternions (the rotation from ``a`` to ``b`` in ``a``'s
     body frame); ``out`` must not alias ``a`` or ``b``."""
@@ -190,7 +190,7 @@ def quat_conj_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = aw * b[3] + ax * b[2] - ay * b[1] + az * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_exp(d: np.ndarray, out: np.ndarray) -> None:
     """``Exp(d)``: the unit quaternion of the rotation vector ``d`` (rad). Below 0.01 rad
     (every IMU step) the half-angle sine and cosine are their series in ``|d|^2``, exact to
@@ -210,7 +210,7 @@ def quat_exp(d: np.ndarray, out: np.ndarray) -> None:
     out[3] = k * d[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_log(q: np.ndarray, out: np.ndarray) -> None:
     """``Log(q)``: rotation vector (rad, norm <= pi) of the unit quaternion ``q`` (either
     sign of ``q``); below 0.02 rad a series of ``atan`` (double precision there)."""
@@ -230,7 +230,7 @@ def quat_log(q: np.ndarray, out: np.ndarray) -> None:
     out[2] = k * z
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_rotation(q: np.ndarray, out: np.ndarray) -> None:
     """Rotation matrix (body -> world) of the unit quaternion ``q``."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -245,7 +245,7 @@ def quat_rotation(q: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def quat_from_euler(eta: np.ndarray, out: np.ndarray) -> None:
     """``q = qz(psi) qy(theta) qx(phi)``: the quaternion of ``R(eta)``."""
     cf, sf = math.cos(0.5 * eta[0]), math.sin(0.5 * eta[0])
@@ -257,7 +257,7 @@ def quat_from_euler(eta: np.ndarray, out: np.ndarray) -> None:
     out[3] = sp * ct * cf - cp * st * sf
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def euler_from_quat(q: np.ndarray, out: np.ndarray) -> None:
     """ZYX angles ``[phi, theta, psi]`` (rad) of the unit quaternion ``q``
     (``theta`` in ``[-pi/2, pi/2]``)."""

@@ -26,7 +26,7 @@ NX = 12
 """Length of the plant state vector."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def plant_derivative(
     x: np.ndarray,
     u: np.ndarray,
@@ -69,7 +69,7 @@ def plant_derivative(
         out[9 + i] = J_inv[i, 0] * r0 + J_inv[i, 1] * r1 + J_inv[i, 2] * r2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def add_point_wrench(
     fx: float, fy: float, fz: float, tx: float, ty: float, tz: float,
     r_body: np.ndarray, R: np.ndarray, out: np.ndarray,
@@ -89,7 +89,7 @@ def add_point_wrench(
     out[5] += r_body[0] * fb1 - r_body[1] * fb0 + R[0, 2] * tx + R[1, 2] * ty + R[2, 2] * tz
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def apply_wrench_at_point(
     f_world: np.ndarray,
     tau_world: np.ndarray,

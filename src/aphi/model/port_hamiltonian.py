@@ -47,7 +47,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def thrust_axis(eta: np.ndarray, out: np.ndarray) -> None:
     """``R(eta) e3``: the body z axis in world components (thrust acts along ``-R e3``); the
     third column of :func:`aphi.model.frames.rotation_zyx`."""
@@ -59,7 +59,7 @@ def thrust_axis(eta: np.ndarray, out: np.ndarray) -> None:
     out[2] = ct * cf
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def input_map(b: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
     """``G u`` of (12) with ``b = R e3``: ``[-b u_t, u_r]`` (6,)."""
     for i in range(3):
@@ -67,7 +67,7 @@ def input_map(b: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
         out[3 + i] = u[1 + i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def input_map_transpose(b: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``G^T x``: ``[-b . x_p, x_r]`` (4,)."""
     out[0] = -(b[0] * x[0] + b[1] * x[1] + b[2] * x[2])
@@ -75,14 +75,14 @@ def input_map_transpose(b: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         out[1 + i] = x[3 + i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def input_map_pinv(b: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``G+ x = (G^T G)^-1 G^T x``; ``G^T G = diag(|b|^2, I3)`` (so ``G+ = G^T``, eq. 33)."""
     input_map_transpose(b, x, out)
     out[0] /= b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def inertia_apply(m: float, x: np.ndarray, out: np.ndarray) -> None:
     """``M x`` with ``M = diag(m I3, I3)`` (notes, eq. 10)."""
     for i in range(3):
@@ -90,7 +90,7 @@ def inertia_apply(m: float, x: np.ndarray, out: np.ndarray) -> None:
         out[3 + i] = x[3 + i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def inertia_inv_apply(m: float, x: np.ndarray, out: np.ndarray) -> None:
     """``M^-1 x``."""
     for i in range(3):
@@ -98,7 +98,7 @@ def inertia_inv_apply(m: float, x: np.ndarray, out: np.ndarray) -> None:
         out[3 + i] = x[3 + i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def desired_inertia_apply(m_d: float, N: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``M_d x`` with ``M_d = diag(m_d I3, N)`` (eq. 15)."""
     for i in range(3):
@@ -106,7 +106,7 @@ def desired_inertia_apply(m_d: float, N: np.ndarray, x: np.ndarray, out: np.ndar
         out[3 + i] = N[i, 0] * x[3] + N[i, 1] * x[4] + N[i, 2] * x[5]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def desired_inertia_inv_apply(
     m_d: float, N_inv: np.ndarray, x: np.ndarray, out: np.ndarray
 ) -> None:
@@ -116,7 +116,7 @@ def desired_inertia_inv_apply(
         out[3 + i] = N_inv[i, 0] * x[3] + N_inv[i, 1] * x[4] + N_inv[i, 2] * x[5]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def hamiltonian(q: np.ndarray, p: np.ndarray, m: float, g: float) -> float:
     """``H = 1/2 p^T M^-1 p - m g q3`` (11), J."""
     kin = 0.0
@@ -125,20 +125,20 @@ def hamiltonian(q: np.ndarray, p: np.ndarray, m: float, g: float) -> float:
     return 0.5 * kin - m * g * q[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def hamiltonian_grad_q(m: float, g: float, out: np.ndarray) -> None:
     """``dH/dq = [0, 0, -m g, 0, 0, 0]``."""
     out[:] = 0.0
     out[2] = -m * g
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def hamiltonian_grad_p(m: float, p: np.ndarray, out: np.ndarray) -> None:
     """``dH/dp = M^-1 p = q_dot``."""
     inertia_inv_apply(m, p, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def desired_potential(
     q: np.ndarray, eta_star: np.ndarray, m_d: float, g: float, K_p: np.ndarray
 ) -> float:
@@ -151,7 +151,7 @@ def desired_potential(
     return 0.5 * v - m_d * g * q[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def desired_hamiltonian(
     q: np.ndarray,
     q_dot: np.ndarray,
@@ -170,7 +170,7 @@ def desired_hamiltonian(
     return 0.5 * kin + desired_potential(q, eta_star, m_d, g, K_p)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def desired_hamiltonian_grad_q(
     q: np.ndarray, eta_star: np.ndarray, m_d: float, g: float, K_p: np.ndarray, out: np.ndarray
 ) -> None:
@@ -185,7 +185,7 @@ def desired_hamiltonian_grad_q(
         out[3 + i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def desired_dissipation_power(
     b: np.ndarray, q_dot: np.ndarray, k_bar_T: float, K_bar_R: np.ndarray
 ) -> float:

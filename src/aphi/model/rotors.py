@@ -54,7 +54,7 @@ def allocation_matrix(layout: str, arm_m: float, c_f: float, c_t: float,
     return A
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def rotor_wrench(A: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
     """``out = [u_t, u_r] = A Omega^2``."""
     for r in range(4):
@@ -64,7 +64,7 @@ def rotor_wrench(A: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
         out[r] = s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _max_scale(base: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
     """Largest ``s`` in [0, 1] with ``lo <= base + s d <= hi`` (``base`` feasible)."""
     s = 1.0
@@ -77,7 +77,7 @@ def _max_scale(base: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
     return max(0.0, s)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
              omega_cmd: np.ndarray, tmp: np.ndarray) -> int:
     """Rotor speed commands ``omega_cmd`` (rad/s) for the input ``u``; returns the saturation
@@ -122,7 +122,7 @@ def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
     return flag
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
                      tau_down: float, out: np.ndarray) -> None:
     """First-order motor dynamics ``Omega_dot = (Omega_cmd - Omega) / tau`` with ``tau`` =

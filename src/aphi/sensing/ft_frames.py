@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def sensor_to_body_aligned(R_SB: np.ndarray, w_meas: np.ndarray, out: np.ndarray) -> None:
     """(70): ``out = blkdiag(R_S^B, R_S^B) w_meas`` (``F_S`` -> ``F_Sb``)."""
     for i in range(3):
@@ -33,7 +33,7 @@ def sensor_to_body_aligned(R_SB: np.ndarray, w_meas: np.ndarray, out: np.ndarray
         out[3 + i] = R_SB[i, 0] * w_meas[3] + R_SB[i, 1] * w_meas[4] + R_SB[i, 2] * w_meas[5]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def body_aligned_to_sensor(R_SB: np.ndarray, w_s: np.ndarray, out: np.ndarray) -> None:
     """Inverse of (70): ``out = blkdiag(R_S^B^T, R_S^B^T) w_s`` (``F_Sb`` -> ``F_S``)."""
     for i in range(3):
@@ -41,7 +41,7 @@ def body_aligned_to_sensor(R_SB: np.ndarray, w_s: np.ndarray, out: np.ndarray) -
         out[3 + i] = R_SB[0, i] * w_s[3] + R_SB[1, i] * w_s[4] + R_SB[2, i] * w_s[5]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tip_to_sensor(R: np.ndarray, d_l: np.ndarray, w_tip: np.ndarray, out: np.ndarray) -> None:
     """(71): the tip wrench ``[f_t, tau_t]`` (world frame, at ``P_T``) seen at ``P_S``
     (``F_Sb``): ``f_s = R^T f_t``, ``tau_s = d_l x f_s + R^T tau_t``."""
@@ -55,7 +55,7 @@ def tip_to_sensor(R: np.ndarray, d_l: np.ndarray, w_tip: np.ndarray, out: np.nda
     out[5] = d_l[0] * out[1] - d_l[1] * out[0] + t2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def sensor_to_tip(R: np.ndarray, d_l: np.ndarray, w_s: np.ndarray, out: np.ndarray) -> None:
     """Inverse of (71): ``f_t = R f_s``, ``tau_t = R (tau_s - d_l x f_s)`` (world, at ``P_T``)."""
     a0 = w_s[3] - (d_l[1] * w_s[2] - d_l[2] * w_s[1])
@@ -66,7 +66,7 @@ def sensor_to_tip(R: np.ndarray, d_l: np.ndarray, w_s: np.ndarray, out: np.ndarr
         out[3 + i] = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def sensor_to_com(R: np.ndarray, d_s: np.ndarray, w_s: np.ndarray, out: np.ndarray) -> None:
     """(72, corrected): ``f_ext = R f_s`` (world), ``tau_ext = tau_s + d_s x f_s`` (body)."""
     for i in range(3):

@@ -58,7 +58,7 @@ def butterworth_sos(order: int, cutoff_hz: float, rate_hz: float) -> tuple[np.nd
     return np.ascontiguousarray(sos), np.ascontiguousarray(sosfilt_zi(sos))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ft_pipeline_step(
     raw: np.ndarray,
     saturated: bool,

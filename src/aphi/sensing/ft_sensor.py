@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ft_sensor_measure(
     R: np.ndarray,
     w_tip: np.ndarray,
@@ -84,7 +84,7 @@ def ft_sensor_measure(
     return ft_sensor_imperfections(noise_std, drift_std, sat_range, dt, bias, rng, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ft_sensor_imperfections(
     noise_std: np.ndarray, drift_std: np.ndarray, sat_range: np.ndarray, dt: float,
     bias: np.ndarray, rng: np.ndarray, w: np.ndarray,

@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def imu_measure(
     R: np.ndarray, p_dd: np.ndarray, omega: np.ndarray, g: float, acc_std: float,
     gyro_std: float, acc_walk: float, gyro_walk: float, dt: float, bias: np.ndarray,
@@ -57,7 +57,7 @@ def imu_measure(
         out[3 + i] = omega[i] + bias[3 + i] + gyro_std * gaussian(rng, STREAM_IMU)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mocap_measure(p: np.ndarray, q: np.ndarray, position_std: float, attitude_std: float,
                   rng: np.ndarray, tmp: np.ndarray, out: np.ndarray) -> None:
     """One pose capture ``out[:7] = [p_m (3, m, world), q_m (4)]`` of the true position ``p``
@@ -70,7 +70,7 @@ def mocap_measure(p: np.ndarray, q: np.ndarray, position_std: float, attitude_st
     quat_mul(q, tmp[3:7], out[3:7])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mocap_dropped(t: float, windows: np.ndarray, n_windows: int, probability: float,
                   rng: np.ndarray) -> bool:
     """Whether the capture at ``t`` (s) is lost: inside a window ``[t0, t1)`` of

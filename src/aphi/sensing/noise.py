@@ -32,14 +32,14 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _mix(z: np.uint64) -> np.uint64:
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def uniform01(state: np.ndarray, j: int) -> float:
     """Next uniform number in [0, 1) of stream ``state[j]`` (advances it)."""
     state[j] += _GOLDEN
@@ -47,7 +47,7 @@ def uniform01(state: np.ndarray, j: int) -> float:
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def gaussian(state: np.ndarray, j: int) -> float:
     """Standard normal number (Box-Muller) from stream ``state[j]``."""
     u1 = uniform01(state, j)
@@ -55,7 +55,7 @@ def gaussian(state: np.ndarray, j: int) -> float:
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def add_noise(state: np.ndarray, j: int, kind: int, level: np.ndarray, x: np.ndarray) -> None:
     """``x += noise`` per entry: Gaussian with std ``level`` or uniform in ``[-level, level]``.
     Entries with a zero level draw nothing (the stream is not advanced for them)."""

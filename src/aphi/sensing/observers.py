@@ -42,6 +42,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from aphi._kernels import inv3, sym_eig3
 from aphi._validation import as_vector, require_finite
 from aphi.config.models import ObserverConfig, VehicleConfig
 from aphi.model.frames import (
@@ -61,7 +62,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def observer_dynamics_terms(
     q: np.ndarray, q_dot: np.ndarray, u: np.ndarray, m: float, g: float, J: np.ndarray,
     B_r: np.ndarray, F: np.ndarray, tmp: np.ndarray,
@@ -98,20 +99,23 @@ def observer_dynamics_terms(
     F[2] -= m * g
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _exp_gain_apply(
     Bsym: np.ndarray, c: np.ndarray, h: float, target: np.ndarray, est: np.ndarray,
     tmp: np.ndarray,
 ) -> None:
-    """``est <- E est + (I - E) target`` with ``E = expm(-diag(c) Bsym^-1 h)`` (3, 3)."""
-    S = tmp[0:3]
-    Binv = np.linalg.inv(Bsym)
+    """``est <- E est + (I - E) target`` with ``E = expm(-diag(c) Bsym^-1 h)`` (3, 3), through
+    the symmetric ``diag(c)^1/2 Bsym^-1 diag(c)^1/2`` and its eigen-decomposition.
+    ``tmp``: scratch >= (7, 6)."""
+    S, Binv = tmp[0:3, 0:3], tmp[0:3, 3:6]
+    inv3(Bsym, Binv)
     for i in range(3):
         for j in range(3):
             S[i, j] = math.sqrt(c[i]) * Binv[i, j] * math.sqrt(c[j])
-    lam, V = np.linalg.eigh(0.5 * (S + S.T))
+    lam, V = tmp[3, 3:6], tmp[4:7, 0:3]
+    sym_eig3(S, lam, V, tmp[4:7, 3:6])
     # e = est - target in the scaled coordinates diag(c)^-1/2 e
-    d = tmp[3]
+    d = tmp[3, 0:3]
     for i in range(3):
         d[i] = (est[i] - target[i]) / math.sqrt(c[i])
     for i in range(3):
@@ -122,7 +126,7 @@ def _exp_gain_apply(
         est[i] = target[i] + math.sqrt(c[i]) * s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def lyapunov_observer_update(
     q0: np.ndarray, q_dot0: np.ndarray, q1: np.ndarray, q_dot1: np.ndarray, u: np.ndarray,
     h: float, m: float, g: float, J: np.ndarray, c_o: np.ndarray, w_q: np.ndarray,
@@ -151,7 +155,7 @@ def lyapunov_observer_update(
     for i in range(3):                       # translational channel: B = m I
         e = math.exp(-c_o[i] / m * h)
         w_q[i] = e * w_q[i] + (1.0 - e) * y[i]
-    _exp_gain_apply(B_r, c_o[3:6], h, y[3:6], w_q[3:6], tmp[7:11, 0:3])
+    _exp_gain_apply(B_r, c_o[3:6], h, y[3:6], w_q[3:6], tmp[7:14])
     # outputs: force world, tau_ext = T^T w_q,rot at q1
     T = tmp[7:10, 0:3]
     euler_rate_matrix(q1[3:6], T)
@@ -161,7 +165,7 @@ def lyapunov_observer_update(
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def momentum_observer_update(
     q0: np.ndarray, q_dot0: np.ndarray, q1: np.ndarray, q_dot1: np.ndarray, u: np.ndarray,
     h: float, m: float, g: float, J: np.ndarray, K: np.ndarray, w_hat: np.ndarray,

@@ -44,6 +44,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from aphi._kernels import copy_into
 from aphi.model.frames import (
     attitude_is_regular,
     euler_from_quat,
@@ -96,7 +97,7 @@ def ukf_weights(alpha: float, beta: float, kappa: float) -> np.ndarray:
                      0.5 / (n + lam)])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cholesky_lower(A: np.ndarray, n: int, L: np.ndarray) -> bool:
     """``A[:n, :n] = L L^T`` with ``L`` lower triangular; False unless ``A`` is positive
     definite (then ``L`` is unusable)."""
@@ -118,7 +119,7 @@ def cholesky_lower(A: np.ndarray, n: int, L: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _cholesky_solve(L: np.ndarray, n: int, b: np.ndarray) -> None:
     """``b = (L L^T)^-1 b`` in place."""
     for i in range(n):
@@ -133,7 +134,7 @@ def _cholesky_solve(L: np.ndarray, n: int, b: np.ndarray) -> None:
         b[i] = s / L[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def state_retract(x: np.ndarray, d: np.ndarray, q4: np.ndarray, out: np.ndarray) -> None:
     """``out = x [+] d`` (``q4``: 4 floats of scratch)."""
     for j in range(6):
@@ -144,7 +145,7 @@ def state_retract(x: np.ndarray, d: np.ndarray, q4: np.ndarray, out: np.ndarray)
         out[X_BA + j] = x[X_BA + j] + d[9 + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def state_difference(a: np.ndarray, b: np.ndarray, q4: np.ndarray, out: np.ndarray) -> None:
     """``out = a [-] b``, the tangent vector with ``b [+] out = a``."""
     for j in range(6):
@@ -155,7 +156,7 @@ def state_difference(a: np.ndarray, b: np.ndarray, q4: np.ndarray, out: np.ndarr
         out[9 + j] = a[X_BA + j] - b[X_BA + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.ndarray,
                   out: np.ndarray) -> None:
     """Strapdown step of ``x`` over ``dt`` (s) with the IMU sample ``imu = [a_m, w_m]``
@@ -194,7 +195,7 @@ def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.nd
         out[X_BA + j] = x[X_BA + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _sigma(x: np.ndarray, L: np.ndarray, scale: float, j: int, d: np.ndarray,
            q4: np.ndarray, out: np.ndarray) -> None:
     """Sigma point ``j`` (1..30) of ``x``: ``x [+] (+-scale L[:, c])`` into ``out``; ``d`` gets
@@ -206,7 +207,7 @@ def _sigma(x: np.ndarray, L: np.ndarray, scale: float, j: int, d: np.ndarray,
     state_retract(x, d, q4, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: float,
                 Q: np.ndarray, w: np.ndarray, ws: np.ndarray, x_out: np.ndarray,
                 P_out: np.ndarray) -> bool:
@@ -239,7 +240,7 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _weighted_covariance(sig: np.ndarray, mean: np.ndarray, w: np.ndarray,
                          out: np.ndarray) -> None:
     """``out = W_c0 m m^T + sum_j W_j (s_j - m)(s_j - m)^T`` over the sigma deviations
@@ -261,7 +262,7 @@ def _weighted_covariance(sig: np.ndarray, mean: np.ndarray, w: np.ndarray,
             out[c, r] = out[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarray,
                     w: np.ndarray, ws: np.ndarray) -> float:
     """Fuse the pose ``z = [p_m (world, m), q_m]`` with noise std ``r_std = [pos (3, m), att
@@ -287,7 +288,7 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
     sig[0, :] = 0.0
     for j in range(1, N_SIGMA):
         _sigma(x, L, w[0], j, d, q4, xa)
-        sig[j, :] = d
+        copy_into(sig[j], d)
         for r in range(3):
             zs[j, r] = xa[r] - x[r]
         state_difference(xa, x, q4, ws[_W_XS, :UKF_NE])
@@ -341,11 +342,11 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
             P[r, c] = v
             P[c, r] = v
     state_retract(x, d, q4, xa)
-    x[:] = xa
+    copy_into(x, xa)
     return nis
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ukf_step(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, bmeas: np.ndarray, k: int,
              latency: int, imu: np.ndarray, g: float, dt: float, Q: np.ndarray,
              r_std: np.ndarray, w: np.ndarray, ws: np.ndarray) -> float:
@@ -359,7 +360,7 @@ def ukf_step(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, bmeas: np.ndarray
     pose, NaN when none was due, or -1 when a covariance lost positive definiteness.
     """
     B = bx.shape[0]
-    bimu[k % B, :] = imu
+    copy_into(bimu[k % B], imu)
     if k > 0 and not _propagate_slot(bx, bP, bimu, k, g, dt, Q, w, ws):
         return -1.0
     j = k - latency
@@ -375,7 +376,7 @@ def ukf_step(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, bmeas: np.ndarray
     return nis
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _propagate_slot(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, m: int, g: float,
                     dt: float, Q: np.ndarray, w: np.ndarray, ws: np.ndarray) -> bool:
     """Ring-buffer slot ``m`` from slot ``m - 1`` with the IMU sample of step ``m`` (the mean
@@ -385,7 +386,7 @@ def _propagate_slot(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, m: int, g:
     return ukf_predict(bx[a], bP[a], bimu[b], g, dt, Q, w, ws, bx[b], bP[b])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def estimate_to_state(x: np.ndarray, gyro: np.ndarray, T: np.ndarray, q: np.ndarray,
                       q_dot: np.ndarray, omega: np.ndarray) -> bool:
     """The controller's state from the estimate: ``q = [p, eta]``, ``q_dot = [v, T(eta)
@@ -404,7 +405,7 @@ def estimate_to_state(x: np.ndarray, gyro: np.ndarray, T: np.ndarray, q: np.ndar
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarray) -> float:
     """Normalized estimation error squared ``e^T P^-1 e`` of ``e = x_true [-] x_hat``
     (chi-square with 15 degrees of freedom for a consistent filter); NaN if ``P`` is not
@@ -415,7 +416,7 @@ def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarra
     e = ws[_W_D, :UKF_NE]
     y = ws[_W_MEAN, :UKF_NE]
     state_difference(x_true, x_hat, ws[_W_Q4, :8], e)
-    y[:] = e
+    copy_into(y, e)
     _cholesky_solve(L, UKF_NE, y)
     out = 0.0
     for r in range(UKF_NE):

@@ -29,7 +29,7 @@ from numba import njit
 __all__ = ["Contact", "ceiling_height", "contact_at", "contact_record", "tip_contact_force"]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ceiling_height(profile: np.ndarray, n: int, x: float) -> tuple[bool, float, float]:
     """``(inside, z_c(x), z_c'(x))`` of the piecewise-linear profile ``profile[:n]`` (x, z)."""
     if n < 2 or x < profile[0, 0] or x > profile[n - 1, 0]:
@@ -46,7 +46,7 @@ def ceiling_height(profile: np.ndarray, n: int, x: float) -> tuple[bool, float, 
     return True, profile[lo, 1] + slope * (x - profile[lo, 0]), slope
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tip_contact_force(
     p_tip: np.ndarray, v_tip: np.ndarray, profile: np.ndarray, n: int, k: float, lam: float,
     mu: float, v_eps: float, out: np.ndarray,

@@ -32,7 +32,7 @@ _KINDS = {"step": STEP, "pulse": PULSE, "half_sine": HALF_SINE, "ramp": RAMP, "t
 SCHEDULE_WIDTH = 16
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def profile_scale(kind: int, t: float, start: float, duration: float) -> float:
     """Dimensionless amplitude of an analytic profile at time ``t`` (s)."""
     s = t - start
@@ -49,21 +49,25 @@ def profile_scale(kind: int, t: float, start: float, duration: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
-def _table_value(table: np.ndarray, first: int, count: int, s: float, out: np.ndarray) -> bool:
+@njit(cache=True, _nrt=False, inline="always")
+def _table_value(table: np.ndarray, first: int, count: int, s: float
+                 ) -> tuple[bool, float, float, float, float, float, float]:
+    """The wrench of a table profile at ``s`` s after its start (linear in between); False
+    (and zeros) outside the table."""
     if count < 2 or s < table[first, 0] or s > table[first + count - 1, 0]:
-        return False
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     j = first
     while j < first + count - 2 and table[j + 1, 0] < s:
         j += 1
     t0, t1 = table[j, 0], table[j + 1, 0]
     a = (s - t0) / (t1 - t0)
-    for c in range(6):
-        out[c] = (1.0 - a) * table[j, 1 + c] + a * table[j + 1, 1 + c]
-    return True
+    r0, r1 = table[j], table[j + 1]
+    return (True, (1.0 - a) * r0[1] + a * r1[1], (1.0 - a) * r0[2] + a * r1[2],
+            (1.0 - a) * r0[3] + a * r1[3], (1.0 - a) * r0[4] + a * r1[4],
+            (1.0 - a) * r0[5] + a * r1[5], (1.0 - a) * r0[6] + a * r1[6])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def scheduled_wrench(
     t: float, schedule: np.ndarray, table: np.ndarray, R: np.ndarray, out: np.ndarray,
     tip: np.ndarray,
@@ -79,11 +83,10 @@ def scheduled_wrench(
         if kind == NONE:
             continue
         if kind == TABLE:
-            row = np.empty(6)
-            if not _table_value(table, int(schedule[k, 2]), int(schedule[k, 3]),
-                                t - schedule[k, 1], row):
+            ok, fx, fy, fz, tx, ty, tz = _table_value(table, int(schedule[k, 2]),
+                                                      int(schedule[k, 3]), t - schedule[k, 1])
+            if not ok:
                 continue
-            fx, fy, fz, tx, ty, tz = row[0], row[1], row[2], row[3], row[4], row[5]
             a = 0.0
         else:
             a = profile_scale(kind, t, schedule[k, 1], schedule[k, 2])

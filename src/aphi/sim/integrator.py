@@ -33,7 +33,7 @@ from aphi.sim.params import NXS
 __all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
                  tmp: np.ndarray) -> None:
     """Tool-tip contact: add its wrench to ``w`` (CoM) and ``tmp[6]`` (tip); ``tmp[9]`` gets
@@ -57,7 +57,7 @@ def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
         tmp[6, j] += f[j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def closed_loop_derivative(
     body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
     x: np.ndarray, u: np.ndarray, u_o: np.ndarray, w: np.ndarray, out: np.ndarray,
@@ -92,13 +92,13 @@ def closed_loop_derivative(
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
     out[19] = _actuator_port_power(body, ctrl, x, u, tmp[4, 0:4], q_dot, b) if act else 0.0
-    p_in = port_power(q_dot, b, w, u_o, body.m, ctrl.m_d, ctrl.N, ctrl.N_inv, tmp)
+    p_in = port_power(q_dot, b, w, u_o, body.m, ctrl.m_d, ctrl.N)
     out[12] = p_in
     out[13] = desired_dissipation_power(b, q_dot, ctrl.k_bar_T, ctrl.K_bar_R)
     out[14] = abs(p_in)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _actuator_port_power(body: Body, ctrl: Controller, x: np.ndarray, u: np.ndarray,
                          ua: np.ndarray, q_dot: np.ndarray, b: np.ndarray) -> float:
     """``P_act`` of the module docstring: what ``u_a - u`` adds to ``dH_d/dt`` (W)."""
@@ -126,7 +126,7 @@ WORK_ROWS = 16
 """Rows of the (WORK_ROWS, NXS) scratch of :func:`rk4_step`."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_step(
     body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
     dt: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray, work: np.ndarray, R: np.ndarray,

@@ -32,6 +32,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from aphi._kernels import copy_into
 from aphi.control.actuator_compensation import (
     NONE,
     SAT_COMP,
@@ -162,7 +163,7 @@ def log_slices() -> dict[str, slice]:
     return {name: slice(offs[j], offs[j + 1]) for j, (name, _) in enumerate(LOG_FIELDS)}
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ft_sample(V: VehicleParams, st: VehicleState, t: float, x: np.ndarray, R: np.ndarray,
                R_meas: np.ndarray, work: np.ndarray) -> None:
     """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
@@ -219,6 +220,7 @@ class LoopScratch(NamedTuple):
     w_ctrl: np.ndarray     # (6,) the wrench the controller uses
     w_tip: np.ndarray      # (6,)
     comp: np.ndarray       # (COMP_ROWS, 6) actuator-compensation scratch
+    w_before: np.ndarray   # (3,) body rate before a physics step (the IMU's integral)
 
 
 @njit(cache=True, inline="always")
@@ -229,7 +231,7 @@ def new_scratch() -> LoopScratch:
         np.empty(NXS), np.empty(6), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),
         np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.zeros(3),
         np.empty(16), np.empty(3), np.empty(3), np.zeros(3), np.zeros(1), np.empty(3),
-        np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)))
+        np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)), np.empty(3))
 
 
 COMP_ROWS = 20
@@ -237,7 +239,7 @@ COMP_STEP_S = 1e-5
 """Step of the central difference of the control law along the target dynamics (s)."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
                          omega_after: np.ndarray, h: float) -> None:
     """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
@@ -246,7 +248,7 @@ def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
         st.imu_w_int[j] += 0.5 * h * (omega_before[j] + omega_after[j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def _imu_sample(V: VehicleParams, st: VehicleState, k: int, x: np.ndarray,
                 sc: LoopScratch) -> None:
     """The IMU reading at control step ``k``: the mean body rate and the mean specific force
@@ -278,7 +280,7 @@ def _imu_sample(V: VehicleParams, st: VehicleState, k: int, x: np.ndarray,
                 nz.gyro_walk, dt, st.imu_bias, st.rng, st.imu)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def _estimate_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch) -> int:
     """IMU sample of the true motion, motion-capture capture and one UKF step at control
@@ -317,7 +319,7 @@ def _estimate_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                   sc: LoopScratch) -> int:
     """Step 1 of a control step, for any physics backend: from the true plant state ``x``
@@ -341,8 +343,8 @@ def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.nd
             return code
     else:
         qm, qdm = sc.qm, sc.qdm
-        qm[:] = q
-        qdm[:] = q_dot
+        copy_into(qm, q)
+        copy_into(qdm, q_dot)
         nz = V.noise
         add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[0:6], qm)
         add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[6:12], qdm)
@@ -354,13 +356,13 @@ def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.nd
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
     """ESC telemetry: remember the true rotor speeds of this control step; when a sample is
     due, read the ones of ``delay`` steps ago with white noise (held until the next)."""
     tp = V.telem
     L = st.telem_buf.shape[0]
-    st.telem_buf[k % L, :] = st.x[15:19]
+    copy_into(st.telem_buf[k % L], st.x[15:19])
     if k % tp.div == 0:
         j = max(k - tp.delay, 0) % L
         for r in range(4):
@@ -369,7 +371,7 @@ def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
                 st.telem_meas[r] += tp.noise * gaussian(st.rng, STREAM_TELEMETRY)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _control_law(ctrl: Controller, trk: Tracker, ref: Waypoints, t: float, q: np.ndarray,
                  qd: np.ndarray, w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray,
                  u: np.ndarray, ctmp: np.ndarray) -> bool:
@@ -385,7 +387,7 @@ def _control_law(ctrl: Controller, trk: Tracker, ref: Waypoints, t: float, q: np
                               ctrl.K_R, cs[12:17, 0:4], u, ctmp)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
@@ -440,12 +442,12 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
     if allocate(rot.A_ctrl_inv, uc, rot.w2_min, rot.w2_max, st.omega_cmd,
                 sc.ctmp[0:3, 0:4]) != 0:
         st.sat[0] |= SAT_COMP
-    st.rotor_fb[:] = fb
+    copy_into(st.rotor_fb, fb)
     model_rotor_speed(st.omega_hat, st.omega_cmd, cp.tau_up, cp.tau_down, dt)
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                   sc: LoopScratch) -> int:
     """Steps 3-6 of a control step, for any physics backend, after :func:`measure_state` and
@@ -464,8 +466,8 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         if obs.mom != 0:
             momentum_observer_update(st.q_meas, st.qd_meas, qm, qdm, st.u, dt_c, obs.m,
                                      V.body.g, obs.J, obs.K, st.mom_w, sc.otmp)
-    st.q_meas[:] = qm
-    st.qd_meas[:] = qdm
+    copy_into(st.q_meas, qm)
+    copy_into(st.qd_meas, qdm)
     # 4. reference and tracker
     ref = V.ref.points[: V.ref.n]
     sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d)
@@ -477,11 +479,11 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
     # 5. the wrench the controller uses
     source = V.loop.wrench_source
     if source == WS_FT:
-        sc.w_ctrl[:] = st.ftp[FTP_COM:FTP_COM + 6]
+        copy_into(sc.w_ctrl, st.ftp[FTP_COM:FTP_COM + 6])
     elif source == WS_OBSERVER:
-        sc.w_ctrl[:] = st.obs_w
+        copy_into(sc.w_ctrl, st.obs_w)
     elif source == WS_MOMENTUM:
-        sc.w_ctrl[:] = st.mom_w
+        copy_into(sc.w_ctrl, st.mom_w)
     else:
         add_noise(st.rng, STREAM_WRENCH, V.noise.kind, V.noise.wrench, sc.w_ctrl)
     # 6. IDA-PBC + pre-compensation on the measured state
@@ -496,7 +498,7 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         if V.comp.method == NONE:
             st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_cmd,
                                  sc.ctmp[0:3, 0:4])
-            st.omega_des[:] = st.omega_cmd
+            copy_into(st.omega_des, st.omega_cmd)
         else:
             st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_des,
                                  sc.ctmp[0:3, 0:4])
@@ -507,12 +509,12 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         g = V.body.g
         st.w_ref[0] += (desired_potential(sc.q, sc.eta_star, ctrl.m_d, g, ctrl.K_p)
                         - desired_potential(sc.q, st.eta_star, ctrl.m_d, g, ctrl.K_p))
-    st.eta_star[:] = sc.eta_star
-    st.u_o[:] = sc.u_o
+    copy_into(st.eta_star, sc.eta_star)
+    copy_into(st.u_o, sc.u_o)
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch, row: np.ndarray) -> None:
     """The log columns every backend shares: state, inputs, controller, sensing, rotors and
@@ -555,7 +557,7 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     if rot.enabled != 0:
         rotor_wrench(rot.A, x[15:19], row[C_UACT:C_UACT + 4])
     else:
-        row[C_UACT:C_UACT + 4] = st.u
+        copy_into(row[C_UACT:C_UACT + 4], st.u)
     for j in range(4):
         row[C_ROTOR + j] = x[15 + j]
     if rot.enabled != 0:
@@ -589,13 +591,18 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
         row[C_MAGE] = t - st.est_fused_t[0]
 
 
-@njit(cache=True)
-def _advance_vehicle(V: VehicleParams, st: VehicleState, k_end: int, log: np.ndarray) -> None:
-    """Vehicle ``V`` from its step counter to ``k_end`` (``log``: its rows)."""
-    sc = new_scratch()
+@njit(cache=True, _nrt=False)
+def _advance_vehicle(V: VehicleParams, st: VehicleState, k_end: int, log: np.ndarray,
+                     sc: LoopScratch) -> None:
+    """Vehicle ``V`` from its step counter to ``k_end`` (``log``: its rows; ``sc``: its work
+    arrays). It and every kernel it calls are compiled without numba's reference counting
+    (``_nrt=False``): they allocate nothing and only work on arrays their caller owns, so
+    counting references would only cost time (two thirds of a physics step). Whatever such a
+    kernel calls is compiled the same way, so no kernel of the step may allocate
+    (:mod:`aphi._kernels`)."""
     work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
     body, ctrl, sched, contact, rotors = V.body, V.ctrl, V.sched, V.contact, V.rotors
-    w_before = np.empty(3)
+    w_before = sc.w_before
     est = V.loop.est != 0                   # the IMU integrates the body rate
     x = st.x
     dt_c = V.loop.dt
@@ -694,4 +701,4 @@ def _advance_all(loop: Any, body: Any, ctrl: Any, trk: Any, ref: Any, wrenches: 
             rotors_at(rotors, i), telemetry_at(telem, i), compensation_at(comp, i),
             noise_at(noise, i), ft_sensor_at(ft, i), ft_pipeline_at(ftp, i),
             observer_at(obs, i), imu_at(imu, i), mocap_at(mocap, i), ukf_at(ukf, i))
-        _advance_vehicle(V, state_at(S, i), k_end, log[i])
+        _advance_vehicle(V, state_at(S, i), k_end, log[i], new_scratch())

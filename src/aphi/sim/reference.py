@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from aphi._kernels import copy_into
+
 __all__ = ["Waypoints", "hover_reference", "reference_at", "waypoints_at", "waypoints_record"]
 
 
@@ -21,10 +23,10 @@ def reference_at(t: float, table: np.ndarray, p_d: np.ndarray, v_d: np.ndarray) 
     n = table.shape[0]
     v_d[:] = 0.0
     if t <= table[0, 0] or n == 1:
-        p_d[:] = table[0, 1:4]
+        copy_into(p_d, table[0, 1:4])
         return table[0, 4]
     if t >= table[n - 1, 0]:
-        p_d[:] = table[n - 1, 1:4]
+        copy_into(p_d, table[n - 1, 1:4])
         return table[n - 1, 4]
     j = 0
     while table[j + 1, 0] < t:
