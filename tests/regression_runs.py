@@ -40,7 +40,8 @@ def runs() -> dict[str, dict[str, list[float]]]:
     for stack in ("ideal", "realistic"):
         cfg = with_stack(base, stack)
         cases = hover_push.case_configs(cfg)
-        logs = simulate_batch(list(cases.values()), [hover_push.scenario(c) for c in cases.values()])
+        logs = simulate_batch(list(cases.values()),
+                              [hover_push.scenario(c) for c in cases.values()])
         for name, log in zip(cases, logs, strict=True):
             out[f"hover-push {stack} {name}"] = _numbers(log)
         c = ceiling.case_configs(cfg)["big"]
