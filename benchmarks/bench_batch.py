@@ -2,7 +2,7 @@
 
     python benchmarks/bench_batch.py [--sizes 1 100 1000 10000] [--seconds 1.0]
 
-Two workloads, each at N vehicles advanced side by side (``prange`` over vehicles):
+Two workloads, each at N vehicles advanced side by side (blocks of vehicles over threads):
 
 * ``hover``: plain hover under the tracker + IDA-PBC (no sensors, no contact), the scenario
   peers such as crazyflow benchmark;

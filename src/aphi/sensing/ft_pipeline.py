@@ -18,6 +18,7 @@ Each stage's output is kept (raw after hold, filtered, filtered and unbiased, Co
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -47,13 +48,21 @@ def butterworth_sos(order: int, cutoff_hz: float, rate_hz: float) -> tuple[np.nd
     """Second-order sections ``(S, 6)`` and their unit-step initial state ``(S, 2)``.
 
     ``order = 0`` gives one pass-through section."""
+    if order != 0 and not 0.0 < cutoff_hz < 0.5 * rate_hz:
+        raise ValueError(f"lowpass_cutoff_hz ({cutoff_hz}) must be in (0, {0.5 * rate_hz}) Hz "
+                         f"at a sensor rate of {rate_hz} Hz")
+    sos, zi = _butterworth_design(int(order), float(cutoff_hz), float(rate_hz))
+    return sos.copy(), zi.copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _butterworth_design(order: int, cutoff_hz: float, rate_hz: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    # the design of a batch's vehicles is usually the same: made once (callers get copies)
     if order == 0:
         return np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]]), np.zeros((1, 2))
     from scipy.signal import butter, sosfilt_zi
 
-    if not 0.0 < cutoff_hz < 0.5 * rate_hz:
-        raise ValueError(f"lowpass_cutoff_hz ({cutoff_hz}) must be in (0, {0.5 * rate_hz}) Hz "
-                         f"at a sensor rate of {rate_hz} Hz")
     sos = butter(order, cutoff_hz, btype="low", fs=rate_hz, output="sos")
     return np.ascontiguousarray(sos), np.ascontiguousarray(sosfilt_zi(sos))
 

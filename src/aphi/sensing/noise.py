@@ -68,6 +68,12 @@ def add_noise(state: np.ndarray, j: int, kind: int, level: np.ndarray, x: np.nda
             x[i] += level[i] * (2.0 * uniform01(state, j) - 1.0)
 
 
+@njit(cache=True, _nrt=False)
+def _mix_into(z: np.ndarray, out: np.ndarray) -> None:
+    for j in range(z.shape[0]):
+        out[j] = _mix(z[j])
+
+
 def seed_streams(seed: int) -> np.ndarray:
     """Independent stream states for one vehicle from a user seed.
 
@@ -75,10 +81,10 @@ def seed_streams(seed: int) -> np.ndarray:
     state by a constant, so start states that differ by a multiple of that constant (as
     ``seed * constant`` would) give the same numbers shifted; hashed start points are spread
     over the 2^64 cycle, so two seeds' sequences do not overlap in any practical run."""
+    z = np.array([(int(seed) * 0xD1B54A32D192ED03 + (j + 1) * 0x8CB92BA72F3D8DD7) % (1 << 64)
+                  for j in range(N_STREAMS)], dtype=np.uint64)
     out = np.empty(N_STREAMS, dtype=np.uint64)
-    for j in range(N_STREAMS):
-        z = (int(seed) * 0xD1B54A32D192ED03 + (j + 1) * 0x8CB92BA72F3D8DD7) % (1 << 64)
-        out[j] = _mix(np.uint64(z))
+    _mix_into(z, out)
     return out
 
 

@@ -214,7 +214,7 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
     """Unscented propagation of ``(x, P)`` over one IMU sample into ``(x_out, P_out)`` (must
     not alias the inputs). ``Q``: diagonal process noise (15); ``w``: :func:`ukf_weights`.
     False when ``P`` is not positive definite (nothing is written then)."""
-    L = ws[_W_L:_W_L + UKF_NE, :UKF_NE]
+    L = ws[_W_L:_W_L + UKF_NE]                    # (whole rows: C-contiguous views)
     if not cholesky_lower(P, UKF_NE, L):
         return False
     xf = ws[_W_XF]
@@ -223,7 +223,7 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
     d = ws[_W_D, :UKF_NE]
     mean = ws[_W_MEAN, :UKF_NE]
     q4 = ws[_W_Q4, :8]
-    sig = ws[_W_SIG:_W_SIG + N_SIGMA, :UKF_NE]
+    sig = ws[_W_SIG:_W_SIG + N_SIGMA]
     imu_propagate(x, imu, g, dt, q4, xf)
     mean[:] = 0.0
     sig[0, :] = 0.0
@@ -233,7 +233,7 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
         state_difference(xs, xf, q4, sig[j])
         for r in range(UKF_NE):
             mean[r] += w[3] * sig[j, r]
-    _weighted_covariance(sig, mean, w, P_out)
+    _weighted_covariance(sig, UKF_NE, mean, w, P_out)
     for r in range(UKF_NE):
         P_out[r, r] += Q[r]
     state_retract(xf, mean, q4, x_out)
@@ -241,11 +241,11 @@ def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: flo
 
 
 @njit(cache=True, _nrt=False)
-def _weighted_covariance(sig: np.ndarray, mean: np.ndarray, w: np.ndarray,
+def _weighted_covariance(sig: np.ndarray, n: int, mean: np.ndarray, w: np.ndarray,
                          out: np.ndarray) -> None:
-    """``out = W_c0 m m^T + sum_j W_j (s_j - m)(s_j - m)^T`` over the sigma deviations
-    ``sig[1:]`` (centred in place) with mean ``m``."""
-    n = sig.shape[1]
+    """``out[:n, :n] = W_c0 m m^T + sum_j W_j (s_j - m)(s_j - m)^T`` over the sigma deviations
+    ``sig[1:, :n]`` (centred in place) with mean ``m``. ``sig`` and ``out`` are whole rows of
+    C-contiguous arrays, so that the inner loop runs over unit-stride memory."""
     for r in range(n):
         for c in range(r + 1):
             out[r, c] = w[2] * mean[r] * mean[c]
@@ -255,8 +255,9 @@ def _weighted_covariance(sig: np.ndarray, mean: np.ndarray, w: np.ndarray,
             row[r] -= mean[r]
         for r in range(n):
             a = w[3] * row[r]
+            orow = out[r]
             for c in range(r + 1):
-                out[r, c] += a * row[c]
+                orow[c] += a * row[c]
     for r in range(n):
         for c in range(r):
             out[c, r] = out[r, c]
@@ -269,17 +270,17 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
     (3, rad)]`` into ``(x, P)`` in place. Returns the normalized innovation squared (NIS,
     chi-square with 6 degrees of freedom when the filter is consistent), or -1 when a
     covariance is not positive definite (nothing is changed then)."""
-    L = ws[_W_L:_W_L + UKF_NE, :UKF_NE]
+    L = ws[_W_L:_W_L + UKF_NE]
     if not cholesky_lower(P, UKF_NE, L):
         return -1.0
     xa = ws[_W_XA]
     d = ws[_W_D, :UKF_NE]
     q4 = ws[_W_Q4, :8]
-    sig = ws[_W_SIG:_W_SIG + N_SIGMA, :UKF_NE]
-    zs = ws[_W_Z:_W_Z + N_SIGMA, :6]
+    sig = ws[_W_SIG:_W_SIG + N_SIGMA]
+    zs = ws[_W_Z:_W_Z + N_SIGMA]
     zm = ws[_W_MEAN, :6]
-    Pzz = ws[_W_PZZ:_W_PZZ + 6, :6]
-    Lz = ws[_W_LZ:_W_LZ + 6, :6]
+    Pzz = ws[_W_PZZ:_W_PZZ + 6]
+    Lz = ws[_W_LZ:_W_LZ + 6]
     Pxz = ws[_W_PXZ:_W_PXZ + UKF_NE, :6]
     nu = ws[_W_NU, :6]
     # predicted measurement of each sigma point, relative to that of the mean: h(X) [-] h(x)
@@ -288,7 +289,8 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
     sig[0, :] = 0.0
     for j in range(1, N_SIGMA):
         _sigma(x, L, w[0], j, d, q4, xa)
-        copy_into(sig[j], d)
+        for r in range(UKF_NE):
+            sig[j, r] = d[r]
         for r in range(3):
             zs[j, r] = xa[r] - x[r]
         state_difference(xa, x, q4, ws[_W_XS, :UKF_NE])
@@ -296,7 +298,7 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
             zs[j, 3 + r] = ws[_W_XS, 6 + r]
         for r in range(6):
             zm[r] += w[3] * zs[j, r]
-    _weighted_covariance(zs, zm, w, Pzz)               # centres zs in place
+    _weighted_covariance(zs, 6, zm, w, Pzz)            # centres zs[:, :6] in place
     for r in range(6):
         Pzz[r, r] += r_std[r] * r_std[r]
     for r in range(UKF_NE):
@@ -410,7 +412,7 @@ def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarra
     """Normalized estimation error squared ``e^T P^-1 e`` of ``e = x_true [-] x_hat``
     (chi-square with 15 degrees of freedom for a consistent filter); NaN if ``P`` is not
     positive definite."""
-    L = ws[_W_L:_W_L + UKF_NE, :UKF_NE]
+    L = ws[_W_L:_W_L + UKF_NE]
     if not cholesky_lower(P, UKF_NE, L):
         return math.nan
     e = ws[_W_D, :UKF_NE]

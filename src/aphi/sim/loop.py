@@ -21,16 +21,17 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
    dynamics produce the actual input,
 7. log one row, then ``n_sub`` RK4 physics steps with ``u`` held.
 
-Vehicles are independent and run in parallel (``prange``); a run is resumable: the loop
-advances ``SimState`` in place from its step counter up to ``k_end``.
+Vehicles are independent: :func:`advance` spreads blocks of them over threads (the compiled
+loop runs without the GIL); a run is resumable: the loop advances ``SimState`` in place from
+its step counter up to ``k_end``.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from aphi._kernels import copy_into
 from aphi.control.actuator_compensation import (
@@ -38,13 +39,12 @@ from aphi.control.actuator_compensation import (
     SAT_COMP,
     SOURCE_TELEMETRY,
     compensated_command,
-    compensation_at,
     model_rotor_speed,
     rotor_speed_rate,
     target_acceleration,
 )
-from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, controller_at, idapbc_plant_input
-from aphi.control.tracker import Tracker, position_tracker, tracker_at, tracker_integral
+from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, idapbc_plant_input
+from aphi.control.tracker import Tracker, position_tracker, tracker_integral
 from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
@@ -54,9 +54,8 @@ from aphi.model.frames import (
     quat_rotation,
     rotation_zyx,
 )
-from aphi.model.plant import body_at
 from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
-from aphi.model.rotors import allocate, rotor_wrench, rotors_at, telemetry_at
+from aphi.model.rotors import allocate, rotor_wrench
 from aphi.sensing.ft_pipeline import (
     FTP_BAD,
     FTP_COM,
@@ -65,23 +64,20 @@ from aphi.sensing.ft_pipeline import (
     FTP_RAW,
     FTP_TIP,
     FTP_UNB,
-    ft_pipeline_at,
     ft_pipeline_step,
 )
-from aphi.sensing.ft_sensor import ft_sensor_at, ft_sensor_measure
-from aphi.sensing.imu_mocap import imu_at, imu_measure, mocap_at, mocap_dropped, mocap_measure
+from aphi.sensing.ft_sensor import ft_sensor_measure
+from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
 from aphi.sensing.noise import (
     STREAM_STATE,
     STREAM_TELEMETRY,
     STREAM_WRENCH,
     add_noise,
     gaussian,
-    noise_at,
 )
-from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update, observer_at
-from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_at, ukf_nees, ukf_step
-from aphi.sim.contact import contact_at
-from aphi.sim.disturbances import schedule_at, scheduled_wrench
+from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
+from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
+from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
 from aphi.sim.params import (
     NXS,
@@ -96,10 +92,10 @@ from aphi.sim.params import (
     SimState,
     VehicleParams,
     VehicleState,
-    loop_at,
     state_at,
+    vehicle_at,
 )
-from aphi.sim.reference import Waypoints, reference_at, waypoints_at
+from aphi.sim.reference import Waypoints, reference_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
            "control_input",
@@ -677,28 +673,37 @@ def _advance_vehicle(V: VehicleParams, st: VehicleState, k_end: int, log: np.nda
         st.k[0] = k + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
+                   log: np.ndarray) -> None:
+    """Vehicles ``first .. stop - 1`` to control step ``k_end`` (without the GIL)."""
+    for i in range(first, stop):
+        _advance_vehicle(vehicle_at(P, i), state_at(S, i), k_end, log[i], new_scratch())
+
+
+def threads() -> int:
+    """Threads the batch is spread over: ``NUMBA_NUM_THREADS`` or the CPU count."""
+    import os
+
+    return max(1, int(os.environ.get("NUMBA_NUM_THREADS") or os.cpu_count() or 1))
+
+
 def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
-    """Advance every vehicle of the batch to control step ``k_end`` (in parallel)."""
-    # numba's parallel loop takes flat records as arguments, not a record of records
-    _advance_all(P.loop, P.body, P.ctrl, P.trk, P.ref, P.sched, P.contact, P.rotors, P.telem,
-                 P.comp, P.noise, P.ft, P.ftp, P.obs, P.imu, P.mocap, P.ukf, S, k_end, log)
+    """Advance every vehicle of the batch to control step ``k_end``, the vehicles spread over
+    :func:`threads` threads in contiguous blocks (the compiled loop releases the GIL; this
+    takes the place of a ``prange`` loop, whose compilation with the records took half a
+    minute)."""
+    n = S.k.shape[0]
+    nt = min(threads(), n)
+    if nt == 1:
+        _advance_range(P, S, 0, n, k_end, log)
+        return
+    from concurrent.futures import ThreadPoolExecutor
 
-
-# (the parallel loop's generated code has a variable ``sched`` of its own: no argument may
-# be called that)
-
-
-@njit(cache=True, parallel=True)
-def _advance_all(loop: Any, body: Any, ctrl: Any, trk: Any, ref: Any, wrenches: Any,
-                 contact: Any, rotors: Any, telem: Any, comp: Any, noise: Any, ft: Any,
-                 ftp: Any, obs: Any, imu: Any, mocap: Any, ukf: Any, S: SimState, k_end: int,
-                 log: np.ndarray) -> None:
-    for i in prange(S.k.shape[0]):
-        V = VehicleParams(
-            loop_at(loop, i), body_at(body, i), controller_at(ctrl, i), tracker_at(trk, i),
-            waypoints_at(ref, i), schedule_at(wrenches, i), contact_at(contact, i),
-            rotors_at(rotors, i), telemetry_at(telem, i), compensation_at(comp, i),
-            noise_at(noise, i), ft_sensor_at(ft, i), ft_pipeline_at(ftp, i),
-            observer_at(obs, i), imu_at(imu, i), mocap_at(mocap, i), ukf_at(ukf, i))
-        _advance_vehicle(V, state_at(S, i), k_end, log[i], new_scratch())
+    # a few blocks per thread, so vehicles that stop early do not leave a thread idle
+    nb = min(n, 4 * nt)
+    bounds = [round(j * n / nb) for j in range(nb + 1)]
+    with ThreadPoolExecutor(max_workers=nt) as pool:
+        for f in [pool.submit(_advance_range, P, S, bounds[j], bounds[j + 1], k_end, log)
+                  for j in range(nb)]:
+            f.result()
