@@ -128,6 +128,30 @@ def test_chunked_and_batched_runs_are_identical(paper):
     assert np.array_equal(c[0].data, c[2].data, equal_nan=True)
 
 
+def test_grouped_runs_equal_one_batch_and_free_each_group(paper):
+    """simulate_batches: groups of vehicles under a log budget give the logs of one batch
+    (vehicles are independent), in order, and no log keeps an earlier group's array alive."""
+    from aphi.sim.simulator import simulate_batches
+
+    hp = paper.experiments.hover_push
+    cfgs, scs = [], []
+    for j in range(5):
+        c = paper.model_copy(deep=True)
+        c.idapbc.N = np.diag([0.01 + 0.005 * j, 0.01 + 0.005 * j, 0.0274])
+        cfgs.append(c)
+        scs.append(Scenario.hover(c, 0.4 + 0.1 * j, wrenches=hp.push))
+    one = simulate_batch(cfgs, scs)
+    per_log = one[-1].data.nbytes
+    grouped = list(simulate_batches(cfgs, scs, log_budget_bytes=2 * per_log))
+    assert len(grouped) == len(one)
+    for a, b in zip(one, grouped, strict=True):
+        assert np.array_equal(a.data, b.data, equal_nan=True)
+    # each log's memory is its own group's (at most the budget plus one vehicle), never more
+    for b in grouped:
+        base = b.data.base if b.data.base is not None else b.data
+        assert base.nbytes <= 3 * per_log
+
+
 def test_divergence_stops_cleanly_without_nan_inputs(paper):
     flip = WrenchProfileConfig(profile="step", start_s=0.1, torque_body_Nm=[0.0, 30.0, 0.0],
                                point="com")

@@ -36,7 +36,7 @@ from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, check_run_size, simulate_batch
+from aphi.sim.simulator import Scenario, check_run_size, simulate_batch, simulate_batches
 
 __all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario",
            "compensation_comparison", "phases", "preflight", "run_ceiling"]
@@ -233,7 +233,7 @@ def condition_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     stiffness, F/T filter cut-off, rotational damping and wrench source: where does the
     paper's finding hold, and where not?"""
     cfgs, keys = _scan_configs(cfg)
-    logs = simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs], raise_on_failure=False)
+    logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
     rows: dict[tuple[str, Any], dict[str, Any]] = {}
     for (param, value, name), c, log in zip(keys, cfgs, logs, strict=True):
         row = rows.setdefault((param, value), {"varied": param, "value": value})
@@ -356,7 +356,7 @@ def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
         for name, c in case_configs(v).items():
             cfgs.append(c)
             keys.append((m, name))
-    logs = simulate_batch(cfgs, [ceiling_scenario(c) for c in cfgs], raise_on_failure=False)
+    logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
     out: dict[str, dict[str, Any]] = {}
     for (m, name), c, log in zip(keys, cfgs, logs, strict=True):
         out.setdefault(m, {})[name] = (

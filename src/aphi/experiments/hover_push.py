@@ -36,7 +36,12 @@ from aphi.experiments.metrics import (
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, Requirement
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, check_run_size, simulate, simulate_batch
+from aphi.sim.simulator import (
+    Scenario,
+    check_run_size,
+    simulate,
+    simulate_batches,
+)
 
 __all__ = ["SETTINGS", "case_configs", "case_metrics", "compensation_comparison",
            "damping_scan", "mismatch_scan", "motor_lag_scan", "preflight", "run_hover_push",
@@ -154,7 +159,7 @@ def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
             modify(cc, point)
             cfgs.append(cc)
             names.append((j, name))
-    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
+    logs = simulate_batches(cfgs, [scenario(c) for c in cfgs])
     window = push_window(cfg)
     assert window is not None, "scans need a push inside the run"
     t0 = window[0]
@@ -277,7 +282,7 @@ def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
         for name, c in case_configs(v).items():
             cfgs.append(c)
             keys.append((label, name))
-    logs = simulate_batch(cfgs, [scenario(c) for c in cfgs], raise_on_failure=False)
+    logs = simulate_batches(cfgs, [scenario(c) for c in cfgs])
     for (label, name), c, log in zip(keys, cfgs, logs, strict=True):
         entry = out.setdefault(label, {})
         if log.status != "ok":

@@ -7,6 +7,8 @@ from aphi.sim.simulator import (
     build_params,
     simulate,
     simulate_batch,
+    simulate_batches,
 )
 
-__all__ = ["Scenario", "SimLog", "SimulationError", "build_params", "simulate", "simulate_batch"]
+__all__ = ["Scenario", "SimLog", "SimulationError", "build_params", "simulate", "simulate_batch",
+           "simulate_batches"]

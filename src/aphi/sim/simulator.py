@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -34,7 +34,7 @@ from aphi.sensing.ukf import MEAS_WIDTH, UKF_NE, UKF_NX, UkfParams, ukf_weights
 from aphi.sim.contact import contact_record
 from aphi.sim.disturbances import schedule_record
 from aphi.sim.log import SimLog
-from aphi.sim.loop import LOG_WIDTH, advance
+from aphi.sim.loop import LOG_WIDTH, advance, threads
 from aphi.sim.params import (
     NXS,
     WRENCH_SOURCES,
@@ -49,7 +49,7 @@ from aphi.sim.reference import hover_reference, waypoints_record
 
 __all__ = ["STATUS_TEXT", "Scenario", "SimulationError", "build_params", "check_run_size",
            "initial_estimate",
-           "initial_state", "mocap_latency_steps", "simulate", "simulate_batch"]
+           "initial_state", "mocap_latency_steps", "simulate", "simulate_batch", "simulate_batches"]
 
 ProgressFn = Callable[[float], None]
 
@@ -343,12 +343,54 @@ def simulate_batch(
         status = int(S.status[i])
         done = int(min(S.k[i], n))
         rows = (done - 1) // e + 1 if done else 0
-        lg = SimLog(log[i, :rows].copy(), status=STATUS_TEXT.get(status, "ok"))
+        # a view (each vehicle's rows are contiguous): no second copy of the batch's logs
+        lg = SimLog(log[i, :rows], status=STATUS_TEXT.get(status, "ok"))
         if status and raise_on_failure:
             raise SimulationError(f"run stopped at t = {done / cfg.rates.control_hz:.3f} s: "
                                   f"{STATUS_TEXT[status]}", lg)
         out.append(lg)
     return out
+
+
+LOG_BUDGET_BYTES = 128 << 20
+"""Log memory one group of :func:`simulate_batches` may take (bytes)."""
+
+
+def simulate_batches(
+    cfgs: Sequence[AphiConfig],
+    scenarios: Sequence[Scenario],
+    raise_on_failure: bool = False,
+    log_budget_bytes: int = LOG_BUDGET_BYTES,
+) -> Iterator[SimLog]:
+    """The logs of :func:`simulate_batch`, one per vehicle in order, from consecutive groups
+    of vehicles whose logs take at most ``log_budget_bytes`` together (and at least as many
+    vehicles as threads, or one): a scan that reduces each log to a few numbers holds one
+    group's logs at a time instead of all of them. The results are those of one batch (the
+    vehicles are independent)."""
+    check_run_size(cfgs, scenarios)
+    per = [((n_steps(c, s) - 1) // max(1, int(s.log_every)) + 1) * LOG_WIDTH * 8
+           for c, s in zip(cfgs, scenarios, strict=True)]
+    least = threads()
+    start = 0
+    while start < len(cfgs):
+        stop, used = start, 0
+        while stop < len(cfgs) and (stop - start < least or used + per[stop]
+                                    <= log_budget_bytes):
+            used += per[stop]
+            stop += 1
+        logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
+                              raise_on_failure=raise_on_failure)
+        start = stop
+        while len(logs) > 1:
+            yield logs.pop(0)
+        # the group's last log as a copy: the group's array goes as soon as the caller
+        # drops the earlier logs, not when it drops this one (after the next group is built)
+        yield _detached(logs.pop())
+
+
+def _detached(log: SimLog) -> SimLog:
+    """``log`` with its own copy of the data (not a view of its batch's array)."""
+    return SimLog(log.data.copy(), status=log.status, warnings=log.warnings)
 
 
 def simulate(
