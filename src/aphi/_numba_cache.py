@@ -17,7 +17,7 @@ _ROOT = Path(__file__).resolve().parent
 _STAMP = "aphi-kernels.sha256"
 
 
-def _sources_digest() -> str:
+def sources_digest() -> str:
     """Hash of the modules that define compiled kernels (and of what they import at compile
     time: module-level constants live in those same modules)."""
     h = hashlib.sha256()
@@ -30,15 +30,24 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
-def ensure_fresh_kernel_cache() -> None:
-    """Delete stale ``*.nbi``/``*.nbc`` files of this package if the sources changed."""
+def _cache_root() -> Path:
     if os.environ.get("NUMBA_CACHE_DIR"):
         # numba mirrors the source directory below NUMBA_CACHE_DIR
-        cache_root = Path(os.environ["NUMBA_CACHE_DIR"]) / str(_ROOT).lstrip(os.sep)
-    else:
-        cache_root = _ROOT
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / str(_ROOT).lstrip(os.sep)
+    return _ROOT
+
+
+def cache_stamp_dir() -> Path | None:
+    """The folder of the cache's stamps, or None where it cannot be written."""
+    d = _cache_root() / "__pycache__"
+    return d if d.is_dir() and os.access(d, os.W_OK) else None
+
+
+def ensure_fresh_kernel_cache() -> None:
+    """Delete stale ``*.nbi``/``*.nbc`` files of this package if the sources changed."""
+    cache_root = _cache_root()
     try:
-        digest = _sources_digest()
+        digest = sources_digest()
         stamp = cache_root / "__pycache__" / _STAMP
         if stamp.is_file() and stamp.read_text().strip() == digest:
             return

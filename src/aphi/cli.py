@@ -128,6 +128,16 @@ def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
     return {"ok": all(c.holds is not False for c in result.claims)}
 
 
+def _compile_ahead() -> None:
+    """On a cold kernel cache, compile the kernels in child processes first (see
+    :mod:`aphi._warmup`)."""
+    from aphi._warmup import ensure_compiled, kernels_compiled
+
+    if not kernels_compiled():
+        with console.status("compiling the kernels (once per install, about a minute)"):
+            ensure_compiled()
+
+
 def _interrupted(what: str) -> typer.Exit:
     console.print(f"[bold red]interrupted:[/] {escape(what)}")
     return typer.Exit(code=130)
@@ -148,6 +158,7 @@ def run(
         dest = out or Path("runs") / experiment
         prepared = _prepare(experiment, cfg, dest)
         try:
+            _compile_ahead()
             _execute(prepared, dest)
         except KeyboardInterrupt:
             raise _interrupted(f"nothing was written; {dest} is as it was") from None
@@ -188,6 +199,7 @@ def reproduce(
             # every experiment's checks, before the first one runs
             for sub, name, c in plan:
                 _prepare(name, c, folder.tmp / sub).discard()   # type: ignore[operator]
+            _compile_ahead()
             with folder as tmp:
                 dirs: dict[str, Path] = {}
                 for sub, name, c in plan:
