@@ -114,3 +114,34 @@ def test_sweep_command_writes_table_and_figures(tmp_path):
                     'values = [1]\n')
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "p")])
     assert res.exit_code == 2 and "unknown metrics" in res.output
+
+
+def test_compile_ahead_marks_the_cache_only_when_every_set_compiled(tmp_path, monkeypatch):
+    """The cold-cache warm-up: both kernel sets are compiled in child processes at once; the
+    cache is marked compiled (for these sources) only when both succeed, and a marked cache
+    starts nothing."""
+    import aphi._warmup as w
+
+    started: list[list[str]] = []
+
+    class FakeProcess:
+        def __init__(self, args, **kw):
+            started.append(args)
+
+        def wait(self):
+            return self.code
+
+    monkeypatch.setattr(w, "cache_stamp_dir", lambda: tmp_path)
+    monkeypatch.setattr(w.subprocess, "Popen", FakeProcess)
+    FakeProcess.code = 1
+    assert not w.kernels_compiled()
+    w.ensure_compiled()
+    assert sorted(a[-1] for a in started) == sorted(w.PARTS)
+    assert not w.kernels_compiled()                 # a failed set: not marked
+    FakeProcess.code = 0
+    started.clear()
+    w.ensure_compiled()
+    assert w.kernels_compiled() and len(started) == len(w.PARTS)
+    started.clear()
+    w.ensure_compiled()
+    assert started == []                            # marked: nothing to do
