@@ -744,6 +744,21 @@ class ContactConfig(StrictModel):
     friction_mu: NonNegFloat = 0.2
     stiction_velocity_mps: PositiveFloat = 0.005
     """``v_eps`` of the regularized stick/slip law."""
+    reference_normal_force_N: PositiveFloat = 2.0
+    """Normal force at which MuJoCo's contact (linear damping, viscous stiction) is matched
+    to this law's Hunt-Crossley damping ``k lambda delta`` and low-speed friction slope
+    ``mu f_n / v_eps`` (:func:`aphi.sim.mujoco_backend.mujoco_contact_parameters`); the
+    ceiling experiment's pressing force by default."""
+    mujoco_stiction_velocity_mps: PositiveFloat = 0.05
+    """Stiction velocity of MuJoCo's friction (viscous below the cone, slope
+    ``mu f_ref / v``). Not ``stiction_velocity_mps``: a friction demand far beyond the cone
+    at the sliding speed raises MuJoCo's normal force by the projection onto the elliptic
+    cone (about ``mu`` times the excess) and lifts the tool off; with 5 mm/s the big-N slide
+    lost contact 22 % of the time against 0 % (0.05 m/s and below: 0 %)."""
+    mujoco_impedance: Annotated[float, Field(ge=1.0e-4, le=0.5, allow_inf_nan=False)] = 1.0e-3
+    """MuJoCo ``solimp`` (constant impedance ``d``): its soft contact adds an inertance
+    ``d / ((1 - d) A_hat)`` (kg) at the contact point to the spring-damper; small ``d``
+    makes that mass negligible."""
 
 
 class SurfaceConfig(StrictModel):

@@ -32,6 +32,7 @@ import numpy as np
 from aphi.config.explicit import explicit_paths, mark_explicit, set_path
 from aphi.config.loader import apply_overrides, config_from_dict
 from aphi.config.models import AphiConfig
+from aphi.experiments.ceiling_cross_check import cross_check
 from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
@@ -45,6 +46,7 @@ SETTINGS = ExperimentSettings(
     "ceiling", "ceiling",
     model=(ModelSetting("rates.physics_hz", "physics_hz"),
            ModelSetting("sensing.wrench_source", "wrench_source"),
+           ModelSetting("contact.reference_normal_force_N", "press_force_N"),
            ModelSetting("tracker.K_i_pos", "tracker_K_i_pos"),
            ModelSetting("tracker.integral_limit_mps2", "tracker_integral_limit_mps2")),
     per_case=(("idapbc.N", "experiments.ceiling.N_small and N_big"),),
@@ -483,6 +485,9 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
                 metrics["mujoco"] = {name: ceiling_metrics(mj_cases[name], log)
                                      for name, log in mj_logs.items()}
                 figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+                progress("engine cross-check table", 0.8)
+                metrics["cross_check"] = cross_check(
+                    cfg, {n: metrics[n] for n in ("small", "big")}, metrics["mujoco"])
                 for name, log in mj_logs.items():
                     notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
     elif cfg.physics == "mujoco":
@@ -516,6 +521,16 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         n_hold = sum(r["big_keeps_contact_better"] is True for r in scan)
         n_tested = sum(r["big_keeps_contact_better"] is not None for r in scan)
         claims[0].measured += f"; holds in {n_hold}/{n_tested} tested conditions of the scan"
+    xc = metrics.get("cross_check")
+    if xc:
+        bad = [f"{r['check']}: {r['quantity']}" for r in xc if r["holds"] is False]
+        claims.append(Claim(
+            "[engines] The built-in contact model and MuJoCo agree (static press, slide, full "
+            "profile, time-step convergence, free flight; table cross_check)",
+            "consistency check of the simulation (not a claim of the paper)",
+            f"{sum(r['holds'] is True for r in xc)}/{len(xc)} checks hold"
+            + (f"; does not hold: {'; '.join(bad)}" if bad else ""),
+            None if all(r["holds"] is None for r in xc) else not bad))
     for m, cases in (metrics.get("compensation") or {}).items():
         claims.append(_compensation_claim(m, cases))
     mj = metrics.get("mujoco")

@@ -2,36 +2,60 @@
 
 The quadrotor is a free body (mass ``m``, inertia ``M_qr``) driven through ``xfrc_applied`` by
 the built-in loop's own compiled control step (state measurement or UKF, observers, tracker,
-IDA-PBC, rotor allocation; :func:`simulate_mujoco`);
-the tool is a thin capsule on a massless child body (1e-6 kg) whose origin is the sensor
-origin ``P_S``, with a MuJoCo force/torque sensor at a site in the sensor frame ``F_S``; the
-ceiling is a heightfield turned upside down. Only the tool collides.
+IDA-PBC, rotor allocation; :func:`simulate_mujoco`); the scenario's scheduled wrenches are
+applied through ``xfrc_applied`` too (the part at the tool tip on the tool, so that it passes
+through the F/T sensor). The tool is a thin capsule on a massless child body (1e-6 kg) whose
+origin is the sensor origin ``P_S``, with a MuJoCo force/torque sensor at a site in the sensor
+frame ``F_S``, and a sphere of radius :data:`TIP_RADIUS_M` centred on the tool tip; only the
+sphere collides.
+
+Ceiling geometry. The ceiling is a MuJoCo plane on a mocap body, placed before every physics
+step on the tangent of the profile ``z_c(x)`` under the tool tip and moved back by the sphere's
+radius, so that the sphere touches the plane exactly when the tip point touches the profile:
+the penetration MuJoCo computes is the built-in model's ``delta`` (the distance of the tip to
+the tangent line, along its normal) and the tip is a point in both engines. Sphere-plane
+contact is one analytic contact that cannot switch between facets (a capsule on a heightfield
+flickered between triangles). The plane stays fixed during a step; the tip moves
+``v h`` (30 um at 0.12 m/s and 4 kHz) within it, so the curvature the plane misses is second
+order. Off the profile the plane is moved far away (no ceiling, as in the built-in model).
+
+Contact parameters (:func:`mujoco_contact_parameters`). With a constant impedance ``d``
+(``solimp``) MuJoCo's normal force of an active contact is
+``f = -(r'' + b_ref r' + k_ref r) / R`` with ``R = (1 - d) / d A_hat`` (``A_hat`` MuJoCo's
+approximation of the contact's inverse inertia, from ``body_invweight0``), and
+``b_ref = b / d``, ``k_ref = k / d`` for the direct form ``solref = (-k, -b)``: a spring
+``k / ((1 - d) A_hat)``, a damper ``b / ((1 - d) A_hat)`` and an inertance ``1 / R``. So
+``k = k_c (1 - d) A_hat`` gives the built-in stiffness exactly, and statics agree exactly
+whatever ``d``. What cannot be matched: the built-in Hunt-Crossley damping ``k_c lambda delta``
+grows with the penetration, MuJoCo's is constant (matched at the depth of the reference normal
+force, ``c = lambda f_ref``); MuJoCo's friction is a soft constraint inside an elliptic cone
+(viscous below the cone, slope set through ``solreffriction``, matched to the built-in
+``mu f_ref / v_eps``; the built-in slope scales with ``f_n``), and the inertance ``1 / R``
+(about ``d`` of the effective mass) has no counterpart.
 
 Frames: MuJoCo's world is z-up, ``W_mj = diag(1, -1, -1) W_ned`` (a rotation by pi about x);
 the body frame is the same forward-right-down frame in both. MuJoCo's force sensor reports
 the force the parent exerts on the child (the robot on the tool); aphi's convention is the
 tool on the robot, hence a sign flip. The sensor imperfections (noise, drifting offset,
 saturation) of :mod:`aphi.sensing.ft_sensor` are applied to MuJoCo's ideal reading.
-
-Differences from the built-in model, by design of the engines: MuJoCo's contact is a soft
-constraint (``solref`` time constant and damping ratio in place of a stiffness and a
-Hunt-Crossley damping), its friction is a pyramidal/elliptic cone with true stiction rather
-than a regularized Coulomb law, and the capsule tip has a 3 mm radius (contact a few
-millimetres earlier than the built-in point tip).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from aphi.config.models import AphiConfig
-from aphi.model.frames import rotation_zyx
+from aphi.config.models import AphiConfig, ContactConfig
+from aphi.model.frames import quat_rotation, rotation_zyx
 from aphi.model.rotors import motor_derivative, rotor_wrench
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
 from aphi.sensing.ft_pipeline import ft_pipeline_step
 from aphi.sensing.ft_sensor import ft_sensor_imperfections
+from aphi.sim.contact import ceiling_height
+from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.log import SimLog
 from aphi.sim.loop import (
     LOG_WIDTH,
@@ -53,10 +77,45 @@ from aphi.sim.simulator import (
     initial_state,
 )
 
-__all__ = ["build_mjcf", "check_mujoco_config", "simulate_mujoco"]
+__all__ = ["MujocoContact", "build_mjcf", "check_mujoco_config", "mujoco_contact_parameters",
+           "place_ceiling", "simulate_mujoco"]
 
 C = np.diag([1.0, -1.0, -1.0])
 TIP_RADIUS_M = 0.003
+"""Radius (m) of the sphere on the tool tip in MuJoCo (the plane is set back by it)."""
+FAR_M = 1.0e3
+"""Where the ceiling plane goes (m above the tip) while the tip is off the profile."""
+
+
+class MujocoContact(NamedTuple):
+    """MuJoCo contact parameters equivalent to a built-in contact law (direct forms)."""
+
+    solref: tuple[float, float]             # (-k, -b): k (1/s^2 per A_hat), b (1/s per A_hat)
+    solreffriction: tuple[float, float]     # (0, -b_f): viscous stiction below the cone
+    solimp: float                           # constant impedance d
+    inertance_kg: float                     # 1 / R, the mass the soft contact adds
+
+
+def mujoco_contact_parameters(contact: ContactConfig, inv_weight: float) -> MujocoContact:
+    """MuJoCo's ``solref`` / ``solreffriction`` / ``solimp`` for the built-in contact law.
+
+    ``inv_weight`` is ``A_hat`` (1/kg), MuJoCo's approximate inverse inertia of the contact
+    (``body_invweight0`` of the tool body). With ``d`` the constant impedance:
+
+    * stiffness ``k = k_c (1 - d) A_hat`` (the static stiffness is then ``k_c``);
+    * damping ``b = lambda f_ref (1 - d) A_hat``: the Hunt-Crossley damping ``k_c lambda
+      delta`` at the depth ``delta = f_ref / k_c`` of the reference normal force;
+    * friction ``b_f = (mu f_ref / v_s) (1 - d) A_hat``: a viscous law of slope
+      ``mu f_ref / v_s`` below the cone, ``v_s`` = ``mujoco_stiction_velocity_mps``.
+    """
+    d = float(contact.mujoco_impedance)
+    scale = (1.0 - d) * inv_weight
+    f_ref = float(contact.reference_normal_force_N)
+    k = float(contact.stiffness_N_per_m) * scale
+    b = float(contact.hunt_crossley_s_per_m) * f_ref * scale
+    b_f = float(contact.friction_mu) * f_ref / float(contact.mujoco_stiction_velocity_mps) \
+        * scale
+    return MujocoContact((-k, -b), (0.0, -b_f), d, d / scale)
 
 
 def _quat(Rm: np.ndarray) -> np.ndarray:
@@ -67,20 +126,11 @@ def _quat(Rm: np.ndarray) -> np.ndarray:
     return q
 
 
-def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> tuple[str, np.ndarray]:
-    """MJCF text of the vehicle, tool, F/T site and ceiling; and the heightfield data."""
-    if scenario.ceiling is None:
-        raise ValueError("the MuJoCo backend needs a scenario with a ceiling")
+def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> str:
+    """MJCF text of the vehicle, tool, F/T site and (with a ceiling) the ceiling plane; the
+    contact parameters are placeholders until :func:`_set_contact` (they need the compiled
+    model's ``body_invweight0``)."""
     v, tool, ct = cfg.vehicle, cfg.vehicle.tool, cfg.contact
-    prof = scenario.ceiling
-    x = np.linspace(prof[0, 0], prof[-1, 0], max(64, round((prof[-1, 0] - prof[0, 0])
-                                                            / 0.002) + 1))
-    zc = np.interp(x, prof[:, 0], prof[:, 1])
-    lo, hi = float(zc.min()), float(zc.max())
-    height = max(hi - lo, 1e-4)
-    elev = (zc - lo) / height
-    nrow = 3
-    data = np.tile(elev, (nrow, 1))
     J = np.asarray(v.M_qr)
     x0 = initial_state(cfg, scenario)
     R0 = np.empty((3, 3))
@@ -90,20 +140,24 @@ def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> tuple[str, np.ndarray]:
     q_s = _quat(np.asarray(tool.R_sensor_to_body))
     d_s = np.asarray(tool.d_s_body_m)
     d_l = tool.d_l_body_m
-    # solref time constant ~ 1 / (natural frequency of the vehicle mass on the contact spring)
     dt = 1.0 / cfg.rates.physics_hz
-    tc = max(math.sqrt(v.m / ct.stiffness_N_per_m), 2.0 * dt)
-    xml = f"""
-<mujoco model="aphi-ceiling">
+    ceiling = pair = ""
+    if scenario.ceiling is not None:
+        ceiling = f"""
+    <body name="ceiling" mocap="true" pos="0 0 {FAR_M}" quat="0 1 0 0">
+      <geom name="ceiling" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
+    </body>"""
+        mu = ct.friction_mu
+        pair = f"""
+  <contact>
+    <pair name="tip_ceiling" geom1="tip" geom2="ceiling" condim="3"
+          friction="{mu} {mu} 0 0 0" solref="-1 -1" solreffriction="0 -1"
+          solimp="{ct.mujoco_impedance} {ct.mujoco_impedance} 0.001 0.5 2"/>
+  </contact>"""
+    return f"""
+<mujoco model="aphi">
   <option timestep="{dt}" gravity="0 0 {-v.g}" integrator="RK4" cone="elliptic"/>
-  <asset>
-    <hfield name="ceiling" nrow="{nrow}" ncol="{len(x)}"
-            size="{(x[-1] - x[0]) / 2} 2.0 {height} 0.05"/>
-  </asset>
-  <worldbody>
-    <geom name="ceiling" type="hfield" hfield="ceiling" pos="{(x[0] + x[-1]) / 2} 0 {-lo}"
-          euler="180 0 0" friction="{ct.friction_mu} 0.005 0.0001" solref="{tc} 1"
-          contype="1" conaffinity="1"/>
+  <worldbody>{ceiling}
     <body name="quad" pos="{pos0[0]} {pos0[1]} {pos0[2]}"
           quat="{q0[0]} {q0[1]} {q0[2]} {q0[3]}">
       <freejoint/>
@@ -113,14 +167,114 @@ def build_mjcf(cfg: AphiConfig, scenario: Scenario) -> tuple[str, np.ndarray]:
         <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
         <site name="ft" pos="0 0 0" quat="{q_s[0]} {q_s[1]} {q_s[2]} {q_s[3]}"/>
         <geom name="tool" type="capsule" fromto="0 0 0 {d_l[0]} {d_l[1]} {d_l[2]}"
-              size="{TIP_RADIUS_M}" mass="0" friction="{ct.friction_mu} 0.005 0.0001"
-              contype="1" conaffinity="1" condim="3"/>
+              size="{TIP_RADIUS_M}" mass="0" contype="0" conaffinity="0"/>
+        <geom name="tip" type="sphere" pos="{d_l[0]} {d_l[1]} {d_l[2]}"
+              size="{TIP_RADIUS_M}" mass="0" contype="0" conaffinity="0"/>
       </body>
     </body>
-  </worldbody>
+  </worldbody>{pair}
   <sensor><force name="ft_force" site="ft"/><torque name="ft_torque" site="ft"/></sensor>
 </mujoco>"""
-    return xml, data
+
+
+def _set_contact(model, cfg: AphiConfig) -> MujocoContact | None:  # type: ignore[no-untyped-def]
+    """Write the mapped contact parameters into the compiled model's tip-ceiling pair."""
+    if model.npair == 0:
+        return None
+    mc = mujoco_contact_parameters(cfg.contact, float(model.body_invweight0[model.body(
+        "tool").id, 0]))
+    model.pair_solref[0] = mc.solref
+    model.pair_solreffriction[0] = mc.solreffriction
+    return mc
+
+
+@njit(cache=True, _nrt=False)
+def place_ceiling(profile: np.ndarray, p_tip_ned: np.ndarray, radius: float,
+                  pos_out: np.ndarray, quat_out: np.ndarray) -> bool:
+    """Pose (MuJoCo world) of the ceiling plane for the tip at ``p_tip_ned``: the profile's
+    tangent at ``x_tip`` set back by ``radius`` into the ceiling, normal into the free
+    region; False (plane moved ``FAR_M`` above) when the tip is off the profile.
+
+    The plane's frame is ``Rx(pi) Ry(phi)`` with ``tan(phi) = -z_c'``: x along the profile,
+    z the normal into the free region; its quaternion is ``(0, cos(phi/2), 0, sin(phi/2))``.
+    """
+    inside, zc, s = ceiling_height(profile, profile.shape[0], p_tip_ned[0])
+    if not inside:
+        pos_out[0] = p_tip_ned[0]
+        pos_out[1] = -p_tip_ned[1]
+        pos_out[2] = -p_tip_ned[2] + FAR_M
+        quat_out[0], quat_out[1], quat_out[2], quat_out[3] = 0.0, 1.0, 0.0, 0.0
+        return False
+    norm = math.sqrt(1.0 + s * s)
+    # point on the profile under the tip, moved by `radius` against the normal (-s, 0, 1)/norm
+    pos_out[0] = p_tip_ned[0] + radius * s / norm
+    pos_out[1] = -p_tip_ned[1]
+    pos_out[2] = -(zc - radius / norm)
+    half = 0.5 * math.atan2(-s, 1.0)
+    quat_out[0], quat_out[1], quat_out[2], quat_out[3] = 0.0, math.cos(half), 0.0, math.sin(half)
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def _cross_add(a: np.ndarray, b: np.ndarray, out: np.ndarray, sign: float) -> None:
+    """``out += sign * (a x b)``."""
+    out[0] += sign * (a[1] * b[2] - a[2] * b[1])
+    out[1] += sign * (a[2] * b[0] - a[0] * b[2])
+    out[2] += sign * (a[0] * b[1] - a[1] * b[0])
+
+
+PHYSICS_WORK_ROWS = 8
+
+
+@njit(cache=True, _nrt=False)
+def physics_step_inputs(
+    u: np.ndarray, qpos: np.ndarray, t_mid: float, sched_rows: np.ndarray,
+    sched_table: np.ndarray, r_tip: np.ndarray, d_tool: np.ndarray, xfrc_quad: np.ndarray,
+    xfrc_tool: np.ndarray, p_tip_ned: np.ndarray, work: np.ndarray,
+) -> None:
+    """MuJoCo's applied wrenches (world, z up) for one physics step: the input ``u``
+    ``[thrust, tau body]`` and the scheduled wrenches at ``t_mid`` on the quad at its CoM,
+    except their part at the tool tip, which goes on the tool (at its origin ``P_S``) so that
+    it passes through the F/T sensor; and the tool tip's position ``p_tip_ned`` (NED).
+    ``work``: (:data:`PHYSICS_WORK_ROWS`, 6) scratch."""
+    R, Rm = work[0:3, 0:3], work[0:3, 3:6]
+    w, tip = work[3], work[4]
+    f, tau = work[5, 0:3], work[5, 3:6]
+    arm, tmp = work[6, 0:3], work[6, 3:6]
+    quat_rotation(qpos[3:7], Rm)                         # body -> MuJoCo world
+    for j in range(3):                                   # body -> NED: R = C Rm
+        R[0, j] = Rm[0, j]
+        R[1, j] = -Rm[1, j]
+        R[2, j] = -Rm[2, j]
+    for i in range(3):
+        f[i] = -u[0] * R[i, 2]
+        tau[i] = u[1 + i]
+        p_tip_ned[i] = R[i, 0] * r_tip[0] + R[i, 1] * r_tip[1] + R[i, 2] * r_tip[2]
+    p_tip_ned[0] += qpos[0]
+    p_tip_ned[1] -= qpos[1]
+    p_tip_ned[2] -= qpos[2]
+    xfrc_tool[:] = 0.0
+    if sched_rows.shape[0] > 0:
+        scheduled_wrench(t_mid, sched_rows, sched_table, R, w, tip)
+        for i in range(3):
+            arm[i] = R[i, 0] * r_tip[0] + R[i, 1] * r_tip[1] + R[i, 2] * r_tip[2]
+            tmp[i] = tip[3 + i]
+        _cross_add(arm, tip[0:3], tmp, 1.0)              # tip part about the CoM, world
+        for i in range(3):
+            f[i] += w[i] - tip[i]
+            tau[i] += w[3 + i] - (R[0, i] * tmp[0] + R[1, i] * tmp[1] + R[2, i] * tmp[2])
+        for i in range(3):
+            arm[i] = R[i, 0] * d_tool[0] + R[i, 1] * d_tool[1] + R[i, 2] * d_tool[2]
+            tmp[i] = tip[3 + i]
+        _cross_add(arm, tip[0:3], tmp, 1.0)              # tip part about P_S, world
+        for i in range(3):
+            sign = 1.0 if i == 0 else -1.0
+            xfrc_tool[i] = sign * tip[i]
+            xfrc_tool[3 + i] = sign * tmp[i]
+    for i in range(3):
+        sign = 1.0 if i == 0 else -1.0
+        xfrc_quad[i] = sign * f[i]
+        xfrc_quad[3 + i] = sign * (R[i, 0] * tau[0] + R[i, 1] * tau[1] + R[i, 2] * tau[2])
 
 
 def check_mujoco_config(cfg: AphiConfig) -> None:
@@ -166,14 +320,21 @@ def simulate_mujoco(cfg: AphiConfig, scenario: Scenario) -> SimLog:
 def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     import mujoco
 
-    xml, hdata = build_mjcf(cfg, scenario)
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.hfield_data[:] = hdata.ravel()
+    model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, scenario))
+    _set_contact(model, cfg)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     quad = model.body("quad").id
-    tool_geom = model.geom("tool").id
-    ceiling_geom = model.geom("ceiling").id
+    tool_body = model.body("tool").id
+    tool_geom = model.geom("tip").id
+    ceiling_geom = model.geom("ceiling").id if scenario.ceiling is not None else -1
+    mocap = int(model.body_mocapid[model.body("ceiling").id]) if ceiling_geom >= 0 else -1
+    profile = None if scenario.ceiling is None else np.ascontiguousarray(scenario.ceiling,
+                                                                         dtype=float)
+    r_tip = np.asarray(cfg.vehicle.tool.tip_body_m, dtype=float)
+    d_tool = r_tip - np.asarray(cfg.vehicle.tool.d_s_body_m, dtype=float)
+    work = np.empty((PHYSICS_WORK_ROWS, 6))
+    x_h = np.empty(3)
 
     P = build_params([cfg], [scenario])
     S = build_state([cfg], [scenario], P)
@@ -194,6 +355,10 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     rows = 0
     for k in range(n):
         t = k * dt_c
+        # positions, contacts and the F/T reading at the current state (mj_step leaves
+        # them at the start of its last step)
+        if k > 0:
+            mujoco.mj_forward(model, data)
         Rmj = data.xmat[quad].reshape(3, 3)
         R = C @ Rmj
         x[0:3] = C @ data.qpos[:3]
@@ -233,13 +398,19 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         row[sl["penetration"]] = depth
         rows = k + 1
         # apply the input (world-frame force and torque at the CoM) and step the physics
-        for _ in range(n_sub):
+        for j in range(n_sub):
+            t_phys = t + j * h
             if rot.enabled != 0:
                 rotor_wrench(rot.A, x[15:19], u_now)
             else:
                 u_now[:] = st.u
-            data.xfrc_applied[quad, :3] = C @ (-u_now[0] * R[:, 2])
-            data.xfrc_applied[quad, 3:] = C @ (R @ u_now[1:4])
+            # the scheduled wrenches at mid-step: xfrc_applied is held over the step
+            physics_step_inputs(u_now, data.qpos, t_phys + 0.5 * h, V.sched.rows,
+                                V.sched.table, r_tip, d_tool, data.xfrc_applied[quad],
+                                data.xfrc_applied[tool_body], x_h, work)
+            if mocap >= 0:
+                place_ceiling(profile, x_h, TIP_RADIUS_M, data.mocap_pos[mocap],
+                              data.mocap_quat[mocap])
             w_before[:] = data.qvel[3:6]
             mujoco.mj_step(model, data)
             accumulate_body_rate(st, w_before, data.qvel[3:6], h)

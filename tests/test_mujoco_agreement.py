@@ -1,0 +1,117 @@
+"""MuJoCo against the built-in physics: the contact mapping, the ceiling geometry, free flight
+and a slide (issue: two physics engines that agree).
+
+The references are MuJoCo itself (its soft-contact solver, its sphere-plane collision, its
+rigid-body integration) and the built-in contact law, each computed independently."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aphi import load_config
+from aphi.config.models import ContactConfig
+from aphi.sim.contact import tip_contact_force
+
+mujoco = pytest.importorskip("mujoco")
+
+from aphi.sim.mujoco_backend import (  # noqa: E402
+    TIP_RADIUS_M,
+    mujoco_contact_parameters,
+    place_ceiling,
+)
+
+C = np.diag([1.0, -1.0, -1.0])
+
+
+@pytest.mark.parametrize("impedance", [1.0e-3, 1.0e-2, 0.2])
+@pytest.mark.parametrize("k", [2.0e4, 5.0e4, 2.0e5])
+def test_mapped_solref_gives_the_builtin_static_stiffness(impedance, k):
+    """A 1.5 kg body resting on a sphere tip: MuJoCo's penetration is m g / k_c for every
+    impedance (statics of the soft constraint, f = k_ref r / R)."""
+    m, g = 1.5, 9.81
+    ct = ContactConfig(stiffness_N_per_m=k, mujoco_impedance=impedance)
+    xml = f"""<mujoco><option timestep="0.00025" gravity="0 0 {-g}" integrator="RK4"/>
+<worldbody><geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
+<body name="b" pos="0 0 0.1"><freejoint/>
+<inertial pos="0 0 0" mass="{m}" diaginertia="0.03 0.03 0.05"/>
+<geom name="tip" type="sphere" size="0.003" pos="0 0 -0.1" mass="0" contype="0"
+      conaffinity="0"/></body></worldbody>
+<contact><pair geom1="tip" geom2="floor" condim="1" solref="-1 -1"
+               solimp="{impedance} {impedance} 0.001 0.5 2"/></contact></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    mc = mujoco_contact_parameters(ct, float(model.body_invweight0[1, 0]))
+    model.pair_solref[0] = mc.solref
+    data = mujoco.MjData(model)
+    data.qpos[2] = 0.1 + 0.003
+    for _ in range(16000):                       # 4 s: the damped bounce has died out
+        data.qvel[3:] = 0.0
+        mujoco.mj_step(model, data)
+    assert data.ncon == 1
+    np.testing.assert_allclose(-data.contact.dist[0], m * g / k, rtol=2e-3)
+
+
+def test_ceiling_plane_gives_the_builtin_penetration_along_the_profile():
+    """The plane placed by place_ceiling, against a sphere centred on the tip: MuJoCo's
+    contact distance is minus the built-in penetration delta (tangent-line distance) at
+    points over the dent, the bulge and the flat part."""
+    cfg = load_config("paper")
+    prof = np.ascontiguousarray(cfg.experiments.ceiling.surface.profile())
+    xml = f"""<mujoco><worldbody>
+<body name="ceiling" mocap="true"><geom name="ceiling" type="plane" size="0 0 1"
+      contype="0" conaffinity="0"/></body>
+<body name="tip" mocap="true"><geom name="tip" type="sphere" size="{TIP_RADIUS_M}"
+      contype="0" conaffinity="0"/></body></worldbody>
+<contact><pair geom1="tip" geom2="ceiling" condim="1" margin="0.01"/></contact></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    out = np.empty(3)
+    checked = 0
+    for x in np.linspace(prof[0, 0] + 0.01, prof[-1, 0] - 0.01, 60):
+        zc = float(np.interp(x, prof[:, 0], prof[:, 1]))
+        p = np.array([x, rng.uniform(-1, 1), zc + rng.uniform(-5e-4, 2e-3)])   # NED
+        assert place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])
+        data.mocap_pos[1] = C @ p
+        mujoco.mj_forward(model, data)
+        _, delta = tip_contact_force(p, np.zeros(3), prof, prof.shape[0], 1.0, 0.0, 0.0, 1e-3,
+                                     out)
+        assert data.ncon == 1
+        np.testing.assert_allclose(data.contact.dist[0], -delta, atol=1e-9)
+        checked += 1
+    assert checked == 60
+    # off the profile the plane is far away: no contact
+    p = np.array([prof[-1, 0] + 0.05, 0.0, prof[-1, 1]])
+    assert not place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])
+    data.mocap_pos[1] = C @ p
+    mujoco.mj_forward(model, data)
+    assert data.ncon == 0
+
+
+def test_free_flight_hover_push_agrees_with_the_builtin_plant():
+    """Same controller, same push (at the tool tip, through the F/T sensor in MuJoCo), 5 s at
+    matched steps: position within 1 mm, attitude within 1 mrad; and the push is felt."""
+    from aphi.experiments.ceiling_cross_check import free_flight
+
+    r = free_flight(load_config("paper"))
+    assert r["position_max_diff_m"] <= 1e-3
+    assert r["attitude_max_diff_rad"] <= 1e-3
+    assert r["holds"]
+
+
+def test_flat_slide_agrees_between_engines():
+    """The big-N slide along a flat ceiling: contact-loss fraction within 3 percentage points,
+    normal-force mean within 5 % and std within 30 %, and the normal force is the pressing
+    force (statics) in both."""
+    from aphi.experiments.ceiling import case_configs, ceiling_metrics, ceiling_scenario
+    from aphi.experiments.ceiling_cross_check import _mujoco, _run, flat_config
+
+    flat = flat_config(case_configs(load_config("paper"))["big"])
+    mb = ceiling_metrics(flat, _run(flat, ceiling_scenario(flat)))
+    mm = ceiling_metrics(_mujoco(flat), _run(_mujoco(flat), ceiling_scenario(flat)))
+    assert abs(mb["contact_loss_fraction"] - mm["contact_loss_fraction"]) <= 0.03
+    assert mm["normal_force_mean_N"] == pytest.approx(mb["normal_force_mean_N"], rel=0.05)
+    assert mm["normal_force_std_N"] == pytest.approx(mb["normal_force_std_N"], rel=0.30)
+    press = flat.experiments.ceiling.press_force_N
+    for m in (mb, mm):
+        assert m["normal_force_mean_N"] == pytest.approx(press, rel=0.05)
