@@ -115,8 +115,12 @@ def main() -> int:
         script = Path(tmp) / "hover_run.py"
         script.write_text(RUN)
         t0 = time.perf_counter()
-        short = lackey_counts(script, args.short)
-        long = lackey_counts(script, args.long)
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:   # the two runs side by side
+            f_short = pool.submit(lackey_counts, script, args.short)
+            f_long = pool.submit(lackey_counts, script, args.long)
+            short, long = f_short.result(), f_long.result()
         wall = time.perf_counter() - t0
     steps = round((args.long - args.short) * rates.physics_hz)
     diff = {k: (long.get(k, 0) - short.get(k, 0)) / steps for k in long}

@@ -249,6 +249,56 @@ class VehicleConfig(StrictModel):
 
 
 
+class ImpedanceScheduleConfig(StrictModel):
+    """Variable impedance (:mod:`aphi.control.impedance`): ``N`` and ``K_bar_R`` blended from
+    the free-flight gains of ``idapbc`` to contact gains when contact is detected from the
+    wrench the controller uses (hysteresis), and back when it is released."""
+
+    mode: Literal["fixed", "contact"] = "fixed"
+    """``fixed``: the gains of ``idapbc`` throughout; ``contact``: switched on contact."""
+    N_contact: SpdMatrix3 | None = None
+    """``N`` in contact (kg m^2; required with ``mode = "contact"``)."""
+    K_bar_R_contact: SpdMatrix3 | None = None
+    """``K_bar_R`` in contact (N m s/rad; unset: the free-flight ``K_bar_R``)."""
+    contact_on_N: PositiveFloat = 1.0
+    """Contact is detected when the controller's force exceeds this (N)."""
+    contact_off_N: NonNegFloat = 0.3
+    """... and released when it falls below this (N; below ``contact_on_N``)."""
+    ramp_s: NonNegFloat = 0.05
+    """Time of a full blend (s; 0 switches at once)."""
+
+    @model_validator(mode="after")
+    def _check(self) -> ImpedanceScheduleConfig:
+        if self.contact_off_N >= self.contact_on_N:
+            raise ValueError(f"contact_off_N ({self.contact_off_N:g}) must be below "
+                             f"contact_on_N ({self.contact_on_N:g}): the hysteresis band")
+        if self.mode == "contact" and self.N_contact is None:
+            raise ValueError("mode = 'contact' needs N_contact, the desired inertia in contact")
+        return self
+
+
+class EnergyTankConfig(StrictModel):
+    """Energy tank around the variable impedance (:mod:`aphi.control.impedance`): it
+    harvests ``harvest_fraction`` of the energy the controller dissipates and pays for the
+    energy that switching ``N`` injects; below ``min_level_J`` the switching slows down."""
+
+    enabled: bool = False
+    capacity_J: PositiveFloat = 0.5
+    initial_J: NonNegFloat = 0.1
+    min_level_J: PositiveFloat = 0.001
+    harvest_fraction: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+
+    @model_validator(mode="after")
+    def _check(self) -> EnergyTankConfig:
+        if not self.min_level_J < self.capacity_J:
+            raise ValueError(f"min_level_J ({self.min_level_J:g}) must be below capacity_J "
+                             f"({self.capacity_J:g})")
+        if not self.min_level_J <= self.initial_J <= self.capacity_J:
+            raise ValueError(f"initial_J ({self.initial_J:g}) must lie between min_level_J "
+                             f"({self.min_level_J:g}) and capacity_J ({self.capacity_J:g})")
+        return self
+
+
 class IdaPbcConfig(StrictModel):
     """IDA-PBC gains (paper eqs. (16)-(29), Remark 1).
 
@@ -268,6 +318,10 @@ class IdaPbcConfig(StrictModel):
     """Pre-compensation damping of (8)-(9) (1/s)."""
     k_bar_T: NonNegFloat = 0.5
     """Desired translational damping along the thrust axis (N s / m); 0 injects none."""
+    schedule: ImpedanceScheduleConfig = Field(default_factory=ImpedanceScheduleConfig)
+    """Variable impedance: ``N``, ``K_bar_R`` switched on contact."""
+    tank: EnergyTankConfig = Field(default_factory=EnergyTankConfig)
+    """Energy tank that pays for the switching."""
 
 
     @field_validator("K_bar_R")
@@ -277,6 +331,21 @@ class IdaPbcConfig(StrictModel):
         if np.min(eig.real) <= 0.0:
             raise ValueError(f"K_bar_R must be positive definite (eigenvalues {eig.real.tolist()})")
         return v
+
+    @model_validator(mode="after")
+    def _contact_gains(self) -> IdaPbcConfig:
+        sch = self.schedule
+        if sch.K_bar_R_contact is not None:
+            self._pd(sch.K_bar_R_contact)
+        if sch.mode == "contact" and sch.N_contact is not None:
+            kb = self.K_bar_R if sch.K_bar_R_contact is None else sch.K_bar_R_contact
+            m = kb - self.k_d * sch.N_contact
+            if np.linalg.eigvalsh(0.5 * (m + m.T))[0] <= 0.0:
+                raise ValueError(
+                    "schedule: Remark 1 fails at the contact gains (K_bar_R_contact - k_d "
+                    "N_contact is not positive definite), so K_R would be indefinite along the "
+                    "blend; lower k_d or raise K_bar_R_contact")
+        return self
 
     @model_validator(mode="after")
     def _remark1(self) -> IdaPbcConfig:
@@ -859,10 +928,40 @@ class CeilingConfig(StrictModel):
 
 
 
+class VariableImpedanceConfig(StrictModel):
+    """Experiment ``variable-impedance``: the ceiling slide with ``N`` switched on contact,
+    with and without an energy tank (:mod:`aphi.control.impedance`)."""
+
+    N_free: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
+    """``N`` in free flight (the ceiling's small ``N``: agile, but it chatters in contact)."""
+    N_contact: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
+    """``N`` in contact (the ceiling's big ``N``)."""
+    ramp_s: NonNegFloat = 0.05
+    contact_on_N: PositiveFloat = 1.0
+    contact_off_N: NonNegFloat = 0.3
+    tank: EnergyTankConfig = Field(default_factory=lambda: EnergyTankConfig(enabled=True))
+    """The tank of the ``switched_tank`` case."""
+    starved_initial_J: PositiveFloat = 0.0015
+    """Initial level of the ``switched_starved_tank`` case, which harvests nothing: it can
+    pay ``starved_initial_J - tank.min_level_J`` of switching in all."""
+
+    @model_validator(mode="after")
+    def _check(self) -> VariableImpedanceConfig:
+        if self.contact_off_N >= self.contact_on_N:
+            raise ValueError(f"contact_off_N ({self.contact_off_N:g}) must be below "
+                             f"contact_on_N ({self.contact_on_N:g})")
+        if not self.tank.min_level_J <= self.starved_initial_J <= self.tank.capacity_J:
+            raise ValueError("starved_initial_J must lie between tank.min_level_J and "
+                             "tank.capacity_J")
+        return self
+
+
 class ExperimentsConfig(StrictModel):
     hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
     estimation: EstimationConfig = Field(default_factory=EstimationConfig)
     ceiling: CeilingConfig = Field(default_factory=CeilingConfig)
+    variable_impedance: VariableImpedanceConfig = Field(
+        default_factory=VariableImpedanceConfig)
 
 
 class AphiConfig(StrictModel):

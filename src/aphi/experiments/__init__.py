@@ -5,6 +5,7 @@ from aphi.experiments import (  # noqa: F401  (register themselves)
     estimation,
     hover_push,
     robustness,
+    variable_impedance,
 )
 from aphi.experiments.registry import REGISTRY, Claim, ExperimentResult, register, run_experiment
 

@@ -110,6 +110,27 @@ def energy_balance(log: SimLog) -> dict[str, Any]:
     if scale <= 0:
         out["residual_note"] = ("no energy was supplied, dissipated or moved by the set point "
                                 "during the run, so the balance was not exercised")
+    w_sw = log["W_switch"]
+    if np.any(w_sw != 0.0):
+        # variable impedance: the work of the gain switching on H_d, a port of its own
+        out["switching_work_J"] = float(w_sw[-1])
+        out["residual_with_switching_relative"] = (
+            float(np.abs(res - w_sw).max() / scale) if scale > 0 else None)
+    tank = log["tank_J"]
+    if np.any(tank != 0.0):
+        # the tank: (H_d + T) changes by E_in - E_diss + W_ref + harvested - spilled
+        ext = ((Hd + tank) - (Hd[0] + tank[0])) - (
+            log["E_in"] - log["E_diss"] + log["W_ref"] + log["tank_harvested_J"]
+            - log["tank_spilled_J"])
+        out["tank"] = {
+            "min_J": float(tank.min()), "final_J": float(tank[-1]),
+            "paid_J": float(log["tank_paid_J"][-1]),
+            "refunded_J": float(log["tank_refunded_J"][-1]),
+            "harvested_J": float(log["tank_harvested_J"][-1]),
+            "spilled_J": float(log["tank_spilled_J"][-1]),
+        }
+        out["extended_residual_relative"] = (float(np.abs(ext).max() / scale) if scale > 0
+                                             else None)
     e_act = log["E_act"]
     if np.any(np.isfinite(e_act)) and np.any(e_act != 0.0):
         # the rotors' deviation from the IDA-PBC input, booked as a port of its own

@@ -44,6 +44,18 @@ from aphi.control.actuator_compensation import (
     target_acceleration,
 )
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, idapbc_plant_input
+from aphi.control.impedance import (
+    I_CONTACT,
+    I_HARVEST,
+    I_PAID,
+    I_REFUND,
+    I_S,
+    I_SPILL,
+    I_TANK,
+    I_WSWITCH,
+    blend_gains,
+    impedance_step,
+)
 from aphi.control.tracker import Tracker, position_tracker, tracker_integral
 from aphi.model.frames import (
     attitude_is_regular,
@@ -54,7 +66,11 @@ from aphi.model.frames import (
     quat_rotation,
     rotation_zyx,
 )
-from aphi.model.port_hamiltonian import desired_hamiltonian, desired_potential
+from aphi.model.port_hamiltonian import (
+    desired_dissipation_power,
+    desired_hamiltonian,
+    desired_potential,
+)
 from aphi.model.rotors import allocate, rotor_wrench
 from aphi.sensing.ft_pipeline import (
     FTP_BAD,
@@ -115,6 +131,9 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("imu", 6), ("est_omega", 3), ("est_bias", 6), ("est_sigma", 15), ("est_nees", 1),
     ("est_nis", 1), ("mocap_age", 1),
     ("omega_des", 4), ("omega_cmd", 4), ("rotor_speed_fb", 4), ("E_act", 1), ("P_act", 1),
+    ("impedance_blend", 1), ("contact_detected", 1), ("N_diag", 3), ("W_switch", 1),
+    ("tank_J", 1), ("tank_paid_J", 1), ("tank_refunded_J", 1), ("tank_spilled_J", 1),
+    ("tank_harvested_J", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -133,7 +152,10 @@ step (6 dof; NaN when none) and the age of the newest fused pose (s). With the r
 ``omega_des`` the rotor speeds of the IDA-PBC input, ``omega_cmd`` what was commanded (the
 same without compensation), ``rotor_speed_fb`` the rotor speeds the compensation fed back
 (telemetry or the controller's model; NaN without compensation), ``E_act``/``P_act`` the
-actuator port of the energy balance (J, W)."""
+actuator port of the energy balance (J, W). Variable impedance (:mod:`aphi.control.impedance`):
+the blend ``s`` of the gains (0 free flight, 1 contact), the contact flag, the diagonal of the
+current ``N``, the work of the switching on the true state ``W_switch`` (J); the tank's level
+and its cumulative paid, refunded, spilled and harvested energy (J; 0 without the tank)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -150,7 +172,8 @@ def _offsets() -> tuple[int, ...]:
  C_QM, C_QDM, C_WTIP, C_FTRAW, C_FTFILT, C_FTUNB, C_FTCOM, C_FTTIP, C_FTCONTACT, C_FTBAD,
  C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
  C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, C_OMDES, C_OMCMD, C_OMFB,
- C_EACT, C_PACT, LOG_WIDTH) = _offsets()
+ C_EACT, C_PACT, C_IMPS, C_IMPC, C_NDIAG, C_WSW, C_TANK, C_TPAID, C_TREF, C_TSPILL, C_THARV,
+ LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -482,6 +505,16 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         copy_into(sc.w_ctrl, st.mom_w)
     else:
         add_noise(st.rng, STREAM_WRENCH, V.noise.kind, V.noise.wrench, sc.w_ctrl)
+    # 5b. variable impedance and energy tank: the gains of this step
+    imp = V.imp
+    if imp.mode != 0 or imp.tank != 0:
+        b = sc.w_tmp[0:3]
+        for j in range(3):
+            b[j] = sc.R_meas[j, 2]
+        p_diss = desired_dissipation_power(b, qdm, ctrl.k_bar_T, ctrl.K_bar_R)
+        if impedance_step(imp, st.imp, sc.w_ctrl[0:3], qdm[3:6], sc.q_dot[3:6], p_diss, dt_c):
+            blend_gains(imp, st.imp[I_S], ctrl.N, ctrl.N_inv, ctrl.K_bar_R, ctrl.K_R,
+                        sc.otmp[0:3, 0:3])
     # 6. IDA-PBC + pre-compensation on the measured state
     if not idapbc_plant_input(qm, qdm, sc.w_ctrl, sc.eta_star, sc.u_o, ctrl.m, ctrl.g, ctrl.J,
                               ctrl.J_inv, ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d,
@@ -566,6 +599,17 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     row[C_FTBAD] = st.ftp[FTP_BAD]
     ctrl = V.ctrl
     row[C_HD] = desired_hamiltonian(q, q_dot, eta_star, ctrl.m_d, ctrl.N, ctrl.K_p, V.body.g)
+    im = st.imp
+    row[C_IMPS] = im[I_S]
+    row[C_IMPC] = im[I_CONTACT]
+    for j in range(3):
+        row[C_NDIAG + j] = ctrl.N[j, j]
+    row[C_WSW] = im[I_WSWITCH]
+    row[C_TANK] = im[I_TANK]
+    row[C_TPAID] = im[I_PAID]
+    row[C_TREF] = im[I_REFUND]
+    row[C_TSPILL] = im[I_SPILL]
+    row[C_THARV] = im[I_HARVEST]
     if V.loop.est != 0:
         slot = k % st.ukf_x.shape[0]
         xe = st.ukf_x[slot]

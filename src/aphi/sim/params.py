@@ -18,6 +18,7 @@ from numba import njit
 
 from aphi.control.actuator_compensation import Compensation, compensation_at
 from aphi.control.idapbc import Controller, controller_at
+from aphi.control.impedance import Impedance, impedance_at
 from aphi.control.tracker import Tracker, tracker_at
 from aphi.model.plant import Body, body_at
 from aphi.model.rotors import Rotors, Telemetry, rotors_at, telemetry_at
@@ -82,6 +83,7 @@ class SimParams(NamedTuple):
     imu: Imu
     mocap: Mocap
     ukf: UkfParams
+    imp: Impedance          # variable impedance and energy tank
 
 
 class VehicleParams(NamedTuple):
@@ -104,6 +106,7 @@ class VehicleParams(NamedTuple):
     imu: Imu
     mocap: Mocap
     ukf: UkfParams
+    imp: Impedance
 
 
 @njit(cache=True)
@@ -114,7 +117,8 @@ def vehicle_at(P: SimParams, i: int) -> VehicleParams:
         waypoints_at(P.ref, i), schedule_at(P.sched, i), contact_at(P.contact, i),
         rotors_at(P.rotors, i), telemetry_at(P.telem, i), compensation_at(P.comp, i),
         noise_at(P.noise, i), ft_sensor_at(P.ft, i), ft_pipeline_at(P.ftp, i),
-        observer_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i))
+        observer_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i),
+        impedance_at(P.imp, i))
 
 
 class SimState(NamedTuple):
@@ -157,6 +161,7 @@ class SimState(NamedTuple):
     w_prev: np.ndarray     # (n, 6) the controller's wrench at the previous control step
     w_rate: np.ndarray     # (n, 6) its (low-passed) slope
     rotor_fb: np.ndarray   # (n, 4) the rotor speeds the compensation used last (rad/s)
+    imp: np.ndarray        # (n, IMP_WIDTH) impedance blend, contact flag and tank
 
 
 class VehicleState(NamedTuple):
@@ -201,6 +206,7 @@ class VehicleState(NamedTuple):
     w_prev: np.ndarray
     w_rate: np.ndarray
     rotor_fb: np.ndarray
+    imp: np.ndarray
 
 
 @njit(cache=True)
@@ -214,4 +220,4 @@ def state_at(S: SimState, i: int) -> VehicleState:
         S.imu_bias[i], S.imu[i], S.imu_v_prev[i], S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i],
         S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
         S.omega_des[i], S.omega_hat[i], S.telem_buf[i], S.telem_meas[i], S.w_prev[i],
-        S.w_rate[i], S.rotor_fb[i])
+        S.w_rate[i], S.rotor_fb[i], S.imp[i])

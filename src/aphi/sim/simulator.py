@@ -21,6 +21,7 @@ from aphi._records import stack
 from aphi.config.models import AphiConfig, WrenchProfileConfig
 from aphi.control.actuator_compensation import compensation_record
 from aphi.control.idapbc import controller_record
+from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
 from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.plant import body_record
@@ -198,6 +199,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
         imu_record(sens.imu),
         mocap_record(sens.mocap, mocap_latency_steps(c)),
         ukf,
+        impedance_record(c.idapbc),
     )
 
 
@@ -273,7 +275,16 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         omega_des=omega.copy(), omega_hat=omega.copy(),
         telem_buf=np.repeat(omega[:, None, :], L, axis=1), telem_meas=omega.copy(),
         w_prev=np.zeros((n, 6)), w_rate=np.zeros((n, 6)), rotor_fb=omega.copy(),
+        imp=_impedance_state(cfgs),
     )
+
+
+def _impedance_state(cfgs: Sequence[AphiConfig]) -> np.ndarray:
+    """Initial impedance state: free-flight gains (blend 0), no contact, the tank's level."""
+    out = np.zeros((len(cfgs), IMP_WIDTH))
+    for i, c in enumerate(cfgs):
+        out[i, I_TANK] = c.idapbc.tank.initial_J if c.idapbc.tank.enabled else 0.0
+    return out
 
 
 def _free_memory_bytes() -> int:

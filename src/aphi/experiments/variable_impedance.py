@@ -1,0 +1,218 @@
+"""Experiment ``variable-impedance``: the ceiling slide with the desired inertia switched on
+contact, with and without an energy tank (:mod:`aphi.control.impedance`).
+
+The ceiling experiment argues for a small ``N`` in free flight (agility) and a big one in
+contact (a steady force). Here the vehicle approaches the ceiling with ``N_free``, switches to
+``N_contact`` when the F/T pipeline's force passes ``contact_on_N``, slides along the profile
+and switches back when it is released below ``contact_off_N``. Cases, on the ceiling's
+scenario and model: ``fixed_small`` and ``fixed_big`` (no switching), ``switched`` (no tank),
+``switched_tank`` (the tank of ``experiments.variable_impedance.tank``) and
+``switched_starved_tank`` (a tank that starts at ``starved_initial_J`` and harvests nothing).
+
+Metrics per case: the ceiling's contact metrics over the slide, the peak roll and pitch, the
+energy balance (Proposition 2's residual, the switching work ``W_switch``, the residual with
+the switching booked, and with a tank the extended balance of ``H_d + T`` and the tank's
+figures), the mean blend over the slide.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aphi.config.explicit import set_path
+from aphi.config.models import AphiConfig
+from aphi.experiments.ceiling import case_configs as ceiling_cases
+from aphi.experiments.ceiling import ceiling_metrics, ceiling_scenario, phases
+from aphi.experiments.ceiling import preflight as ceiling_preflight
+from aphi.experiments.metrics import energy_balance
+from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
+from aphi.experiments.settings import ExperimentSettings, Requirement
+from aphi.sim.log import SimLog
+from aphi.sim.simulator import simulate_batch
+
+__all__ = ["CASES", "SETTINGS", "case_configs", "run_variable_impedance"]
+
+SETTINGS = ExperimentSettings(
+    "variable-impedance", "variable_impedance",
+    per_case=(("idapbc.N", "experiments.variable_impedance.N_free and N_contact"),
+              ("idapbc.schedule", "experiments.variable_impedance (N_contact, contact_on_N, "
+                                  "contact_off_N, ramp_s)"),
+              ("idapbc.tank", "experiments.variable_impedance.tank and starved_initial_J")),
+    requires=(Requirement("physics", "builtin", "runs on the built-in physics only"),),
+)
+
+CASES = ("fixed_small", "fixed_big", "switched", "switched_tank", "switched_starved_tank")
+PROP2_LEVEL = 2e-3
+"""The relative residual Proposition 2's balance reaches with fixed gains (about 1e-3): the
+level the extended balance must reach under switching."""
+
+
+def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
+    """The five cases on the ceiling's model (its physics rate, wrench source, tracker)."""
+    e = cfg.experiments.variable_impedance
+    base = ceiling_cases(SETTINGS.resolve(cfg))["small"]
+    out: dict[str, AphiConfig] = {}
+    for name in CASES:
+        c = base.model_copy(deep=True)
+        set_path(c, "idapbc.N", np.array(e.N_contact if name == "fixed_big" else e.N_free))
+        if name.startswith("switched"):
+            set_path(c, "idapbc.schedule.N_contact", np.array(e.N_contact))
+            set_path(c, "idapbc.schedule.contact_on_N", e.contact_on_N)
+            set_path(c, "idapbc.schedule.contact_off_N", e.contact_off_N)
+            set_path(c, "idapbc.schedule.ramp_s", e.ramp_s)
+            set_path(c, "idapbc.schedule.mode", "contact")
+        if name == "switched_tank":
+            set_path(c, "idapbc.tank", e.tank.model_copy(update={"enabled": True}))
+        if name == "switched_starved_tank":
+            set_path(c, "idapbc.tank", e.tank.model_copy(update={
+                "enabled": True, "initial_J": e.starved_initial_J, "harvest_fraction": 0.0}))
+        out[name] = c
+    return out
+
+
+def preflight(cfg: AphiConfig) -> None:
+    ceiling_preflight(cfg)
+    for c in case_configs(cfg).values():
+        ceiling_scenario(c)
+
+
+def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    ph = phases(cfg)
+    m = ceiling_metrics(cfg, log)
+    slide = (log.t >= ph["slide_start"]) & (log.t <= ph["slide_end"])
+    out = {k: m[k] for k in ("slide_completed", "first_touch_s", "contact_loss_fraction",
+                             "n_contact_losses", "normal_force_mean_N", "normal_force_std_N",
+                             "roll_std_rad", "pitch_std_rad")}
+    out["peak_roll_pitch_rad"] = float(np.abs(log["eta"][:, :2]).max())
+    out["blend_mean_over_slide"] = float(log["impedance_blend"][slide].mean())
+    switched = np.nonzero(log["impedance_blend"] > 0.0)[0]
+    out["first_switch_s"] = float(log.t[switched[0]]) if switched.size else None
+    out["energy"] = energy_balance(log)
+    return out
+
+
+def _figure(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
+    for name, log in logs.items():
+        axes[0].plot(log.t, log["f_normal"], lw=0.8, label=name)
+        axes[1].plot(log.t, log["N_diag"][:, 1], lw=1.0, label=name)
+        if np.any(log["tank_J"] != 0.0):
+            axes[2].plot(log.t, log["tank_J"], lw=1.0, label=f"{name}: tank")
+        if np.any(log["W_switch"] != 0.0):
+            axes[2].plot(log.t, log["W_switch"], lw=1.0, ls="--", label=f"{name}: W_switch")
+    for ax, lab in zip(axes, ("normal contact force (N)", "N_yy (kg m^2)", "energy (J)"),
+                       strict=True):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3)
+    axes[2].set_yscale("symlog", linthresh=1e-4)
+    axes[2].set_xlabel("time (s)")
+    fig.suptitle("Variable impedance on the ceiling: N switched on contact, with and without "
+                 "an energy tank")
+    fig.tight_layout()
+    name = "variable_impedance.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
+    e = cfg.experiments.variable_impedance
+    sw, big, small = m["switched"], m["fixed_big"], m["fixed_small"]
+    loss = [sw["contact_loss_fraction"], big["contact_loss_fraction"],
+            small["contact_loss_fraction"]]
+    claims = []
+    if None in loss:
+        keeps: bool | None = None
+        meas = "not tested: a case never touched the ceiling before the end of the slide"
+    else:
+        keeps = bool(loss[0] <= loss[1] + 0.02 and loss[0] < loss[2])
+        meas = (f"contact lost {loss[0]:.1%} of the slide switched, {loss[1]:.1%} with a fixed "
+                f"big N, {loss[2]:.1%} with a fixed small N; force std "
+                f"{sw['normal_force_std_N']:.3f} / {big['normal_force_std_N']:.3f} / "
+                f"{small['normal_force_std_N']:.3f} N")
+    claims.append(Claim(
+        "Switching from a small to a big N on contact keeps contact like a fixed big N",
+        "Sec. 4.5 (argued, not tried in the paper)", meas, keeps))
+    en = sw["energy"]
+    w = en.get("switching_work_J")
+    booked = en.get("residual_with_switching_relative")
+    claims.append(Claim(
+        "Without a tank the switching injects energy (W_switch) that Proposition 2's balance "
+        "does not book",
+        "Prop. 2 (fixed gains only)",
+        (f"W_switch {w:.3g} J; Prop. 2 residual {en['residual_relative']:.2e} relative, "
+         f"{booked:.2e} with W_switch booked as a port (fixed big N: "
+         f"{big['energy']['residual_relative']:.2e}); the rest comes from the first touch, "
+         "where the small N still in force chatters and the controller compensates a delayed "
+         "F/T wrench: a wrench mismatch no controller-side meter can see")
+        if w is not None and booked is not None else "not tested: the gains never switched",
+        None if w is None or booked is None else bool(w > 0.0
+                                                      and booked < en["residual_relative"])))
+    tk = m["switched_tank"]["energy"]
+    ext = tk.get("extended_residual_relative")
+    if ext is None or booked is None:
+        same: bool | None = None
+        meas = "not tested: no tank or no switching"
+    else:
+        same = bool(abs(ext - booked) <= 0.05 * booked + 1e-9)
+        meas = (f"extended residual {ext:.2e} relative against {booked:.2e} for Proposition 2 "
+                f"with the switching booked ({'holds' if ext <= PROP2_LEVEL else 'not'} "
+                f"within Proposition 2's fixed-gain level {PROP2_LEVEL:g}); tank "
+                f"{tk['tank']['min_J']:.3g}..{tk['tank']['final_J']:.3g} J, paid "
+                f"{tk['tank']['paid_J']:.3g} J, refunded {tk['tank']['refunded_J']:.3g} J, "
+                f"harvested {tk['tank']['harvested_J']:.3g} J")
+    claims.append(Claim(
+        "With the tank the extended balance of H_d + T closes to the same residual as "
+        "Proposition 2 with the switching booked",
+        "energy tanks (Secchi, Stramigioli, Fantuzzi; Califano et al. 2022)", meas, same))
+    st = m["switched_starved_tank"]
+    se = st["energy"]
+    if "tank" not in se:
+        claims.append(Claim("A starved tank slows the switching instead of injecting energy",
+                            "energy tanks", "not tested: the tank never moved", None))
+    else:
+        budget = e.starved_initial_J - e.tank.min_level_J
+        ok = bool(se["tank"]["min_J"] >= e.tank.min_level_J - 1e-12
+                  and se["tank"]["paid_J"] <= budget + se["tank"]["refunded_J"] + 1e-12)
+        claims.append(Claim(
+            "A starved tank slows the switching instead of injecting energy",
+            "energy tanks: the non-passive action is scaled when the tank runs low",
+            (f"paid {se['tank']['paid_J']:.3g} J of a {budget:.3g} J budget (+ refunds "
+             f"{se['tank']['refunded_J']:.3g} J), tank never below "
+             f"{se['tank']['min_J']:.3g} J (min {e.tank.min_level_J:g}); mean blend over the "
+             f"slide {st['blend_mean_over_slide']:.2f} against {sw['blend_mean_over_slide']:.2f}"
+             f" unlimited; contact lost {st['contact_loss_fraction']:.1%}"), ok))
+    return claims
+
+
+@register("variable-impedance", "Variable impedance on contact with an energy tank",
+          "Sec. 4.5 (extension)", settings=SETTINGS, preflight=preflight)
+def run_variable_impedance(cfg: AphiConfig, out_dir: Path, progress: Progress
+                           ) -> ExperimentResult:
+    progress("five cases", 0.05)
+    cases = case_configs(cfg)
+    runs = simulate_batch(list(cases.values()), [ceiling_scenario(c) for c in cases.values()])
+    logs = dict(zip(cases, runs, strict=True))
+    metrics: dict[str, Any] = {}
+    for name, log in logs.items():
+        metrics[name] = case_metrics(cases[name], log)
+        log.to_parquet(out_dir / f"log_{name}.parquet")
+    progress("figure", 0.9)
+    figures = [_figure(cfg, logs, out_dir)]
+    claims = _claims(cfg, metrics)
+    sw = metrics["switched"]
+    summary = (f"switched N: contact lost {sw['contact_loss_fraction']:.1%} of the slide, "
+               f"W_switch {sw['energy'].get('switching_work_J', 0.0):.3g} J")
+    progress("done", 1.0)
+    return ExperimentResult("variable-impedance", metrics=metrics, claims=claims,
+                            figures=figures, logs=[f"log_{n}.parquet" for n in logs],
+                            summary=summary)
