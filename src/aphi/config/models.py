@@ -186,6 +186,18 @@ class RotorTelemetryConfig(StrictModel):
     delay_s: NonNegFloat = 0.002
 
 
+class RotorFaultConfig(StrictModel):
+    """A rotor fault over ``[start_s, start_s + duration_s)``: the rotor produces
+    ``effectiveness`` of its thrust and drag torque, or (``stuck``) its speed freezes at its
+    value when the fault starts. Needs the rotor model."""
+
+    rotor: Annotated[int, Field(ge=0, le=3)]
+    start_s: NonNegFloat
+    duration_s: PositiveFloat
+    effectiveness: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.7
+    stuck: bool = False
+
+
 class RotorConfig(StrictModel):
     """Rotors and motors (paper Fig. 1, Sec. 4.1). Off by default: the plant then receives
     ``[u_t, u_r]`` exactly. The values are estimates for the paper's MikroKopter quadrotor
@@ -216,6 +228,8 @@ class RotorConfig(StrictModel):
     """Time constant while spinning down (s); None: ``tau_motor_s``. Real ESCs brake slower
     than they accelerate (e.g. 25 ms against 12.5 ms)."""
     telemetry: RotorTelemetryConfig = Field(default_factory=RotorTelemetryConfig)
+    faults: list[RotorFaultConfig] = Field(default_factory=list)
+    """Rotor faults (loss of effectiveness, a stuck rotor)."""
     spin_first: Literal[1, -1] = 1
     """Spin of the first rotor (front for ``plus``, front-right for ``x``); the others
     alternate. ``1``: it turns counter-clockwise seen from above (its rotation vector points
@@ -438,6 +452,16 @@ class ActuatorCompensationConfig(StrictModel):
     driven by its commands, or ``vehicle.rotors.telemetry`` (must be enabled)."""
     feedback_gain_per_s: PositiveFloat = 100.0
     """``k`` of ``rotor_speed_feedback`` (1/s): the rotor-speed error decays as ``exp(-k t)``."""
+    effectiveness_estimation: bool = False
+    """Estimate each rotor's effectiveness from the momentum observer's residual (what the
+    observer sees beyond the controller's wrench, in rotor-speed-squared coordinates) and
+    allocate with it: a rotor that lost thrust is commanded faster
+    (:func:`aphi.control.actuator_compensation.effectiveness_update`). Needs the rotor model
+    and a wrench source other than the observers."""
+    effectiveness_time_constant_s: PositiveFloat = 0.2
+    """Low-pass of the effectiveness estimate (s)."""
+    effectiveness_min: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.3
+    """Lowest effectiveness the estimate may reach."""
     wrench_derivative_time_constant_s: NonNegFloat = 0.0
     """Low-pass (s) on the slope of the controller's wrench (0: the slope of the source's own
     output over one control period; the F/T pipeline's is already low-passed)."""
@@ -653,6 +677,40 @@ class UkfConfig(StrictModel):
     initial_gyro_bias_std_radps: PositiveFloat = 0.005
 
 
+FtFaultKind = Literal["stuck", "nan", "dropout", "saturation", "bias_jump"]
+
+
+class FtFaultConfig(StrictModel):
+    """A fault injected into the F/T sensor's raw samples over ``[start_s, start_s +
+    duration_s)`` (:mod:`aphi.sensing.ft_health`): ``stuck`` repeats the last sample before the
+    fault, ``nan`` makes every sample NaN, ``dropout`` delivers none, ``saturation`` clips the
+    forces at ``level_N`` and the torques at ``level_Nm`` (flagged as saturated), and
+    ``bias_jump`` adds ``bias`` (sensor frame, ``[N, N m]``)."""
+
+    kind: FtFaultKind
+    start_s: NonNegFloat
+    duration_s: PositiveFloat
+    level_N: PositiveFloat = 1.0
+    level_Nm: PositiveFloat = 0.1
+    bias: Vector6 = Field(default_factory=lambda: np.zeros(6))
+
+
+class FtFallbackConfig(StrictModel):
+    """Health monitor of the F/T sensor and fallback of the controller's wrench to the
+    Lyapunov wrench observer (:mod:`aphi.sensing.ft_health`). The sensor is unhealthy after
+    ``bad_samples`` non-finite or saturated samples in a row, ``stuck_samples`` identical
+    samples in a row, no sample for ``timeout_s``, or a disagreement with the observer above
+    ``disagreement_N`` for ``disagreement_s``; healthy again after ``recover_s`` of none."""
+
+    enabled: bool = False
+    bad_samples: Annotated[int, Field(ge=1)] = 3
+    stuck_samples: Annotated[int, Field(ge=2)] = 10
+    timeout_s: PositiveFloat = 0.01
+    disagreement_N: PositiveFloat = 2.0
+    disagreement_s: PositiveFloat = 0.2
+    recover_s: PositiveFloat = 0.2
+
+
 class SensingConfig(StrictModel):
     """Where the controller's wrench and state come from.
 
@@ -679,6 +737,10 @@ class SensingConfig(StrictModel):
     ft_sensor: FtSensorConfig = Field(default_factory=FtSensorConfig)
     ft_pipeline: FtPipelineConfig = Field(default_factory=FtPipelineConfig)
     observer: ObserverConfig = Field(default_factory=ObserverConfig)
+    ft_faults: list[FtFaultConfig] = Field(default_factory=list)
+    """Faults injected into the F/T samples."""
+    ft_fallback: FtFallbackConfig = Field(default_factory=FtFallbackConfig)
+    """Health monitor and fallback to the wrench observer."""
 
 
 class WrenchProfileConfig(StrictModel):
@@ -813,6 +875,8 @@ class ContactConfig(StrictModel):
     friction_mu: NonNegFloat = 0.2
     stiction_velocity_mps: PositiveFloat = 0.005
     """``v_eps`` of the regularized stick/slip law."""
+    removed_at_s: NonNegFloat | None = None
+    """The ceiling vanishes at this time (s): a sudden loss of contact (None: never)."""
     reference_normal_force_N: PositiveFloat = 2.0
     """Normal force at which MuJoCo's contact (linear damping, viscous stiction) is matched
     to this law's Hunt-Crossley damping ``k lambda delta`` and low-speed friction slope
@@ -956,12 +1020,36 @@ class VariableImpedanceConfig(StrictModel):
         return self
 
 
+class FaultsConfig(StrictModel):
+    """Experiment ``faults``: a table of faults in hover-push and ceiling."""
+
+    wrench_source: WrenchSource = "ft_sensor"
+    """The controller's wrench in these runs (the F/T faults need the F/T sensor)."""
+    hover_fault_start_s: NonNegFloat = 0.9
+    """Start of each fault in hover-push (the push starts at 1 s)."""
+    ceiling_fault_start_s: NonNegFloat = 6.0
+    """Start of each fault in the ceiling slide (during the slide)."""
+    fault_duration_s: PositiveFloat = 1.0
+    saturation_level_N: PositiveFloat = 1.0
+    saturation_level_Nm: PositiveFloat = 0.1
+    bias_jump: Vector6 = Field(default_factory=lambda: np.array([1.0, 1.0, 3.0, 0.1, 0.1, 0.0]))
+    """Offset of the ``bias_jump`` fault (sensor frame, N and N m)."""
+    rotor: Annotated[int, Field(ge=0, le=3)] = 0
+    rotor_effectiveness: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.7
+    mocap_dropout_s: PositiveFloat = 0.5
+    recover_band_rad: PositiveFloat = 0.02
+    """Recovered once roll and pitch stay within this of the fault-free run (rad)."""
+    recover_band_m: PositiveFloat = 0.02
+    """... and the position within this (m)."""
+
+
 class ExperimentsConfig(StrictModel):
     hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
     estimation: EstimationConfig = Field(default_factory=EstimationConfig)
     ceiling: CeilingConfig = Field(default_factory=CeilingConfig)
     variable_impedance: VariableImpedanceConfig = Field(
         default_factory=VariableImpedanceConfig)
+    faults: FaultsConfig = Field(default_factory=FaultsConfig)
 
 
 class AphiConfig(StrictModel):
@@ -992,6 +1080,18 @@ class AphiConfig(StrictModel):
         on this configuration (checked before a run: the flight stack may switch the rotor
         model on after loading)."""
         rot, comp = self.vehicle.rotors, self.actuator_compensation
+        if comp.effectiveness_estimation and not rot.enabled:
+            raise ValueError("actuator_compensation.effectiveness_estimation needs the rotor "
+                             "model: set vehicle.rotors.enabled = true (or --stack realistic)")
+        if comp.effectiveness_estimation and self.sensing.wrench_source in (
+                "observer", "momentum_observer"):
+            raise ValueError("actuator_compensation.effectiveness_estimation separates the "
+                             "momentum observer's residual from the controller's wrench; with "
+                             f"sensing.wrench_source = {self.sensing.wrench_source!r} the two "
+                             "are the same estimate")
+        if rot.faults and not rot.enabled:
+            raise ValueError("vehicle.rotors.faults need the rotor model: set "
+                             "vehicle.rotors.enabled = true (or --stack realistic)")
         if comp.method != "none" and not rot.enabled:
             raise ValueError(f"actuator_compensation.method = {comp.method!r} needs the rotor "
                              "model: set vehicle.rotors.enabled = true (or --stack realistic)")

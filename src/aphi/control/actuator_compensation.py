@@ -38,9 +38,23 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "INVERSE_MODEL", "METHODS", "NONE", "ROTOR_SPEED_FEEDBACK", "SAT_COMP", "SOURCE_MODEL",
-    "SOURCE_TELEMETRY", "Compensation", "compensated_command", "compensation_at",
-    "compensation_record", "model_rotor_speed", "rotor_speed_rate", "target_acceleration",
+    "FDI_WIDTH",
+    "INVERSE_MODEL",
+    "METHODS",
+    "NONE",
+    "ROTOR_SPEED_FEEDBACK",
+    "SAT_COMP",
+    "SOURCE_MODEL",
+    "SOURCE_TELEMETRY",
+    "Compensation",
+    "apply_effectiveness",
+    "compensated_command",
+    "compensation_at",
+    "compensation_record",
+    "effectiveness_update",
+    "model_rotor_speed",
+    "rotor_speed_rate",
+    "target_acceleration",
 ]
 
 NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK = 0, 1, 2
@@ -132,6 +146,9 @@ class Compensation(NamedTuple):
     k: Any          # 1/s, feedback gain
     tau_w: Any      # s, low-pass of the wrench slope (0: none)
     source: Any     # int: SOURCE_MODEL or SOURCE_TELEMETRY
+    fdi: Any        # int: rotor effectiveness estimation on
+    tau_e: Any      # s: its low-pass
+    e_min: Any      # lowest effectiveness
 
 
 def compensation_record(cfg: Any) -> Compensation:
@@ -142,10 +159,55 @@ def compensation_record(cfg: Any) -> Compensation:
                         r.tau_down_s if c.tau_down_s is None else c.tau_down_s,
                         float(c.feedback_gain_per_s), float(c.wrench_derivative_time_constant_s),
                         SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else
-                        SOURCE_MODEL)
+                        SOURCE_MODEL, int(c.effectiveness_estimation),
+                        float(c.effectiveness_time_constant_s), float(c.effectiveness_min))
 
 
 @njit(cache=True)
 def compensation_at(b: Any, i: int) -> Compensation:
     return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i],
-                        b.source[i])
+                        b.source[i], b.fdi[i], b.tau_e[i], b.e_min[i])
+
+
+FDI_WIDTH = 12
+"""Effectiveness state: estimate (4), the previous step's nominal and commanded rotor speeds
+(4 + 4, rad/s)."""
+
+
+@njit(cache=True, _nrt=False)
+def effectiveness_update(comp: Compensation, A_inv: np.ndarray, est: np.ndarray,
+                         w_obs: np.ndarray, w_ctrl: np.ndarray, b: np.ndarray,
+                         dt: float) -> None:
+    """Rotor effectiveness from the momentum observer's residual.
+
+    The observer models the plant with the input the controller believes applied,
+    ``u = A Omega_nom^2``; the rotors apply ``A diag(e) Omega_cmd^2``. What the observer sees
+    beyond the controller's own wrench ``w_ctrl`` is then the deficit
+    ``delta = [b . (f_obs - f_ctrl), -(tau_obs - tau_ctrl)]`` (a thrust deficit pushes along
+    ``b = R e3``, a torque deficit acts as an opposite torque), and
+    ``A^-1 delta = Omega_nom^2 - e Omega_cmd^2`` per rotor, so
+    ``e_i = (Omega_nom,i^2 - (A^-1 delta)_i) / Omega_cmd,i^2``, low-passed with ``tau_e``
+    and kept in ``[e_min, 1]``. ``est``: (FDI_WIDTH,) state."""
+    d0 = (b[0] * (w_obs[0] - w_ctrl[0]) + b[1] * (w_obs[1] - w_ctrl[1])
+          + b[2] * (w_obs[2] - w_ctrl[2]))
+    d1, d2, d3 = w_ctrl[3] - w_obs[3], w_ctrl[4] - w_obs[4], w_ctrl[5] - w_obs[5]
+    a = dt / (comp.tau_e + dt)
+    for i in range(4):
+        x = A_inv[i, 0] * d0 + A_inv[i, 1] * d1 + A_inv[i, 2] * d2 + A_inv[i, 3] * d3
+        w2c = est[8 + i] * est[8 + i]
+        if w2c < 1.0:
+            continue
+        e = (est[4 + i] * est[4 + i] - x) / w2c
+        est[i] += a * (e - est[i])
+        est[i] = min(1.0, max(comp.e_min, est[i]))
+
+
+@njit(cache=True, _nrt=False)
+def apply_effectiveness(est: np.ndarray, omega_cmd: np.ndarray, w2_max: float) -> None:
+    """Command each rotor ``Omega / sqrt(e_hat)`` (its thrust back to the nominal), at most
+    ``sqrt(w2_max)``; remember the nominal and the commanded speeds in ``est``."""
+    top = np.sqrt(w2_max)
+    for i in range(4):
+        est[4 + i] = omega_cmd[i]
+        omega_cmd[i] = min(top, omega_cmd[i] / np.sqrt(est[i]))
+        est[8 + i] = omega_cmd[i]

@@ -3,6 +3,7 @@
 from aphi.experiments import (  # noqa: F401  (register themselves)
     ceiling,
     estimation,
+    faults,
     hover_push,
     robustness,
     variable_impedance,

@@ -132,6 +132,45 @@ def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
         out[i] = d / (tau_up if d >= 0.0 else tau_down)
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def rotor_fault(faults: np.ndarray, n: int, t: float, i: int) -> tuple[float, bool]:
+    """``(effectiveness, stuck)`` of rotor ``i`` at time ``t`` from the fault rows
+    ``faults[:n]`` ``[rotor, t0, t1, effectiveness, stuck]``."""
+    e, stuck = 1.0, False
+    for k in range(n):
+        if int(faults[k, 0]) == i and faults[k, 1] <= t < faults[k, 2]:
+            e *= faults[k, 3]
+            if faults[k, 4] != 0.0:
+                stuck = True
+    return e, stuck
+
+
+@njit(cache=True, _nrt=False)
+def faulted_rotor_wrench(A: np.ndarray, faults: np.ndarray, n: int, t: float,
+                         omega: np.ndarray, out: np.ndarray) -> None:
+    """``out = A diag(e(t)) Omega^2``: the rotors' wrench with their effectiveness at ``t``."""
+    for r in range(4):
+        out[r] = 0.0
+    for i in range(4):
+        e, _ = rotor_fault(faults, n, t, i)
+        w2 = e * omega[i] * omega[i]
+        for r in range(4):
+            out[r] += A[r, i] * w2
+
+
+@njit(cache=True, _nrt=False)
+def faulted_motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
+                             tau_down: float, faults: np.ndarray, n: int, t: float,
+                             out: np.ndarray) -> None:
+    """:func:`motor_derivative` with stuck rotors frozen (derivative 0) while their fault
+    lasts."""
+    motor_derivative(omega, omega_cmd, tau_up, tau_down, out)
+    for i in range(4):
+        _, stuck = rotor_fault(faults, n, t, i)
+        if stuck:
+            out[i] = 0.0
+
+
 class Rotors(NamedTuple):
     """Rotors, motors and the controller's allocation (one vehicle; a batch has a leading
     vehicle axis)."""
@@ -144,6 +183,8 @@ class Rotors(NamedTuple):
     w2_max: Any     # Omega_max^2
     tau_up: Any     # s
     tau_down: Any   # s
+    faults: Any     # (F, 5) [rotor, t0, t1, effectiveness, stuck]
+    n_faults: Any   # int
 
 
 class Telemetry(NamedTuple):
@@ -162,8 +203,13 @@ def rotors_record(vehicle: Any, comp: Any) -> Rotors:
     A = allocation_matrix(r.layout, r.arm_m, r.c_f, r.c_t, r.spin_first)
     A_c = allocation_matrix(r.layout, r.arm_m, r.c_f if comp.c_f is None else comp.c_f,
                             r.c_t if comp.c_t is None else comp.c_t, r.spin_first)
+    faults = np.zeros((max(1, len(r.faults)), 5))
+    for k, f in enumerate(r.faults):
+        faults[k] = (f.rotor, f.start_s, f.start_s + f.duration_s, f.effectiveness,
+                     float(f.stuck))
     return Rotors(int(r.enabled), A, A_c, np.linalg.inv(A_c), r.omega_min_radps ** 2,
-                  r.omega_max_radps ** 2, float(r.tau_motor_s), float(r.tau_down_s))
+                  r.omega_max_radps ** 2, float(r.tau_motor_s), float(r.tau_down_s), faults,
+                  len(r.faults))
 
 
 def telemetry_record(rotors: Any, control_hz: float) -> Telemetry:
@@ -177,7 +223,7 @@ def telemetry_record(rotors: Any, control_hz: float) -> Telemetry:
 @njit(cache=True)
 def rotors_at(b: Any, i: int) -> Rotors:
     return Rotors(b.enabled[i], b.A[i], b.A_ctrl[i], b.A_ctrl_inv[i], b.w2_min[i],
-                  b.w2_max[i], b.tau_up[i], b.tau_down[i])
+                  b.w2_max[i], b.tau_up[i], b.tau_down[i], b.faults[i], b.n_faults[i])
 
 
 @njit(cache=True)

@@ -90,6 +90,7 @@ class Contact(NamedTuple):
     profile: Any    # (P, 2) [x, z_c]
     n: Any          # int: rows of the profile
     r_tip: Any      # (3,) tool tip from the CoM, body (m)
+    t_off: Any      # s: the ceiling vanishes at this time (inf: never)
 
 
 def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> Contact:
@@ -99,10 +100,11 @@ def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> C
     return Contact(int(ceiling is not None), float(cfg.stiffness_N_per_m),
                    float(cfg.hunt_crossley_s_per_m), float(cfg.friction_mu),
                    float(cfg.stiction_velocity_mps), prof,
-                   0 if ceiling is None else int(prof.shape[0]), np.asarray(r_tip, dtype=float))
+                   0 if ceiling is None else int(prof.shape[0]), np.asarray(r_tip, dtype=float),
+                   math.inf if cfg.removed_at_s is None else float(cfg.removed_at_s))
 
 
 @njit(cache=True)
 def contact_at(b: Any, i: int) -> Contact:
     return Contact(b.enabled[i], b.k[i], b.lam[i], b.mu[i], b.v_eps[i], b.profile[i], b.n[i],
-                   b.r_tip[i])
+                   b.r_tip[i], b.t_off[i])

@@ -25,7 +25,13 @@ from aphi.control.idapbc import Controller, port_power
 from aphi.model.frames import rotation_zyx
 from aphi.model.plant import Body, add_point_wrench, plant_derivative
 from aphi.model.port_hamiltonian import desired_dissipation_power
-from aphi.model.rotors import Rotors, motor_derivative, rotor_wrench
+from aphi.model.rotors import (
+    Rotors,
+    faulted_motor_derivative,
+    faulted_rotor_wrench,
+    motor_derivative,
+    rotor_wrench,
+)
 from aphi.sim.contact import Contact, tip_contact_force
 from aphi.sim.disturbances import Schedule, scheduled_wrench
 from aphi.sim.params import NXS
@@ -72,15 +78,21 @@ def closed_loop_derivative(
     with contact, ``tmp[9]`` the contact ``[fx, fy, fz, f_n, delta]``."""
     rotation_zyx(x[6:9], R)
     scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
-    if contact.enabled != 0:
+    if contact.enabled != 0 and t < contact.t_off:
         _add_contact(contact, x, R, w, tmp)
     act = rotors.enabled != 0
     if act:
         # the rotors produce the input from their speeds; the motors track their commands
         ua = tmp[4, 0:4]
-        rotor_wrench(rotors.A, x[15:19], ua)
-        plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
-        motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down, out[15:19])
+        if rotors.n_faults == 0:
+            rotor_wrench(rotors.A, x[15:19], ua)
+            plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
+            motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down, out[15:19])
+        else:
+            faulted_rotor_wrench(rotors.A, rotors.faults, rotors.n_faults, t, x[15:19], ua)
+            plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
+            faulted_motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down,
+                                     rotors.faults, rotors.n_faults, t, out[15:19])
     else:
         plant_derivative(x, u, w, body.m, body.g, body.J, body.J_inv, out)
         for j in range(15, 19):

@@ -38,7 +38,9 @@ from aphi.control.actuator_compensation import (
     NONE,
     SAT_COMP,
     SOURCE_TELEMETRY,
+    apply_effectiveness,
     compensated_command,
+    effectiveness_update,
     model_rotor_speed,
     rotor_speed_rate,
     target_acceleration,
@@ -71,7 +73,16 @@ from aphi.model.port_hamiltonian import (
     desired_hamiltonian,
     desired_potential,
 )
-from aphi.model.rotors import allocate, rotor_wrench
+from aphi.model.rotors import allocate, faulted_rotor_wrench
+from aphi.sensing.ft_health import (
+    H_FALLBACK,
+    H_FAULT,
+    H_HEALTHY,
+    H_TRANS,
+    ft_fallback_step,
+    ft_health_sample,
+    ft_inject,
+)
 from aphi.sensing.ft_pipeline import (
     FTP_BAD,
     FTP_COM,
@@ -114,7 +125,7 @@ from aphi.sim.params import (
 from aphi.sim.reference import Waypoints, reference_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
-           "control_input",
+           "control_input", "ft_process_sample",
            "log_control_row", "log_slices", "measure_state", "new_scratch"]
 
 LOG_FIELDS: tuple[tuple[str, int], ...] = (
@@ -134,6 +145,8 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("impedance_blend", 1), ("contact_detected", 1), ("N_diag", 3), ("W_switch", 1),
     ("tank_J", 1), ("tank_paid_J", 1), ("tank_refunded_J", 1), ("tank_spilled_J", 1),
     ("tank_harvested_J", 1),
+    ("ft_fault", 1), ("ft_healthy", 1), ("wrench_fallback", 1), ("ft_fallback_transitions", 1),
+    ("rotor_effectiveness", 4),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -155,7 +168,12 @@ same without compensation), ``rotor_speed_fb`` the rotor speeds the compensation
 actuator port of the energy balance (J, W). Variable impedance (:mod:`aphi.control.impedance`):
 the blend ``s`` of the gains (0 free flight, 1 contact), the contact flag, the diagonal of the
 current ``N``, the work of the switching on the true state ``W_switch`` (J); the tank's level
-and its cumulative paid, refunded, spilled and harvested energy (J; 0 without the tank)."""
+and its cumulative paid, refunded, spilled and harvested energy (J; 0 without the tank). F/T
+faults and fallback (:mod:`aphi.sensing.ft_health`): the kind of the injected fault active
+at the last sample (0 none, 1 stuck, 2 NaN, 3 dropout, 4 saturation, 5 bias jump), the
+monitor's healthy flag and whether the controller used the observer's wrench (NaN without
+the fallback), and the count of fallback transitions. ``rotor_effectiveness``: the
+controller's estimate of each rotor's effectiveness (NaN without the estimation)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -173,7 +191,7 @@ def _offsets() -> tuple[int, ...]:
  C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
  C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, C_OMDES, C_OMCMD, C_OMFB,
  C_EACT, C_PACT, C_IMPS, C_IMPC, C_NDIAG, C_WSW, C_TANK, C_TPAID, C_TREF, C_TSPILL, C_THARV,
- LOG_WIDTH) = _offsets()
+ C_FTFAULT, C_FTHEALTHY, C_FALLBACK, C_FTTRANS, C_EFF, LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -203,10 +221,23 @@ def _ft_sample(V: VehicleParams, st: VehicleState, t: float, x: np.ndarray, R: n
     for j in range(6):
         if w_tip[j] != 0.0:
             in_contact = True
-    f = V.ftp
-    ft_pipeline_step(st.ft_meas, sat, in_contact, R_meas, ft.R_SB, ft.d_s, ft.d_l, f.sos, f.zi,
-                     st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial, f.f_thr, f.tau_thr, f.hold,
-                     f.use_flag != 0)
+    ft_process_sample(V, st, t, sat, in_contact, R_meas)
+
+
+@njit(cache=True, _nrt=False)
+def ft_process_sample(V: VehicleParams, st: VehicleState, t: float, saturated: bool,
+                      in_contact: bool, R_meas: np.ndarray) -> None:
+    """One raw F/T sample ``st.ft_meas`` of any physics backend: the injected faults
+    (:mod:`aphi.sensing.ft_health`), the pipeline (unless the sample dropped out) and the
+    health monitor's streaks."""
+    ft, f = V.ft, V.ftp
+    delivered, sat_fault = ft_inject(V.fth, t, st.ft_meas, st.fth)
+    sat = saturated or sat_fault
+    if delivered:
+        ft_pipeline_step(st.ft_meas, sat, in_contact, R_meas, ft.R_SB, ft.d_s, ft.d_l, f.sos,
+                         f.zi, st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial, f.f_thr,
+                         f.tau_thr, f.hold, f.use_flag != 0)
+    ft_health_sample(V.fth, st.fth, st.ft_meas, sat, delivered, ft.dt)
 
 
 class LoopScratch(NamedTuple):
@@ -498,7 +529,11 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
     # 5. the wrench the controller uses
     source = V.loop.wrench_source
     if source == WS_FT:
-        copy_into(sc.w_ctrl, st.ftp[FTP_COM:FTP_COM + 6])
+        if V.fth.enabled != 0 and ft_fallback_step(V.fth, st.fth, st.ftp[FTP_COM:FTP_COM + 3],
+                                                   st.obs_w[0:3], t, dt_c):
+            copy_into(sc.w_ctrl, st.obs_w)          # the sensor is unhealthy: the observer
+        else:
+            copy_into(sc.w_ctrl, st.ftp[FTP_COM:FTP_COM + 6])
     elif source == WS_OBSERVER:
         copy_into(sc.w_ctrl, st.obs_w)
     elif source == WS_MOMENTUM:
@@ -533,6 +568,15 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                                  sc.ctmp[0:3, 0:4])
             if not _compensate(V, st, k, t, sc):
                 return STATUS_NONFINITE
+        if V.comp.fdi != 0:
+            # rotor effectiveness from the momentum observer's residual, then allocate with it
+            if k > 0:
+                b = sc.w_tmp[0:3]
+                for j in range(3):
+                    b[j] = sc.R_meas[j, 2]
+                effectiveness_update(V.comp, rot.A_ctrl_inv, st.fdi, st.mom_w, sc.w_ctrl, b,
+                                     dt_c)
+            apply_effectiveness(st.fdi, st.omega_cmd, rot.w2_max)
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
         g = V.body.g
@@ -584,7 +628,8 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     row[C_FPRESS] = sc.f_press[0]
     rot = V.rotors
     if rot.enabled != 0:
-        rotor_wrench(rot.A, x[15:19], row[C_UACT:C_UACT + 4])
+        faulted_rotor_wrench(rot.A, rot.faults, rot.n_faults, t, x[15:19],
+                             row[C_UACT:C_UACT + 4])
     else:
         copy_into(row[C_UACT:C_UACT + 4], st.u)
     for j in range(4):
@@ -610,6 +655,14 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     row[C_TREF] = im[I_REFUND]
     row[C_TSPILL] = im[I_SPILL]
     row[C_THARV] = im[I_HARVEST]
+    fh = st.fth
+    row[C_FTFAULT] = fh[H_FAULT]
+    on = V.fth.enabled != 0
+    row[C_FTHEALTHY] = fh[H_HEALTHY] if on else np.nan
+    row[C_FALLBACK] = fh[H_FALLBACK] if on else np.nan
+    row[C_FTTRANS] = fh[H_TRANS]
+    for j in range(4):
+        row[C_EFF + j] = st.fdi[j] if V.comp.fdi != 0 else np.nan
     if V.loop.est != 0:
         slot = k % st.ukf_x.shape[0]
         xe = st.ukf_x[slot]

@@ -43,16 +43,15 @@ saturation) of :mod:`aphi.sensing.ft_sensor` are applied to MuJoCo's ideal readi
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from aphi.config.models import AphiConfig, ContactConfig
 from aphi.model.frames import quat_rotation, rotation_zyx
-from aphi.model.rotors import motor_derivative, rotor_wrench
+from aphi.model.rotors import faulted_motor_derivative, faulted_rotor_wrench
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
-from aphi.sensing.ft_pipeline import ft_pipeline_step
 from aphi.sensing.ft_sensor import ft_sensor_imperfections
 from aphi.sim.contact import ceiling_height
 from aphi.sim.disturbances import scheduled_wrench
@@ -61,6 +60,7 @@ from aphi.sim.loop import (
     LOG_WIDTH,
     accumulate_body_rate,
     control_input,
+    ft_process_sample,
     log_control_row,
     log_slices,
     measure_state,
@@ -329,8 +329,9 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     tool_geom = model.geom("tip").id
     ceiling_geom = model.geom("ceiling").id if scenario.ceiling is not None else -1
     mocap = int(model.body_mocapid[model.body("ceiling").id]) if ceiling_geom >= 0 else -1
-    profile = None if scenario.ceiling is None else np.ascontiguousarray(scenario.ceiling,
-                                                                         dtype=float)
+    profile = np.ascontiguousarray(scenario.ceiling if scenario.ceiling is not None
+                                   else np.zeros((0, 2)), dtype=float)
+    no_ceiling = profile[:0]
     r_tip = np.asarray(cfg.vehicle.tool.tip_body_m, dtype=float)
     d_tool = r_tip - np.asarray(cfg.vehicle.tool.d_s_body_m, dtype=float)
     work = np.empty((PHYSICS_WORK_ROWS, 6))
@@ -341,7 +342,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     V, st = vehicle_at(P, 0), state_at(S, 0)
     sc = new_scratch()
     x = st.x
-    f, ft, rot = V.ftp, V.ft, V.rotors
+    ft, rot = V.ft, V.rotors
     dt_c = 1.0 / cfg.rates.control_hz
     n_sub = cfg.rates.substeps
     h = dt_c / n_sub
@@ -380,9 +381,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
             raw[:] = w_ideal
             sat = ft_sensor_imperfections(ft.noise, ft.drift, ft.range, dt_c, st.ft_bias,
                                           st.rng, raw)
-            ft_pipeline_step(raw, sat, n_contact > 0, sc.R_meas, ft.R_SB, ft.d_s, ft.d_l,
-                             f.sos, f.zi, st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial,
-                             f.f_thr, f.tau_thr, f.hold, f.use_flag != 0)
+            ft_process_sample(V, st, t, sat, n_contact > 0, sc.R_meas)
         sc.w_ctrl[:] = w_true                        # the true wrench, for that source
         code = control_input(V, st, k, t, sc)
         if code != 0:
@@ -401,7 +400,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         for j in range(n_sub):
             t_phys = t + j * h
             if rot.enabled != 0:
-                rotor_wrench(rot.A, x[15:19], u_now)
+                faulted_rotor_wrench(rot.A, rot.faults, rot.n_faults, t_phys, x[15:19], u_now)
             else:
                 u_now[:] = st.u
             # the scheduled wrenches at mid-step: xfrc_applied is held over the step
@@ -409,14 +408,14 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
                                 V.sched.table, r_tip, d_tool, data.xfrc_applied[quad],
                                 data.xfrc_applied[tool_body], x_h, work)
             if mocap >= 0:
-                place_ceiling(profile, x_h, TIP_RADIUS_M, data.mocap_pos[mocap],
-                              data.mocap_quat[mocap])
+                # a removed ceiling (contact.removed_at_s): an empty profile, the plane far away
+                place_ceiling(profile if t_phys < V.contact.t_off else no_ceiling, x_h,
+                              TIP_RADIUS_M, data.mocap_pos[mocap], data.mocap_quat[mocap])
             w_before[:] = data.qvel[3:6]
             mujoco.mj_step(model, data)
             accumulate_body_rate(st, w_before, data.qvel[3:6], h)
             if rot.enabled != 0:
-                _motor_rk4(x[15:19], st.omega_cmd, float(rot.tau_up), float(rot.tau_down), h,
-                           kr)
+                _motor_rk4(x[15:19], st.omega_cmd, rot, t_phys, h, kr)
         if not np.all(np.isfinite(data.qpos)):
             status = "MuJoCo state became non-finite"
             break
@@ -428,16 +427,18 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     return out
 
 
-def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, tau_up: float, tau_down: float, h: float,
+def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, rot: Any, t: float, h: float,
                k: np.ndarray) -> None:
-    """One RK4 step of the motor model :func:`motor_derivative` (``k``: (5, 4) scratch)."""
-    motor_derivative(omega, cmd, tau_up, tau_down, k[0])
+    """One RK4 step of the motor model (:func:`faulted_motor_derivative`: stuck rotors
+    frozen) from ``t`` (``k``: (5, 4) scratch)."""
+    up, down, f, n = float(rot.tau_up), float(rot.tau_down), rot.faults, int(rot.n_faults)
+    faulted_motor_derivative(omega, cmd, up, down, f, n, t, k[0])
     k[4] = omega + 0.5 * h * k[0]
-    motor_derivative(k[4], cmd, tau_up, tau_down, k[1])
+    faulted_motor_derivative(k[4], cmd, up, down, f, n, t + 0.5 * h, k[1])
     k[4] = omega + 0.5 * h * k[1]
-    motor_derivative(k[4], cmd, tau_up, tau_down, k[2])
+    faulted_motor_derivative(k[4], cmd, up, down, f, n, t + 0.5 * h, k[2])
     k[4] = omega + h * k[2]
-    motor_derivative(k[4], cmd, tau_up, tau_down, k[3])
+    faulted_motor_derivative(k[4], cmd, up, down, f, n, t + h, k[3])
     omega += h / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
 
 

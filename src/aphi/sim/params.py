@@ -22,6 +22,7 @@ from aphi.control.impedance import Impedance, impedance_at
 from aphi.control.tracker import Tracker, tracker_at
 from aphi.model.plant import Body, body_at
 from aphi.model.rotors import Rotors, Telemetry, rotors_at, telemetry_at
+from aphi.sensing.ft_health import FtHealth, ft_health_at
 from aphi.sensing.ft_pipeline import FtPipelineParams, ft_pipeline_at
 from aphi.sensing.ft_sensor import FtSensorParams, ft_sensor_at
 from aphi.sensing.imu_mocap import Imu, Mocap, imu_at, mocap_at
@@ -84,6 +85,7 @@ class SimParams(NamedTuple):
     mocap: Mocap
     ukf: UkfParams
     imp: Impedance          # variable impedance and energy tank
+    fth: FtHealth           # injected F/T faults and the sensor's health monitor
 
 
 class VehicleParams(NamedTuple):
@@ -107,6 +109,7 @@ class VehicleParams(NamedTuple):
     mocap: Mocap
     ukf: UkfParams
     imp: Impedance
+    fth: FtHealth
 
 
 @njit(cache=True)
@@ -118,7 +121,7 @@ def vehicle_at(P: SimParams, i: int) -> VehicleParams:
         rotors_at(P.rotors, i), telemetry_at(P.telem, i), compensation_at(P.comp, i),
         noise_at(P.noise, i), ft_sensor_at(P.ft, i), ft_pipeline_at(P.ftp, i),
         observer_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i),
-        impedance_at(P.imp, i))
+        impedance_at(P.imp, i), ft_health_at(P.fth, i))
 
 
 class SimState(NamedTuple):
@@ -162,6 +165,8 @@ class SimState(NamedTuple):
     w_rate: np.ndarray     # (n, 6) its (low-passed) slope
     rotor_fb: np.ndarray   # (n, 4) the rotor speeds the compensation used last (rad/s)
     imp: np.ndarray        # (n, IMP_WIDTH) impedance blend, contact flag and tank
+    fth: np.ndarray        # (n, FTH_WIDTH) F/T health monitor
+    fdi: np.ndarray        # (n, FDI_WIDTH) rotor effectiveness estimate
 
 
 class VehicleState(NamedTuple):
@@ -207,6 +212,8 @@ class VehicleState(NamedTuple):
     w_rate: np.ndarray
     rotor_fb: np.ndarray
     imp: np.ndarray
+    fth: np.ndarray
+    fdi: np.ndarray
 
 
 @njit(cache=True)
@@ -220,4 +227,5 @@ def state_at(S: SimState, i: int) -> VehicleState:
         S.imu_bias[i], S.imu[i], S.imu_v_prev[i], S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i],
         S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
         S.omega_des[i], S.omega_hat[i], S.telem_buf[i], S.telem_meas[i], S.w_prev[i],
-        S.w_rate[i], S.rotor_fb[i], S.imp[i])
+        S.w_rate[i], S.rotor_fb[i], S.imp[i], S.fth[i],
+        S.fdi[i])

@@ -26,6 +26,7 @@ from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.plant import body_record
 from aphi.model.rotors import rotors_record, telemetry_record
+from aphi.sensing.ft_health import FTH_WIDTH, H_HEALTHY, H_LAST, H_OK, ft_health_record
 from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, ft_pipeline_record
 from aphi.sensing.ft_sensor import ft_sensor_record
 from aphi.sensing.imu_mocap import imu_record, mocap_record
@@ -194,12 +195,16 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
         noise_record(sens.noise),
         ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
         ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz),
-        observer_record(_uses(c, s, WS_OBSERVER), _uses(c, s, WS_MOMENTUM), c.vehicle,
-                        sens.observer),
+        observer_record(_uses(c, s, WS_OBSERVER) or (sens.ft_fallback.enabled
+                                                      and _uses(c, s, WS_FT)),
+                        _uses(c, s, WS_MOMENTUM)
+                        or c.actuator_compensation.effectiveness_estimation,
+                        c.vehicle, sens.observer),
         imu_record(sens.imu),
         mocap_record(sens.mocap, mocap_latency_steps(c)),
         ukf,
         impedance_record(c.idapbc),
+        ft_health_record(sens),
     )
 
 
@@ -276,7 +281,19 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         telem_buf=np.repeat(omega[:, None, :], L, axis=1), telem_meas=omega.copy(),
         w_prev=np.zeros((n, 6)), w_rate=np.zeros((n, 6)), rotor_fb=omega.copy(),
         imp=_impedance_state(cfgs),
+        fth=_ft_health_state(cfgs),
+        fdi=np.hstack([np.ones((n, 4)), omega, omega]),
     )
+
+
+def _ft_health_state(cfgs: Sequence[AphiConfig]) -> np.ndarray:
+    """Initial monitor state: healthy (recovered), no streaks."""
+    out = np.zeros((len(cfgs), FTH_WIDTH))
+    for i, c in enumerate(cfgs):
+        out[i, H_HEALTHY] = 1.0
+        out[i, H_OK] = c.sensing.ft_fallback.recover_s
+        out[i, H_LAST:H_LAST + 6] = np.nan
+    return out
 
 
 def _impedance_state(cfgs: Sequence[AphiConfig]) -> np.ndarray:

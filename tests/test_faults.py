@@ -1,0 +1,156 @@
+"""Fault injection (F/T sensor, rotors, contact loss), the F/T health monitor and the
+fallback to the wrench observer."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aphi import load_config
+from aphi.config.explicit import set_path
+from aphi.config.models import FtFaultConfig, RotorFaultConfig
+from aphi.sensing.ft_health import FTH_WIDTH, ft_health_record, ft_inject
+from aphi.sim import Scenario, simulate_batch
+
+
+def _record(kind: str, **kw):
+    cfg = load_config("paper")
+    set_path(cfg, "sensing.ft_faults", [FtFaultConfig(kind=kind, start_s=1.0, duration_s=0.5,
+                                                      **kw)])
+    return ft_health_record(cfg.sensing)
+
+
+@pytest.mark.parametrize("kind", ["stuck", "nan", "dropout", "saturation", "bias_jump"])
+def test_injected_samples_follow_the_fault_definition(kind):
+    """Before and after the window samples pass unchanged; inside it: stuck repeats the last
+    sample before the fault, nan is NaN, dropout delivers nothing, saturation clips at the
+    levels and flags, bias_jump adds the offset."""
+    h = _record(kind, level_N=0.5, level_Nm=0.05, bias=np.array([1.0, 2, 3, 0.1, 0.2, 0.3]))
+    st = np.zeros(FTH_WIDTH)
+    rng = np.random.default_rng(0)
+    last_before = None
+    for t in np.arange(0.9, 1.7, 0.01):
+        sample = rng.normal(0.0, 1.0, 6)
+        raw = sample.copy()
+        delivered, sat = ft_inject(h, float(t), raw, st)
+        inside = 1.0 <= t < 1.5
+        if not inside:
+            assert delivered and not sat
+            np.testing.assert_array_equal(raw, sample)
+            if t < 1.0:
+                last_before = sample.copy()
+            continue
+        if kind == "stuck":
+            np.testing.assert_array_equal(raw, last_before)
+        elif kind == "nan":
+            assert np.all(np.isnan(raw))
+        elif kind == "dropout":
+            assert not delivered
+        elif kind == "saturation":
+            np.testing.assert_array_equal(raw, np.clip(sample, [-0.5] * 3 + [-0.05] * 3,
+                                                       [0.5] * 3 + [0.05] * 3))
+            assert sat == bool(np.any(np.abs(sample[:3]) > 0.5)
+                               or np.any(np.abs(sample[3:]) > 0.05))
+        else:
+            bias = np.array([1.0, 2, 3, 0.1, 0.2, 0.3])
+            np.testing.assert_allclose(raw, sample + bias, rtol=1e-15)
+
+
+def _hover(kind: str | None, fallback: bool = True, seconds: float = 3.0):
+    cfg = load_config("paper")
+    set_path(cfg, "sensing.wrench_source", "ft_sensor")
+    set_path(cfg, "sensing.ft_fallback.enabled", fallback)
+    if kind is not None:
+        set_path(cfg, "sensing.ft_faults", [FtFaultConfig(kind=kind, start_s=0.9,
+                                                          duration_s=1.0)])
+    return cfg, Scenario.hover(cfg, seconds, wrenches=cfg.experiments.hover_push.push)
+
+
+@pytest.mark.parametrize("kind,within_s", [("nan", 0.004), ("stuck", 0.012),
+                                           ("dropout", 0.012)])
+def test_fallback_uses_the_observer_during_the_fault_and_returns(kind, within_s):
+    """The monitor detects the fault (NaN: bad_samples samples; stuck: stuck_samples
+    identical samples; dropout: timeout), the controller then uses the observer's wrench
+    exactly, and the F/T pipeline's again recover_s after the fault; nothing non-finite is
+    applied."""
+    cfg, sc = _hover(kind)
+    log = simulate_batch([cfg], [sc])[0]
+    fb = log["wrench_fallback"] == 1.0
+    on = log.t[fb]
+    assert on.size, "no fallback"
+    assert 0.9 <= on[0] <= 0.9 + within_s
+    assert on[-1] == pytest.approx(1.9 + cfg.sensing.ft_fallback.recover_s, abs=0.015)
+    np.testing.assert_array_equal(log["w_ctrl"][fb], log["w_observer"][fb])
+    late = log.t > 2.2
+    np.testing.assert_array_equal(log["w_ctrl"][late], log["ft_com"][late])
+    assert log["ft_fallback_transitions"][-1] == 2
+    assert np.all(np.isfinite(log["u"]))
+
+
+def test_without_fallback_the_pipeline_holds_the_last_good_sample():
+    """A NaN burst without the fallback: the controller's wrench stays finite (the pipeline's
+    hold) and the monitor's flags are not logged (NaN)."""
+    cfg, sc = _hover("nan", fallback=False)
+    log = simulate_batch([cfg], [sc])[0]
+    assert np.all(np.isfinite(log["w_ctrl"]))
+    assert np.all(np.isnan(log["wrench_fallback"]))
+    assert np.all(log["ft_fault"][(log.t > 0.91) & (log.t < 1.89)] == 2.0)
+
+
+def test_rotor_loss_of_effectiveness_scales_its_thrust():
+    """With rotor 0 at 70 %, the thrust the rotors produce is c_f (0.7 W_0^2 + W_1^2 + W_2^2 +
+    W_3^2) of the logged rotor speeds; a stuck rotor keeps its speed for the fault."""
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true"])
+    c_f = cfg.vehicle.rotors.c_f
+    loss, stuck = cfg.model_copy(deep=True), cfg.model_copy(deep=True)
+    set_path(loss, "vehicle.rotors.faults", [RotorFaultConfig(rotor=0, start_s=0.5,
+                                                              duration_s=10.0)])
+    set_path(stuck, "vehicle.rotors.faults", [RotorFaultConfig(rotor=0, start_s=0.5,
+                                                               duration_s=0.3, stuck=True)])
+    sc = [Scenario.hover(c, 1.5, wrenches=c.experiments.hover_push.push) for c in (loss, stuck)]
+    ll, ls = simulate_batch([loss, stuck], sc)
+    w2 = ll["rotor_speed"] ** 2
+    after = ll.t >= 0.5
+    e = np.where(after, 0.7, 1.0)
+    thrust = c_f * (e * w2[:, 0] + w2[:, 1:].sum(axis=1))
+    np.testing.assert_allclose(ll["u_actual"][:, 0], thrust, rtol=1e-12)
+    held = (ls.t > 0.5005) & (ls.t < 0.7995)
+    frozen = ls["rotor_speed"][held, 0]
+    assert np.ptp(frozen) == 0.0
+    assert np.ptp(ls["rotor_speed"][held, 1]) > 0.0
+
+
+def test_removed_ceiling_ends_the_contact():
+    """contact.removed_at_s: no contact force from that time on (the built-in model)."""
+    from aphi.experiments.ceiling import case_configs, ceiling_scenario
+
+    c = case_configs(load_config("paper"))["big"]
+    set_path(c, "contact.removed_at_s", 6.0)
+    log = simulate_batch([c], [ceiling_scenario(c)])[0]
+    before = (log.t > 5.0) & (log.t < 6.0)
+    assert np.all(log["f_normal"][before] > 0.0)
+    assert np.all(log["f_normal"][log.t >= 6.0] == 0.0)
+    assert not math.isnan(log["p"][-1, 2])
+
+
+def test_effectiveness_estimation_finds_the_lost_thrust_and_restores_the_hover():
+    """Rotor 0 at 70 % from 0.5 s: the estimate converges to 0.7 (the others stay at 1) and
+    the vehicle returns to its set point, which it does not without the estimation."""
+    from aphi.config.models import RotorFaultConfig as Fault
+
+    runs = []
+    for estimate in (True, False):
+        c = load_config("paper", ["vehicle.rotors.enabled=true"])
+        set_path(c, "actuator_compensation.effectiveness_estimation", estimate)
+        set_path(c, "vehicle.rotors.faults", [Fault(rotor=0, start_s=0.5, duration_s=100.0)])
+        runs.append(c)
+    le, ln = simulate_batch(runs, [Scenario.hover(c, 5.0) for c in runs])
+    late = le.t >= 3.0
+    np.testing.assert_allclose(le["rotor_effectiveness"][late, 0], 0.7, rtol=0.01)
+    np.testing.assert_allclose(le["rotor_effectiveness"][late, 1:], 1.0, rtol=0.01)
+    set_point = runs[0].experiments.hover_push.hover_position_world_m
+    assert np.linalg.norm(le["p"][-1] - set_point) < 0.01
+    assert np.linalg.norm(ln["p"][-1] - set_point) > 0.1
+    assert np.all(np.isnan(ln["rotor_effectiveness"]))
