@@ -150,6 +150,8 @@ def run(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Output folder.")] = None,
     set_: SetOpt = None,
     stack: StackOpt = "ideal",
+    rosbag: Annotated[bool, typer.Option(
+        "--rosbag", help="Also write each log as a ROS 2 bag (MCAP) into rosbag2/.")] = False,
 ) -> None:
     """Run one experiment; writes metrics.json, figures and logs into --out (replacing an
     earlier run of the same experiment there only once the new one is complete)."""
@@ -157,6 +159,7 @@ def run(
         cfg = _with_stack(_load(config, set_), stack)
         dest = out or Path("runs") / experiment
         prepared = _prepare(experiment, cfg, dest)
+        prepared.rosbag = rosbag
         try:
             _compile_ahead()
             _execute(prepared, dest)
@@ -279,6 +282,49 @@ def sweep(
         bad = res.rows[0]
         raise _fail(f"no sample succeeded (sample 0: {bad['status']}: {bad['error']})",
                     code=1)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A folder written by `aphi run`.")],
+    format_: Annotated[str, typer.Option(
+        "--format", help="Output format: rosbag2 (ROS 2 bag, MCAP storage).")] = "rosbag2",
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Output folder (default: RUN_DIR-rosbag2).")] = None,
+) -> None:
+    """Export a run's logs: one ROS 2 bag (MCAP) per log, with standard message types
+    (poses, twists, wrenches, IMU, tf) and the other signals as a labelled array."""
+    from aphi.report.outputs import OutputFolder, read_manifest, verify_manifest
+    from aphi.report.rosbag import write_rosbag
+    from aphi.sim.log import SimLog
+
+    if format_ != "rosbag2":
+        raise _fail(f"--format {format_!r}: only 'rosbag2' is supported")
+    man = read_manifest(run_dir) if run_dir.is_dir() else None
+    if man is None or man.get("kind") != "run":
+        raise _fail(f"{run_dir}: not a folder written by `aphi run` (no run manifest)")
+    problems = verify_manifest(run_dir)
+    if problems:
+        raise _fail(f"{run_dir}: the run's files do not match its manifest: {problems[0]}")
+    logs = json.loads((run_dir / "metrics.json").read_text()).get("logs", [])
+    if not logs:
+        raise _fail(f"{run_dir}: the run has no logs to export")
+    dest = out or run_dir.with_name(run_dir.name + "-rosbag2")
+    folder = OutputFolder(dest, "rosbag2", str(man.get("name")))
+    try:
+        folder.check()
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+    try:
+        with folder as tmp:
+            for f in logs:
+                log = SimLog.from_parquet(run_dir / f)
+                for w in log.warnings:
+                    console.print(f"[yellow]note:[/] {escape(f)}: {escape(w)}")
+                write_rosbag(log, tmp / Path(f).stem)
+    except KeyboardInterrupt:
+        raise _interrupted(f"nothing was written; {dest} is as it was") from None
+    out_console.print(f"{len(logs)} bag(s) -> {escape(str(dest))}")
 
 
 @app.command("list")

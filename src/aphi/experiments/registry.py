@@ -201,6 +201,8 @@ class PreparedRun:
     cfg: AphiConfig
     folder: OutputFolder
     notes: list[str]
+    rosbag: bool = False
+    """Also write each log as a ROS 2 bag (``rosbag2/<log>/``, :mod:`aphi.report.rosbag`)."""
 
     @property
     def out(self) -> Path:
@@ -217,6 +219,15 @@ class PreparedRun:
             t0 = time.perf_counter()
             result = exp.run(cfg, tmp, progress or (lambda task, frac: None))
             result.notes[:0] = self.notes
+            bags = []
+            if self.rosbag:
+                from aphi.report.rosbag import write_rosbag
+                from aphi.sim.log import SimLog
+
+                for f in result.logs:
+                    stem = Path(f).stem
+                    write_rosbag(SimLog.from_parquet(tmp / f), tmp / "rosbag2" / stem)
+                    bags.append(f"rosbag2/{stem}")
             payload = {
                 "experiment": exp.name,
                 "title": exp.title,
@@ -225,6 +236,7 @@ class PreparedRun:
                 "claims": [c.as_dict() for c in result.claims],
                 "figures": result.figures,
                 "logs": result.logs,
+                "rosbags": bags,
                 "notes": result.notes,
                 "summary": result.summary,
                 "run": {"wall_time_s": time.perf_counter() - t0,

@@ -77,11 +77,20 @@ class SimLog:
 
         table = pq.read_table(path)
         cols = table.to_pydict()
-        parts = []
+        n = table.num_rows
+        parts, missing = [], []
         for name, width in LOG_FIELDS:
-            if width == 1:
-                parts.append(np.asarray(cols[name])[:, None])
-            else:
-                parts.append(np.stack([np.asarray(cols[f"{name}_{j}"]) for j in range(width)], 1))
+            names = [name] if width == 1 else [f"{name}_{j}" for j in range(width)]
+            if not all(c in cols for c in names):
+                # a log of an earlier version, without this signal: NaN (not logged)
+                missing.append(name)
+                parts.append(np.full((n, width), np.nan))
+                continue
+            parts.append(np.stack([np.asarray(cols[c], dtype=float) for c in names], 1))
         meta = table.schema.metadata or {}
-        return cls(np.hstack(parts), status=meta.get(b"status", b"ok").decode())
+        out = cls(np.hstack(parts) if n else np.zeros((0, sum(w for _, w in LOG_FIELDS))),
+                  status=meta.get(b"status", b"ok").decode())
+        if missing:
+            out.warnings.append("signals not in this log (written by an earlier version), "
+                                f"read as NaN: {', '.join(missing)}")
+        return out

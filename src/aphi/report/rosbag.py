@@ -1,0 +1,206 @@
+"""ROS 2 bags (MCAP storage) of a run's logs, for ros2 bag, Foxglove and PlotJuggler.
+
+Written with the ``rosbags`` library (pure Python; no ROS installation needed), one bag per
+logged flight, messages at the logged rate, stamped with the simulation time (s from 0).
+Frames: ``world_ned`` (x north, y east, z down; aphi's world), ``base_link_frd`` (the body:
+forward, right, down) and ``ft_sensor`` (the F/T sensor frame ``F_S``).
+
+Topics (``type``: content):
+
+* ``/aphi/pose`` (``geometry_msgs/msg/PoseStamped``): the true pose, ``world_ned``;
+* ``/aphi/pose_estimated`` (``PoseStamped``): the pose the controller saw;
+* ``/aphi/twist`` (``geometry_msgs/msg/TwistStamped``): velocity and angular velocity,
+  ``world_ned``;
+* ``/tf`` (``tf2_msgs/msg/TFMessage``): ``world_ned -> base_link_frd``, the true pose;
+* ``/aphi/wrench/{true, controller, ft_com, observer, momentum}``
+  (``geometry_msgs/msg/WrenchStamped``): the true external wrench at the CoM, the one the
+  controller used, the F/T pipeline's at the CoM and both observers', ``world_ned``;
+* ``/aphi/wrench/{ft_raw, ft_filtered, ft_unbiased}`` (``WrenchStamped``): the F/T stages,
+  ``ft_sensor``, about ``P_S``;
+* ``/aphi/imu`` (``sensor_msgs/msg/Imu``): the IMU sample (estimated-state runs only);
+* ``/aphi/signals`` (``std_msgs/msg/Float64MultiArray``): every other logged signal.
+
+Torques logged in the body frame (``w_*``: ``[f world, tau body]``) are rotated into
+``world_ned`` with the true attitude so that force and torque share the message's frame. The
+IMU message carries ``a_m`` and ``w_m`` (body) with ``orientation_covariance[0] = -1`` (no
+orientation). ``/aphi/signals`` holds, in each message, the values of the logged scalar
+signals in the order of ``layout.dim[0].label``, a comma-separated list of their names
+(``name_j`` for component ``j`` of a vector
+signal, as in the Parquet log), the same in every message.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aphi.sim.log import SimLog
+
+__all__ = ["ROSBAG_TOPICS", "SIGNAL_EXCLUDE", "signal_labels", "write_rosbag"]
+
+WORLD, BODY, SENSOR = "world_ned", "base_link_frd", "ft_sensor"
+POSE = "geometry_msgs/msg/PoseStamped"
+TWIST = "geometry_msgs/msg/TwistStamped"
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+TF = "tf2_msgs/msg/TFMessage"
+IMU = "sensor_msgs/msg/Imu"
+ARRAY = "std_msgs/msg/Float64MultiArray"
+
+# wrench topics: (topic, log signal, frame, rotate the torque from the body into the world)
+WRENCH_TOPICS = (
+    ("/aphi/wrench/true", "w_ext", WORLD, True),
+    ("/aphi/wrench/controller", "w_ctrl", WORLD, True),
+    ("/aphi/wrench/ft_raw", "ft_raw", SENSOR, False),
+    ("/aphi/wrench/ft_filtered", "ft_filtered", SENSOR, False),
+    ("/aphi/wrench/ft_unbiased", "ft_unbiased", SENSOR, False),
+    ("/aphi/wrench/ft_com", "ft_com", WORLD, True),
+    ("/aphi/wrench/observer", "w_observer", WORLD, True),
+    ("/aphi/wrench/momentum", "w_momentum", WORLD, True),
+)
+ROSBAG_TOPICS = {"/aphi/pose": POSE, "/aphi/pose_estimated": POSE, "/aphi/twist": TWIST,
+                 "/tf": TF, **{t: WRENCH for t, *_ in WRENCH_TOPICS}, "/aphi/imu": IMU,
+                 "/aphi/signals": ARRAY}
+"""Topic -> message type of a bag (``/aphi/imu`` only for runs on the estimated state)."""
+SIGNAL_EXCLUDE = ("t", "p", "v", "eta", "omega", "q_meas", "imu",
+                  *(s for _, s, *_ in WRENCH_TOPICS))
+"""Signals carried by the typed topics, left out of ``/aphi/signals``."""
+
+
+def _rotations(eta: np.ndarray) -> np.ndarray:
+    """``R(eta)`` (body -> world), ZYX, for each row of ``eta`` (n, 3)."""
+    cf, sf = np.cos(eta[:, 0]), np.sin(eta[:, 0])
+    ct, st = np.cos(eta[:, 1]), np.sin(eta[:, 1])
+    cp, sp = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+    R = np.empty((eta.shape[0], 3, 3))
+    R[:, 0, 0] = cp * ct
+    R[:, 0, 1] = cp * st * sf - sp * cf
+    R[:, 0, 2] = cp * st * cf + sp * sf
+    R[:, 1, 0] = sp * ct
+    R[:, 1, 1] = sp * st * sf + cp * cf
+    R[:, 1, 2] = sp * st * cf - cp * sf
+    R[:, 2, 0] = -st
+    R[:, 2, 1] = ct * sf
+    R[:, 2, 2] = ct * cf
+    return R
+
+
+def _quaternions(eta: np.ndarray) -> np.ndarray:
+    """``[x, y, z, w]`` (ROS order) of ``qz(psi) qy(theta) qx(phi)`` for each row of ``eta``."""
+    h = 0.5 * eta
+    cf, sf = np.cos(h[:, 0]), np.sin(h[:, 0])
+    ct, st = np.cos(h[:, 1]), np.sin(h[:, 1])
+    cp, sp = np.cos(h[:, 2]), np.sin(h[:, 2])
+    return np.column_stack([
+        sf * ct * cp - cf * st * sp,
+        cf * st * cp + sf * ct * sp,
+        cf * ct * sp - sf * st * cp,
+        cf * ct * cp + sf * st * sp,
+    ])
+
+
+def _signals(log: SimLog) -> list[str]:
+    return [n for n in log.names if n not in SIGNAL_EXCLUDE]
+
+
+def signal_labels(log: SimLog) -> list[str]:
+    """Names of the values of ``/aphi/signals``, in order: the log's column names
+    (``name`` or ``name_j`` for component ``j`` of a vector signal)."""
+    out = []
+    for name in _signals(log):
+        v = log[name]
+        out += [name] if v.ndim == 1 else [f"{name}_{j}" for j in range(v.shape[1])]
+    return out
+
+
+def _signal_matrix(log: SimLog) -> np.ndarray:
+    cols = [log[n].reshape(len(log), -1) for n in _signals(log)]
+    return np.hstack(cols) if cols else np.zeros((len(log), 0))
+
+
+def write_rosbag(log: SimLog, path: Path) -> Path:
+    """Write ``log`` as a ROS 2 bag (MCAP) into the new folder ``path`` (``metadata.yaml`` and
+    the ``.mcap`` file). Callers write into an output folder that is completed atomically
+    (:class:`aphi.report.outputs.OutputFolder`)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T: Any = ts.types
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    Point, Quat, Vec = (T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"],
+                        T["geometry_msgs/msg/Vector3"])
+    n = len(log)
+    t = log.t
+    ns = np.round(t * 1e9).astype(np.int64)
+    eta, p = log["eta"], log["p"]
+    R = _rotations(eta)
+    quat = _quaternions(eta)
+    q_meas = log["q_meas"]
+    quat_m = _quaternions(np.nan_to_num(q_meas[:, 3:6]))
+    omega_w = np.einsum("kij,kj->ki", R, log["omega"])
+    wrenches = []
+    for topic, name, frame, rotate in WRENCH_TOPICS:
+        wr = np.array(log[name], dtype=float)
+        if rotate:
+            wr[:, 3:6] = np.einsum("kij,kj->ki", R, wr[:, 3:6])
+        wrenches.append((topic, frame, wr))
+    imu = log["imu"]
+    has_imu = bool(np.all(np.isfinite(imu)))
+    labels = signal_labels(log)
+    values = _signal_matrix(log)
+    Dim = T["std_msgs/msg/MultiArrayDimension"]
+    layout = T["std_msgs/msg/MultiArrayLayout"](
+        dim=[Dim(label=",".join(labels), size=len(labels), stride=len(labels))], data_offset=0)
+    cov0 = np.zeros(9)
+    cov_none = np.zeros(9)
+    cov_none[0] = -1.0
+
+    with Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+        conns = {topic: bag.add_connection(topic, typ, typestore=ts)
+                 for topic, typ in ROSBAG_TOPICS.items()
+                 if topic != "/aphi/imu" or has_imu}
+
+        def put(topic: str, msg: Any, k: int) -> None:
+            typ = ROSBAG_TOPICS[topic]
+            bag.write(conns[topic], int(ns[k]), ts.serialize_cdr(msg, typ))
+
+        for k in range(n):
+            stamp = Time(sec=int(ns[k] // 1_000_000_000), nanosec=int(ns[k] % 1_000_000_000))
+            hw = Header(stamp=stamp, frame_id=WORLD)
+            pose = T["geometry_msgs/msg/Pose"](
+                position=Point(x=p[k, 0], y=p[k, 1], z=p[k, 2]),
+                orientation=Quat(x=quat[k, 0], y=quat[k, 1], z=quat[k, 2], w=quat[k, 3]))
+            put("/aphi/pose", T[POSE](header=hw, pose=pose), k)
+            put("/aphi/pose_estimated", T[POSE](header=hw, pose=T["geometry_msgs/msg/Pose"](
+                position=Point(x=q_meas[k, 0], y=q_meas[k, 1], z=q_meas[k, 2]),
+                orientation=Quat(x=quat_m[k, 0], y=quat_m[k, 1], z=quat_m[k, 2],
+                                 w=quat_m[k, 3]))), k)
+            v = log["v"][k]
+            put("/aphi/twist", T[TWIST](header=hw, twist=T["geometry_msgs/msg/Twist"](
+                linear=Vec(x=v[0], y=v[1], z=v[2]),
+                angular=Vec(x=omega_w[k, 0], y=omega_w[k, 1], z=omega_w[k, 2]))), k)
+            tf = T["geometry_msgs/msg/TransformStamped"](
+                header=hw, child_frame_id=BODY,
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=Vec(x=p[k, 0], y=p[k, 1], z=p[k, 2]),
+                    rotation=Quat(x=quat[k, 0], y=quat[k, 1], z=quat[k, 2], w=quat[k, 3])))
+            put("/tf", T[TF](transforms=[tf]), k)
+            for topic, frame, wv in wrenches:
+                put(topic, T[WRENCH](
+                    header=Header(stamp=stamp, frame_id=frame),
+                    wrench=T["geometry_msgs/msg/Wrench"](
+                        force=Vec(x=wv[k, 0], y=wv[k, 1], z=wv[k, 2]),
+                        torque=Vec(x=wv[k, 3], y=wv[k, 4], z=wv[k, 5]))), k)
+            if has_imu:
+                put("/aphi/imu", T[IMU](
+                    header=Header(stamp=stamp, frame_id=BODY),
+                    orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0),
+                    orientation_covariance=cov_none,
+                    angular_velocity=Vec(x=imu[k, 3], y=imu[k, 4], z=imu[k, 5]),
+                    angular_velocity_covariance=cov0,
+                    linear_acceleration=Vec(x=imu[k, 0], y=imu[k, 1], z=imu[k, 2]),
+                    linear_acceleration_covariance=cov0), k)
+            put("/aphi/signals", T[ARRAY](layout=layout, data=values[k].copy()), k)
+    return Path(path)
