@@ -1,7 +1,8 @@
 """aphi: aerial physical interaction with quadrotors through IDA-PBC.
 
 Implements Yuksel, Secchi, Buelthoff and Franchi, "Aerial physical interaction via IDA-PBC"
-(IJRR 2019) with the corrections of the derivation notes shipped in the docs.
+(IJRR 2019) with the corrections to the printed equations written out in
+docs/derivations.md ("derivations" in the docstrings).
 """
 
 from aphi._numba_cache import ensure_fresh_kernel_cache

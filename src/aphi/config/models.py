@@ -316,7 +316,8 @@ class EnergyTankConfig(StrictModel):
 class IdaPbcConfig(StrictModel):
     """IDA-PBC gains (paper eqs. (16)-(29), Remark 1).
 
-    The closed loop (notes, eq. (28)) is ``N eta_dd = -K_p (eta - eta*) - K_bar_R eta_d + tau_ext``
+    The closed loop (derivations, eq. (28)) is
+    ``N eta_dd = -K_p (eta - eta*) - K_bar_R eta_d + tau_ext``
     and ``m_d p_dd = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I - P) f - (m_d/m) R e3 u_o,t``.
     """
 

@@ -70,7 +70,7 @@ def target_acceleration(q_dot: np.ndarray, eta: np.ndarray, eta_star: np.ndarray
                         w: np.ndarray, u_o: np.ndarray, b: np.ndarray, m: float, g: float,
                         m_d: float, N_inv: np.ndarray, K_p: np.ndarray, K_bar_R: np.ndarray,
                         k_bar_T: float, out: np.ndarray) -> None:
-    """``out = q_ddot`` (6) of the closed loop (28) (notes):
+    """``out = q_ddot`` (6) of the closed loop (28) (derivations):
 
         N eta_dd   = -K_p (eta - eta*) - K_bar_R eta_d + tau + N u_o,r
         m_d p_dd   = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I - P) f - (m_d/m) b u_o,t

@@ -6,13 +6,13 @@
     u_w  = G+ M M_d^-1 (I - M_d M^-1) w_ext                   wrench compensation (27)
     K_v  = diag(k_T, K_R),  k_T = (m/m_d)^2 k_bar_T,  K_R = N^-1 (K_bar_R - k_d N) N^-1
 
-with ``dH_d/dp_bar = q_dot`` (notes). The rows are computed literally from the PH operators of
-:mod:`aphi.model.port_hamiltonian`; in closed form they are (notes)
+with ``dH_d/dp_bar = q_dot`` (derivations). The rows are computed literally from the PH operators of
+:mod:`aphi.model.port_hamiltonian`; in closed form they are (derivations)
 ``u_es = [0, -N^-1 K_p eta_e]``, ``u_di = [k_T (m_d/m) e3^T R^T p_dot, -K_R N eta_dot]``,
 ``u_w = [-(m/m_d - 1) e3^T R^T f_ext, (N^-1 - I) tau_ext]``. The physical plant input is then
 ``[u_t, u_r] = [u_i,t, precompensation(u_i,r)]`` (8).
 
-Applied to the plant (6)-(7), the closed loop is exactly (notes, eq. 28):
+Applied to the plant (6)-(7), the closed loop is exactly (derivations, eq. 28):
 ``N eta_dd = -K_p eta_e - K_bar_R eta_d + tau_ext + N u_o,r`` and
 ``m_d p_dd = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I-P) f - (m_d/m) R e3 u_o,t``.
 """
@@ -162,7 +162,7 @@ def port_power(q_dot: np.ndarray, b: np.ndarray, w_ext: np.ndarray, u_o: np.ndar
                m: float, m_d: float, N: np.ndarray) -> float:
     """Power supplied through the ports of Proposition 2 (W):
     ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
-    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (notes),
+    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (derivations),
     ``M_d M^-1 G u_o = [-(m_d/m) b u_o,t, N u_o,r]``, ``P = b b^T`` (``b = R e3``, unit), in
     closed form (the composition of the operators of :mod:`aphi.model.port_hamiltonian` gives
     the same, ``test_port_power_is_the_composed_operators``)."""

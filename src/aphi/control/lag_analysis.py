@@ -1,7 +1,7 @@
 """The pitch axis as a 1-DOF model with a first-order motor: why the lag costs the commanded
 inertia and damping, and what the compensation restores (docs: actuator compensation).
 
-At hover (``T = I``) IDA-PBC with the pre-compensation (8) asks for the torque (notes, (28))
+At hover (``T = I``) IDA-PBC with the pre-compensation (8) asks for the torque (derivations, (28))
 
     tau_des = (J / N) (tau_e - D theta_dot - K (theta - theta*)) - tau_e
 

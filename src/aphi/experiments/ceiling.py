@@ -467,6 +467,11 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     metrics["physics"] = cfg.physics
     figures = _figures(cfg, logs, out_dir)
     notes: list[str] = []
+    log_names = list(logs)
+    if cfg.physics == "mujoco":
+        for name, log in logs.items():
+            notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
+    del logs                                # written and drawn: free them before the scans
     if cfg.physics == "builtin" and cfg.vehicle.rotors.enabled:
         progress("actuator compensation", 0.2)
         metrics["compensation"] = compensation_comparison(cfg)
@@ -485,14 +490,12 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
                 metrics["mujoco"] = {name: ceiling_metrics(mj_cases[name], log)
                                      for name, log in mj_logs.items()}
                 figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+                for name, log in mj_logs.items():
+                    notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
+                del mj_logs
                 progress("engine cross-check table", 0.8)
                 metrics["cross_check"] = cross_check(
                     cfg, {n: metrics[n] for n in ("small", "big")}, metrics["mujoco"])
-                for name, log in mj_logs.items():
-                    notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
-    elif cfg.physics == "mujoco":
-        for name, log in logs.items():
-            notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
     progress("figures", 0.95)
     progress("done", 1.0)
     s, b = metrics["small"], metrics["big"]
@@ -543,5 +546,5 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
                f"{_pct(b['contact_loss_fraction'])}; force std "
                f"{_num(s['normal_force_std_N'])} vs {_num(b['normal_force_std_N'])} N")
     return ExperimentResult("ceiling", metrics=metrics, claims=claims, figures=figures,
-                            logs=[f"log_{n}.parquet" for n in logs], summary=summary,
+                            logs=[f"log_{n}.parquet" for n in log_names], summary=summary,
                             notes=notes)

@@ -35,7 +35,7 @@ from aphi.experiments import hover_push as hover_exp
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting, Requirement
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, simulate_batch
+from aphi.sim.simulator import Scenario, simulate_batches
 
 __all__ = ["FT_FAULTS", "SETTINGS", "fault_cases", "run_faults"]
 
@@ -51,6 +51,8 @@ SETTINGS = ExperimentSettings(
 
 FT_FAULTS = ("stuck", "nan", "dropout", "saturation", "bias_jump")
 ATTITUDE_LIMIT_RAD = 0.5
+LOG_EVERY = 2
+"""The runs log every second control step (2 ms at 1 kHz): 26 flights' logs in memory."""
 COMPARISON = ("(no fallback)", "(no estimation)")
 """Suffixes of the runs without the defined fallback (shown for comparison)."""
 INFEASIBLE = {
@@ -81,7 +83,9 @@ def fault_cases(cfg: AphiConfig, task: str) -> dict[str, tuple[AphiConfig, Scena
         start = e.ceiling_fault_start_s
 
     def scen(c: AphiConfig) -> Scenario:
-        return hover_exp.scenario(c) if task == "hover-push" else ceiling_exp.ceiling_scenario(c)
+        sc = hover_exp.scenario(c) if task == "hover-push" else ceiling_exp.ceiling_scenario(c)
+        sc.log_every = LOG_EVERY
+        return sc
 
     with_fb = ideal.model_copy(deep=True)
     set_path(with_fb, "sensing.ft_fallback.enabled", True)
@@ -150,7 +154,7 @@ def _metrics(cfg: AphiConfig, task: str, name: str, log: SimLog, ref: SimLog,
         "nonfinite_inputs_applied": int(np.sum(~np.isfinite(log["u"]))
                                         + np.sum(~np.isfinite(log["u_actual"]))),
         "fallback_transitions": int(np.nanmax(log["ft_fallback_transitions"])),
-        "time_on_observer_s": (float(np.nansum(log["wrench_fallback"]) / cfg.rates.control_hz)
+        "time_on_observer_s": (float(np.nansum(log["wrench_fallback"]) * (t[1] - t[0]))
                                if np.any(np.isfinite(log["wrench_fallback"])) else None),
     }
     inside = (d_att < e.recover_band_rad) & (d_pos < e.recover_band_m)
@@ -179,25 +183,37 @@ def _metrics(cfg: AphiConfig, task: str, name: str, log: SimLog, ref: SimLog,
     return out
 
 
+KEEP = ("ft_stuck", "ft_nan", "contact_loss")
+"""Logs kept for the figure and the run folder (the others are reduced to their metrics)."""
+
+
 def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], dict[str, SimLog]]:
     cases = fault_cases(cfg, task)
-    names = list(cases)
-    runs = simulate_batch([cases[n][0] for n in names], [cases[n][1] for n in names],
-                          raise_on_failure=False)
-    logs = dict(zip(names, runs, strict=True))
+    names = list(cases)                       # the fault-free references come first
+    runs = simulate_batches([cases[n][0] for n in names], [cases[n][1] for n in names],
+                            raise_on_failure=False)
     e = cfg.experiments.faults
     start = e.hover_fault_start_s if task == "hover-push" else e.ceiling_fault_start_s
     out: dict[str, dict[str, Any]] = {}
-    for n in names:
+    kept: dict[str, SimLog] = {}
+    for n, log in zip(names, runs, strict=True):
         if n.startswith("none"):
+            kept[n] = _own(log)
             continue
         c = cases[n][0]
         dur = (e.mocap_dropout_s if n.startswith("mocap") else
                0.0 if n.startswith(("rotor", "contact")) else e.fault_duration_s)
-        out[n] = _metrics(c, task, n, logs[n], logs[_reference(n)], start, start + dur)
+        out[n] = _metrics(c, task, n, log, kept[_reference(n)], start, start + dur)
         if not out[n]["survived"] and n in INFEASIBLE:
             out[n]["infeasible"] = INFEASIBLE[n]
-    return out, logs
+        if n in KEEP:
+            kept[n] = _own(log)
+    return out, kept
+
+
+def _own(log: SimLog) -> SimLog:
+    """A kept log with its own data: a view would keep its whole group's array alive."""
+    return SimLog(log.data.copy(), status=log.status, warnings=log.warnings)
 
 
 def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
@@ -209,8 +225,7 @@ def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex="col")
     for j, task in enumerate(("hover-push", "ceiling")):
         lg = logs[task]
-        for n in ("none (fallback on)", "ft_stuck", "ft_nan", "ft_bias_jump", "contact_loss",
-                  "ft_stuck (no fallback)"):
+        for n in ("none (fallback on)", *KEEP):
             if n in lg:
                 axes[0, j].plot(lg[n].t, lg[n]["eta"][:, 1], lw=0.9, label=n)
                 axes[1, j].plot(lg[n].t, lg[n]["w_ctrl"][:, 2], lw=0.9, label=n)

@@ -1,4 +1,4 @@
-"""Frames and attitude kinematics (notes, "Conventions"; paper Sec. 2.2).
+"""Frames and attitude kinematics (derivations, "Conventions"; paper Sec. 2.2).
 
 * World frame NED, gravity ``+g e3``.
 * ``eta = [phi, theta, psi]`` roll-pitch-yaw, ``R = Rz(psi) Ry(theta) Rx(phi)`` maps body
@@ -133,7 +133,7 @@ def rotation_zyx(eta: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True, _nrt=False)
 def euler_rate_matrix(eta: np.ndarray, out: np.ndarray) -> None:
-    """``T(eta)`` of ``eta_dot = T omega`` (notes, Conventions). Singular at cos(theta) = 0."""
+    """``T(eta)`` of ``eta_dot = T omega`` (conventions). Singular at cos(theta) = 0."""
     cf, sf = math.cos(eta[0]), math.sin(eta[0])
     ct, tt = math.cos(eta[1]), math.tan(eta[1])
     out[0, 0], out[0, 1], out[0, 2] = 1.0, sf * tt, cf * tt

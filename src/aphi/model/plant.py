@@ -1,4 +1,4 @@
-"""The physical quadrotor plant, paper eqs. (6)-(7) with the physical Euler equation (notes).
+"""The physical quadrotor plant, paper eqs. (6)-(7) with the physical Euler equation (derivations).
 
 State ``x = [p_q (world, m), v = p_q_dot (world, m/s), eta (rad), omega (body, rad/s)]`` (12,).
 Input ``u = [u_t (N, along -z_B), u_r (body, N m)]``; external wrench

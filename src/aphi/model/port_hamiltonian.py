@@ -84,7 +84,7 @@ def input_map_pinv(b: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True, _nrt=False)
 def inertia_apply(m: float, x: np.ndarray, out: np.ndarray) -> None:
-    """``M x`` with ``M = diag(m I3, I3)`` (notes, eq. 10)."""
+    """``M x`` with ``M = diag(m I3, I3)`` (derivations, eq. 10)."""
     for i in range(3):
         out[i] = m * x[i]
         out[3 + i] = x[3 + i]
@@ -243,12 +243,12 @@ def input_matrix_pinv(eta: np.ndarray) -> np.ndarray:
 
 
 def dissipation_matrix(k_d: float) -> np.ndarray:
-    """``R = diag(0_3, k_d I3)`` (notes: the printed ``k_d I`` is wrong)."""
+    """``R = diag(0_3, k_d I3)`` (derivations: the printed ``k_d I`` is wrong)."""
     return np.diag([0.0, 0.0, 0.0, k_d, k_d, k_d])
 
 
 def desired_dissipation_matrix(eta: np.ndarray, k_bar_T: float, K_bar_R: np.ndarray) -> np.ndarray:
-    """``R_d = diag(k_bar_T R e3 e3^T R^T, K_bar_R)`` (notes, Remark 1), PSD in translation.
+    """``R_d = diag(k_bar_T R e3 e3^T R^T, K_bar_R)`` (derivations, Remark 1), PSD in translation.
 
     Built by polarization of :func:`desired_dissipation_power`, its one implementation.
     """

@@ -1,7 +1,7 @@
 """External-wrench observers: the paper's Lyapunov observer (56)-(64) and the generalized-
 momentum observer of Ruggiero et al. / Tomic and Haddadin as a baseline.
 
-**Lyapunov observer** (notes, "Wrench observer"). In ``q = [p, eta]`` the Lagrange dynamics are
+**Lyapunov observer** (derivations, (57)-(63)). In ``q = [p, eta]`` the Lagrange dynamics are
 ``w_q = B q_dd + C q_dot + g - G u`` with
 
     B = diag(m I3, T^-T M_qr T^-1)       (the printed T^T M_qr T is for the inverse map)
@@ -68,7 +68,7 @@ def observer_dynamics_terms(
     B_r: np.ndarray, F: np.ndarray, tmp: np.ndarray,
 ) -> None:
     """Rotational block ``B_r = T^-T M_qr T^-1`` (3, 3) and ``F = C q_dot + g - G u`` (6,)
-    of (56)-(57) (notes' corrected forms). ``tmp``: scratch >= (12, 3)."""
+    of (56)-(57) (the corrected forms of the derivations). ``tmp``: scratch >= (12, 3)."""
     eta = q[3:6]
     eta_dot = q_dot[3:6]
     Ti = tmp[0:3]

@@ -7,7 +7,7 @@ that ``H_d(t) - H_d(0) = E_in - E_diss + W_ref + residual`` where ``W_ref`` is t
 moving set point and the residual is what the sampled controller (zero-order hold), any
 mismatch between the controller's and the plant's wrench, and the actuators add. With the
 rotor model, ``E_act`` books the actuator port: the rotors produce ``u_a = A Omega^2`` instead
-of the held IDA-PBC input ``u``, which adds to ``dH_d/dt`` (notes, (28) with ``u + du``)
+of the held IDA-PBC input ``u``, which adds to ``dH_d/dt`` (derivations, (28) with ``u + du``)
 
     P_act = -(m_d/m) (u_a,t - u_t) b^T p_dot + eta_dot^T N T M_qr^-1 (u_a,r - u_r)
 

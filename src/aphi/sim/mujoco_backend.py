@@ -419,7 +419,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         if not np.all(np.isfinite(data.qpos)):
             status = "MuJoCo state became non-finite"
             break
-    out = SimLog(log[:rows].copy(), status=status)
+    out = SimLog(log if rows == n else log[:rows].copy(), status=status)
     for i, w in enumerate(data.warning):
         if w.number > 0:
             out.warnings.append(f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} "

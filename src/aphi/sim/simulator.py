@@ -1,10 +1,12 @@
 """Build the compiled loop's inputs from validated configs and run it (single or batched).
 
->>> from aphi import load_config
->>> from aphi.sim import Scenario, simulate
->>> cfg = load_config("paper")
->>> log = simulate(cfg, Scenario.hover(cfg, duration_s=2.0))          # doctest: +SKIP
->>> log["eta"][:, 1]                                                   # pitch (rad)
+```python
+from aphi import load_config
+from aphi.sim import Scenario, simulate
+cfg = load_config("paper")
+log = simulate(cfg, Scenario.hover(cfg, duration_s=2.0))
+log["eta"][:, 1]                                                   # pitch (rad)
+```
 """
 
 from __future__ import annotations
@@ -380,7 +382,7 @@ def simulate_batch(
     return out
 
 
-LOG_BUDGET_BYTES = 128 << 20
+LOG_BUDGET_BYTES = 48 << 20
 """Log memory one group of :func:`simulate_batches` may take (bytes)."""
 
 

@@ -1,0 +1,160 @@
+"""Regenerate the tables of numbers in the docs from an ``aphi reproduce`` output.
+
+    python docs/scripts/tables.py RUNS_DIR [--check]
+
+Each generated table sits in a docs page between ``<!-- generated: NAME -->`` and
+``<!-- end generated -->``; this script rewrites the block from ``RUNS_DIR/<experiment>/
+metrics.json`` (``aphi reproduce --out RUNS_DIR``). ``--check`` only reports the blocks that
+would change (exit 1 if any). No number in these blocks is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+DOCS = Path(__file__).resolve().parents[1]
+BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)",
+                   re.S)
+
+
+def _f(v: Any, fmt: str = ".4g") -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return format(v, fmt)
+    return str(v)
+
+
+def _pct(v: Any) -> str:
+    return "—" if v is None else f"{100 * v:.1f} %"
+
+
+def _load(runs: Path, name: str) -> dict[str, Any]:
+    return json.loads((runs / name / "metrics.json").read_text())["metrics"]
+
+
+def hover_push_cases(runs: Path) -> str:
+    m = _load(runs, "hover-push")
+    rows = [("pitch settling time (s, 2 % band)", "settling_time_s", ".3f"),
+            ("attitude-error settling time (s)", "attitude_error_settling_time_s", ".3f"),
+            ("peak pitch (rad)", "peak_pitch_rad", ".3f"),
+            ("max position error (m)", "max_position_error_m", ".3f"),
+            ("identified N (pitch)", "identified_N", ".5f"),
+            ("identified N, relative error", "identified_N_relative_error", ".2%"),
+            ("energy-balance residual (relative)", "energy_balance_residual", ".2e")]
+    out = ["| metric | small N | big N |", "| --- | --- | --- |"]
+    for label, key, fmt in rows:
+        out.append(f"| {label} | {_f(m['small'].get(key), fmt)} | {_f(m['big'].get(key), fmt)} |")
+    return "\n".join(out)
+
+
+def ceiling_cases(runs: Path) -> str:
+    m = _load(runs, "ceiling")
+    mj = m.get("mujoco", {})
+    cols = [("built-in small", m["small"]), ("built-in big", m["big"])]
+    cols += [(f"MuJoCo {n}", mj[n]) for n in ("small", "big") if n in mj]
+    rows = [("slide completed", "slide_completed", ""), ("contact lost", "contact_loss_fraction",
+                                                          "pct"),
+            ("lift-offs (>= 5 ms)", "n_contact_losses", ""),
+            ("normal force mean (N)", "normal_force_mean_N", ".3f"),
+            ("normal force std (N)", "normal_force_std_N", ".3f"),
+            ("F/T normal force std (N)", "ft_normal_force_std_N", ".3f"),
+            ("z std (m)", "z_std_m", ".4f"), ("roll std (rad)", "roll_std_rad", ".4f"),
+            ("pitch std (rad)", "pitch_std_rad", ".4f")]
+    out = ["| metric (slide) | " + " | ".join(c for c, _ in cols) + " |",
+           "| --- |" + " --- |" * len(cols)]
+    for label, key, fmt in rows:
+        vals = [_pct(c.get(key)) if fmt == "pct" else _f(c.get(key), fmt) for _, c in cols]
+        out.append(f"| {label} | " + " | ".join(vals) + " |")
+    return "\n".join(out)
+
+
+def ceiling_cross_check(runs: Path) -> str:
+    rows = _load(runs, "ceiling").get("cross_check") or []
+    out = ["| check | quantity | built-in | MuJoCo | difference | target | status |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        out.append(f"| {r['check']} | {r['quantity']} | {_f(r['builtin'])} | {_f(r['mujoco'])} "
+                   f"| {_f(r['difference'], '.3g')} | {r['target']} | {r['status']} |")
+    return "\n".join(out)
+
+
+def variable_impedance_cases(runs: Path) -> str:
+    m = _load(runs, "variable-impedance")
+    out = ["| case | contact lost | force std (N) | W_switch (J) | residual | with W_switch "
+           "booked | extended (H_d + T) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, c in m.items():
+        if not isinstance(c, dict) or "energy" not in c:
+            continue
+        e = c["energy"]
+        out.append(f"| {name} | {_pct(c['contact_loss_fraction'])} | "
+                   f"{_f(c['normal_force_std_N'], '.3f')} | {_f(e.get('switching_work_J'), '.3g')}"
+                   f" | {_f(e.get('residual_relative'), '.2e')} | "
+                   f"{_f(e.get('residual_with_switching_relative'), '.2e')} | "
+                   f"{_f(e.get('extended_residual_relative'), '.2e')} |")
+    return "\n".join(out)
+
+
+def faults_table(runs: Path) -> str:
+    m = _load(runs, "faults")
+    out = ["| task | fault | survived | peak attitude dev. (rad) | peak position dev. (m) | "
+           "recovered after (s) | on observer (s) | contact lost in fault | non-finite inputs |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for task, rows in m.items():
+        for name, r in rows.items():
+            surv = "yes" if r["survived"] else ("infeasible" if "infeasible" in r else "no")
+            out.append(f"| {task} | {name} | {surv} | {_f(r['peak_attitude_deviation_rad'], '.3f')}"
+                       f" | {_f(r['peak_position_deviation_m'], '.3f')} | "
+                       f"{_f(r['time_to_recover_s'], '.2f')} | {_f(r['time_on_observer_s'], '.2f')}"
+                       f" | {_pct(r.get('contact_loss_fraction_during_fault'))} | "
+                       f"{r['nonfinite_inputs_applied']} |")
+    return "\n".join(out)
+
+
+TABLES: dict[str, Callable[[Path], str]] = {
+    "hover-push-cases": hover_push_cases,
+    "ceiling-cases": ceiling_cases,
+    "ceiling-cross-check": ceiling_cross_check,
+    "variable-impedance-cases": variable_impedance_cases,
+    "faults-table": faults_table,
+}
+
+
+def render(text: str, runs: Path) -> str:
+    """``text`` with every generated block rewritten from ``runs``."""
+    def sub(m: re.Match[str]) -> str:
+        name = m.group("name")
+        if name not in TABLES:
+            raise KeyError(f"unknown generated table {name!r}; known: {sorted(TABLES)}")
+        return m.group(1) + TABLES[name](runs) + "\n" + m.group(4)
+
+    return BLOCK.sub(sub, text)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("runs", type=Path)
+    ap.add_argument("--check", action="store_true")
+    a = ap.parse_args()
+    changed = []
+    for page in sorted(DOCS.glob("*.md")):
+        text = page.read_text()
+        new = render(text, a.runs)
+        if new != text:
+            changed.append(page.name)
+            if not a.check:
+                page.write_text(new)
+    print(("would change: " if a.check else "rewrote: ") + (", ".join(changed) or "nothing"))
+    return 1 if a.check and changed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

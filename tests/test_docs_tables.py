@@ -1,0 +1,68 @@
+"""The docs' tables of numbers come from metrics.json (docs/scripts/tables.py), not typing."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("tables", ROOT / "docs" / "scripts" / "tables.py")
+assert spec is not None and spec.loader is not None
+tables = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(tables)
+
+
+def _write(runs: Path, name: str, metrics: dict) -> None:
+    (runs / name).mkdir(parents=True)
+    (runs / name / "metrics.json").write_text(json.dumps({"metrics": metrics}))
+
+
+def _case(x: float) -> dict:
+    keys = ["settling_time_s", "attitude_error_settling_time_s", "peak_pitch_rad",
+            "max_position_error_m", "identified_N", "identified_N_relative_error",
+            "energy_balance_residual", "contact_loss_fraction", "n_contact_losses",
+            "normal_force_mean_N", "normal_force_std_N", "ft_normal_force_std_N", "z_std_m",
+            "roll_std_rad", "pitch_std_rad"]
+    return {k: x + j for j, k in enumerate(keys)} | {"slide_completed": True}
+
+
+def _runs(tmp_path: Path) -> Path:
+    runs = tmp_path / "runs"
+    _write(runs, "hover-push", {"small": _case(0.125), "big": _case(0.5)})
+    xc = [{"check": "static press", "quantity": "normal force (N)", "builtin": 2.25,
+           "mujoco": 2.5, "difference": 0.111, "target": "within 2%", "status": "does not hold"}]
+    _write(runs, "ceiling", {"small": _case(1.0), "big": _case(2.0), "cross_check": xc,
+                             "mujoco": {"small": _case(3.0), "big": _case(4.0)}})
+    e = {"switching_work_J": 0.0027, "residual_relative": 0.0029,
+         "residual_with_switching_relative": 0.0025, "extended_residual_relative": None}
+    _write(runs, "variable-impedance", {"switched": _case(0.0) | {"energy": e}})
+    f = {"survived": True, "peak_attitude_deviation_rad": 0.009, "peak_position_deviation_m":
+         0.003, "time_to_recover_s": 0.0, "time_on_observer_s": 1.19,
+         "nonfinite_inputs_applied": 0}
+    _write(runs, "faults", {"hover-push": {"ft_nan": f}, "ceiling": {"ft_nan": f}})
+    return runs
+
+
+def test_every_generated_block_of_the_docs_renders_from_metrics(tmp_path):
+    runs = _runs(tmp_path)
+    pages = sorted((ROOT / "docs").glob("*.md"))
+    names = set()
+    for page in pages:
+        text = page.read_text()
+        names |= {m.group("name") for m in tables.BLOCK.finditer(text)}
+        tables.render(text, runs)                    # unknown names raise
+    assert names == set(tables.TABLES)
+
+
+def test_tables_carry_the_metrics_values(tmp_path):
+    runs = _runs(tmp_path)
+    xc = tables.ceiling_cross_check(runs)
+    assert "| static press | normal force (N) | 2.25 | 2.5 | 0.111 | within 2% | does not hold |" \
+        in xc
+    hp = tables.hover_push_cases(runs)
+    assert "| pitch settling time (s, 2 % band) | 0.125 | 0.500 |" in hp
+    vi = tables.variable_impedance_cases(runs)
+    assert "0.0027" in vi and "2.50e-03" in vi and "—" in vi
+    ce = tables.ceiling_cases(runs)
+    assert "MuJoCo big" in ce and "| contact lost | 800.0 % |" in ce
