@@ -41,6 +41,18 @@ def _runs(tmp_path: Path) -> Path:
          0.003, "time_to_recover_s": 0.0, "time_on_observer_s": 1.19,
          "nonfinite_inputs_applied": 0}
     _write(runs, "faults", {"hover-push": {"ft_nan": f}, "ceiling": {"ft_nan": f}})
+    axis = {"rmse": 0.25, "offset": -0.5, "lag_s": 0.009, "noise_std": 0.0125}
+    src = {a: axis for a in ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z")}
+    cl = {"identified_N": 0.00837, "identified_N_relative_error": 0.046, "settling_time_s": 3.02,
+          "wrench_error_rms_force_N": 0.0443, "wrench_error_rms_torque_Nm": 0.0081}
+    _write(runs, "estimation", {"biased": {k: src for k in ("ft_raw", "ft_filtered",
+                                                            "ft_unbiased", "observer",
+                                                            "momentum_observer")},
+                                "closed_loop": {"ft_sensor": cl}})
+    rows = [{"case": c, "metric": "settling_time_s", "ideal": 3.0, "realistic": None,
+             "realistic, inverse_model": "diverged: attitude reached the singularity",
+             "realistic, rotor_speed_feedback": 3.5} for c in ("small", "big")]
+    (runs / "stack_comparison.json").write_text(json.dumps({"hover-push": rows}))
     return runs
 
 
@@ -64,5 +76,10 @@ def test_tables_carry_the_metrics_values(tmp_path):
     assert "| pitch settling time (s, 2 % band) | 0.125 | 0.500 |" in hp
     vi = tables.variable_impedance_cases(runs)
     assert "0.0027" in vi and "2.50e-03" in vi and "—" in vi
+    sc = tables.stack_comparison(runs)
+    assert "| hover-push | settling_time_s | 3 | 3 | — | — | diverged | diverged | 3.5 | 3.5 |" \
+        in sc
+    assert "| ft_sensor | 0.00837 | 4.6% | 3.02 | 0.0443 | 0.0081 |" in \
+        tables.estimation_closed_loop(runs)
     ce = tables.ceiling_cases(runs)
     assert "MuJoCo big" in ce and "| contact lost | 800.0 % |" in ce

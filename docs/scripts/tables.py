@@ -119,12 +119,66 @@ def faults_table(runs: Path) -> str:
     return "\n".join(out)
 
 
+def estimation_sources(runs: Path) -> str:
+    m = _load(runs, "estimation")["biased"]
+    names = {"ft_raw": "raw sensor", "ft_filtered": "low-pass filtered",
+             "ft_unbiased": "filtered, bias removed", "observer": "Lyapunov observer",
+             "momentum_observer": "momentum observer"}
+    axes = ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z")
+    out = ["| source | " + " | ".join(f"{a} rmse" for a in axes) + " | lag f_x (ms) | "
+           "hover noise f_x | f_z offset |", "| --- |" + " --- |" * 9]
+    for key, label in names.items():
+        r = m[key]
+        out.append(f"| {label} | " + " | ".join(_f(r[a]["rmse"], ".3f") for a in axes)
+                   + f" | {_f(1e3 * r['f_x']['lag_s'], '.0f')} | "
+                   f"{_f(r['f_x']['noise_std'], '.3f')} | {_f(r['f_z']['offset'], '.3f')} |")
+    return "\n".join(out)
+
+
+def estimation_closed_loop(runs: Path) -> str:
+    m = _load(runs, "estimation")["closed_loop"]
+    out = ["| source | identified N_yy | error | pitch settling (s) | wrench error rms force (N) "
+           "| torque (N m) |", "| --- | --- | --- | --- | --- | --- |"]
+    for key, r in m.items():
+        out.append(f"| {key} | {_f(r['identified_N'], '.5f')} | "
+                   f"{_f(r['identified_N_relative_error'], '.1%')} | "
+                   f"{_f(r['settling_time_s'], '.2f')} | "
+                   f"{_f(r['wrench_error_rms_force_N'], '.3g')} | "
+                   f"{_f(r['wrench_error_rms_torque_Nm'], '.3g')} |")
+    return "\n".join(out)
+
+
+def stack_comparison(runs: Path) -> str:
+    data = json.loads((runs / "stack_comparison.json").read_text())
+    extra = [k for k in ("realistic, inverse_model", "realistic, rotor_speed_feedback")]
+    head = ["ideal", "realistic", *extra]
+    out = ["| experiment | metric | " + " | ".join(f"{h} ({c})" for h in head
+                                                 for c in ("small", "big")) + " |",
+           "| --- | --- |" + " --- |" * (2 * len(head))]
+    for exp, rows in data.items():
+        by_metric: dict[str, dict[str, dict[str, Any]]] = {}
+        for r in rows:
+            by_metric.setdefault(r["metric"], {})[r["case"]] = r
+        for metric, cases in by_metric.items():
+            cells = []
+            for h in head:
+                for c in ("small", "big"):
+                    v = cases.get(c, {}).get(h)
+                    cells.append(_f(v, ".4g") if not isinstance(v, str)
+                                 else v.split(":")[0])        # "diverged: <why>" -> "diverged"
+            out.append(f"| {exp} | {metric} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
     "hover-push-cases": hover_push_cases,
     "ceiling-cases": ceiling_cases,
     "ceiling-cross-check": ceiling_cross_check,
     "variable-impedance-cases": variable_impedance_cases,
     "faults-table": faults_table,
+    "estimation-sources": estimation_sources,
+    "estimation-closed-loop": estimation_closed_loop,
+    "stack-comparison": stack_comparison,
 }
 
 

@@ -466,6 +466,7 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         log.to_parquet(out_dir / f"log_{name}.parquet")
     metrics["physics"] = cfg.physics
     figures = _figures(cfg, logs, out_dir)
+    figures.append(_animation(cfg, logs, out_dir, progress))
     notes: list[str] = []
     log_names = list(logs)
     if cfg.physics == "mujoco":
@@ -548,3 +549,18 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     return ExperimentResult("ceiling", metrics=metrics, claims=claims, figures=figures,
                             logs=[f"log_{n}.parquet" for n in log_names], summary=summary,
                             notes=notes)
+
+
+def _animation(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path,
+               progress: Progress) -> str:
+    """The animated side view of both cases against the ceiling (``ceiling.gif``)."""
+    from aphi.report.animation import side_view_animation
+
+    name = f"ceiling{'' if cfg.physics == 'builtin' else '_' + cfg.physics}.gif"
+    side_view_animation(logs, out_dir / name, cfg.vehicle.rotors.arm_m,
+                        cfg.vehicle.tool.tip_body_m,
+                        ceiling=cfg.experiments.ceiling.surface.profile(), frame_s=0.2,
+                        title=f"ceiling: side view (small and big N, {cfg.physics} physics)",
+                        progress=lambda f: progress("animation", 0.1 + 0.1 * f))
+    return name
+

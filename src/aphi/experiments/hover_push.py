@@ -425,6 +425,7 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
                                                    if r["method"] == m))
     progress("figures", 0.95)
     figures = _figures(cfg, logs, out_dir)
+    figures.append(_animation(cfg, logs, out_dir, progress))
     if "motor_lag_scan" in metrics:
         figures.append(_lag_figure(cfg, metrics, out_dir))
     progress("done", 1.0)
@@ -593,3 +594,16 @@ def _lag_figure(cfg: AphiConfig, metrics: dict[str, Any], out_dir: Path) -> str:
     fig.savefig(out_dir / "motor_lag_scan.png", dpi=110)
     plt.close(fig)
     return "motor_lag_scan.png"
+
+
+def _animation(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path,
+               progress: Progress) -> str:
+    """The animated side view of both cases (``hover_push.gif``)."""
+    from aphi.report.animation import side_view_animation
+
+    side_view_animation(logs, out_dir / "hover_push.gif", cfg.vehicle.rotors.arm_m,
+                        cfg.vehicle.tool.tip_body_m, frame_s=0.1,
+                        title="hover-push: side view (small and big N)",
+                        progress=lambda f: progress("animation", 0.9 + 0.09 * f))
+    return "hover_push.gif"
+
