@@ -29,10 +29,23 @@ def _case(x: float) -> dict:
 
 def _runs(tmp_path: Path) -> Path:
     runs = tmp_path / "runs"
-    _write(runs, "hover-push", {"small": _case(0.125), "big": _case(0.5)})
+    scan = [{"K_bar_R_pitch": 0.15, "small_damping_ratio": 0.59, "big_damping_ratio": 0.31,
+             "small_settling_time_s": 3.01, "big_settling_time_s": None, "claim_holds": True}]
+    _write(runs, "hover-push", {"small": _case(0.125), "big": _case(0.5), "damping_scan": scan})
+    cs = [{"varied": "press_force_N", "value": 1.0, "small_contact_loss_fraction": 0.875,
+           "small_n_contact_losses": 183, "big_contact_loss_fraction": 0.0064,
+           "big_n_contact_losses": 10, "big_slide_completed": True,
+           "big_keeps_contact_better": True}]
+    d = {"0.008": {"rms_torque_residual_Nm": 0.0373, "rms_torque_noise_closed_loop_Nm": 0.0373,
+                   "rms_torque_noise_printed_Nm": 0.0694}}
+    _write(runs, "robustness", {"a_rms_di_force_N_by_k_bar_T": {"1.0": 0.0203},
+                                "b_rms_co_force_N_by_m_d": {"1.49": 0.0},
+                                "c_max_es_torque_Nm_by_noise": {"0.01": 0.0696},
+                                "d_torque_noise_by_N_yy": d})
     xc = [{"check": "static press", "quantity": "normal force (N)", "builtin": 2.25,
            "mujoco": 2.5, "difference": 0.111, "target": "within 2%", "status": "does not hold"}]
     _write(runs, "ceiling", {"small": _case(1.0), "big": _case(2.0), "cross_check": xc,
+                             "condition_scan": cs,
                              "mujoco": {"small": _case(3.0), "big": _case(4.0)}})
     e = {"switching_work_J": 0.0027, "residual_relative": 0.0029,
          "residual_with_switching_relative": 0.0025, "extended_residual_relative": None}
@@ -81,5 +94,10 @@ def test_tables_carry_the_metrics_values(tmp_path):
         in sc
     assert "| ft_sensor | 0.00837 | 4.6% | 3.02 | 0.0443 | 0.0081 |" in \
         tables.estimation_closed_loop(runs)
+    assert "| 0.15 | 0.59 | 0.31 | 3.01 | not settled | yes |" in \
+        tables.hover_push_damping_scan(runs)
+    assert "| press_force_N | 1 | 87.5 % / 183 | 0.6 % / 10 | yes | yes |" in \
+        tables.ceiling_condition_scan(runs)
+    assert "0.008: 0.0373 / 0.0373 / 0.0694" in tables.robustness_studies(runs)
     ce = tables.ceiling_cases(runs)
     assert "MuJoCo big" in ce and "| contact lost | 800.0 % |" in ce

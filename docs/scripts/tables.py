@@ -170,6 +170,52 @@ def stack_comparison(runs: Path) -> str:
     return "\n".join(out)
 
 
+def hover_push_damping_scan(runs: Path) -> str:
+    rows = _load(runs, "hover-push").get("damping_scan") or []
+    out = ["| K_bar_R (pitch) | zeta small | zeta big | settle small (s) | settle big (s) | "
+           "bigger N slower? |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        big = r["big_settling_time_s"]
+        out.append(f"| {_f(r['K_bar_R_pitch'], '.4g')} | {_f(r['small_damping_ratio'], '.2f')} "
+                   f"| {_f(r['big_damping_ratio'], '.2f')} | "
+                   f"{_f(r['small_settling_time_s'], '.2f')} | "
+                   f"{'not settled' if big is None else _f(big, '.2f')} | "
+                   f"{_f(r['claim_holds'])} |")
+    return "\n".join(out)
+
+
+def ceiling_condition_scan(runs: Path) -> str:
+    rows = _load(runs, "ceiling").get("condition_scan") or []
+    out = ["| varied | value | small: lost / lift-offs | big: lost / lift-offs | big completed "
+           "| finding holds |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        out.append(f"| {r['varied']} | {_f(r['value'])} | "
+                   f"{_pct(r['small_contact_loss_fraction'])} / {r['small_n_contact_losses']} | "
+                   f"{_pct(r['big_contact_loss_fraction'])} / {r['big_n_contact_losses']} | "
+                   f"{_f(r['big_slide_completed'])} | {_f(r['big_keeps_contact_better'])} |")
+    return "\n".join(out)
+
+
+def robustness_studies(runs: Path) -> str:
+    m = _load(runs, "robustness")
+
+    def series(key: str, fmt: str = ".3g") -> str:
+        return ", ".join(f"{k}: {_f(v, fmt)}" for k, v in m[key].items())
+
+    d = m["d_torque_noise_by_N_yy"]
+    out = ["| study | simulated (parameter: value) |", "| --- | --- |",
+           f"| (a) rms w_di force (N) by k_bar_T | {series('a_rms_di_force_N_by_k_bar_T')} |",
+           f"| (b) rms w_co force (N) by m_d | {series('b_rms_co_force_N_by_m_d')} |",
+           f"| (c) max w_es torque (N m) by attitude noise | "
+           f"{series('c_max_es_torque_Nm_by_noise')} |",
+           "| (d) rms target residual (N m) by N_yy: simulated / closed-loop prediction / "
+           "printed (55) | " + ", ".join(
+               f"{k}: {_f(v['rms_torque_residual_Nm'], '.3g')} / "
+               f"{_f(v['rms_torque_noise_closed_loop_Nm'], '.3g')} / "
+               f"{_f(v['rms_torque_noise_printed_Nm'], '.3g')}" for k, v in d.items()) + " |"]
+    return "\n".join(out)
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
     "hover-push-cases": hover_push_cases,
     "ceiling-cases": ceiling_cases,
@@ -179,6 +225,9 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "estimation-sources": estimation_sources,
     "estimation-closed-loop": estimation_closed_loop,
     "stack-comparison": stack_comparison,
+    "hover-push-damping-scan": hover_push_damping_scan,
+    "ceiling-condition-scan": ceiling_condition_scan,
+    "robustness-studies": robustness_studies,
 }
 
 

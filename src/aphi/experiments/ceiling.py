@@ -36,6 +36,7 @@ from aphi.experiments.ceiling_cross_check import cross_check
 from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
+from aphi.model.frames import rotations_zyx
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate_batch, simulate_batches
 
@@ -312,7 +313,7 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path, tag: str =
                     label="ceiling")
     ax.plot(prof[:, 0], prof[:, 1], color="k", lw=1.0)
     for name, log in logs.items():
-        R = _rotations(log["eta"])
+        R = rotations_zyx(log["eta"])
         tip = log["p"] + np.einsum("kij,j->ki", R, r)
         ax.plot(tip[:, 0], tip[:, 2], color=colors[name], lw=1.0, label=f"tool tip ({name})")
     ax.set_xlabel("x (m)")
@@ -326,15 +327,6 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path, tag: str =
     fig.savefig(out_dir / f2, dpi=110)
     plt.close(fig)
     return [f1, f2]
-
-
-def _rotations(eta: np.ndarray) -> np.ndarray:
-    from aphi.model.frames import rotation_zyx
-
-    out = np.empty((len(eta), 3, 3))
-    for k in range(len(eta)):
-        rotation_zyx(np.ascontiguousarray(eta[k]), out[k])
-    return out
 
 
 def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:

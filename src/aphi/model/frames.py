@@ -38,9 +38,11 @@ __all__ = [
     "quat_log",
     "quat_mul",
     "quat_rotation",
+    "quats_from_euler",
     "rotation_x",
     "rotation_z",
     "rotation_zyx",
+    "rotations_zyx",
 ]
 
 COS_THETA_MIN = 1e-3
@@ -129,6 +131,20 @@ def rotation_zyx(eta: np.ndarray, out: np.ndarray) -> None:
     out[2, 0] = -st
     out[2, 1] = ct * sf
     out[2, 2] = ct * cf
+
+
+@njit(cache=True, _nrt=False)
+def _rotations_into(eta: np.ndarray, out: np.ndarray) -> None:
+    for k in range(eta.shape[0]):
+        rotation_zyx(eta[k], out[k])
+
+
+def rotations_zyx(eta: np.ndarray) -> np.ndarray:
+    """``R(eta_k)`` (body -> world) of each row of ``eta`` (n, 3): (n, 3, 3), for logs."""
+    eta = np.ascontiguousarray(eta, dtype=np.float64)
+    out = np.empty((eta.shape[0], 3, 3))
+    _rotations_into(eta, out)
+    return out
 
 
 @njit(cache=True, _nrt=False)
@@ -255,6 +271,20 @@ def quat_from_euler(eta: np.ndarray, out: np.ndarray) -> None:
     out[1] = cp * ct * sf - sp * st * cf
     out[2] = cp * st * cf + sp * ct * sf
     out[3] = sp * ct * cf - cp * st * sf
+
+
+@njit(cache=True, _nrt=False)
+def _quats_into(eta: np.ndarray, out: np.ndarray) -> None:
+    for k in range(eta.shape[0]):
+        quat_from_euler(eta[k], out[k])
+
+
+def quats_from_euler(eta: np.ndarray) -> np.ndarray:
+    """:func:`quat_from_euler` (``[w, x, y, z]``) of each row of ``eta`` (n, 3): (n, 4)."""
+    eta = np.ascontiguousarray(eta, dtype=np.float64)
+    out = np.empty((eta.shape[0], 4))
+    _quats_into(eta, out)
+    return out
 
 
 @njit(cache=True, _nrt=False)

@@ -14,22 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from aphi.model.frames import rotations_zyx
 from aphi.sim.log import SimLog
 
 __all__ = ["side_view_animation"]
 
 COLORS = ("#d4a017", "#7b2d8b", "#2a7ab0", "#c0392b")
-
-
-def _rotations(eta: np.ndarray) -> np.ndarray:
-    cf, sf = np.cos(eta[:, 0]), np.sin(eta[:, 0])
-    ct, st = np.cos(eta[:, 1]), np.sin(eta[:, 1])
-    cp, sp = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-    R = np.empty((eta.shape[0], 3, 3))
-    R[:, 0] = np.stack([cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf], -1)
-    R[:, 1] = np.stack([sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf], -1)
-    R[:, 2] = np.stack([-st, ct * sf, ct * cf], -1)
-    return R
 
 
 def side_view_animation(
@@ -52,7 +42,7 @@ def side_view_animation(
     r_tip = np.asarray(tip_body_m, dtype=float)
     data = {}
     for name, log in logs.items():
-        R = _rotations(log["eta"])
+        R = rotations_zyx(log["eta"])
         p = log["p"]
         arm = np.einsum("kij,j->ki", R, np.array([arm_m, 0.0, 0.0]))
         tip = p + np.einsum("kij,j->ki", R, r_tip)

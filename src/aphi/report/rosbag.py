@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from aphi.model.frames import quats_from_euler, rotations_zyx
 from aphi.sim.log import SimLog
 
 __all__ = ["ROSBAG_TOPICS", "SIGNAL_EXCLUDE", "signal_labels", "write_rosbag"]
@@ -68,36 +69,9 @@ SIGNAL_EXCLUDE = ("t", "p", "v", "eta", "omega", "q_meas", "imu",
 """Signals carried by the typed topics, left out of ``/aphi/signals``."""
 
 
-def _rotations(eta: np.ndarray) -> np.ndarray:
-    """``R(eta)`` (body -> world), ZYX, for each row of ``eta`` (n, 3)."""
-    cf, sf = np.cos(eta[:, 0]), np.sin(eta[:, 0])
-    ct, st = np.cos(eta[:, 1]), np.sin(eta[:, 1])
-    cp, sp = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-    R = np.empty((eta.shape[0], 3, 3))
-    R[:, 0, 0] = cp * ct
-    R[:, 0, 1] = cp * st * sf - sp * cf
-    R[:, 0, 2] = cp * st * cf + sp * sf
-    R[:, 1, 0] = sp * ct
-    R[:, 1, 1] = sp * st * sf + cp * cf
-    R[:, 1, 2] = sp * st * cf - cp * sf
-    R[:, 2, 0] = -st
-    R[:, 2, 1] = ct * sf
-    R[:, 2, 2] = ct * cf
-    return R
-
-
 def _quaternions(eta: np.ndarray) -> np.ndarray:
-    """``[x, y, z, w]`` (ROS order) of ``qz(psi) qy(theta) qx(phi)`` for each row of ``eta``."""
-    h = 0.5 * eta
-    cf, sf = np.cos(h[:, 0]), np.sin(h[:, 0])
-    ct, st = np.cos(h[:, 1]), np.sin(h[:, 1])
-    cp, sp = np.cos(h[:, 2]), np.sin(h[:, 2])
-    return np.column_stack([
-        sf * ct * cp - cf * st * sp,
-        cf * st * cp + sf * ct * sp,
-        cf * ct * sp - sf * st * cp,
-        cf * ct * cp + sf * st * sp,
-    ])
+    """``[x, y, z, w]`` (ROS order) of the attitude of each row of ``eta``."""
+    return quats_from_euler(eta)[:, [1, 2, 3, 0]]
 
 
 def _signals(log: SimLog) -> list[str]:
@@ -135,7 +109,7 @@ def write_rosbag(log: SimLog, path: Path) -> Path:
     t = log.t
     ns = np.round(t * 1e9).astype(np.int64)
     eta, p = log["eta"], log["p"]
-    R = _rotations(eta)
+    R = rotations_zyx(eta)
     quat = _quaternions(eta)
     q_meas = log["q_meas"]
     quat_m = _quaternions(np.nan_to_num(q_meas[:, 3:6]))
