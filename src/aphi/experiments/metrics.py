@@ -1,6 +1,6 @@
 """Metrics computed from logs: settling time, peaks, system identification, energy balance.
 
-Definitions (used by every experiment and quoted in the README):
+Definitions (used by every experiment and quoted in the docs):
 
 * **settling time** of a signal ``y`` after an event at ``t0``: with ``y0`` the mean of ``y`` over
   the 0.2 s before ``t0`` and ``peak = max |y - y0|`` after ``t0``, the time from ``t0`` to the
