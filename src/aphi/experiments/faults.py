@@ -198,7 +198,7 @@ def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], di
     kept: dict[str, SimLog] = {}
     for n, log in zip(names, runs, strict=True):
         if n.startswith("none"):
-            kept[n] = _own(log)
+            kept[n] = log.copy()          # not a view: it would keep its group alive
             continue
         c = cases[n][0]
         dur = (e.mocap_dropout_s if n.startswith("mocap") else
@@ -207,13 +207,8 @@ def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], di
         if not out[n]["survived"] and n in INFEASIBLE:
             out[n]["infeasible"] = INFEASIBLE[n]
         if n in KEEP:
-            kept[n] = _own(log)
+            kept[n] = log.copy()          # not a view: it would keep its group alive
     return out, kept
-
-
-def _own(log: SimLog) -> SimLog:
-    """A kept log with its own data: a view would keep its whole group's array alive."""
-    return SimLog(log.data.copy(), status=log.status, warnings=log.warnings)
 
 
 def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:

@@ -145,10 +145,14 @@ def rotor_fault(faults: np.ndarray, n: int, t: float, i: int) -> tuple[float, bo
     return e, stuck
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def faulted_rotor_wrench(A: np.ndarray, faults: np.ndarray, n: int, t: float,
                          omega: np.ndarray, out: np.ndarray) -> None:
-    """``out = A diag(e(t)) Omega^2``: the rotors' wrench with their effectiveness at ``t``."""
+    """``out = A diag(e(t)) Omega^2``: the rotors' wrench with their effectiveness at ``t``
+    (:func:`rotor_wrench` when there is no fault)."""
+    if n == 0:
+        rotor_wrench(A, omega, out)
+        return
     for r in range(4):
         out[r] = 0.0
     for i in range(4):
@@ -158,13 +162,15 @@ def faulted_rotor_wrench(A: np.ndarray, faults: np.ndarray, n: int, t: float,
             out[r] += A[r, i] * w2
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def faulted_motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
                              tau_down: float, faults: np.ndarray, n: int, t: float,
                              out: np.ndarray) -> None:
     """:func:`motor_derivative` with stuck rotors frozen (derivative 0) while their fault
     lasts."""
     motor_derivative(omega, omega_cmd, tau_up, tau_down, out)
+    if n == 0:
+        return
     for i in range(4):
         _, stuck = rotor_fault(faults, n, t, i)
         if stuck:

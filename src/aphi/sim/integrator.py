@@ -29,8 +29,6 @@ from aphi.model.rotors import (
     Rotors,
     faulted_motor_derivative,
     faulted_rotor_wrench,
-    motor_derivative,
-    rotor_wrench,
 )
 from aphi.sim.contact import Contact, tip_contact_force
 from aphi.sim.disturbances import Schedule, scheduled_wrench
@@ -84,15 +82,10 @@ def closed_loop_derivative(
     if act:
         # the rotors produce the input from their speeds; the motors track their commands
         ua = tmp[4, 0:4]
-        if rotors.n_faults == 0:
-            rotor_wrench(rotors.A, x[15:19], ua)
-            plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
-            motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down, out[15:19])
-        else:
-            faulted_rotor_wrench(rotors.A, rotors.faults, rotors.n_faults, t, x[15:19], ua)
-            plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
-            faulted_motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down,
-                                     rotors.faults, rotors.n_faults, t, out[15:19])
+        faulted_rotor_wrench(rotors.A, rotors.faults, rotors.n_faults, t, x[15:19], ua)
+        plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
+        faulted_motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down,
+                                 rotors.faults, rotors.n_faults, t, out[15:19])
     else:
         plant_derivative(x, u, w, body.m, body.g, body.J, body.J_inv, out)
         for j in range(15, 19):

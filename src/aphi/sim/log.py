@@ -26,6 +26,11 @@ class SimLog:
         self.warnings: list[str] = list(warnings or [])
         """What the physics engine reported during the run (MuJoCo's warnings)."""
 
+    def copy(self) -> SimLog:
+        """This log with its own copy of the data (a batch's logs are views of one array, which
+        a kept view would keep alive whole)."""
+        return SimLog(self.data.copy(), status=self.status, warnings=self.warnings)
+
     @property
     def names(self) -> list[str]:
         return [name for name, _ in LOG_FIELDS]

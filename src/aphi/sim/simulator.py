@@ -415,12 +415,7 @@ def simulate_batches(
             yield logs.pop(0)
         # the group's last log as a copy: the group's array goes as soon as the caller
         # drops the earlier logs, not when it drops this one (after the next group is built)
-        yield _detached(logs.pop())
-
-
-def _detached(log: SimLog) -> SimLog:
-    """``log`` with its own copy of the data (not a view of its batch's array)."""
-    return SimLog(log.data.copy(), status=log.status, warnings=log.warnings)
+        yield logs.pop().copy()
 
 
 def simulate(
