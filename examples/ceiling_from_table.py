@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from aphi import load_config
+from aphi._validation import number_in
 from aphi.config.explicit import set_path
 from aphi.experiments.ceiling import case_configs, ceiling_metrics, ceiling_scenario
 from aphi.sim import simulate_batch
@@ -31,5 +32,5 @@ def main(speed: float) -> None:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--speed", type=float, default=0.12)
+    ap.add_argument("--speed", type=number_in(0.01, 1.0, "--speed (m/s)"), default=0.12)
     main(ap.parse_args().speed)

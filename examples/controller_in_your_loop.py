@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 
 from aphi import IdaPbc, PositionTracker, load_config
+from aphi._validation import number_in
 from aphi.model.frames import euler_rate_matrix, rotation_zyx
 
 
@@ -54,5 +55,6 @@ def main(seconds: float) -> None:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=5.0)
+    # the push ends at 1.3 s: a shorter run would show nothing of it
+    ap.add_argument("--seconds", type=number_in(2.0, 600.0, "--seconds"), default=5.0)
     main(ap.parse_args().seconds)

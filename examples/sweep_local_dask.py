@@ -10,9 +10,11 @@ with k_bar_T.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
+from aphi.config import ConfigError
 from aphi.sweep import load_spec, run_sweep
 
 SPEC = """
@@ -37,7 +39,12 @@ def main(out: Path, workers: int) -> None:
         path = Path(tmp) / "spec.toml"
         path.write_text(SPEC)
         spec = load_spec(path)
-    result = run_sweep(spec, out, workers=workers)
+    try:
+        # resume=True: run twice, the second run finds the chunks done and only reads them
+        result = run_sweep(spec, out, resume=True, workers=workers)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     for row in result.rows:
         print(f"k_bar_T = {row['idapbc.k_bar_T']:.1f}, seed {row['seed']}: rms w_di force "
               f"{row['rms_di_force_N']:.4f} N")
@@ -46,6 +53,7 @@ def main(out: Path, workers: int) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=Path("runs/example-sweep"))
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, choices=range(0, 65), metavar="0..64", default=2,
+                    help="worker processes (0: in this process)")
     a = ap.parse_args()
     main(a.out, a.workers)

@@ -15,6 +15,7 @@ import argparse
 import numpy as np
 
 from aphi import load_config
+from aphi._validation import number_in
 from aphi.config.explicit import set_path
 from aphi.config.models import WrenchProfileConfig
 from aphi.sim import Scenario, simulate_batch
@@ -37,5 +38,6 @@ def main(seconds: float) -> None:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=4.0)
+    # the push starts at 1 s and is ramped up over 0.2 s
+    ap.add_argument("--seconds", type=number_in(1.5, 600.0, "--seconds"), default=4.0)
     main(ap.parse_args().seconds)

@@ -43,7 +43,7 @@ SHORT_SWEEP = """name = "tiny"
 scenario = "hover"
 duration_s = 0.2
 chunk_size = 1
-log_every = 50
+log_every = 20
 metrics = ["rms_position_error_m"]
 [[param]]
 key = "idapbc.k_bar_T"
@@ -114,7 +114,7 @@ def _sweep_specs(tmp: Path) -> None:
                                       'scenario = "hover"\nsampling = "random"'),
         "repeats_zero": s.replace('scenario = "hover"', 'scenario = "hover"\nrepeats = 0'),
         "chunk_zero": s.replace("chunk_size = 1", "chunk_size = 0"),
-        "log_every_zero": s.replace("log_every = 50", "log_every = 0"),
+        "log_every_zero": s.replace("log_every = 20", "log_every = 0"),
         "duration_negative": s.replace("duration_s = 0.2", "duration_s = -1.0"),
         "duration_nan": s.replace("duration_s = 0.2", "duration_s = nan"),
         "seed_negative": s.replace('scenario = "hover"', 'scenario = "hover"\nseed = -1'),
@@ -134,7 +134,7 @@ def _sweep_specs(tmp: Path) -> None:
         "all_invalid": s.replace('key = "idapbc.k_bar_T"', 'key = "idapbc.m_d"').replace(
             "values = [0.0, 1.0]", "values = [-1.0, -2.0]"),
         "huge_log": s.replace("duration_s = 0.2", "duration_s = 1e9").replace(
-            "log_every = 50", "log_every = 1"),
+            "log_every = 20", "log_every = 1"),
         "grid_too_big": s.replace('scenario = "hover"', 'scenario = "hover"\nrepeats = 100000'
                                   ).replace("values = [0.0, 1.0]",
                                             f"values = {[float(v) for v in range(101)]}"),
@@ -404,7 +404,7 @@ CLI_CASES: list[tuple[str, list[str], int, list[str]]] = [
     ("sweep huge log", ["sweep", "{tmp}/sweep_huge_log.toml", "--out", "{tmp}/sw"], 2,
      ["GiB"]),
     ("sweep grid too big", ["sweep", "{tmp}/sweep_grid_too_big.toml"], 2,
-     ["more than 10 million"]),
+     ["more than 250000", "split it"]),
     ("sweep sample out of range", ["sweep", "{tmp}/sweep_ok.toml", "--sample", "9"], 2,
      ["--sample must be in [0, 1]"]),
     ("sweep workers negative", ["sweep", "{tmp}/sweep_ok.toml", "--workers", "-1"], 2,
@@ -541,7 +541,15 @@ def test_resume_refuses_a_changed_base_and_recomputes_a_truncated_chunk(tmp_path
     res = runner.invoke(app, ["sweep", spec, "--out", str(out), "--resume"])
     assert res.exit_code == 0, res.output
     text = " ".join(res.output.split())
-    assert "chunk_00001.parquet cannot be read" in text and "recomputing" in text
+    assert ("chunk_00001.parquet does not match the checksum" in text
+            and "recomputing" in text)
+    assert (out / "samples.parquet").read_bytes() == table
+    # one flipped byte of the same size is found by the checksum too
+    data = bytearray(chunk.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    chunk.write_bytes(bytes(data))
+    res = runner.invoke(app, ["sweep", spec, "--out", str(out), "--resume"])
+    assert res.exit_code == 0 and "does not match the checksum" in " ".join(res.output.split())
     assert (out / "samples.parquet").read_bytes() == table
     # the base file changed: resuming would mix two configurations
     base.write_text('base = "paper"\n[idapbc]\nk_d = 2.0\n')

@@ -247,14 +247,24 @@ def main() -> int:
     ap.add_argument("runs", type=Path)
     ap.add_argument("--check", action="store_true")
     a = ap.parse_args()
-    changed = []
+    # every page is rendered first; only if all render is any written (all pages or none)
+    pending: list[tuple[Path, str]] = []
     for page in sorted(DOCS.glob("*.md")):
         text = page.read_text()
-        new = render(text, a.runs)
+        try:
+            new = render(text, a.runs)
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+            print(f"error: {page.name}: a table cannot be generated from {a.runs} "
+                  f"({type(exc).__name__}: {exc}); no page was changed", file=sys.stderr)
+            return 2
         if new != text:
-            changed.append(page.name)
-            if not a.check:
-                page.write_text(new)
+            pending.append((page, new))
+    changed = [p.name for p, _ in pending]
+    if not a.check:
+        for page, new in pending:
+            tmp = page.with_name(f".{page.name}.tmp")
+            tmp.write_text(new)
+            tmp.replace(page)
     print(("would change: " if a.check else "rewrote: ") + (", ".join(changed) or "nothing"))
     return 1 if a.check and changed else 0
 

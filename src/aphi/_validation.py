@@ -9,18 +9,33 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["as_attitude", "as_finite", "as_vector", "require_finite"]
+__all__ = ["as_attitude", "as_finite", "as_vector", "number_in", "real_array", "require_finite"]
+
+
+def real_array(name: str, value: Any, what: str) -> np.ndarray:
+    """``value`` as an array of real numbers (no text, booleans, complex numbers or
+    objects); ValueError naming ``name`` otherwise."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+    if arr.dtype.kind not in "iuf":
+        kind = {"c": "complex numbers", "b": "booleans", "U": "text", "S": "text",
+                "O": "objects or ragged lists"}.get(arr.dtype.kind, f"dtype {arr.dtype}")
+        raise ValueError(f"{name} must be {what}, got {kind} ({value!r})")
+    return arr
 
 
 def as_vector(name: str, value: Any, n: int, finite: bool = True) -> np.ndarray:
-    """``value`` as a contiguous float64 ``(n,)`` array; ValueError naming ``name`` otherwise
-    (a wrong length, text, or a non-finite entry unless ``finite`` is False)."""
-    try:
-        arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {n} numbers, got {value!r}") from None
+    """``value`` as a contiguous float64 ``(n,)`` array; ValueError naming ``name`` otherwise:
+    any other shape (a ``(3, 2)`` or ``(6, 1)`` array is refused, not flattened), text,
+    booleans, complex numbers, or a non-finite entry unless ``finite`` is False."""
+    arr = real_array(name, value, f"{n} real numbers")
     if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
+        raise ValueError(f"{name} must have shape ({n},), got shape {arr.shape}")
+    arr = arr.astype(np.float64)
     if finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains a non-finite number: {arr.tolist()}")
     return np.ascontiguousarray(arr)
@@ -38,10 +53,10 @@ def as_attitude(name: str, value: Any) -> np.ndarray:
 
 def as_finite(name: str, value: Any) -> float:
     """A finite number; ValueError naming ``name`` otherwise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    arr = real_array(name, value, "a real number")
+    if arr.shape != ():
+        raise ValueError(f"{name} must be one number, got shape {arr.shape}")
+    v = float(arr)
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {v}")
     return v
@@ -55,3 +70,21 @@ def require_finite(what: str, value: np.ndarray) -> np.ndarray:
                                  "; refusing to return it (are the inputs physically "
                                  "plausible?)")
     return value
+
+
+def number_in(low: float, high: float, what: str) -> Any:
+    """An ``argparse`` type: a finite number in ``[low, high]`` (the examples' arguments),
+    refused with a message naming ``what`` otherwise."""
+    import argparse
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+        if not (math.isfinite(v) and low <= v <= high):
+            raise argparse.ArgumentTypeError(f"{what} must be in [{low:g}, {high:g}], "
+                                             f"got {text}")
+        return v
+
+    return parse

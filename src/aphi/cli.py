@@ -2,7 +2,9 @@
 ``aphi list``.
 
 Exit codes: 0 done; 1 the work ran but failed (a simulation diverged, no sweep sample
-succeeded); 2 bad input (configuration, experiment name, output folder, sweep spec), always
+succeeded, the system refused a write: disk full, quota, read-only file system, out of
+memory; the message names the path and the free space, the output folder is left as it
+was); 2 bad input (configuration, experiment name, output folder, sweep spec), always
 reported before any work starts, with a message naming the field and the reason; 130
 interrupted (Ctrl-C): an interrupted run leaves its output folder as it was, an interrupted
 sweep keeps its finished chunks for ``--resume``.
@@ -11,6 +13,7 @@ sweep keeps its finished chunks for ``--resume``.
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -85,7 +88,54 @@ def _with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
         raise _fail(f"--stack: {exc}") from None
 
 
-def _progress_bar(label: str) -> Progress:
+class _PlainProgress:
+    """Progress as plain lines (not on a terminal: a log file, CI): one line when the stage
+    changes or at most every 10 s, so a long run shows it is alive without a bar."""
+
+    def __init__(self) -> None:
+        self._last: tuple[str, float] = ("", -1.0)
+        self._t = 0.0
+        self._total: float | None = None
+
+    def __enter__(self) -> _PlainProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def add_task(self, description: str, total: float | None = None) -> Any:
+        self._total = total
+        self._show(description, 0.0)
+        return 0
+
+    def update(self, task: Any, completed: float = 0.0, total: float | None = None,
+               description: str | None = None) -> None:
+        import time
+
+        if total is not None:
+            self._total = total
+        desc = description if description is not None else self._last[0]
+        now = time.monotonic()
+        if desc != self._last[0] or now - self._t >= 10.0 or (
+                self._total and completed >= self._total):
+            self._show(desc, completed)
+
+    def _show(self, desc: str, completed: float) -> None:
+        import time
+
+        self._t = time.monotonic()
+        self._last = (desc, completed)
+        if self._total in (None, 0):
+            console.print(f"{desc}", highlight=False)
+        elif self._total == 1.0:
+            console.print(f"{desc} {100 * completed:.0f}%", highlight=False)
+        else:
+            console.print(f"{desc} {completed:g}/{self._total:g}", highlight=False)
+
+
+def _progress_bar(label: str) -> Progress | _PlainProgress:
+    if not console.is_terminal:
+        return _PlainProgress()
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                     TextColumn(label), TimeElapsedColumn(), TimeRemainingColumn(),
                     console=console, transient=True)
@@ -106,6 +156,7 @@ def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-
 
 def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
     from aphi.experiments.registry import claims_summary
+    from aphi.report.outputs import OutputError
     from aphi.sim.simulator import SimulationError
 
     name = prepared.experiment.name
@@ -118,6 +169,8 @@ def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
         try:
             result = prepared.run(progress)
         except SimulationError as exc:
+            raise _fail(f"{name}: {exc}", code=1) from None
+        except OutputError as exc:
             raise _fail(f"{name}: {exc}", code=1) from None
         except ValueError as exc:
             raise _fail(f"{name}: {exc}") from None
@@ -136,6 +189,24 @@ def _compile_ahead() -> None:
     if not kernels_compiled():
         with console.status("compiling the kernels (once per install, about a minute)"):
             ensure_compiled()
+
+
+@contextmanager
+def _system_errors(where: Path, state: str = "is as it was") -> Iterator[None]:
+    """The system's refusals during the work (disk full, quota, read-only file system, out
+    of memory) as one line with exit code 1, saying what became of ``where``."""
+    from aphi.report.outputs import OutputError, os_error_message
+
+    try:
+        yield
+    except OutputError as exc:           # raised after the work (e.g. a result kept aside)
+        raise _fail(str(exc), code=1) from None
+    except OSError as exc:
+        raise _fail(f"{os_error_message(exc, where)}; {where} {state}", code=1) from None
+    except MemoryError:
+        raise _fail("out of memory during the work; shorten the run, log less often "
+                    f"(log_every) or run fewer vehicles at once; {where} {state}",
+                    code=1) from None
 
 
 def _interrupted(what: str) -> typer.Exit:
@@ -161,15 +232,13 @@ def run(
         prepared = _prepare(experiment, cfg, dest)
         prepared.rosbag = rosbag
         try:
-            _compile_ahead()
-            _execute(prepared, dest)
+            with _system_errors(dest):
+                _compile_ahead()
+                _execute(prepared, dest)
         except KeyboardInterrupt:
             raise _interrupted(f"nothing was written; {dest} is as it was") from None
-
-
-def _legacy_report(folder: Path) -> bool:
-    """A report written before manifests existed (it may be replaced)."""
-    return (folder / "index.html").is_file() and (folder / "stack_comparison.json").is_file()
+        finally:
+            prepared.discard()
 
 
 @app.command()
@@ -193,7 +262,7 @@ def reproduce(
         plan: list[tuple[str, str, AphiConfig]] = [(n, n, cfg) for n in REGISTRY]
         plan += [(f"{n}-realistic", n, realistic) for n, e in REGISTRY.items()
                  if e.key_metrics]
-        folder = OutputFolder(out, "reproduce", "reproduce", legacy=_legacy_report)
+        folder = OutputFolder(out, "reproduce", "reproduce")
         try:
             folder.check()
         except OutputError as exc:
@@ -203,7 +272,7 @@ def reproduce(
             for sub, name, c in plan:
                 _prepare(name, c, folder.tmp / sub).discard()   # type: ignore[operator]
             _compile_ahead()
-            with folder as tmp:
+            with _system_errors(out), folder as tmp:
                 dirs: dict[str, Path] = {}
                 for sub, name, c in plan:
                     dirs[sub] = tmp / sub
@@ -225,8 +294,6 @@ def reproduce(
         except typer.Exit:
             folder.discard()
             raise
-        except OutputError as exc:
-            raise _fail(str(exc), code=1) from None
     out_console.print(f"report: {escape(str(out / 'index.html'))}")
 
 
@@ -241,6 +308,9 @@ def sweep(
     csv: Annotated[bool, typer.Option(help="Also write samples.csv.")] = False,
     sample: Annotated[int | None, typer.Option(
         help="Rerun this one sample alone (by its index) and print its row.")] = None,
+    wait_workers: Annotated[float, typer.Option(
+        min=0.1, max=3600.0, help="With --scheduler: how long (s) the scheduler may have no "
+        "worker before the sweep is refused.")] = 60.0,
 ) -> None:
     """Run a parameter sweep; writes samples.parquet, figures and (last) summary.json into
     --out. Finished chunks are kept: an interrupted sweep continues with --resume."""
@@ -265,8 +335,10 @@ def sweep(
             bar.update(task, completed=done, total=total)
 
         try:
-            res = run_sweep(sp, out, resume=resume, workers=workers, scheduler=scheduler,
-                            csv=csv, progress=progress, figures=True)
+            with _system_errors(out, "keeps its finished chunks (continue with --resume)"):
+                res = run_sweep(sp, out, resume=resume, workers=workers, scheduler=scheduler,
+                                csv=csv, progress=progress, figures=True,
+                                wait_workers_s=wait_workers)
         except ConfigError as exc:
             raise _fail(str(exc)) from None
         except KeyboardInterrupt:
@@ -284,13 +356,30 @@ def sweep(
                     code=1)
 
 
+def _export_destination(run_dir: Path) -> Path:
+    """The default folder of an export: ``RUN_DIR-rosbag2`` beside the run, or, for a run
+    inside another output (a reproduce report), beside the outermost output, named after the
+    run's path in it (``runs-hover-push-rosbag2``): never inside another output."""
+    from aphi.report.outputs import enclosing_output
+
+    run_dir = Path(os.path.abspath(run_dir))
+    top = run_dir
+    while (outer := enclosing_output(top)) is not None:
+        top = outer
+    if top == run_dir:
+        return run_dir.with_name(run_dir.name + "-rosbag2")
+    rel = run_dir.relative_to(top).as_posix().replace("/", "-")
+    return top.with_name(f"{top.name}-{rel}-rosbag2")
+
+
 @app.command()
 def export(
     run_dir: Annotated[Path, typer.Argument(help="A folder written by `aphi run`.")],
     format_: Annotated[str, typer.Option(
         "--format", help="Output format: rosbag2 (ROS 2 bag, MCAP storage).")] = "rosbag2",
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Output folder (default: RUN_DIR-rosbag2).")] = None,
+        "--out", "-o", help="Output folder (default: RUN_DIR-rosbag2 beside the run, or beside "
+        "the outermost output that holds it).")] = None,
 ) -> None:
     """Export a run's logs: one ROS 2 bag (MCAP) per log, with standard message types
     (poses, twists, wrenches, IMU, tf) and the other signals as a labelled array."""
@@ -309,14 +398,14 @@ def export(
     logs = json.loads((run_dir / "metrics.json").read_text()).get("logs", [])
     if not logs:
         raise _fail(f"{run_dir}: the run has no logs to export")
-    dest = out or run_dir.with_name(run_dir.name + "-rosbag2")
+    dest = out or _export_destination(run_dir)
     folder = OutputFolder(dest, "rosbag2", str(man.get("name")))
     try:
         folder.check()
     except ValueError as exc:
         raise _fail(str(exc)) from None
     try:
-        with folder as tmp:
+        with _system_errors(dest), folder as tmp:
             for f in logs:
                 log = SimLog.from_parquet(run_dir / f)
                 for w in log.warnings:

@@ -9,6 +9,7 @@ its own.
 
 from __future__ import annotations
 
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -33,6 +34,12 @@ def list_presets() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
+def is_path(name: str) -> bool:
+    """Whether a configuration source names a file (a ``.toml`` suffix or a path separator,
+    as in ``./paper``) rather than a preset: a preset name never reads the current folder."""
+    return name.endswith(".toml") or "/" in name or os.sep in name
+
+
 def read_text_file(path: Path, what: str) -> str:
     """The UTF-8 text of ``path``; :class:`ConfigError` naming ``what`` and the reason
     otherwise (missing, a folder, unreadable, not UTF-8)."""
@@ -49,11 +56,54 @@ def read_text_file(path: Path, what: str) -> str:
         raise ConfigError(f"{what} {path} cannot be read: {exc.strerror}") from None
 
 
-def _parse_toml(text: str, where: str) -> dict[str, Any]:
+MAX_DEPTH = 16
+"""The deepest nesting of tables and arrays a configuration may have (a matrix of tables in
+a list is 4)."""
+MAX_TEXT_BYTES = 8 * 2**20
+"""The largest configuration file or ``--set`` value read (bytes)."""
+
+
+def _check_depth(value: Any, where: str) -> None:
+    """ConfigError if ``value`` nests tables or arrays deeper than :data:`MAX_DEPTH`."""
+    stack = [(value, 0)]
+    while stack:
+        v, d = stack.pop()
+        if d > MAX_DEPTH:
+            raise ConfigError(f"{where}: tables and arrays nested deeper than {MAX_DEPTH} "
+                              "levels; no configuration entry needs that")
+        if isinstance(v, dict):
+            stack += [(x, d + 1) for x in v.values()]
+        elif isinstance(v, list):
+            stack += [(x, d + 1) for x in v]
+
+
+def _toml_loads(text: str, where: str) -> dict[str, Any]:
+    """``tomllib.loads`` with the size and nesting bounds (tomllib recurses per level, so a
+    deep value is refused before it is parsed)."""
+    if len(text) > MAX_TEXT_BYTES:
+        raise ConfigError(f"{where}: {len(text)} characters, more than the {MAX_TEXT_BYTES} "
+                          "a configuration may have")
+    depth = 0
+    for ch in text:        # an upper bound of the nesting (brackets inside strings count too)
+        if ch in "[{":
+            depth += 1
+            if depth > 4 * MAX_DEPTH:
+                raise ConfigError(f"{where}: tables and arrays nested deeper than "
+                                  f"{MAX_DEPTH} levels; no configuration entry needs that")
+        elif ch in "]}":
+            depth = max(0, depth - 1)
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: nested too deeply to be read") from None
+    _check_depth(data, where)
+    return data
+
+
+def _parse_toml(text: str, where: str) -> dict[str, Any]:
+    return _toml_loads(text, where)
 
 
 def _read_one(source: str | Path, relative_to: Path | None) -> tuple[dict[str, Any], str,
@@ -61,15 +111,18 @@ def _read_one(source: str | Path, relative_to: Path | None) -> tuple[dict[str, A
     """``(data, where, file)`` of a preset name or a TOML path (``file`` None for presets).
     A relative path is taken relative to ``relative_to`` (the folder of the file naming it)."""
     name = str(source)
-    path = Path(name)
-    if relative_to is not None and not path.is_absolute():
-        path = relative_to / path
-    if path.suffix == ".toml" or path.exists() or "/" in name:
+    if isinstance(source, Path) or is_path(name):
+        path = Path(name)
+        if relative_to is not None and not path.is_absolute():
+            path = relative_to / path
         text = read_text_file(path, "config file")
         return _parse_toml(text, str(path)), str(path), path
     if name not in list_presets():
-        raise ConfigError(
-            f"unknown preset {name!r}: presets are {list_presets()}, or give a .toml path")
+        hint = ""
+        if Path(name).exists():
+            hint = f" (to read the file {name!r} in this folder, write ./{name})"
+        raise ConfigError(f"unknown preset {name!r}: presets are {list_presets()}, or give "
+                          f"a path (a .toml file, or one with a /){hint}")
     text = (resources.files("aphi.config") / "presets" / f"{name}.toml").read_text("utf-8")
     return _parse_toml(text, f"preset {name!r}"), f"preset {name!r}", None
 
@@ -115,8 +168,10 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     if not raw:
         raise ConfigError(f"override {item!r} has no value")
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+        value = _toml_loads(f"v = {raw}", f"override {key}")["v"]
+    except ConfigError as exc:
+        if "not valid TOML" not in str(exc):
+            raise
         value = raw
     return [p.strip() for p in key.split(".")], value
 

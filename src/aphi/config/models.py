@@ -183,7 +183,9 @@ class RotorTelemetryConfig(StrictModel):
     rate_hz: PositiveFloat = 500.0
     noise_std_radps: NonNegFloat = 5.0
     """White noise per sample (rad/s); 5 rad/s is about 1 % of the hover speed."""
-    delay_s: NonNegFloat = 0.002
+    delay_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.002
+    """Delay of the telemetry (s), at most 1 s (a delay line of that many control steps is
+    kept)."""
 
 
 class RotorFaultConfig(StrictModel):
@@ -639,8 +641,9 @@ class MocapConfig(StrictModel):
     rate_hz: PositiveFloat = 120.0
     position_std_m: NonNegFloat = 5.0e-4
     attitude_std_rad: NonNegFloat = 2.0e-3
-    latency_s: NonNegFloat = 0.01
-    """Rounded to whole control periods in the loop."""
+    latency_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.01
+    """Rounded to whole control periods in the loop; at most 1 s (the state estimator keeps
+    a delay line of that many control steps)."""
     dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)] = 0.0
     dropout_windows_s: list[tuple[float, float]] = Field(default_factory=list)
 
@@ -792,25 +795,26 @@ class HoverPushConfig(StrictModel):
                 profile="half_sine", start_s=1.0, duration_s=0.3,
                 force_world_N=np.array([0.0, 0.0, 3.0]), point="tool_tip",
             )
-        ]
+        ],
+        min_length=1,
     )
     N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
     N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
     settle_band: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.02
     """Settling band, a fraction of the peak pitch deviation."""
     damping_scan: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.5, 0.75, 1.0, 1.5, 2.0, 3.0]
+        default_factory=lambda: [0.5, 0.75, 1.0, 1.5, 2.0, 3.0], min_length=1
     )
     """Factors on ``K_bar_R`` (roll, pitch) for the scan of where the settling claim holds."""
     motor_lag_scan_s: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06])
+        default_factory=lambda: [0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06], min_length=1)
     """Motor time constants scanned when the rotor model is on (the realistic stack), for
     each method of ``compensation_scan``."""
     compensation_scan: list[CompensationMethod] = Field(
         default_factory=lambda: list(COMPENSATION_METHODS), min_length=1)
     """Actuator compensations compared when the rotor model is on."""
     tau_mismatch_scan: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.5, 0.75, 1.0, 1.25, 1.5])
+        default_factory=lambda: [0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
     """Ratios ``tau_hat / tau`` of the controller's motor model to the plant's scanned when
     the rotor model is on."""
     asymmetric_down_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 2.0
@@ -984,11 +988,16 @@ class CeilingConfig(StrictModel):
     cross_check: bool = True
     """With the built-in physics, also run both cases in MuJoCo (when it is installed) and
     report the two backends side by side."""
-    scan_press_force_N: list[PositiveFloat] = Field(default_factory=lambda: [1.0, 4.0])
-    scan_speed_mps: list[PositiveFloat] = Field(default_factory=lambda: [0.06, 0.24])
-    scan_stiffness_N_per_m: list[PositiveFloat] = Field(default_factory=lambda: [2.0e4, 2.0e5])
-    scan_cutoff_hz: list[PositiveFloat] = Field(default_factory=lambda: [10.0, 60.0])
-    scan_K_bar_R_factor: list[PositiveFloat] = Field(default_factory=lambda: [0.5, 2.0])
+    scan_press_force_N: list[PositiveFloat] = Field(
+        default_factory=lambda: [1.0, 4.0], min_length=1)
+    scan_speed_mps: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.06, 0.24], min_length=1)
+    scan_stiffness_N_per_m: list[PositiveFloat] = Field(
+        default_factory=lambda: [2.0e4, 2.0e5], min_length=1)
+    scan_cutoff_hz: list[PositiveFloat] = Field(
+        default_factory=lambda: [10.0, 60.0], min_length=1)
+    scan_K_bar_R_factor: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.5, 2.0], min_length=1)
     """One-at-a-time variations around the preset for the scan of conditions."""
 
 
@@ -1067,8 +1076,10 @@ class AphiConfig(StrictModel):
     physics: Literal["builtin", "mujoco"] = "builtin"
     """Physics engine of the contact experiments: the built-in RK4 model or MuJoCo."""
     experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
-    seed: Annotated[int, Field(ge=0)] = 0
-    """Seed of every random stream of a run (noise, sensor drift)."""
+    seed: Annotated[int, Field(ge=0, le=2**64 - 1)] = 0
+    """Seed of every random stream of a run (noise, sensor drift): an integer in
+    [0, 2^64 - 1]; distinct seeds give distinct streams
+    (:func:`aphi.sensing.noise.seed_streams`)."""
 
     @model_validator(mode="after")
     def _sensor_rate(self) -> AphiConfig:

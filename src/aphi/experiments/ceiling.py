@@ -401,6 +401,11 @@ KEY_METRICS = ("slide_completed", "contact_loss_fraction", "n_contact_losses",
                "estimate_mean_nees", "rotor_saturation_fraction")
 
 
+MIN_CONTACT_LOSS = 0.005
+"""A contact comparison is judged only when the small-N case lost contact more than this
+fraction of the slide (otherwise neither case shows the effect)."""
+
+
 def _pct(v: float | None) -> str:
     return "not measured" if v is None else f"{100 * v:.1f} %"
 
@@ -420,6 +425,12 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
         why = (s.get("not_measured") or b.get("not_measured") or {}).get(
             "contact_loss_fraction", "")
         return Claim(statement, paper, f"not tested: {why}; {measured}", None)
+    if s["contact_loss_fraction"] <= MIN_CONTACT_LOSS:
+        return Claim(statement, paper,
+                     f"not tested: the small-N case lost contact only "
+                     f"{_pct(s['contact_loss_fraction'])} of the slide (at most "
+                     f"{_pct(MIN_CONTACT_LOSS)}), so neither case shows the loss a bigger N "
+                     f"should prevent; {measured}", None)
     holds = bool(s["slide_completed"] and b["slide_completed"]
                  and b["contact_loss_fraction"] <= s["contact_loss_fraction"]
                  and b["normal_force_std_N"] < s["normal_force_std_N"])
@@ -427,22 +438,19 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
 
 
 def _compensation_claim(method: str, cases: dict[str, Any]) -> Claim:
-    """The contact claim on the motors with one compensation. A small-N case that diverges
-    while the big-N one keeps contact is the finding in its strongest form (it lost the
-    contact, and the vehicle); a big-N case that diverges is not."""
+    """The contact claim on the motors with one compensation. A case that diverged is not a
+    contact finding (the controller failed, whatever the contact did): the comparison is
+    then "not tested", with where and how it diverged."""
     st = (f"[rotors, compensation {method}] A bigger N keeps contact better and the force "
           "steadier")
     paper = "Sec. 4.5, Fig. 8 (on the motors, with this compensation)"
     s, b = cases["small"], cases["big"]
-    if b.get("status") != "ok":
-        return Claim(st, paper, f"the big-N case diverged at {b['stopped_at_s']:.2f} s: "
-                     f"{b['status']}", False)
-    if s.get("status") != "ok":
-        kept = b["contact_loss_fraction"]
-        return Claim(st, paper, f"the small-N case diverged at {s['stopped_at_s']:.2f} s "
-                     f"(first touch {s['first_touch_s']} s): {s['status']}; big N lost "
-                     f"contact {_pct(kept)} of the slide", bool(
-                         kept is not None and b["slide_completed"]))
+    for name, c, other in (("big", b, s), ("small", s, b)):
+        if c.get("status") != "ok":
+            return Claim(st, paper, f"not tested: the {name}-N case diverged at "
+                         f"{c['stopped_at_s']:.2f} s (first touch {c.get('first_touch_s')} s): "
+                         f"{c['status']}; the other lost contact "
+                         f"{_pct(other.get('contact_loss_fraction'))} of the slide", None)
     return _contact_claim(st, paper, s, b, f"built-in physics, {method}")
 
 

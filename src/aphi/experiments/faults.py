@@ -35,7 +35,7 @@ from aphi.experiments import hover_push as hover_exp
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting, Requirement
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import Scenario, simulate_batches
+from aphi.sim.simulator import Scenario, check_run_size, simulate_batches
 
 __all__ = ["FT_FAULTS", "SETTINGS", "fault_cases", "run_faults"]
 
@@ -240,9 +240,20 @@ def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
 
 
 def preflight(cfg: AphiConfig) -> None:
-    for task in ("hover-push", "ceiling"):
-        for c, _ in fault_cases(cfg, task).values():
+    """Every fault of the table acts inside its run (it starts before the end and lasts at
+    least one sample of what it acts on): otherwise it would be "survived" untested."""
+    e = cfg.experiments.faults
+    for task, key in (("hover-push", "hover_fault_start_s"),
+                      ("ceiling", "ceiling_fault_start_s")):
+        for name, (c, sc) in fault_cases(cfg, task).items():
             c.check_actuators()
+            try:
+                check_run_size([c], [sc])
+            except ValueError as exc:
+                raise ValueError(f"experiments.faults ({task}, fault {name!r}; "
+                                 f"{key} = {getattr(e, key):g} s, fault_duration_s = "
+                                 f"{e.fault_duration_s:g} s, mocap_dropout_s = "
+                                 f"{e.mocap_dropout_s:g} s): {exc}") from None
 
 
 @register("faults", "Fault injection: sensors, rotors, motion capture, contact loss",

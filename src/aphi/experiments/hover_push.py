@@ -84,6 +84,11 @@ def push_window(cfg: AphiConfig) -> tuple[float, float] | None:
     return min(p.start_s for p in push), max(p.start_s + p.duration_s for p in push)
 
 
+MIN_PUSH_SAMPLES = 10
+"""Claims are judged only when the push lasts at least this many control periods."""
+MIN_PITCH_EXCITATION_RAD = 5e-3
+"""... and moves the pitch of both cases by at least this much (the identified axis)."""
+
 NO_PUSH = ("no push starts inside the run (experiments.hover_push.push is empty or starts "
            "after duration_s): there is no response to measure")
 
@@ -477,6 +482,30 @@ def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
         return [Claim(settle_st, settle_paper, NO_PUSH, None),
                 Claim(ident_st, ident_paper, NO_PUSH, None),
                 Claim(energy_st, energy_paper, NO_PUSH, None)]
+    window = push_window(cfg)
+    assert window is not None
+    n_push = (window[1] - window[0]) * cfg.rates.control_hz
+    if n_push < MIN_PUSH_SAMPLES:
+        why = (f"not tested: the push lasts {window[1] - window[0]:g} s, {n_push:.3g} control "
+               f"periods at {cfg.rates.control_hz:g} Hz; a response needs at least "
+               f"{MIN_PUSH_SAMPLES} samples of the push")
+        return [Claim(settle_st, settle_paper, why, None),
+                Claim(ident_st, ident_paper, why, None),
+                Claim(energy_st, energy_paper, why, None)]
+    peak = min(s["peak_pitch_rad"], b["peak_pitch_rad"])
+    untested: str | None = None
+    if peak < MIN_PITCH_EXCITATION_RAD:
+        untested = (f"not tested: the push excites pitch by at most {peak:.2g} rad (below "
+                    f"{MIN_PITCH_EXCITATION_RAD:g} rad; a push through the CoM or along the "
+                    "thrust axis makes no pitch torque): there is no pitch response to settle "
+                    "or to identify N from")
+    elif cfg.idapbc.schedule.mode != "fixed":
+        untested = ("not tested: idapbc.schedule switches N on contact during the run, so "
+                    "neither the settling of a fixed N nor the commanded N can be judged")
+    energy_claim = _energy_claim(cfg, s, b, energy_st, energy_paper)
+    if untested is not None:
+        return [Claim(settle_st, settle_paper, untested, None),
+                Claim(ident_st, ident_paper, untested, None), energy_claim]
     ss, bs = s["settling_time_s"], b["settling_time_s"]
     settle: bool | None
     if ss is None and bs is None:
@@ -494,8 +523,6 @@ def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
         settle_txt = "neither case settled within the run, so their settling cannot be " \
                      "compared; " + settle_txt
     ident_ok = all(metrics[k]["identified_N_relative_error"] < 0.02 for k in ("small", "big"))
-    residuals = [s["energy_balance_residual"], b["energy_balance_residual"]]
-    energy: bool | None = None if None in residuals else max(residuals) < 1e-2
     return [
         Claim(settle_st, settle_paper, settle_txt, settle),
         Claim(ident_st, ident_paper,
@@ -503,13 +530,20 @@ def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
               f"{s['N'][1][1]:g}), big {b['identified_N']:.5f} (commanded {b['N'][1][1]:g}); "
               f"errors {100 * s['identified_N_relative_error']:.2f} %, "
               f"{100 * b['identified_N_relative_error']:.2f} %", ident_ok),
-        Claim(energy_st, energy_paper,
-              f"relative energy-balance residual: small {_fmt_e(s, s)}, big {_fmt_e(b, b)} "
-              f"(zero-order hold at {cfg.rates.control_hz:g} Hz)"
-              + ("" if energy is not None else
-                 f"; not measured: {s.get('not_measured', {}).get('energy_balance_residual')}"),
-              energy),
+        energy_claim,
     ]
+
+
+def _energy_claim(cfg: AphiConfig, s: dict[str, Any], b: dict[str, Any], st: str,
+                  paper: str) -> Claim:
+    residuals = [s["energy_balance_residual"], b["energy_balance_residual"]]
+    energy: bool | None = None if None in residuals else max(residuals) < 1e-2
+    return Claim(st, paper,
+                 f"relative energy-balance residual: small {_fmt_e(s, s)}, big {_fmt_e(b, b)} "
+                 f"(zero-order hold at {cfg.rates.control_hz:g} Hz)"
+                 + ("" if energy is not None else
+                    f"; not measured: {s.get('not_measured', {}).get('energy_balance_residual')}"),
+                 energy)
 
 
 def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:

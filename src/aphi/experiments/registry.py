@@ -180,19 +180,6 @@ def compare_stacks(ideal: dict[str, Any], realistic: dict[str, Any],
     return rows
 
 
-def _legacy(name: str) -> Callable[[Path], bool]:
-    """A run of ``name`` written before manifests existed (its ``metrics.json`` says so)."""
-
-    def same(folder: Path) -> bool:
-        try:
-            data = json.loads((folder / "metrics.json").read_text("utf-8"))
-        except (OSError, ValueError):
-            return False
-        return isinstance(data, dict) and data.get("experiment") == name
-
-    return same
-
-
 @dataclass
 class PreparedRun:
     """A run whose inputs and output folder were checked (:func:`prepare_experiment`)."""
@@ -263,7 +250,7 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path) -> PreparedRun
     notes = exp.settings.check(cfg) if exp.settings is not None else []
     cfg.check_actuators()
     exp.preflight(cfg)
-    folder = OutputFolder(Path(out_dir), "run", name, legacy=_legacy(name))
+    folder = OutputFolder(Path(out_dir), "run", name)
     folder.check()
     return PreparedRun(exp, cfg, folder, notes)
 

@@ -24,8 +24,8 @@ import numpy as np
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
+from aphi.experiments.ceiling import MIN_CONTACT_LOSS, ceiling_metrics, ceiling_scenario, phases
 from aphi.experiments.ceiling import case_configs as ceiling_cases
-from aphi.experiments.ceiling import ceiling_metrics, ceiling_scenario, phases
 from aphi.experiments.ceiling import preflight as ceiling_preflight
 from aphi.experiments.metrics import energy_balance
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
@@ -133,6 +133,11 @@ def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
     if None in loss:
         keeps: bool | None = None
         meas = "not tested: a case never touched the ceiling before the end of the slide"
+    elif loss[2] <= MIN_CONTACT_LOSS:
+        keeps = None
+        meas = (f"not tested: the fixed small N lost contact only {loss[2]:.1%} of the slide, "
+                f"so no case shows the loss the switching should prevent (switched "
+                f"{loss[0]:.1%}, fixed big N {loss[1]:.1%})")
     else:
         keeps = bool(loss[0] <= loss[1] + 0.02 and loss[0] < loss[2])
         meas = (f"contact lost {loss[0]:.1%} of the slide switched, {loss[1]:.1%} with a fixed "
@@ -176,15 +181,25 @@ def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
         "energy tanks (Secchi, Stramigioli, Fantuzzi; Califano et al. 2022)", meas, same))
     st = m["switched_starved_tank"]
     se = st["energy"]
+    starved_st = "A starved tank slows the switching instead of injecting energy"
+    budget = e.starved_initial_J - e.tank.min_level_J
     if "tank" not in se:
-        claims.append(Claim("A starved tank slows the switching instead of injecting energy",
-                            "energy tanks", "not tested: the tank never moved", None))
+        claims.append(Claim(starved_st, "energy tanks", "not tested: the tank never moved",
+                            None))
+    elif w is None or not sw["blend_mean_over_slide"] > 0.0:
+        claims.append(Claim(starved_st, "energy tanks", "not tested: the schedule never "
+                            "switched in the unlimited run, so there is no switching to slow",
+                            None))
+    elif se["tank"]["paid_J"] < 0.5 * budget:
+        claims.append(Claim(starved_st, "energy tanks",
+                            f"not tested: the starved tank paid {se['tank']['paid_J']:.3g} J "
+                            f"of its {budget:.3g} J budget: it never ran low", None))
     else:
-        budget = e.starved_initial_J - e.tank.min_level_J
         ok = bool(se["tank"]["min_J"] >= e.tank.min_level_J - 1e-12
-                  and se["tank"]["paid_J"] <= budget + se["tank"]["refunded_J"] + 1e-12)
+                  and se["tank"]["paid_J"] <= budget + se["tank"]["refunded_J"] + 1e-12
+                  and st["blend_mean_over_slide"] < sw["blend_mean_over_slide"])
         claims.append(Claim(
-            "A starved tank slows the switching instead of injecting energy",
+            starved_st,
             "energy tanks: the non-passive action is scaled when the tank runs low",
             (f"paid {se['tank']['paid_J']:.3g} J of a {budget:.3g} J budget (+ refunds "
              f"{se['tank']['refunded_J']:.3g} J), tank never below "

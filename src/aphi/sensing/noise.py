@@ -80,7 +80,15 @@ def seed_streams(seed: int) -> np.ndarray:
     Each start state is the splitmix64 output of ``(seed, stream)``: a stream advances its
     state by a constant, so start states that differ by a multiple of that constant (as
     ``seed * constant`` would) give the same numbers shifted; hashed start points are spread
-    over the 2^64 cycle, so two seeds' sequences do not overlap in any practical run."""
+    over the 2^64 cycle, so two seeds' sequences do not overlap in any practical run.
+
+    Distinct seeds give distinct streams: the seed is bounded to [0, 2^64 - 1] (larger
+    values are refused, since they would wrap onto a smaller seed), the multiplier is odd, so
+    ``seed -> seed * C + c_j mod 2^64`` is one-to-one, and splitmix64's finaliser is a
+    bijection of 64-bit words."""
+    seed = int(seed)
+    if not 0 <= seed < 1 << 64:
+        raise ValueError(f"seed must be an integer in [0, 2^64 - 1], got {seed}")
     z = np.array([(int(seed) * 0xD1B54A32D192ED03 + (j + 1) * 0x8CB92BA72F3D8DD7) % (1 << 64)
                   for j in range(N_STREAMS)], dtype=np.uint64)
     out = np.empty(N_STREAMS, dtype=np.uint64)

@@ -207,9 +207,14 @@ def momentum_observer_update(
 class _ObserverBase:
     def __init__(self, vehicle: VehicleConfig, dt: float, mass_error: float,
                  inertia_error: float) -> None:
-        if not (math.isfinite(dt) and dt > 0):
+        from aphi._validation import as_finite
+
+        dt = as_finite("dt", dt)
+        if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        self.dt = float(dt)
+        self.dt = dt
+        mass_error = as_finite("mass_error", mass_error)
+        inertia_error = as_finite("inertia_error", inertia_error)
         self.m = float(vehicle.m) * (1.0 + mass_error)
         self.g = float(vehicle.g)
         self.J = np.ascontiguousarray(vehicle.M_qr, dtype=float) * (1.0 + inertia_error)
@@ -219,7 +224,10 @@ class _ObserverBase:
 
     @staticmethod
     def _gains(name: str, value: float | np.ndarray) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
+        from aphi._validation import real_array
+
+        arr = real_array(name, value, "a positive number or 6 positive numbers"
+                          ).astype(np.float64)
         if arr.ndim == 0:
             arr = np.full(6, float(arr))
         if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):

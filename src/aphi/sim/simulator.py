@@ -96,7 +96,10 @@ class Scenario:
         return cls(hover_reference(pos), duration_s, list(wrenches))
 
     def __post_init__(self) -> None:
-        ref = np.asarray(self.reference, dtype=float)
+        from aphi._validation import as_finite, real_array
+
+        ref = real_array("Scenario.reference", self.reference, "a table of real numbers"
+                         ).astype(float)
         if ref.ndim != 2 or ref.shape[1] not in (4, 5) or ref.shape[0] < 1:
             raise ValueError("Scenario.reference must have shape (n, 4) [t_s, x, y, z] or "
                              "(n, 5) [t_s, x, y, z, f_press_N]")
@@ -106,13 +109,18 @@ class Scenario:
             raise ValueError("Scenario.reference contains a non-finite number")
         if np.any(np.diff(ref[:, 0]) <= 0):
             raise ValueError("Scenario.reference times must be strictly increasing")
-        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+        duration = as_finite("Scenario.duration_s", self.duration_s)
+        if not duration > 0:
             raise ValueError(f"Scenario.duration_s must be > 0, got {self.duration_s}")
+        self.duration_s = duration
         self.reference = ref
-        if int(self.log_every) < 1:
-            raise ValueError(f"Scenario.log_every must be >= 1, got {self.log_every}")
+        if (isinstance(self.log_every, bool) or not isinstance(self.log_every, int | np.integer)
+                or int(self.log_every) < 1):
+            raise ValueError(f"Scenario.log_every must be an integer >= 1, got "
+                             f"{self.log_every!r}")
         if self.ceiling is not None:
-            c = np.asarray(self.ceiling, dtype=float)
+            c = real_array("Scenario.ceiling", self.ceiling, "a table of real numbers"
+                           ).astype(float)
             if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 2 or not np.all(np.isfinite(c)):
                 raise ValueError("Scenario.ceiling must be a finite (n >= 2, 2) table [x, z_c]")
             if np.any(np.diff(c[:, 0]) <= 0):
@@ -120,7 +128,7 @@ class Scenario:
                                  "must be a function of the horizontal position)")
             self.ceiling = c
         if self.x0 is not None:
-            x0 = np.asarray(self.x0, dtype=float)
+            x0 = real_array("Scenario.x0", self.x0, "12 real numbers").astype(float)
             if x0.shape != (12,) or not np.all(np.isfinite(x0)):
                 raise ValueError("Scenario.x0 must be 12 finite numbers [p, v, eta, omega]")
             self.x0 = x0
@@ -252,10 +260,7 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
     ftp = np.zeros((n, FTP_WIDTH))
     ftp[:, FTP_LAST_CONTACT] = -np.inf
     est = [c.sensing.state_source == "estimated" for c in cfgs]
-    B = max([mocap_latency_steps(c) + 2 for c, e in zip(cfgs, est, strict=True) if e],
-            default=1)
-    L = max(round(c.vehicle.rotors.telemetry.delay_s * c.rates.control_hz) + 1
-            for c in cfgs)
+    B, L = delay_lines(cfgs)
     ukf_x = np.zeros((n, B, UKF_NX))
     ukf_P = np.zeros((n, B, UKF_NE, UKF_NE))
     for i, (c, e) in enumerate(zip(cfgs, est, strict=True)):
@@ -316,22 +321,85 @@ def _free_memory_bytes() -> int:
     return int(pages) * int(size)
 
 
+def delay_lines(cfgs: Sequence[AphiConfig]) -> tuple[int, int]:
+    """``(B, L)``: the length of the state estimator's delay line (motion-capture latency in
+    control steps, + 2) and of the ESC telemetry's (its delay in control steps, + 1), the
+    longest over the batch."""
+    B = max([mocap_latency_steps(c) + 2 for c in cfgs
+             if c.sensing.state_source == "estimated"], default=1)
+    L = max(round(c.vehicle.rotors.telemetry.delay_s * c.rates.control_hz) + 1 for c in cfgs)
+    return B, L
+
+
+def check_applicable(cfg: AphiConfig, scenario: Scenario) -> None:
+    """ValueError naming the entry when a configured fault cannot act in this run: it starts
+    at or after the end, it is shorter than the period of what it acts on (it may touch no
+    sample), or (F/T faults) the F/T sensor does not run in this flight. A fault the run cannot
+    apply would otherwise be "survived" without having happened."""
+    end = scenario.duration_s
+    ft = cfg.sensing.ft_sensor
+    if cfg.sensing.ft_faults and not (cfg.sensing.wrench_source == "ft_sensor"
+                                      or scenario.sensing == "all"):
+        raise ValueError(f"sensing.ft_faults: the F/T sensor does not run in this flight "
+                         f"(sensing.wrench_source = {cfg.sensing.wrench_source!r}), so its "
+                         "faults cannot be applied; set sensing.wrench_source = 'ft_sensor' "
+                         "or drop the faults")
+    groups: list[tuple[str, Sequence[Any], float, str]] = [
+        ("sensing.ft_faults", cfg.sensing.ft_faults, 1.0 / ft.rate_hz, "F/T sample"),
+        ("vehicle.rotors.faults", cfg.vehicle.rotors.faults, 1.0 / cfg.rates.physics_hz,
+         "physics step")]
+    for where, faults, period, what in groups:
+        for i, f in enumerate(faults):
+            if f.start_s >= end:
+                raise ValueError(f"{where}.{i}.start_s ({f.start_s:g} s) is at or after the end "
+                                 f"of the run ({end:g} s): the fault would never act")
+            if f.duration_s < period:
+                raise ValueError(f"{where}.{i}.duration_s ({f.duration_s:g} s) is shorter than "
+                                 f"one {what} ({period:g} s): the fault may touch no sample")
+    period = 1.0 / cfg.sensing.mocap.rate_hz
+    for i, (t0, t1) in enumerate(cfg.sensing.mocap.dropout_windows_s):
+        if cfg.sensing.state_source != "estimated":
+            raise ValueError("sensing.mocap.dropout_windows_s: motion capture is used only "
+                             "with sensing.state_source = 'estimated'; the dropouts cannot be "
+                             "applied")
+        if t0 >= end:
+            raise ValueError(f"sensing.mocap.dropout_windows_s.{i} starts at {t0:g} s, at or "
+                             f"after the end of the run ({end:g} s)")
+        if t1 - t0 < period:
+            raise ValueError(f"sensing.mocap.dropout_windows_s.{i} lasts {t1 - t0:g} s, "
+                             f"shorter than one motion-capture period ({period:g} s)")
+
+
 def check_run_size(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
-    """The bytes of the log array a batch of these runs allocates; ValueError naming the
-    durations when it would not fit in half of the free memory (checked before anything is
-    allocated or run)."""
+    """The bytes a batch of these runs allocates: its log and its delay lines (the state
+    estimator's buffer of the motion-capture latency, the telemetry's delay); ValueError
+    naming the cause when they would not fit in half of the free memory, or when a
+    configured fault cannot act in its run (:func:`check_applicable`); checked before
+    anything is allocated or run."""
+    for c, sc in zip(cfgs, scenarios, strict=True):
+        check_applicable(c, sc)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
     rows = max((n - 1) // max(1, int(s.log_every)) + 1
                for n, s in zip(steps, scenarios, strict=True))
-    need = len(cfgs) * rows * LOG_WIDTH * 8
+    log_bytes = len(cfgs) * rows * LOG_WIDTH * 8
+    B, L = delay_lines(cfgs)
+    line_bytes = len(cfgs) * 8 * (B * (UKF_NX + UKF_NE * UKF_NE + 6 + MEAS_WIDTH) + L * 8)
+    need = log_bytes + line_bytes
     free = _free_memory_bytes()
     if need > free // 2:
+        if line_bytes > log_bytes:
+            raise ValueError(
+                f"the delay lines of this run would take {line_bytes / 2**30:.3g} GiB "
+                f"({len(cfgs)} vehicle(s); motion-capture latency {B - 2} control steps, "
+                f"telemetry delay {L - 1}), more than half of the {free / 2**30:.3g} GiB of "
+                "free memory; lower sensing.mocap.latency_s or "
+                "vehicle.rotors.telemetry.delay_s")
         longest = max(s.duration_s for s in scenarios)
         raise ValueError(
-            f"the log of this run would take {need / 2**30:.3g} GiB ({len(cfgs)} vehicle(s) x "
-            f"{rows} logged steps x {LOG_WIDTH} numbers x 8 bytes), more than half of the "
-            f"{free / 2**30:.3g} GiB of free memory; shorten the run (longest duration "
-            f"{longest:g} s) or log fewer steps (log_every)")
+            f"the log of this run would take {log_bytes / 2**30:.3g} GiB ({len(cfgs)} "
+            f"vehicle(s) x {rows} logged steps x {LOG_WIDTH} numbers x 8 bytes), more than "
+            f"half of the {free / 2**30:.3g} GiB of free memory; shorten the run (longest "
+            f"duration {longest:g} s) or log fewer steps (log_every)")
     return need
 
 

@@ -59,9 +59,16 @@ def _grouped(rows: list[dict[str, Any]], key: str, metric: str) -> tuple[np.ndar
     return centres[keep], mean, mean - std, mean + std
 
 
-def sweep_figures(spec: Any, rows: list[dict[str, Any]], out: Path) -> list[str]:
+def sweep_figures(spec: Any, rows: list[dict[str, Any]], out: Path,
+                  before: Callable[[str], None] | None = None,
+                  after: Callable[[str], None] | None = None) -> list[str]:
     """Each metric against the first parameter, and a heatmap over the first two; file
-    names (none if no sample succeeded)."""
+    names (none if no sample succeeded). ``before(name)`` and ``after(name)`` are called
+    around the writing of each file (the sweep's manifest lists it first)."""
+    def note(hook: Callable[[str], None] | None, name: str) -> None:
+        if hook is not None:
+            hook(name)
+
     if not any(r["status"] == "ok" for r in rows):
         return []
     keys = [p.key for p in spec.param]
@@ -69,11 +76,15 @@ def sweep_figures(spec: Any, rows: list[dict[str, Any]], out: Path) -> list[str]
     for metric in spec.metrics:
         safe = metric.replace("/", "_")
         name = f"{safe}_vs_{keys[0]}.png"
+        note(before, name)
         metric_vs_param(rows, keys[0], metric, out / name)
+        note(after, name)
         files.append(name)
         if len(keys) >= 2:
             name = f"{safe}_heatmap.png"
+            note(before, name)
             heatmap(rows, keys[0], keys[1], metric, out / name)
+            note(after, name)
             files.append(name)
     return files
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from aphi.config.loader import ConfigError, apply_overrides, config_from_dict, read_layers
 from aphi.config.models import AphiConfig
-from aphi.report.outputs import atomic_write_bytes, atomic_write_text
+from aphi.sweep.folder import SweepFolder
 from aphi.sweep.scenarios import METRICS, SCENARIOS
 from aphi.sweep.spec import SweepSpec, samples
 
@@ -113,6 +113,20 @@ def _prepare(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
     return out
 
 
+def _first_valid(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
+                 ) -> AphiConfig | None:
+    """The configuration of the first valid sample of ``rows`` (None if none is valid)."""
+    base = _base_layers(spec, base_json)
+    for row in rows:
+        try:
+            cfg = sample_config(spec, row, base)
+            SCENARIOS[spec.scenario](cfg, spec.duration_s)
+        except (ConfigError, ValueError):
+            continue
+        return cfg
+    return None
+
+
 def run_chunk(spec_json: str, rows: list[dict[str, Any]], base_json: str | None = None
               ) -> list[dict[str, Any]]:
     """Run one chunk of samples as one batch; every row comes back with its metrics or its
@@ -156,7 +170,7 @@ def _stored(v: Any) -> Any:
     return json.dumps(v) if isinstance(v, list | dict) else v
 
 
-def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
+def _table_bytes(rows: list[dict[str, Any]]) -> bytes:
     import io
 
     import pyarrow as pa
@@ -171,7 +185,7 @@ def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
             cols[k].append(_stored(r.get(k)))
     buf = io.BytesIO()
     pq.write_table(pa.table(cols), buf)
-    atomic_write_bytes(path, buf.getvalue())   # a chunk file is either complete or absent
+    return buf.getvalue()
 
 
 def _read_table(path: Path) -> list[dict[str, Any]]:
@@ -198,41 +212,15 @@ class SweepResult:
         return np.array([r.get(name) for r in self.rows], dtype=float)
 
 
-def _check_folder(out: Path, resume: bool, spec_json: str) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} is a file, not a folder")
-    stamp = out / "spec.json"
-    chunk_dir = out / "chunks"
-    if out.is_dir():
-        entries = [p for p in out.iterdir() if not p.name.startswith(".")]
-        if entries and not stamp.exists():
-            raise ConfigError(f"{out} is not empty and holds no sweep (no spec.json); choose "
-                              "a new or empty folder for --out")
-        if stamp.exists():
-            has_chunks = chunk_dir.is_dir() and any(chunk_dir.glob("chunk_*.parquet"))
-            if has_chunks and not resume:
-                raise ConfigError(f"{out} already holds a sweep; pass --resume to continue it "
-                                  "or choose another --out")
-            try:
-                old = json.loads(stamp.read_text("utf-8"))
-            except (OSError, ValueError):
-                old = None
-            if resume and has_chunks and old != json.loads(spec_json):
-                raise ConfigError(f"{out} holds a different sweep spec; cannot resume it with "
-                                  "this one (choose another --out)")
-    try:
-        chunk_dir.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-probe-{time.time_ns()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"cannot write into {out}: {exc.strerror}") from None
-
-
-def _verify_chunk(path: Path, i: int, expected: list[Prepared]) -> str | None:
+def _verify_chunk(folder: SweepFolder, i: int, expected: list[Prepared]) -> str | None:
     """None if the chunk file holds exactly the expected samples computed with the same
-    configurations; ``"corrupt: ..."`` if it must be recomputed; raises ConfigError if it was
-    computed with another configuration."""
+    configurations; ``"corrupt: ..."`` if it must be recomputed (its bytes do not match the
+    checksum listed when it was written, it cannot be read, or it holds other samples);
+    raises ConfigError if it was computed with another configuration."""
+    rel = f"chunks/chunk_{i:05d}.parquet"
+    path = folder.out / rel
+    if not folder.intact(rel):
+        return f"corrupt: {path.name} does not match the checksum aphi wrote for it"
     try:
         rows = _read_table(path)
     except Exception as exc:  # pyarrow raises many kinds of errors for a damaged file
@@ -252,23 +240,95 @@ def _verify_chunk(path: Path, i: int, expected: list[Prepared]) -> str | None:
     return None
 
 
-def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+MIN_LOGGED = 10
+"""The fewest logged samples per run from which a sweep computes its metrics."""
+
+CONNECT_TIMEOUT_S = 10.0
+"""How long connecting to a Dask scheduler (TCP connect and handshake) may take."""
+
+
+def scheduler_address(address: str) -> tuple[str, int]:
+    """``(host, port)`` of a ``tcp://HOST:PORT`` scheduler address; :class:`ConfigError`
+    naming what is wrong otherwise (aphi's sweeps connect over plain TCP only)."""
+    from urllib.parse import urlsplit
+
+    example = "tcp://HOST:8786"
+    if "://" not in address:
+        raise ConfigError(f"--scheduler {address!r} must be an address such as {example}")
+    scheme = address.split("://", 1)[0].lower()
+    if scheme != "tcp":
+        raise ConfigError(f"--scheduler {address!r}: scheme {scheme}:// is not supported; "
+                          f"aphi connects to a Dask scheduler over plain TCP ({example})")
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as exc:
+        raise ConfigError(f"--scheduler {address!r}: {exc} (expected {example})") from None
+    host = parts.hostname
+    if not host:
+        raise ConfigError(f"--scheduler {address!r} has no host (expected {example})")
+    if port is None:
+        raise ConfigError(f"--scheduler {address!r} has no port (expected {example}; Dask's "
+                          "default is 8786)")
+    if port == 0 or parts.path not in ("", "/") or parts.query or parts.fragment:
+        raise ConfigError(f"--scheduler {address!r} must be exactly tcp://HOST:PORT with a "
+                          "port in 1-65535")
+    return host, port
+
+
+def _connect(address: str, wait_workers_s: float) -> Any:
+    """A Dask client of the scheduler at ``address``: the TCP connection, the handshake and
+    the wait for a first worker each bounded in time, with a clear error otherwise."""
+    import socket
+    import threading
+
+    host, port = scheduler_address(address)
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address}: "
+                          f"{exc.strerror or exc}") from None
+    result: dict[str, Any] = {}
+
+    def connect() -> None:
+        from dask.distributed import Client
+
+        try:
+            result["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except BaseException as exc:  # a non-Dask peer can make the client fail any way
+            result["error"] = exc
+
+    t = threading.Thread(target=connect, name="aphi-dask-connect", daemon=True)
+    t.start()
+    t.join(CONNECT_TIMEOUT_S + 5.0)
+    if t.is_alive() or "error" in result:
+        why = (f"no answer within {CONNECT_TIMEOUT_S + 5.0:.0f} s" if t.is_alive()
+               else f"{type(result['error']).__name__}")
+        raise ConfigError(f"cannot connect to the Dask scheduler at {address}: {why}; is a "
+                          "Dask scheduler (dask scheduler) listening there?")
+    client = result["client"]
+    try:
+        client.wait_for_workers(1, timeout=wait_workers_s)
+    except (TimeoutError, OSError) as exc:
+        client.close()
+        raise ConfigError(f"the Dask scheduler at {address} has no worker (waited "
+                          f"{wait_workers_s:g} s, --wait-workers); start one with "
+                          f"`dask worker {address}`") from exc
+    return client
+
+
+def _client(workers: int, scheduler: str | None, wait_workers_s: float = 60.0
+            ) -> tuple[Any, Any]:
     """``(client, cluster)``: connected before any work, with a clear error if not."""
     if not workers and not scheduler:
         return None, None
-    from dask.distributed import Client, LocalCluster
-
     if scheduler:
-        if "://" not in scheduler:
-            raise ConfigError(f"--scheduler {scheduler!r} must be an address such as "
-                              "tcp://HOST:8786")
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}"
-                              ) from None
+        return _connect(scheduler, wait_workers_s), None
     if workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {workers}")
+    from dask.distributed import Client, LocalCluster
+
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address=None)
     return Client(cluster), cluster
@@ -285,62 +345,86 @@ def run_sweep(
     stop_after_chunks: int | None = None,
     base_json: str | None = None,
     figures: bool = False,
+    wait_workers_s: float = 60.0,
 ) -> SweepResult:
     """Run (or resume) a sweep into ``out``. ``workers > 0`` starts a local Dask cluster of
     that many worker processes; ``scheduler`` connects to a running one; neither: in process.
     ``base_json``: a full configuration (JSON) to start from instead of ``spec.base``.
     ``figures``: also draw each metric against the parameters. ``stop_after_chunks`` stops
-    early (used to test resuming)."""
+    early (used to test resuming). ``wait_workers_s``: how long a scheduler may have no
+    worker before the sweep is refused. The scheduler address is checked before the folder
+    is touched."""
     out = Path(out)
     spec_json = spec.model_dump_json()
-    _check_folder(out, resume, spec_json)
+    if scheduler:
+        scheduler_address(scheduler)
+    folder = SweepFolder(out, spec.name)
+    folder.open(resume, spec_json)
+    try:
+        return _run_sweep(spec, folder, spec_json, workers, scheduler, csv, progress,
+                          stop_after_chunks, base_json, figures, wait_workers_s)
+    finally:
+        folder.close()
+
+
+def _run_sweep(spec: SweepSpec, folder: SweepFolder, spec_json: str, workers: int,
+               scheduler: str | None, csv: bool, progress: Progress | None,
+               stop_after_chunks: int | None, base_json: str | None, figures: bool,
+               wait_workers_s: float) -> SweepResult:
+    out = folder.out
     rows = samples(spec)
-    prepared = _prepare(spec, rows, base_json)
-    valid = [(r, c) for r, c, _ in prepared if c is not None]
-    if not valid:
-        raise ConfigError(f"sweep {spec.name}: no sample has a valid configuration; the "
-                          f"first: {prepared[0][2]}")
+    chunks = _chunks(rows, spec.chunk_size)
+    # the first chunk's configurations (for the log size) and, if none of them is valid,
+    # the first valid sample anywhere: samples are validated chunk by chunk, never all at once
+    first_prepared = _prepare(spec, chunks[0], base_json)
+    first = [c for _, c, _ in first_prepared if c is not None]
+    if not first:
+        found = _first_valid(spec, rows[len(chunks[0]):], base_json)
+        if found is None:
+            raise ConfigError(f"sweep {spec.name}: no sample has a valid configuration; the "
+                              f"first: {first_prepared[0][2]}")
+        first = [found] * len(chunks[0])
     from aphi.sim.simulator import check_run_size
 
-    first = [c for _, c in valid[: spec.chunk_size]]
     scen = [SCENARIOS[spec.scenario](c, spec.duration_s) for c in first]
     for s in scen:
         s.log_every = spec.log_every
+    n_logged = round(scen[0].duration_s * first[0].rates.control_hz) // spec.log_every
+    if n_logged < MIN_LOGGED:
+        raise ConfigError(
+            f"sweep {spec.name}: log_every = {spec.log_every} keeps {n_logged} samples of a "
+            f"{scen[0].duration_s:g} s run at {first[0].rates.control_hz:g} Hz; the metrics "
+            f"need at least {MIN_LOGGED}: lower log_every or lengthen duration_s")
     try:
         check_run_size(first, scen)
     except ValueError as exc:
         raise ConfigError(f"sweep {spec.name}, one chunk of {len(first)} samples: {exc}"
                           ) from None
-    chunk_dir = out / "chunks"
-    chunks = _chunks(rows, spec.chunk_size)
-    expected = [prepared[i: i + spec.chunk_size] for i in range(0, len(prepared),
-                                                                 spec.chunk_size)]
     notices: list[str] = []
-    for stale in chunk_dir.glob(".chunk_*.tmp-*"):
-        stale.unlink(missing_ok=True)
     todo = []
     for i in range(len(chunks)):
-        f = chunk_dir / f"chunk_{i:05d}.parquet"
-        if not f.exists():
+        rel = f"chunks/chunk_{i:05d}.parquet"
+        if not folder.has(rel):
             todo.append(i)
             continue
-        why = _verify_chunk(f, i, expected[i])
+        expected = first_prepared if i == 0 else _prepare(spec, chunks[i], base_json)
+        why = _verify_chunk(folder, i, expected)
         if why is not None:
             notices.append(f"{why}; recomputing it")
-            f.unlink()
+            folder.remove(rel)
             todo.append(i)
-    client, cluster = _client(workers, scheduler)
-    atomic_write_text(out / "spec.json", spec_json)
-    for name in ("summary.json", "samples.parquet", "samples.csv"):
-        if todo:
-            (out / name).unlink(missing_ok=True)   # a table that is being redone is not done
+    client, cluster = _client(workers, scheduler, wait_workers_s)
+    folder.write("spec.json", spec_json.encode("utf-8"))
+    if todo:                        # a table that is being redone is not done
+        for name in ("summary.json", "samples.parquet", "samples.csv"):
+            folder.remove(name)
     done = len(chunks) - len(todo)
     if progress:
         progress(done, len(chunks))
     computed = 0
     try:
         for i, result in _execute(spec_json, base_json, chunks, todo, client):
-            _write_table(result, chunk_dir / f"chunk_{i:05d}.parquet")
+            folder.write(f"chunks/chunk_{i:05d}.parquet", _table_bytes(result))
             computed += 1
             done += 1
             if progress:
@@ -354,12 +438,12 @@ def run_sweep(
             cluster.close()
     all_rows: list[dict[str, Any]] = []
     for i in range(len(chunks)):
-        f = chunk_dir / f"chunk_{i:05d}.parquet"
+        f = out / "chunks" / f"chunk_{i:05d}.parquet"
         if f.exists():
             all_rows += _read_table(f)
     all_rows.sort(key=lambda r: r["sample"])
     if done == len(chunks):
-        _finish(spec, all_rows, out, csv, figures)
+        _finish(spec, all_rows, folder, csv, figures)
     return SweepResult(out, all_rows, computed, notices)
 
 
@@ -378,22 +462,24 @@ def _execute(spec_json: str, base_json: str | None, chunks: list[list[dict[str, 
         yield futures[fut], fut.result()
 
 
-def _finish(spec: SweepSpec, rows: list[dict[str, Any]], out: Path, csv: bool,
+def _finish(spec: SweepSpec, rows: list[dict[str, Any]], folder: SweepFolder, csv: bool,
             figures: bool) -> None:
     """Write the table, the figures and, last, the summary (the mark of a complete sweep)."""
     files = ["samples.parquet"]
-    _write_table(rows, out / "samples.parquet")
+    folder.write("samples.parquet", _table_bytes(rows))
     if csv:
-        _write_csv(rows, out / "samples.csv")
+        folder.write("samples.csv", _csv_text(rows).encode("utf-8"))
         files.append("samples.csv")
     if figures:
         from aphi.sweep.plots import sweep_figures
 
-        files += sweep_figures(spec, rows, out)
-    _write_summary(spec, rows, out, files)
+        files += sweep_figures(spec, rows, folder.out, before=folder.will_write,
+                               after=folder.wrote)
+    _write_summary(spec, rows, folder, files)
+    folder.complete()
 
 
-def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+def _csv_text(rows: list[dict[str, Any]]) -> str:
     import csv as _csv
     import io
 
@@ -405,10 +491,10 @@ def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     w.writeheader()
     for r in rows:
         w.writerow(r)
-    atomic_write_text(path, buf.getvalue())
+    return buf.getvalue()
 
 
-def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], out: Path,
+def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], folder: SweepFolder,
                    files: Iterable[str]) -> None:
     ok = [r for r in rows if r["status"] == "ok"]
     stats = {}
@@ -416,10 +502,10 @@ def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], out: Path,
         v = np.array([r[m] for r in ok], dtype=float)
         stats[m] = ({"min": float(v.min()), "mean": float(v.mean()), "max": float(v.max())}
                     if v.size else None)
-    digests = {f: hashlib.sha256((out / f).read_bytes()).hexdigest() for f in files}
+    digests = {f: folder.manifest["files"][f]["sha256"] for f in files}
     summary = {"name": spec.name, "status": "complete", "samples": len(rows), "ok": len(ok),
                "failed": [{"sample": r["sample"], "status": r["status"], "error": r["error"]}
                           for r in rows if r["status"] != "ok"],
                "metrics": stats, "files": digests,
                "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    folder.write("summary.json", json.dumps(summary, indent=2).encode("utf-8"))

@@ -33,7 +33,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from aphi.config.explicit import check_path
-from aphi.config.loader import ConfigError, list_presets, parse_override, read_text_file
+from aphi.config.loader import ConfigError, is_path, parse_override, read_text_file
 
 __all__ = ["ParamSpec", "SweepSpec", "load_spec", "samples"]
 
@@ -115,6 +115,10 @@ class ParamSpec(BaseModel):
             isinstance(v, int | float) and not isinstance(v, bool) for v in self.values)
 
 
+MAX_SAMPLES = 250_000
+"""The most samples one sweep may have (rows, repeats included)."""
+
+
 class SweepSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -126,7 +130,7 @@ class SweepSpec(BaseModel):
     sampling: Literal["grid", "random", "lhs"] = "grid"
     n_samples: Annotated[int, Field(ge=0, le=10_000_000)] = 0
     repeats: Annotated[int, Field(ge=1, le=100_000)] = 1
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    seed: Annotated[int, Field(ge=0, le=2**64 - 1)] = 0
     chunk_size: Annotated[int, Field(ge=1, le=100_000)] = 32
     duration_s: Annotated[float, Field(gt=0)] | None = None
     log_every: Annotated[int, Field(ge=1)] = 10
@@ -166,10 +170,17 @@ class SweepSpec(BaseModel):
             if any(p.values is None for p in self.param):
                 raise ValueError("grid sampling needs values for every param")
             n = math.prod(len(p.values or []) for p in self.param) * self.repeats
-            if n > 10_000_000:
-                raise ValueError(f"the grid has {n} samples; more than 10 million")
         elif self.n_samples < 1:
             raise ValueError(f"{self.sampling} sampling needs n_samples >= 1")
+        else:
+            n = self.n_samples * self.repeats
+        if n > MAX_SAMPLES:
+            raise ValueError(f"the sweep has {n} samples; more than {MAX_SAMPLES} (every "
+                             "sample's row is kept in memory for the table and its "
+                             "configuration is validated): split it into several sweeps")
+        if self.seed + n - 1 > 2**64 - 1:
+            raise ValueError(f"seed {self.seed} + {n} samples passes 2^64 - 1, the largest "
+                             "seed")
         return self
 
 
@@ -183,7 +194,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     base = data.get("base")
-    if isinstance(base, str) and base not in list_presets() and not Path(base).is_absolute():
+    if isinstance(base, str) and is_path(base) and not Path(base).is_absolute():
         data["base"] = str((p.parent / base).resolve())
     try:
         spec = SweepSpec.model_validate(data)
