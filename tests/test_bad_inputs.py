@@ -429,6 +429,7 @@ def test_cli_bad_input(tmp_path, case, args, code, words):
     _files(tmp_path)
     _sweep_specs(tmp_path)
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    before = _snapshot(tmp_path)
     res = runner.invoke(app, argv)
     text = " ".join(res.output.split())
     assert res.exit_code == code, (case, res.output)
@@ -436,10 +437,16 @@ def test_cli_bad_input(tmp_path, case, args, code, words):
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     for w in words:
         assert w in text, (case, w, res.output)
-    # nothing was started: no output folder appeared for a refused run
-    for sub in ("hp", "x", "e", "c", "r", "rb"):
-        assert not (tmp_path / sub).exists(), sub
-    assert (tmp_path / "foreign" / "thesis.tex").read_text() == "precious"
+    # nothing was started: nothing anywhere under the folder changed (hidden files included)
+    assert _snapshot(tmp_path) == before, case
+
+
+def _snapshot(root: Path) -> dict[str, bytes | str]:
+    out: dict[str, bytes | str] = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        out[rel] = "<dir>" if p.is_dir() else p.read_bytes()
+    return out
 
 
 def test_unreachable_scheduler_is_an_error_not_a_hang(tmp_path):
@@ -683,6 +690,60 @@ def _api_cases():
             sing[3:], z3, z6, z6, V, G), SingularAttitudeError, "eta"),
         ("closed-loop torque NaN", lambda: closed_loop_torque_noise(z3, nan3, V, G),
          ValueError, "tau_noise"),
+        # exact shapes (never flattened) and real numbers (never a dropped imaginary part)
+        ("IdaPbc (6,1) q", lambda: ctrl.input(q.reshape(6, 1), qd, z6, z3, u), ValueError,
+         "q must have shape (6,), got shape (6, 1)"),
+        ("IdaPbc (3,2) wrench", lambda: ctrl.input(q, qd, z6.reshape(3, 2), z3, u),
+         ValueError, "w_ext must have shape (6,), got shape (3, 2)"),
+        ("IdaPbc complex rate", lambda: ctrl.input(q, qd + 0j, z6, z3, u), ValueError,
+         "q_dot must be 6 real numbers, got complex numbers"),
+        ("IdaPbc boolean set point", lambda: ctrl.input(q, qd, z6, np.array([True] * 3), u),
+         ValueError, "eta_star must be 3 real numbers, got booleans"),
+        ("IdaPbc (2,2) feed-forward", lambda: ctrl.input(q, qd, z6, z3, z4.reshape(2, 2)),
+         ValueError, "shape (4,)"),
+        ("tracker (3,1) set point", lambda: trk.command(q, qd, z3.reshape(3, 1)), ValueError,
+         "p_d must have shape (3,)"),
+        ("tracker complex press", lambda: trk.command(q, qd, z3, f_press=1 + 1j), ValueError,
+         "f_press must be a real number, got complex numbers"),
+        ("tracker boolean press", lambda: trk.command(q, qd, z3, f_press=True), ValueError,
+         "f_press must be a real number, got booleans"),
+        ("tracker (1,) press", lambda: trk.command(q, qd, z3, f_press=np.ones(1)), ValueError,
+         "f_press must be one number"),
+        ("sensor (6,1) wrench", lambda: sensor.measure(z3, z6.reshape(6, 1)), ValueError,
+         "w_tip_world must have shape (6,)"),
+        ("sensor complex attitude", lambda: sensor.measure(z3 + 1j, z6), ValueError,
+         "eta must be 3 real numbers"),
+        ("pipeline (3,2) reading", lambda: pipe.update(z6.reshape(3, 2), z3), ValueError,
+         "w_meas must have shape (6,)"),
+        ("observer (6,1) q", lambda: obs.update(q.reshape(6, 1), qd, u), ValueError,
+         "q must have shape (6,)"),
+        ("observer complex input", lambda: obs.update(q, qd, u + 1j), ValueError,
+         "complex numbers"),
+        ("momentum complex rate", lambda: mom.update(q, qd + 1j, u), ValueError,
+         "q_dot must be 6 real numbers"),
+        ("observer complex gain", lambda: WrenchObserver(cfg.vehicle, 10 + 1j, 1e-3),
+         ValueError, "c_o must be a positive number or 6 positive numbers, got complex"),
+        ("observer boolean dt", lambda: WrenchObserver(cfg.vehicle, 10.0, True), ValueError,
+         "dt must be a real number, got booleans"),
+        ("imu (3,1) acceleration", lambda: imu.measure(z3, z3.reshape(3, 1), z3), ValueError,
+         "p_dd_world must have shape (3,)"),
+        ("mocap complex time", lambda: mc.sample(1j, z3, z3), ValueError,
+         "t must be a real number, got complex numbers"),
+        ("mocap text time", lambda: mc.sample("now", z3, z3), ValueError, "t must be"),
+        ("scenario complex reference", lambda: Scenario(np.array([[0, 0, 0, -1 + 1j]]), 1.0),
+         ValueError, "Scenario.reference must be a table of real numbers, got complex"),
+        ("scenario text duration", lambda: Scenario(np.array([[0, 0, 0, -1.0]]), "1"),
+         ValueError, "Scenario.duration_s must be a real number"),
+        ("scenario fractional log_every", lambda: Scenario(np.array([[0, 0, 0, -1.0]]), 1.0,
+                                                            log_every=2.5), ValueError,
+         "log_every must be an integer"),
+        ("scenario (12,1) x0", lambda: Scenario(np.array([[0, 0, 0, -1.0]]), 1.0,
+                                                x0=np.zeros((12, 1))), ValueError,
+         "x0 must be 12 finite numbers"),
+        ("seed above 64 bits", lambda: load_config("paper", [f"seed={2**64}"]), ConfigError,
+         "seed"),
+        ("preset shadowed by nothing", lambda: load_config("no-such-preset"), ConfigError,
+         "unknown preset"),
     ]
 
 

@@ -101,3 +101,52 @@ def test_tables_carry_the_metrics_values(tmp_path):
     assert "0.008: 0.0373 / 0.0373 / 0.0694" in tables.robustness_studies(runs)
     ce = tables.ceiling_cases(runs)
     assert "MuJoCo big" in ce and "| contact lost | 800.0 % |" in ce
+
+
+def _leaves(node, path=()):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _leaves(v, (*path, i))
+    elif isinstance(node, int | float) and not isinstance(node, bool):
+        yield path
+
+
+def _set(node, path, value):
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+
+
+def test_a_null_metric_renders_as_a_dash_in_every_table(tmp_path):
+    """Any single number of any metrics file replaced by null (not measured): every page
+    still renders, with a dash where the number was."""
+    runs = _runs(tmp_path)
+    pages = [p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))]
+    files = sorted(runs.glob("*/metrics.json"))
+    for f in files:
+        original = json.loads(f.read_text())
+        for path in list(_leaves(original["metrics"])):
+            data = json.loads(json.dumps(original))
+            _set(data["metrics"], path, None)
+            f.write_text(json.dumps(data))
+            for text in pages:
+                tables.render(text, runs)
+        f.write_text(json.dumps(original))
+
+
+def test_the_generator_writes_all_pages_or_none(tmp_path, monkeypatch):
+    import shutil
+    import sys
+
+    docs = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", docs)
+    runs = _runs(tmp_path)
+    shutil.rmtree(runs / "ceiling")                    # one experiment's metrics missing
+    before = {p.name: p.read_bytes() for p in docs.glob("*.md")}
+    monkeypatch.setattr(sys, "argv", ["tables.py", str(runs), "--docs", str(docs)])
+    assert tables.main() == 2
+    assert {p.name: p.read_bytes() for p in docs.glob("*.md")} == before
+    assert not list(docs.glob(".*.tmp"))

@@ -152,7 +152,7 @@ def test_bad_inputs_are_refused(paper):
         ctrl.input(np.r_[0, 0, 0, 0, np.pi / 2, 0], z6, z6, z3, z4)
     with pytest.raises(ValueError, match="q_dot contains a non-finite"):
         ctrl.input(z6, np.r_[np.nan, 0, 0, 0, 0, 0], z6, z3, z4)
-    with pytest.raises(ValueError, match="w_ext must have 6"):
+    with pytest.raises(ValueError, match=r"w_ext must have shape \(6,\)"):
         ctrl.input(z6, z6, z3, z3, z4)
 
 

@@ -1,11 +1,14 @@
 """Regenerate the tables of numbers in the docs from an ``aphi reproduce`` output.
 
-    python docs/scripts/tables.py RUNS_DIR [--check]
+    python docs/scripts/tables.py RUNS_DIR [--check] [--docs DIR]
 
 Each generated table sits in a docs page between ``<!-- generated: NAME -->`` and
 ``<!-- end generated -->``; this script rewrites the block from ``RUNS_DIR/<experiment>/
 metrics.json`` (``aphi reproduce --out RUNS_DIR``). ``--check`` only reports the blocks that
-would change (exit 1 if any). No number in these blocks is typed by hand.
+would change (exit 1 if any). No number in these blocks is typed by hand. Every page is
+rendered before any is written: a table that cannot be generated (a missing experiment, a
+malformed metrics file) changes no page (exit 2); a metric that was not measured (null)
+renders as a dash.
 """
 
 from __future__ import annotations
@@ -31,6 +34,11 @@ def _f(v: Any, fmt: str = ".4g") -> str:
     if isinstance(v, float):
         return format(v, fmt)
     return str(v)
+
+
+def _scaled(v: Any, factor: float) -> Any:
+    """``v * factor``, or None for a metric that was not measured."""
+    return None if v is None else v * factor
 
 
 def _pct(v: Any) -> str:
@@ -130,7 +138,7 @@ def estimation_sources(runs: Path) -> str:
     for key, label in names.items():
         r = m[key]
         out.append(f"| {label} | " + " | ".join(_f(r[a]["rmse"], ".3f") for a in axes)
-                   + f" | {_f(1e3 * r['f_x']['lag_s'], '.0f')} | "
+                   + f" | {_f(_scaled(r['f_x']['lag_s'], 1e3), '.0f')} | "
                    f"{_f(r['f_x']['noise_std'], '.3f')} | {_f(r['f_z']['offset'], '.3f')} |")
     return "\n".join(out)
 
@@ -246,10 +254,12 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", type=Path)
     ap.add_argument("--check", action="store_true")
+    ap.add_argument("--docs", type=Path, default=DOCS, help="the docs folder (default: this "
+                    "repository's)")
     a = ap.parse_args()
     # every page is rendered first; only if all render is any written (all pages or none)
     pending: list[tuple[Path, str]] = []
-    for page in sorted(DOCS.glob("*.md")):
+    for page in sorted(a.docs.glob("*.md")):
         text = page.read_text()
         try:
             new = render(text, a.runs)

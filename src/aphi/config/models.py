@@ -795,8 +795,7 @@ class HoverPushConfig(StrictModel):
                 profile="half_sine", start_s=1.0, duration_s=0.3,
                 force_world_N=np.array([0.0, 0.0, 3.0]), point="tool_tip",
             )
-        ],
-        min_length=1,
+        ]
     )
     N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
     N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))

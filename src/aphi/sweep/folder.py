@@ -70,30 +70,37 @@ class SweepFolder:
 
     # -- before the work ------------------------------------------------------------------
     def open(self, resume: bool, spec_json: str) -> None:
-        """Check the folder and take its lock (:class:`ConfigError` naming the problem)."""
+        """Check the folder and take its lock (:class:`ConfigError` naming the problem); a
+        folder refused is left as it was (one this call created is removed again)."""
         try:
             self.out = check_destination(self.out, "--out")
         except OutputError as exc:
             raise ConfigError(str(exc)) from None
         try:
-            self.out.mkdir(parents=True, exist_ok=True)
+            self.out.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"cannot create {self.out}: {exc.strerror}") from None
+            raise ConfigError(f"cannot create {self.out.parent}: {exc.strerror}") from None
         try:
             self.lock.acquire()
         except OutputError as exc:
             raise ConfigError(str(exc)) from None
+        existed = self.out.exists()
         try:
-            self._check(resume, spec_json)
+            if existed:
+                self._check(resume, spec_json)
+            self.out.mkdir(exist_ok=True)
             probe = self.out / f".write-probe-{os.getpid()}-{time.time_ns()}"
             probe.write_bytes(b"")
             probe.unlink()
             (self.out / "chunks").mkdir(exist_ok=True)
-        except OSError as exc:
+        except BaseException as exc:
+            if not existed:
+                for d in (self.out / "chunks", self.out):
+                    with contextlib.suppress(OSError):
+                        d.rmdir()
             self.close()
-            raise ConfigError(f"cannot write into {self.out}: {exc.strerror}") from None
-        except BaseException:
-            self.close()
+            if isinstance(exc, OSError):
+                raise ConfigError(f"cannot write into {self.out}: {exc.strerror}") from None
             raise
 
     def _check(self, resume: bool, spec_json: str) -> None:

@@ -358,20 +358,20 @@ def run_sweep(
     spec_json = spec.model_dump_json()
     if scheduler:
         scheduler_address(scheduler)
+    pre = _precheck(spec, base_json)
     folder = SweepFolder(out, spec.name)
     folder.open(resume, spec_json)
     try:
-        return _run_sweep(spec, folder, spec_json, workers, scheduler, csv, progress,
+        return _run_sweep(spec, folder, spec_json, pre, workers, scheduler, csv, progress,
                           stop_after_chunks, base_json, figures, wait_workers_s)
     finally:
         folder.close()
 
 
-def _run_sweep(spec: SweepSpec, folder: SweepFolder, spec_json: str, workers: int,
-               scheduler: str | None, csv: bool, progress: Progress | None,
-               stop_after_chunks: int | None, base_json: str | None, figures: bool,
-               wait_workers_s: float) -> SweepResult:
-    out = folder.out
+def _precheck(spec: SweepSpec, base_json: str | None
+              ) -> tuple[list[list[dict[str, Any]]], list[Prepared]]:
+    """``(chunks, the first chunk prepared)`` after every check that needs no folder:
+    a valid sample exists, enough samples are logged, a chunk's log fits in memory."""
     rows = samples(spec)
     chunks = _chunks(rows, spec.chunk_size)
     # the first chunk's configurations (for the log size) and, if none of them is valid,
@@ -400,6 +400,17 @@ def _run_sweep(spec: SweepSpec, folder: SweepFolder, spec_json: str, workers: in
     except ValueError as exc:
         raise ConfigError(f"sweep {spec.name}, one chunk of {len(first)} samples: {exc}"
                           ) from None
+    return chunks, first_prepared
+
+
+def _run_sweep(spec: SweepSpec, folder: SweepFolder, spec_json: str,
+               pre: tuple[list[list[dict[str, Any]]], list[Prepared]],
+               workers: int,
+               scheduler: str | None, csv: bool, progress: Progress | None,
+               stop_after_chunks: int | None, base_json: str | None, figures: bool,
+               wait_workers_s: float) -> SweepResult:
+    out = folder.out
+    chunks, first_prepared = pre
     notices: list[str] = []
     todo = []
     for i in range(len(chunks)):
