@@ -61,7 +61,7 @@ def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
         tmp[6, j] += f[j]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def closed_loop_derivative(
     body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
     x: np.ndarray, u: np.ndarray, u_o: np.ndarray, w: np.ndarray, out: np.ndarray,
