@@ -1,6 +1,7 @@
 """Side-by-side benchmark against peers (not a test): crazyflow (JAX) and RotorPy.
 
-    python benchmarks/bench_peers.py [--venv DIR] [--seconds 2.0]
+    python benchmarks/bench_peers.py [--venv DIR] [--seconds 2.0] [--batch 1000]
+        [--big 10000] [--json benchmarks/results/peers.json]
 
 Installs crazyflow and rotorpy from PyPI into their own virtual environment (``--venv``,
 default ``.bench-peers`` beside this file; reused when present), runs the same hover for
@@ -9,7 +10,9 @@ one vehicle and a batch with each (crazyflow like for like: its RK4 integrator a
 SE3 controller at 500 Hz) and aphi's plain hover, full interaction loop and realistic stack in
 this environment, then prints physics steps per second, simulated vehicle-seconds per wall
 second and the like-for-like ratios, so the comparison holds on whatever machine runs it. A
-peer that fails to install or run is reported, not hidden.
+peer that fails to install or run is reported, not hidden. ``--json`` also writes the figures
+with the machine, the date and the package versions (the input of the generated tables of
+``docs/performance.md``: ``python docs/scripts/tables.py RUNS_DIR``).
 """
 
 from __future__ import annotations
@@ -111,9 +114,11 @@ def main() -> None:
     ap.add_argument("--venv", type=Path, default=Path(__file__).parent / ".bench-peers")
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--batch", type=int, default=1000)
+    ap.add_argument("--big", type=int, default=10000, help="a second, bigger batch (0: none)")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
     py = _venv(args.venv)
-    sec, nb = str(args.seconds), str(args.batch)
+    sec, nb, big = str(args.seconds), str(args.batch), str(args.big)
     rows = {
         "crazyflow RK4 2 kHz / 1 kHz, 1 vehicle": _peer(py, CRAZYFLOW, sec, "1", "rk4"),
         f"crazyflow RK4 2 kHz / 1 kHz, {nb} vehicles": _peer(py, CRAZYFLOW, sec, nb, "rk4"),
@@ -131,6 +136,13 @@ def main() -> None:
                           "crazyflow RK4 2 kHz / 1 kHz, 1 vehicle"),
             f"{nb} vehicles": (f"aphi hover RK4 2 kHz / 1 kHz, {nb} vehicles",
                                f"crazyflow RK4 2 kHz / 1 kHz, {nb} vehicles")}
+    if args.big:
+        rows[f"crazyflow RK4 2 kHz / 1 kHz, {big} vehicles"] = _peer(py, CRAZYFLOW, sec, big,
+                                                                     "rk4")
+        rows[f"aphi hover RK4 2 kHz / 1 kHz, {big} vehicles"] = _aphi(args.seconds, args.big,
+                                                                      "hover")
+        like[f"{big} vehicles"] = (f"aphi hover RK4 2 kHz / 1 kHz, {big} vehicles",
+                                   f"crazyflow RK4 2 kHz / 1 kHz, {big} vehicles")
     print(f"{'simulator, workload':<52} {'physics steps/s':>16} {'vehicle-s / wall-s':>19}")
     for name, r in rows.items():
         if "error" in r:
@@ -138,11 +150,43 @@ def main() -> None:
         else:
             sim_s = r.get("sim_s_per_s", float("nan"))
             print(f"{name:<52} {r['steps_per_s']:>16,.0f} {sim_s:>19,.1f}")
+    ratios = {}
     for label, (a, c) in like.items():
         if "error" not in rows[a] and "error" not in rows[c]:
-            print(f"like for like, {label}: aphi / crazyflow RK4 = "
-                  f"{rows[a]['steps_per_s'] / rows[c]['steps_per_s']:.2f}")
-    print(json.dumps(rows))
+            ratios[label] = rows[a]["steps_per_s"] / rows[c]["steps_per_s"]
+            print(f"like for like, {label}: aphi / crazyflow RK4 = {ratios[label]:.2f}")
+    if args.json is not None:
+        import os
+        import platform
+        from importlib import metadata
+
+        def version(py_exe: Path | None, pkg: str) -> str:
+            if py_exe is None:
+                try:
+                    return metadata.version(pkg)
+                except metadata.PackageNotFoundError:
+                    return "not installed"
+            r = subprocess.run([str(py_exe), "-c", f"from importlib import metadata; "
+                                f"print(metadata.version({pkg!r}))"], capture_output=True,
+                               text=True)
+            return r.stdout.strip() or "not installed"
+
+        cpu = next((ln.split(":", 1)[1].strip() for ln in
+                    Path("/proc/cpuinfo").read_text().splitlines()
+                    if ln.startswith("model name")), platform.processor() or "unknown")
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "date": time.strftime("%Y-%m-%d"),
+            "machine": {"cpu": cpu, "cores": os.cpu_count(), "arch": platform.machine(),
+                        "python": platform.python_version()},
+            "versions": {"aphi": version(None, "aphi"), "numba": version(None, "numba"),
+                         "crazyflow": version(py, "crazyflow"), "jax": version(py, "jax"),
+                         "rotorpy": version(py, "rotorpy")},
+            "seconds": args.seconds, "batch": args.batch, "big": args.big,
+            "rows": rows, "like_for_like": ratios}, indent=2) + "\n")
+        print(f"-> {args.json}")
+    else:
+        print(json.dumps(rows))
 
 
 if __name__ == "__main__":
