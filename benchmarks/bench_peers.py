@@ -8,7 +8,8 @@ default ``.bench-peers`` beside this file; reused when present), runs the same h
 one vehicle and a batch with each (crazyflow like for like: its RK4 integrator at aphi's
 2 kHz physics and 1 kHz control, and its Euler default at 500 Hz; fused JAX steps; RotorPy:
 SE3 controller at 500 Hz) and aphi's plain hover, full interaction loop and realistic stack in
-this environment, then prints physics steps per second, simulated vehicle-seconds per wall
+this environment (each timed three times, the median kept), then prints physics steps per
+second, simulated vehicle-seconds per wall
 second and the like-for-like ratios, so the comparison holds on whatever machine runs it. A
 peer that fails to install or run is reported, not hidden. ``--json`` also writes the figures
 with the machine, the date and the package versions (the input of the generated tables of
@@ -47,10 +48,13 @@ CRAZYFLOW = textwrap.dedent("""
     steps = int(seconds * sim.freq)
     sim.state_control(cmd); sim.step(steps)          # compile the fused n-step loop
     np.asarray(sim.data.states.pos)
-    t = time.perf_counter()
-    sim.state_control(cmd); sim.step(steps)          # one fused call: the peer's best case
-    np.asarray(sim.data.states.pos)
-    wall = time.perf_counter() - t
+    walls = []
+    for _ in range(3):                               # the median of three timed calls
+        t = time.perf_counter()
+        sim.state_control(cmd); sim.step(steps)      # one fused call: the peer's best case
+        np.asarray(sim.data.states.pos)
+        walls.append(time.perf_counter() - t)
+    wall = sorted(walls)[1]
     print(json.dumps({"steps_per_s": n * steps / wall, "sim_s_per_s": n * seconds / wall}))
 """)
 
@@ -102,9 +106,12 @@ def _aphi(seconds: float, n: int, workload: str) -> dict:
     cfgs, scs, _ = build(1, 0.2)
     simulate_batch(cfgs, scs)
     cfgs, scs, steps = build(n, seconds)
-    t = time.perf_counter()
-    simulate_batch(cfgs, scs, chunk_s=1e9)
-    wall = time.perf_counter() - t
+    walls = []
+    for _ in range(3):                               # the median of three timed runs
+        t = time.perf_counter()
+        simulate_batch(cfgs, scs, chunk_s=1e9)
+        walls.append(time.perf_counter() - t)
+    wall = sorted(walls)[1]
     sim_s = steps / cfgs[0].rates.physics_hz
     return {"steps_per_s": n * steps / wall, "sim_s_per_s": n * sim_s / wall}
 
@@ -156,9 +163,10 @@ def main() -> None:
             ratios[label] = rows[a]["steps_per_s"] / rows[c]["steps_per_s"]
             print(f"like for like, {label}: aphi / crazyflow RK4 = {ratios[label]:.2f}")
     if args.json is not None:
-        import os
-        import platform
         from importlib import metadata
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        from _machine import machine
 
         def version(py_exe: Path | None, pkg: str) -> str:
             if py_exe is None:
@@ -171,14 +179,10 @@ def main() -> None:
                                text=True)
             return r.stdout.strip() or "not installed"
 
-        cpu = next((ln.split(":", 1)[1].strip() for ln in
-                    Path("/proc/cpuinfo").read_text().splitlines()
-                    if ln.startswith("model name")), platform.processor() or "unknown")
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "date": time.strftime("%Y-%m-%d"),
-            "machine": {"cpu": cpu, "cores": os.cpu_count(), "arch": platform.machine(),
-                        "python": platform.python_version()},
+            "machine": machine(),
             "versions": {"aphi": version(None, "aphi"), "numba": version(None, "numba"),
                          "crazyflow": version(py, "crazyflow"), "jax": version(py, "jax"),
                          "rotorpy": version(py, "rotorpy")},

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -24,6 +23,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import machine  # noqa: E402
 
 
 def _timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> dict[str, float]:
@@ -57,12 +58,8 @@ def main() -> int:
         print(f"cold: {cold}")
         warm = _timed([*cmd, "--out", "runs-warm"], clone, env)
         print(f"warm: {warm}")
-    cpu = next((ln.split(":", 1)[1].strip() for ln in
-                Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor() or "unknown")
     result = {"date": time.strftime("%Y-%m-%d"), "commit": commit,
-              "machine": {"cpu": cpu, "cores": os.cpu_count(), "arch": platform.machine(),
-                          "python": platform.python_version()},
+              "machine": machine(),
               "cold": cold, "warm": warm}
     if a.json is not None:
         a.json.parent.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
 """Speed guard (run by CI, not a test): the loop's speed as a ratio to a reference kernel timed
 in the same process, against the ratios recorded in ``speed_guard.json``.
 
-    python benchmarks/speed_guard.py            # check: exit 1 if a ratio fell below half
+    python benchmarks/speed_guard.py            # check: exit 1 if a ratio fell too far
     python benchmarks/speed_guard.py --record   # measure and record the ratios
 
 The reference is a fixed, minimal workload compiled here: a plain RK4 rigid-body step (12
@@ -10,7 +10,8 @@ same number of vehicles and steps as aphi's loop. A slow or busy machine slows b
 the ratio ``aphi vehicle-steps/s / reference vehicle-steps/s`` measures aphi's code, not the
 machine. Each workload (aphi's hover, its full interaction loop, its realistic stack) is timed
 against the reference several times, interleaved, on one thread, and the median ratio is
-compared with the recorded one: below half of it fails. Both figures and the ratio are printed.
+compared with the recorded one: below 60 % of it fails (a loop twice as slow is at 50 %).
+Both figures and the ratio are printed.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -31,10 +31,15 @@ import numpy as np
 from numba import njit
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _machine import machine  # noqa: E402
+
 RECORD = HERE / "speed_guard.json"
 VEHICLES = 16
-FLOOR = 0.5
-"""A ratio below this fraction of the recorded one fails the guard."""
+FLOOR = 0.6
+"""A ratio below this fraction of the recorded one fails the guard: a loop twice as slow lands
+at 0.5, below it with a margin for timing noise (under a full load of other processes the
+ratios moved by far less)."""
 
 
 @njit(cache=False, nogil=True)
@@ -173,15 +178,13 @@ def main() -> int:
         print(f"{name:<12} {r['aphi_steps_per_s']:>14,.0f} {r['reference_steps_per_s']:>14,.0f} "
               f"{r['ratio']:>8.4f} {rec if rec is not None else float('nan'):>9.4f} "
               f"{floor if floor is not None else float('nan'):>7.4f}"
-              + ("  SLOWER THAN HALF THE RECORDED RATIO" if bad else ""))
+              + ("  TOO SLOW AGAINST THE RECORDED RATIO" if bad else ""))
     if a.record:
         RECORD.write_text(json.dumps({
             "ratios": {k: round(v["ratio"], 5) for k, v in got.items()},
             "measured": {k: {kk: round(vv, 1) for kk, vv in v.items() if kk != "ratio"}
                          for k, v in got.items()},
-            "machine": f"{platform.machine()}, {os.cpu_count()} cores, "
-                       f"{platform.processor() or 'unknown CPU'}",
-            "python": platform.python_version(),
+            "machine": machine(),
             "date": time.strftime("%Y-%m-%d"),
             "vehicles": VEHICLES, "threads": 1}, indent=2) + "\n")
         print(f"recorded -> {RECORD}")
@@ -192,7 +195,7 @@ def main() -> int:
     if failed:
         print(f"speed guard failed: {', '.join(failed)} below {FLOOR:g} x the recorded ratio")
         return 1
-    print("speed guard: every ratio at or above half of the recorded one")
+    print(f"speed guard: every ratio at or above {FLOOR:g} x the recorded one")
     return 0
 
 

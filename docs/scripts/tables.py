@@ -1,6 +1,6 @@
 """Regenerate the tables of numbers in the docs from an ``aphi reproduce`` output.
 
-    python docs/scripts/tables.py RUNS_DIR [--check] [--docs DIR]
+    python docs/scripts/tables.py RUNS_DIR [--check] [--docs DIR] [--only NAME ...]
 
 Each generated table sits in a docs page between ``<!-- generated: NAME -->`` and
 ``<!-- end generated -->``; this script rewrites the block from ``RUNS_DIR/<experiment>/
@@ -224,7 +224,100 @@ def robustness_studies(runs: Path) -> str:
     return "\n".join(out)
 
 
+RESULTS = DOCS.parent / "benchmarks"
+"""Benchmark outputs the performance tables are generated from (committed with the code)."""
+
+
+def _bench(name: str) -> dict[str, Any]:
+    return json.loads((RESULTS / name).read_text())
+
+
+def _rate(v: float | None) -> str:
+    if v is None:
+        return "—"
+    return f"{v / 1e6:.2f} M" if v >= 1e6 else f"{v / 1e3:.0f} k" if v >= 1e3 else f"{v:.0f}"
+
+
+def _machine(d: dict[str, Any]) -> str:
+    m = d["machine"]
+    return f"{m['cpu']}, {m['cores']} cores, {m['arch']}, Python {m['python']}"
+
+
+def performance_peers(runs: Path) -> str:
+    """``benchmarks/results/peers.json`` (``bench_peers.py --json``)."""
+    d = _bench("results/peers.json")
+    rows, nb, big = d["rows"], d["batch"], d["big"]
+    v = d["versions"]
+
+    def get(name: str) -> float | None:
+        r = rows.get(name)
+        return None if r is None or "error" in r else r["steps_per_s"]
+
+    sizes = [1, nb] + ([big] if big else [])
+    head = "| workload | " + " | ".join(f"{n:,} vehicle{'s' if n > 1 else ''}"
+                                         for n in sizes) + " |"
+    out = [f"Measured {d['date']} on {_machine(d)}; aphi {v['aphi']} (numba {v['numba']}), "
+           f"crazyflow {v['crazyflow']} (JAX {v['jax']}), RotorPy {v['rotorpy']}; "
+           f"{d['seconds']:g} simulated seconds per run; vehicle-steps/s.", "",
+           head, "| --- |" + " --- |" * len(sizes)]
+    names = [("crazyflow RK4, 2 kHz physics / 1 kHz control (like for like)",
+              "crazyflow RK4 2 kHz / 1 kHz, {n} vehicle"),
+             ("crazyflow Euler, 500 Hz (its default)", "crazyflow Euler 500 Hz (default), {n} "
+              "vehicle"),
+             ("RotorPy (SE(3) control, 500 Hz)", "RotorPy SE3 500 Hz, {n} vehicle"),
+             ("**aphi hover**", "aphi hover RK4 2 kHz / 1 kHz, {n} vehicle"),
+             ("aphi full interaction loop (contact, F/T sensor, both observers, noise)",
+              "aphi interaction loop, {n} vehicle"),
+             ("aphi realistic stack (rotors, IMU, motion capture, UKF)",
+              "aphi realistic stack, {n} vehicle")]
+    for label, key in names:
+        cells = []
+        for n in sizes:
+            k = key.format(n=n) + ("" if n == 1 else "s")
+            cells.append(_rate(get(k)))
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    ratios = d["like_for_like"]
+    out += ["", "aphi hover / crazyflow RK4, like for like: " + ", ".join(
+        f"{k}: {ratios[k]:.2f}x" for k in ratios) + "."]
+    return "\n".join(out)
+
+
+def performance_guard(runs: Path) -> str:
+    """``benchmarks/speed_guard.json`` (``speed_guard.py --record``)."""
+    d = _bench("speed_guard.json")
+    out = [f"Recorded {d['date']} on {_machine(d)}; "
+           f"{d['vehicles']} vehicles, {d['threads']} thread.", "",
+           "| workload | aphi vehicle-steps/s | reference vehicle-steps/s | ratio | CI fails "
+           "below |", "| --- | --- | --- | --- | --- |"]
+    for name, r in d["ratios"].items():
+        m = d["measured"][name]
+        out.append(f"| {name} | {_rate(m['aphi_steps_per_s'])} | "
+                   f"{_rate(m['reference_steps_per_s'])} | {r:.4f} | {0.6 * r:.4f} |")
+    return "\n".join(out)
+
+
+def performance_reproduce(runs: Path) -> str:
+    """``benchmarks/results/reproduce.json`` (``bench_reproduce.py --json``)."""
+    d = _bench("results/reproduce.json")
+    c, w = d["cold"], d["warm"]
+
+    def mmss(s: float) -> str:
+        return f"{int(s // 60)} min {s - 60 * (s // 60):.0f} s"
+
+    return "\n".join([
+        f"Measured {d['date']} at commit {d['commit']} on {_machine(d)}.", "",
+        "| `aphi reproduce` on a clean clone | wall time | peak memory (largest process) |",
+        "| --- | --- | --- |",
+        f"| cold (kernels compiled first) | {mmss(c['wall_s'])} | {c['max_rss_mb']:.0f} MB |",
+        f"| warm (kernels from the cache) | {mmss(w['wall_s'])} | {w['max_rss_mb']:.0f} MB |",
+        f"| difference (compiling and caching the kernels) | "
+        f"{mmss(c['wall_s'] - w['wall_s'])} | |"])
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
+    "performance-peers": performance_peers,
+    "performance-guard": performance_guard,
+    "performance-reproduce": performance_reproduce,
     "hover-push-cases": hover_push_cases,
     "ceiling-cases": ceiling_cases,
     "ceiling-cross-check": ceiling_cross_check,
@@ -239,12 +332,15 @@ TABLES: dict[str, Callable[[Path], str]] = {
 }
 
 
-def render(text: str, runs: Path) -> str:
-    """``text`` with every generated block rewritten from ``runs``."""
+def render(text: str, runs: Path, only: set[str] | None = None) -> str:
+    """``text`` with every generated block (or those named in ``only``) rewritten from
+    ``runs``."""
     def sub(m: re.Match[str]) -> str:
         name = m.group("name")
         if name not in TABLES:
             raise KeyError(f"unknown generated table {name!r}; known: {sorted(TABLES)}")
+        if only is not None and name not in only:
+            return m.group(0)
         return m.group(1) + TABLES[name](runs) + "\n" + m.group(4)
 
     return BLOCK.sub(sub, text)
@@ -256,13 +352,21 @@ def main() -> int:
     ap.add_argument("--check", action="store_true")
     ap.add_argument("--docs", type=Path, default=DOCS, help="the docs folder (default: this "
                     "repository's)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="NAME",
+                    help="regenerate only these blocks (e.g. the performance-* tables, which "
+                    "read benchmarks/ and not RUNS_DIR)")
     a = ap.parse_args()
+    only = None if a.only is None else set(a.only)
+    unknown = sorted((only or set()) - set(TABLES))
+    if unknown:
+        print(f"error: unknown tables {unknown}; known: {sorted(TABLES)}", file=sys.stderr)
+        return 2
     # every page is rendered first; only if all render is any written (all pages or none)
     pending: list[tuple[Path, str]] = []
     for page in sorted(a.docs.glob("*.md")):
         text = page.read_text()
         try:
-            new = render(text, a.runs)
+            new = render(text, a.runs, only)
         except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
             print(f"error: {page.name}: a table cannot be generated from {a.runs} "
                   f"({type(exc).__name__}: {exc}); no page was changed", file=sys.stderr)
