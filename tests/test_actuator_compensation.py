@@ -11,6 +11,7 @@ from aphi.control.lag_analysis import (
     dynamic_stiffness,
     identify,
     simulate_pitch,
+    state_matrix,
 )
 from aphi.experiments import hover_push
 from aphi.experiments.metrics import energy_balance, identify_axis
@@ -161,3 +162,101 @@ def test_none_ignores_the_compensation_settings_and_a_runaway_command_stops_the_
         simulate(c, hover_push.scenario(c))
     log = info.value.log
     assert log is not None and np.all(np.isfinite(log["u_actual"]))
+
+
+# ---------------------------------------------------------------------------------------
+# internal stability (issue 21): modes, not transfer functions
+
+
+@pytest.mark.parametrize("N,T", [(0.004, 0.03), (0.004, 0.06), (0.008, 0.06), (0.03, 0.03),
+                                 (0.03, 0.06)])
+def test_the_transfer_function_hides_the_pole_of_the_target_derivative(N, T):
+    """1-DOF state space against closed forms: with the derivative along the target (28) the
+    torque error has the mode D/N - 1/T, unstable whenever T > N/D, and the transfer function
+    still equals the target (a cancelled pole); along the predicted actual motion the modes
+    are the target's two and -1/T twice (the torque error and the motor model's error)."""
+    target_poles = np.roots([N, D, K])
+    for method in ("inverse_model", "rotor_speed_feedback"):
+        m = PitchModel(J, N, D, K, T, method, k=1.0 / T)
+        for w in (1.0, 10.0):
+            assert dynamic_stiffness(m, 1j * w) == pytest.approx(K - N * w * w + 1j * D * w,
+                                                               rel=1e-12)
+        old = np.sort_complex(np.linalg.eigvals(state_matrix(m, "target")))
+        new = np.sort_complex(np.linalg.eigvals(state_matrix(m, "predicted")))
+        assert np.min(np.abs(old - (D / N - 1.0 / T))) < 1e-9 * (1 + abs(D / N))
+        expected = np.sort_complex(np.r_[target_poles, -1.0 / T, -1.0 / T])
+        # -1/T is a double eigenvalue (a Jordan block): computed to about sqrt(eps) relative
+        np.testing.assert_allclose(new, expected, rtol=1e-6, atol=1e-6 / T)
+        assert np.all(new.real < 0)
+        assert (old.real.max() > 0) == (T > N / D)
+
+
+def _stack(N: float, T: float, method: str, *extra: str):
+    from aphi.config import with_stack
+
+    return with_stack(load_config("paper", [f"idapbc.N=[{N}, {N}, 0.0274]",
+                                            f"vehicle.rotors.tau_motor_s={T}",
+                                            f"actuator_compensation.method={method}",
+                                            *extra]), "realistic")
+
+
+@pytest.mark.parametrize("method", ["inverse_model", "rotor_speed_feedback"])
+@pytest.mark.parametrize("N", [0.004, 0.03])
+@pytest.mark.parametrize("T", [0.03, 0.04, 0.06])
+def test_the_whole_loop_is_internally_stable_about_hover(method, N, T):
+    """The compiled loop itself (plant, four rotors with their limits, the controller's motor
+    model, the wrench slope's filter, the tracker's integral; every axis), linearized over one
+    control period about hover: every eigenvalue inside the unit circle, and among them the
+    decay of the motor model's error, exp(-dt/T)."""
+    from aphi.sim.linearize import closed_loop_eigenvalues
+
+    r = closed_loop_eigenvalues(_stack(N, T, method))
+    assert r["spectral_radius"] < 1.0, (method, N, T, r["rate"][:4], r["worst"])
+    rates = r["rate"][np.isfinite(r["rate"])]
+    assert np.min(np.abs(rates - (-1.0 / T))) < 0.02 / T
+
+
+def test_the_linearization_sees_an_unstable_loop():
+    """Without compensation a big N on 60 ms motors limit-cycles (docs): the linearized loop
+    has a mode outside the unit circle, an oscillation near the pitch loop's frequency."""
+    from aphi.sim.linearize import closed_loop_eigenvalues
+
+    r = closed_loop_eigenvalues(_stack(0.03, 0.06, "none"))
+    assert r["spectral_radius"] > 1.0
+    assert r["rate"][0].real > 0 and 2.0 < abs(r["rate"][0].imag) < 20.0
+
+
+def test_no_one_step_spike_at_the_corners_of_the_reference():
+    """A waypoint reference with corners on the rotors with the compensation. With blended
+    corners (a velocity-continuous reference) the compensated command's largest one-step
+    jump at a corner is within 3x the largest of its neighbours'. With sharp corners the law
+    itself steps there (the velocity jumps); the derivative follows the segment the
+    reference goes on, so the inverse model's lead adds no spike to that step."""
+    from aphi.sim import Scenario
+
+    ref = np.array([[0.0, 0.0, 0.0, -1.0], [1.0, 0.0, 0.0, -1.0], [2.0, 0.2, 0.1, -1.0],
+                    [3.0, 0.2, 0.1, -1.0]])
+
+    def jumps(log, corner):
+        cmd = log["omega_cmd"]
+        jump = np.abs(np.diff(cmd, axis=0)).max(axis=1)          # jump[k]: k -> k + 1
+        k = int(np.argmin(np.abs(log.t[1:] - corner)))
+        return jump[k - 2: k + 3].max(), np.r_[jump[k - 40: k - 3], jump[k + 3: k + 40]].max()
+
+    for method in ("inverse_model", "rotor_speed_feedback"):
+        cfg = load_config("paper", ["vehicle.rotors.enabled=true", "tracker.reference_blend_s=0.2",
+                                    f"actuator_compensation.method={method}"])
+        log = simulate(cfg, Scenario(ref, 3.0))
+        for corner in (1.0, 2.0):
+            at, around = jumps(log, corner)
+            assert at <= 3.0 * around, (method, corner, at, around)
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true",
+                                "actuator_compensation.method=inverse_model"])
+    log = simulate(cfg, Scenario(ref, 3.0))
+    lead = log["omega_cmd"] - log["omega_des"]
+    law = np.abs(np.diff(log["omega_des"], axis=0)).max(axis=1)
+    for corner in (1.0, 2.0):
+        k = int(np.argmin(np.abs(log.t[1:] - corner)))
+        step = law[k - 2: k + 3].max()
+        assert step > 5.0                                         # the law steps here ...
+        assert np.abs(np.diff(lead, axis=0))[k - 2: k + 3].max() < 0.1 * step   # ... alone

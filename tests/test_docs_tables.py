@@ -66,6 +66,13 @@ def _runs(tmp_path: Path) -> Path:
              "realistic, inverse_model": "diverged: attitude reached the singularity",
              "realistic, rotor_speed_feedback": 3.5} for c in ("small", "big")]
     (runs / "stack_comparison.json").write_text(json.dumps({"hover-push": rows}))
+    lag = [{"tau_motor_s": t, "method": m, "small_status": "ok", "big_status": "ok",
+            "small_identified_N_relative_error": 0.01 + t,
+            "big_identified_N_relative_error": 0.02 + t}
+           for m in ("none", "inverse_model", "rotor_speed_feedback") for t in (0.01, 0.03)]
+    lag[0]["big_status"] = "attitude reached the Euler singularity"
+    _write(runs, "hover-push-realistic", {"small": _case(0.1), "big": _case(0.2),
+                                          "motor_lag_scan": lag})
     return runs
 
 
@@ -101,6 +108,10 @@ def test_tables_carry_the_metrics_values(tmp_path):
     assert "0.008: 0.0373 / 0.0373 / 0.0694" in tables.robustness_studies(runs)
     ce = tables.ceiling_cases(runs)
     assert "MuJoCo big" in ce and "| contact lost | 800.0 % |" in ce
+    lag = tables.hover_push_lag_scan(runs)
+    assert "| none | small | 2.0 % | 4.0 % |" in lag and "| none | big | diverged | 5.0 % |" in lag
+    modes = tables.lag_modes(runs)
+    assert "| 0.004 | 30 ms | +4.17 | +4.17 | -18.75 |" in modes     # D/N - 1/T, target poles
 
 
 def _leaves(node, path=()):

@@ -61,7 +61,7 @@ def full_simulation() -> dict[str, dict[str, list[float | None]]]:
                 keys.append((m, name))
     logs = simulate_batch(cfgs, [hover_push.scenario(c) for c in cfgs], raise_on_failure=False)
     out: dict[str, dict[str, list[float | None]]] = {}
-    for (m, name), c, log in zip(keys, cfgs, logs, strict=True):
+    for (m, name), _c, log in zip(keys, cfgs, logs, strict=True):
         n = identify_axis(log, 1, 0.8, float(log.t[-1])).N if log.status == "ok" else None
         out.setdefault(m, {}).setdefault(name, []).append(n)
     return out

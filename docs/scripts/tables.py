@@ -314,7 +314,102 @@ def performance_reproduce(runs: Path) -> str:
         f"{mmss(c['wall_s'] - w['wall_s'])} | |"])
 
 
+def lag_closed_form(runs: Path) -> str:
+    """The 1-DOF pitch loop without compensation (``aphi.control.lag_analysis``, closed
+    form): apparent damping and inertia at low frequency."""
+    from aphi.control.lag_analysis import PitchModel, apparent_inertia_damping
+
+    J, D, K = 0.0172, 0.15, 2.0
+    out = ["| `N` | `T` | apparent damping (low frequency) | apparent inertia (low frequency) |",
+           "| --- | --- | --- | --- |"]
+    for N, T in ((0.008, 0.02), (0.008, 0.03), (0.03, 0.02), (0.03, 0.03), (0.03, 0.05)):
+        n_app, d_app = apparent_inertia_damping(PitchModel(J, N, D, K, T))
+        out.append(f"| {N:g} | {1e3 * T:g} ms | {d_app:.3f} ({100 * d_app / D:.0f} % of D) | "
+                   f"{100 * (n_app - N) / N:+.0f} % |")
+    return "\n".join(out)
+
+
+def lag_modes(runs: Path) -> str:
+    """Modes of the 1-DOF compensated loop (``state_matrix``): the derivative along the
+    target against along the predicted motion."""
+    import numpy as np
+
+    from aphi.control.lag_analysis import PitchModel, state_matrix
+
+    J, D, K = 0.0172, 0.15, 2.0
+    out = ["| `N` | `T` | torque-error mode along the target (1/s) | closed form `D/N - 1/T` | "
+           "largest real part along the predicted motion (1/s) |",
+           "| --- | --- | --- | --- | --- |"]
+    for N, T in ((0.004, 0.03), (0.004, 0.06), (0.008, 0.06), (0.03, 0.03), (0.03, 0.06)):
+        m = PitchModel(J, N, D, K, T, "inverse_model")
+        old = np.linalg.eigvals(state_matrix(m, "target"))
+        new = np.linalg.eigvals(state_matrix(m, "predicted"))
+        mode = old[np.argmin(np.abs(old - (D / N - 1 / T)))].real
+        out.append(f"| {N:g} | {1e3 * T:g} ms | {mode:+.2f} | {D / N - 1 / T:+.2f} | "
+                   f"{new.real.max():+.2f} |")
+    return "\n".join(out)
+
+
+def loop_modes(runs: Path) -> str:
+    """``docs/data/loop_modes.json`` (``docs/scripts/loop_modes.py``)."""
+    d = json.loads((DOCS / "data" / "loop_modes.json").read_text())
+    rows = d["rows"]
+    Ts = sorted({r["T"] for r in rows if r["T"] is not None})
+    out = [f"Computed {d['date']}; spectral radius of the loop over one control period "
+           "(below 1: stable), and in brackets the least stable mode's rate (1/s).", "",
+           "| method | `N` | " + " | ".join(f"`T` = {1e3 * T:g} ms" for T in Ts) + " |",
+           "| --- | --- |" + " --- |" * len(Ts)]
+
+    def cell(r: dict[str, Any] | None) -> str:
+        if r is None:
+            return "—"
+        if r["radius"] is None:
+            return "diverged"
+        mark = "" if r["radius"] < 1.0 else " **unstable**"
+        return f"{r['radius']:.5f} ({r['rate'][0]:+.2f}){mark}"
+
+    for method in ("ideal stack", "none", "inverse_model", "rotor_speed_feedback"):
+        for N in sorted({r["N"] for r in rows}):
+            if method == "ideal stack":
+                r = next((x for x in rows if x["method"] == method and x["N"] == N), None)
+                out.append(f"| ideal stack (no motors) | {N:g} | {cell(r)} |"
+                           + " |" * (len(Ts) - 1))
+                continue
+            cells = [cell(next((x for x in rows if x["method"] == method and x["N"] == N
+                                and x["T"] == T), None)) for T in Ts]
+            out.append(f"| {method} | {N:g} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def hover_push_lag_scan(runs: Path) -> str:
+    """Identified ``N_yy`` error against the motor constant, per compensation (hover-push on
+    the realistic stack)."""
+    m = _load(runs, "hover-push-realistic")
+    scan = m.get("motor_lag_scan") or []
+    taus = sorted({r["tau_motor_s"] for r in scan if r["tau_motor_s"] is not None})
+    out = ["| method | case | " + " | ".join(f"{1e3 * t:g} ms" for t in taus) + " |",
+           "| --- | --- |" + " --- |" * len(taus)]
+    for method in ("none", "inverse_model", "rotor_speed_feedback"):
+        for case in ("small", "big"):
+            cells = []
+            for t in taus:
+                r = next((x for x in scan if x["method"] == method and x["tau_motor_s"] == t),
+                         None)
+                if r is None:
+                    cells.append("—")
+                elif r[f"{case}_status"] != "ok":
+                    cells.append("diverged")
+                else:
+                    cells.append(_pct(r[f"{case}_identified_N_relative_error"]))
+            out.append(f"| {method} | {case} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
+    "lag-closed-form": lag_closed_form,
+    "lag-modes": lag_modes,
+    "loop-modes": loop_modes,
+    "hover-push-lag-scan": hover_push_lag_scan,
     "performance-peers": performance_peers,
     "performance-guard": performance_guard,
     "performance-reproduce": performance_reproduce,

@@ -416,6 +416,10 @@ class TrackerConfig(StrictModel):
     """``r_l`` of Sec. 4.3: the soft saturation bounds sin(phi*), sin(theta*) by sin(r_l)."""
     psi_star_rad: FiniteFloat = 0.0
     """Desired yaw (rad)."""
+    reference_blend_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.0
+    """Duration (s) of a parabolic blend at each corner of a waypoint reference (at most each
+    adjacent segment's), so that its velocity is continuous and the control law has no step
+    there; 0: sharp corners (the paper's piecewise-linear reference)."""
 
     @field_validator("K_p_pos", "K_d_pos", "K_i_pos")
     @classmethod
@@ -435,11 +439,14 @@ class ActuatorCompensationConfig(StrictModel):
     here).
 
     ``method``: ``none`` (the IDA-PBC input is allocated and commanded as is); ``inverse_model``
-    (``Omega_cmd = Omega_des + tau_hat dOmega_des/dt``, the derivative of the IDA-PBC and
-    pre-compensation input along the target dynamics); ``rotor_speed_feedback``
-    (``Omega_cmd = Omega_hat + tau_hat (dOmega_des/dt - k (Omega_hat - Omega_des))`` on the
-    rotor speeds ``Omega_hat`` of ``rotor_speed_source``: the controller's internal motor model
-    or the ESC telemetry). Needs ``vehicle.rotors.enabled``."""
+    and ``rotor_speed_feedback`` work in ``s = Omega^2`` (the rotors' wrench is ``A s``):
+    ``Omega_cmd = Omega_hat + tau_hat (ds_des/dt - k (s_hat - s_des)) / (2 Omega_hat)``, with
+    ``ds_des/dt`` the derivative of the clipped allocation of the whole control law along the
+    vehicle's predicted actual motion, ``k = 1 / tau_hat`` and the controller's motor model for
+    ``inverse_model``, ``k = feedback_gain_per_s`` and the speeds of ``rotor_speed_source``
+    (the model or the ESC telemetry) for ``rotor_speed_feedback``. Needs
+    ``vehicle.rotors.enabled``. The realistic stack uses ``rotor_speed_feedback`` on the model
+    unless you set ``method`` (:func:`aphi.config.with_stack`)."""
 
     method: CompensationMethod = "none"
     tau_up_s: PositiveFloat | None = None
@@ -465,9 +472,13 @@ class ActuatorCompensationConfig(StrictModel):
     """Low-pass of the effectiveness estimate (s)."""
     effectiveness_min: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.3
     """Lowest effectiveness the estimate may reach."""
-    wrench_derivative_time_constant_s: NonNegFloat = 0.0
-    """Low-pass (s) on the slope of the controller's wrench (0: the slope of the source's own
-    output over one control period; the F/T pipeline's is already low-passed)."""
+    wrench_derivative_time_constant_s: NonNegFloat | None = None
+    """Low-pass (s) on the slope of the controller's wrench that the compensation's derivative
+    follows. None: ``1 / (2 pi sensing.ft_pipeline.lowpass_cutoff_hz)``, the bandwidth in
+    which the measured wrench is resolved (a faster slope, such as the jump of a stiff
+    contact, would only ask for a lead the motors cannot deliver; a much slower one costs the
+    lead of the wrench feed-through on smooth pushes); 0: the raw slope of the source's output
+    over one control period."""
 
 
 class RatesConfig(StrictModel):

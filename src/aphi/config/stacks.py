@@ -3,9 +3,13 @@
 * ``ideal``: the configuration as it is (in the ``paper`` preset: the plant receives
   ``[u_t, u_r]`` exactly, and the controller sees the true state plus the noise (34)).
 * ``realistic``: the same configuration with the rotor model on (allocation to four rotor
-  speeds with limits and priority saturation, first-order motors, ``vehicle.rotors``) and the
+  speeds with limits and priority saturation, first-order motors, ``vehicle.rotors``), the
   state estimated by the UKF from the IMU and motion capture (``sensing.state_source =
-  "estimated"``; models in ``sensing.imu``, ``sensing.mocap``, ``sensing.ukf``).
+  "estimated"``; models in ``sensing.imu``, ``sensing.mocap``, ``sensing.ukf``) and, unless you
+  set ``actuator_compensation.method``, the motor lag compensated by ``rotor_speed_feedback``
+  on the controller's motor model: in the hover-push scans it holds the commanded inertia
+  closest of the methods, with the smallest energy residual, also with the model's time
+  constant off, and it needs no telemetry (docs: actuator compensation).
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
                 raise ValueError(f"the realistic stack sets {path} = {value!r}, but you set it "
                                  f"to {get_path(cfg, path)!r}; drop one of the two")
         out.vehicle.rotors.enabled = True
+        if not is_explicit(cfg, "actuator_compensation.method"):
+            out.actuator_compensation.method = "rotor_speed_feedback"
         try:
             out.sensing.state_source = "estimated"
         except ValidationError as exc:

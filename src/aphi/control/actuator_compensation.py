@@ -48,13 +48,12 @@ __all__ = [
     "SOURCE_TELEMETRY",
     "Compensation",
     "apply_effectiveness",
-    "compensated_command",
     "compensation_at",
     "compensation_record",
     "effectiveness_update",
     "model_rotor_speed",
-    "rotor_speed_rate",
-    "target_acceleration",
+    "squared_speed_command",
+    "wrench_slope_time_constant",
 ]
 
 NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK = 0, 1, 2
@@ -66,64 +65,36 @@ SAT_COMP = 8
 
 
 @njit(cache=True, _nrt=False)
-def target_acceleration(q_dot: np.ndarray, eta: np.ndarray, eta_star: np.ndarray,
-                        w: np.ndarray, u_o: np.ndarray, b: np.ndarray, m: float, g: float,
-                        m_d: float, N_inv: np.ndarray, K_p: np.ndarray, K_bar_R: np.ndarray,
-                        k_bar_T: float, out: np.ndarray) -> None:
-    """``out = q_ddot`` (6) of the closed loop (28) (derivations):
+def squared_speed_command(method: int, s_des: np.ndarray, s_rate: np.ndarray,
+                          omega_hat: np.ndarray, omega_floor: float, tau_up: float,
+                          tau_down: float, k: float, out: np.ndarray) -> None:
+    """``out = Omega_cmd`` (rad/s) per rotor, in the coordinates ``s = Omega^2`` in which the
+    rotors' wrench is linear (``u = A s``), from the speeds ``omega_hat`` of the model or the
+    telemetry (module docstring):
 
-        N eta_dd   = -K_p (eta - eta*) - K_bar_R eta_d + tau + N u_o,r
-        m_d p_dd   = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I - P) f - (m_d/m) b u_o,t
+        Omega_cmd = Omega_hat + tau_hat (s_des_dot - k (s_hat - s_des)) / (2 Omega_hat)
 
-    with ``P = b b^T`` (``b = R e3``), ``w = [f world, tau body]``; ``q_dot = [p_d, eta_d]``."""
-    bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
-    bf = b[0] * w[0] + b[1] * w[1] + b[2] * w[2]
-    for j in range(3):
-        out[j] = (-(k_bar_T / m_d) * b[j] * bp + b[j] * bf / m_d
-                  + (w[j] - b[j] * bf) / m - b[j] * u_o[0] / m)
-    out[2] += g
-    r0 = -(K_p[0, 0] * (eta[0] - eta_star[0]) + K_p[0, 1] * (eta[1] - eta_star[1])
-           + K_p[0, 2] * (eta[2] - eta_star[2]))
-    r1 = -(K_p[1, 0] * (eta[0] - eta_star[0]) + K_p[1, 1] * (eta[1] - eta_star[1])
-           + K_p[1, 2] * (eta[2] - eta_star[2]))
-    r2 = -(K_p[2, 0] * (eta[0] - eta_star[0]) + K_p[2, 1] * (eta[1] - eta_star[1])
-           + K_p[2, 2] * (eta[2] - eta_star[2]))
-    r0 -= K_bar_R[0, 0] * q_dot[3] + K_bar_R[0, 1] * q_dot[4] + K_bar_R[0, 2] * q_dot[5]
-    r1 -= K_bar_R[1, 0] * q_dot[3] + K_bar_R[1, 1] * q_dot[4] + K_bar_R[1, 2] * q_dot[5]
-    r2 -= K_bar_R[2, 0] * q_dot[3] + K_bar_R[2, 1] * q_dot[4] + K_bar_R[2, 2] * q_dot[5]
-    r0 += w[3]
-    r1 += w[4]
-    r2 += w[5]
-    for j in range(3):
-        out[3 + j] = N_inv[j, 0] * r0 + N_inv[j, 1] * r1 + N_inv[j, 2] * r2 + u_o[1 + j]
-
-
-@njit(cache=True, _nrt=False)
-def rotor_speed_rate(A_inv: np.ndarray, u_dot: np.ndarray, omega_des: np.ndarray,
-                     out: np.ndarray) -> None:
-    """``out = dOmega_des/dt = (A^-1 du/dt) / (2 Omega_des)`` (rad/s^2) per rotor."""
+    with ``k = 1 / tau_hat`` for :data:`INVERSE_MODEL`. For a first-order motor
+    ``tau s_dot = 2 Omega (Omega_cmd - Omega)`` exactly, so with ``Omega_hat = Omega`` and
+    ``tau_hat = tau`` the error ``e = s - s_des`` obeys ``e_dot = -k e``: a linear, decoupled
+    law in the wrench, without a small-signal step. ``tau_hat`` is the spin-up or spin-down
+    constant by the sign of the requested ``s_dot``; ``omega_floor`` (the motors' lowest
+    speed) only guards a reading below it."""
     for r in range(4):
-        s = 0.0
-        for c in range(4):
-            s += A_inv[r, c] * u_dot[c]
-        out[r] = s / (2.0 * max(omega_des[r], 1e-9))
-
-
-@njit(cache=True, _nrt=False)
-def compensated_command(method: int, omega_des: np.ndarray, omega_rate: np.ndarray,
-                        omega_hat: np.ndarray, tau_up: float, tau_down: float, k: float,
-                        out: np.ndarray) -> None:
-    """``out = Omega_cmd`` (rad/s) of :data:`INVERSE_MODEL` or :data:`ROTOR_SPEED_FEEDBACK`
-    (module docstring); the time constant is the one of the direction the rotor is sent."""
-    for r in range(4):
-        if method == ROTOR_SPEED_FEEDBACK:
-            lead = omega_rate[r] - k * (omega_hat[r] - omega_des[r])
-            base = omega_hat[r]
+        w = max(omega_hat[r], omega_floor)
+        err = omega_hat[r] * omega_hat[r] - s_des[r]
+        if method == INVERSE_MODEL:
+            lead = s_rate[r] - err / tau_up
+            tau = tau_up
+            if lead < 0.0:
+                lead = s_rate[r] - err / tau_down
+                tau = tau_down
+                if lead > 0.0:             # between the two: the rotor holds its speed
+                    lead = 0.0
         else:
-            lead = omega_rate[r]
-            base = omega_des[r]
-        tau = tau_up if lead >= 0.0 else tau_down
-        out[r] = base + tau * lead
+            lead = s_rate[r] - k * err
+            tau = tau_up if lead >= 0.0 else tau_down
+        out[r] = omega_hat[r] + tau * lead / (2.0 * w)
 
 
 @njit(cache=True, _nrt=False)
@@ -157,10 +128,22 @@ def compensation_record(cfg: Any) -> Compensation:
     r, c = cfg.vehicle.rotors, cfg.actuator_compensation
     return Compensation(METHODS[c.method], r.tau_motor_s if c.tau_up_s is None else c.tau_up_s,
                         r.tau_down_s if c.tau_down_s is None else c.tau_down_s,
-                        float(c.feedback_gain_per_s), float(c.wrench_derivative_time_constant_s),
+                        float(c.feedback_gain_per_s), wrench_slope_time_constant(cfg),
                         SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else
                         SOURCE_MODEL, int(c.effectiveness_estimation),
                         float(c.effectiveness_time_constant_s), float(c.effectiveness_min))
+
+
+def wrench_slope_time_constant(cfg: Any) -> float:
+    """The low-pass (s) on the wrench slope that the compensation follows:
+    ``actuator_compensation.wrench_derivative_time_constant_s``, or by default the F/T
+    pipeline's cutoff, ``1 / (2 pi f_c)``: the bandwidth in which the measured wrench is
+    resolved at all (a slope beyond it, such as the jump of a stiff contact, is noise to the
+    lead and asks for a torque the rotors cannot deliver)."""
+    c = cfg.actuator_compensation
+    if c.wrench_derivative_time_constant_s is not None:
+        return float(c.wrench_derivative_time_constant_s)
+    return 1.0 / (2.0 * math.pi * float(cfg.sensing.ft_pipeline.lowpass_cutoff_hz))
 
 
 @njit(cache=True)

@@ -15,11 +15,19 @@ apparent dynamic stiffness ``tau_e / theta`` is
 
 (:func:`apparent_inertia_damping`): the lag mostly removes damping, ``K N T / J``; with the
 paper's numbers and big ``N`` it leaves 30 % of ``D`` at 30 ms and makes it negative at 50 ms.
-The inverse model ``tau_cmd = tau_des + tau_hat tau_des_dot`` (with ``theta_dd`` of the target
-(28) in ``tau_des_dot``, as the loop does) gives back ``Z = K + D s + N s^2`` exactly when
-``tau_hat = T``; rotor-speed feedback on the controller's motor model is the same law in this
-linear model (its model error obeys ``e_dot = -k e`` and vanishes); on measured speeds it
-reaches ``tau_a = tau_des`` also when ``tau_hat != T`` at low frequency.
+The inverse model ``tau_cmd = tau_des + tau_hat tau_des_dot`` gives back ``Z = K + D s + N s^2``
+exactly when ``tau_hat = T``, whichever acceleration ``tau_des_dot`` is taken along: the
+*target's* (28), ``theta_dd = (tau_e - D theta_dot - K theta) / N``, or the *predicted actual*
+one, ``theta_dd = (tau_hat_a + tau_e) / J`` with ``tau_hat_a`` the torque the controller's motor
+model says the rotors deliver. The transfer function cannot tell them apart, but the loop's
+state space can (:func:`state_matrix`): along the target, the torque error ``e = tau_a -
+tau_des`` obeys ``e_dot = (D / N - 1 / T) e``, a pole that a zero of the same place cancels in
+``Z`` and that grows whenever ``T > N / D`` (26.7 ms for ``N = 0.004``); along the predicted
+motion ``e_dot = -e / T`` for every ``N`` and ``T``. aphi differentiates along the predicted
+motion. Rotor-speed feedback on the controller's model, ``tau_cmd = tau_hat_a + tau_hat
+(tau_des_dot - k (tau_hat_a - tau_des))``, has the same structure with ``1 / T`` replaced by
+``k``; on measured speeds it reaches ``tau_a = tau_des`` also when ``tau_hat != T`` at low
+frequency.
 
 :func:`simulate_pitch` solves the 1-DOF model for a torque input and :func:`identify` fits it
 as :func:`aphi.experiments.metrics.identify_axis` fits a flight log: together they predict the
@@ -34,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["PitchModel", "apparent_inertia_damping", "dynamic_stiffness", "identify",
-           "simulate_pitch"]
+           "simulate_pitch", "state_matrix"]
 
 
 @dataclass(frozen=True)
@@ -92,33 +100,59 @@ def dynamic_stiffness(m: PitchModel, s: complex) -> complex:
     return complex((J * s * s - a_th) / (1.0 + a_e))
 
 
+def _command(m: PitchModel, along: str, theta: float, omega: float, tau_a: float,
+             tau_m: float, te: float, te_dot: float) -> float:
+    """The commanded torque of ``m.method`` with the derivative taken ``along`` the target
+    (28) or the predicted actual motion (``tau_m``: the controller's model of the delivered
+    torque)."""
+    J, N, D, K, th, k = m.J, m.N, m.D, m.K, m.th, m.k
+    des = (J / N) * (te - D * omega - K * theta) - te
+    if m.method == "none":
+        return des
+    acc = (te - D * omega - K * theta) / N if along == "target" else (tau_m + te) / J
+    des_dot = (J / N) * (te_dot - D * acc - K * omega) - te_dot
+    if m.method == "inverse_model":
+        return des + th * des_dot
+    if m.method == "rotor_speed_feedback":
+        return tau_a + th * (des_dot - k * (tau_a - des))
+    raise ValueError(f"unknown method {m.method!r}")
+
+
+def state_matrix(m: PitchModel, along: str = "predicted") -> np.ndarray:
+    """``A`` of the 1-DOF loop ``z_dot = A z`` without input, ``z = [theta, theta_dot, tau_a,
+    tau_m]`` (``tau_m``: the controller's motor model, ``tau_hat tau_m_dot = tau_cmd -
+    tau_m``), with the compensation's derivative taken ``along`` ``"target"`` (the target
+    dynamics (28)) or ``"predicted"`` (the predicted actual motion). Its eigenvalues are the
+    loop's modes, cancelled ones included (the module docstring)."""
+    if along not in ("target", "predicted"):
+        raise ValueError(f"along must be 'target' or 'predicted', got {along!r}")
+
+    def f(z: np.ndarray) -> np.ndarray:
+        theta, omega, tau_a, tau_m = z
+        cmd = _command(m, along, theta, omega, tau_a, tau_m, 0.0, 0.0)
+        return np.array([omega, tau_a / m.J, (cmd - tau_a) / m.T, (cmd - tau_m) / m.th])
+
+    return np.column_stack([f(e) for e in np.eye(4)])
+
+
 def simulate_pitch(m: PitchModel, t: np.ndarray, tau_e: Callable[[float], float],
-                   tau_e_dot: Callable[[float], float]) -> np.ndarray:
+                   tau_e_dot: Callable[[float], float], along: str = "predicted"
+                   ) -> np.ndarray:
     """``[theta, theta_dot, tau_a]`` at the times ``t`` (from rest) of the 1-DOF loop under
     the external torque ``tau_e(t)`` (N m), solved with a tight-tolerance ODE solver. The
-    compensations see ``tau_e_dot`` (the wrench slope) and the target acceleration (28)."""
+    compensations see ``tau_e_dot`` (the wrench slope) and take their derivative ``along`` the
+    target or the predicted motion (:func:`state_matrix`)."""
     from scipy.integrate import solve_ivp
 
-    J, N, D, K, T, th, k = m.J, m.N, m.D, m.K, m.T, m.th, m.k
-
     def f(time: float, y: np.ndarray) -> np.ndarray:
-        theta, omega, tau_a = y[0], y[1], y[2]
+        theta, omega, tau_a, tau_m = y
         te = tau_e(time)
-        des = (J / N) * (te - D * omega - K * theta) - te
-        if m.method == "none":
-            cmd = des
-        else:
-            acc_t = (te - D * omega - K * theta) / N          # target (28)
-            des_dot = (J / N) * (tau_e_dot(time) - D * acc_t - K * omega) - tau_e_dot(time)
-            if m.method == "inverse_model":
-                cmd = des + th * des_dot
-            else:                                              # measured tau_a
-                cmd = tau_a + th * (des_dot - k * (tau_a - des))
-        return np.array([omega, (tau_a + te) / J, (cmd - tau_a) / T])
+        cmd = _command(m, along, theta, omega, tau_a, tau_m, te, tau_e_dot(time))
+        return np.array([omega, (tau_a + te) / m.J, (cmd - tau_a) / m.T, (cmd - tau_m) / m.th])
 
-    sol = solve_ivp(f, (float(t[0]), float(t[-1])), np.zeros(3), t_eval=t, method="LSODA",
+    sol = solve_ivp(f, (float(t[0]), float(t[-1])), np.zeros(4), t_eval=t, method="LSODA",
                     rtol=1e-10, atol=1e-13, max_step=1e-3)
-    return np.asarray(sol.y.T)
+    return np.asarray(sol.y.T)[:, :3]
 
 
 def identify(t: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, tau_e: np.ndarray

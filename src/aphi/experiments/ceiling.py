@@ -340,6 +340,27 @@ def run_cases(cfg: AphiConfig) -> dict[str, SimLog]:
     return dict(zip(cases, logs, strict=True))
 
 
+def _mujoco_cases(cases: dict[str, AphiConfig]) -> tuple[dict[str, SimLog],
+                                                          dict[str, dict[str, Any]]]:
+    """Both cases in MuJoCo: the logs of those that ran through and every case's metrics (a
+    diverged case: its status and None metrics, :func:`diverged_metrics`)."""
+    from aphi.experiments.ceiling_cross_check import diverged_metrics
+    from aphi.sim.mujoco_backend import simulate_mujoco
+    from aphi.sim.simulator import SimulationError
+
+    logs: dict[str, SimLog] = {}
+    metrics: dict[str, dict[str, Any]] = {}
+    for name, c in cases.items():
+        try:
+            logs[name] = simulate_mujoco(c, ceiling_scenario(c))
+        except SimulationError as exc:
+            stopped = float(exc.log.t[-1]) if exc.log is not None and len(exc.log) else 0.0
+            metrics[name] = diverged_metrics(str(exc), stopped)
+            continue
+        metrics[name] = ceiling_metrics(c, logs[name]) | {"status": "ok"}
+    return logs, metrics
+
+
 def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
     """With the rotor model on: both cases with each actuator compensation of
     ``experiments.hover_push.compensation_scan`` (built-in physics)."""
@@ -421,6 +442,10 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
                 f"{_pct(b['contact_loss_fraction'])} ({b['n_contact_losses']}) with big N; "
                 f"normal force std {_num(s['normal_force_std_N'])} vs "
                 f"{_num(b['normal_force_std_N'])} N ({where})")
+    for name, c in (("small", s), ("big", b)):
+        if c.get("status", "ok") != "ok":
+            return Claim(statement, paper, f"not tested: the {name}-N case diverged at "
+                         f"{c.get('stopped_at_s', 0.0):.2f} s ({c['status']}); {measured}", None)
     if s["contact_loss_fraction"] is None or b["contact_loss_fraction"] is None:
         why = (s.get("not_measured") or b.get("not_measured") or {}).get(
             "contact_loss_fraction", "")
@@ -486,11 +511,14 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
                 progress("MuJoCo cross-check", 0.6)
                 mj_cfg = cfg.model_copy(deep=True)
                 set_path(mj_cfg, "physics", "mujoco")
-                mj_logs = run_cases(mj_cfg)
                 mj_cases = case_configs(mj_cfg)
-                metrics["mujoco"] = {name: ceiling_metrics(mj_cases[name], log)
-                                     for name, log in mj_logs.items()}
-                figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+                mj_logs, metrics["mujoco"] = _mujoco_cases(mj_cases)
+                if len(mj_logs) == len(mj_cases):
+                    figures += _figures(mj_cfg, mj_logs, out_dir, "_mujoco")
+                for name, m in metrics["mujoco"].items():
+                    if m.get("status", "ok") != "ok":
+                        notes.append(f"MuJoCo ({name}) diverged at {m['stopped_at_s']:.2f} s: "
+                                     f"{m['status']}; its comparisons are not tested")
                 for name, log in mj_logs.items():
                     notes += [f"MuJoCo ({name}): {w}" for w in log.warnings]
                 del mj_logs

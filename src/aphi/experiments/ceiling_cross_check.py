@@ -54,12 +54,37 @@ def _mujoco(cfg: AphiConfig) -> AphiConfig:
     return c
 
 
-def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
-    if cfg.physics == "mujoco":
-        from aphi.sim.mujoco_backend import simulate_mujoco
+def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog | None:
+    """The run's log, or None if it diverged (its comparisons are then "not tested")."""
+    from aphi.sim.simulator import SimulationError
 
-        return simulate_mujoco(cfg, scenario)
-    return simulate_batch([cfg], [scenario])[0]
+    try:
+        if cfg.physics == "mujoco":
+            from aphi.sim.mujoco_backend import simulate_mujoco
+
+            return simulate_mujoco(cfg, scenario)
+        log = simulate_batch([cfg], [scenario], raise_on_failure=False)[0]
+    except SimulationError:
+        return None
+    return log if log.status == "ok" else None
+
+
+class NotMeasured(dict):  # type: ignore[type-arg]
+    """The metrics of a run that diverged: its status, and None for every metric."""
+
+    def __missing__(self, key: str) -> None:
+        return None
+
+
+def diverged_metrics(message: str, stopped_at_s: float) -> NotMeasured:
+    """:class:`NotMeasured` with the reason."""
+    return NotMeasured(status=message, stopped_at_s=stopped_at_s)
+
+
+def _metrics(cfg: AphiConfig, log: SimLog | None) -> dict[str, Any]:
+    from aphi.experiments.ceiling import ceiling_metrics
+
+    return diverged_metrics("diverged", 0.0) if log is None else ceiling_metrics(cfg, log)
 
 
 def flat_config(cfg: AphiConfig) -> AphiConfig:
@@ -90,7 +115,9 @@ def static_press_scenario(cfg: AphiConfig) -> Scenario:
     return Scenario(reference=ref, duration_s=end, ceiling=sc.ceiling)
 
 
-def _press_stats(log: SimLog, t_from: float) -> tuple[float, float]:
+def _press_stats(log: SimLog | None, t_from: float) -> tuple[float | None, float | None]:
+    if log is None:
+        return None, None
     w = log.t >= t_from
     return float(log["f_normal"][w].mean()), float(log["penetration"][w].mean())
 
@@ -100,6 +127,8 @@ def free_flight(cfg: AphiConfig) -> dict[str, Any]:
     largest position (m) and attitude (rad) differences."""
     sc = Scenario.hover(cfg, FREE_FLIGHT_S, wrenches=cfg.experiments.hover_push.push)
     b, m = _run(cfg, sc), _run(_mujoco(cfg), sc)
+    if b is None or m is None:
+        return {"position_max_diff_m": None, "attitude_max_diff_rad": None}
     n = min(len(b), len(m))
     dp = float(np.abs(b["p"][:n] - m["p"][:n]).max())
     de = float(np.abs(b["eta"][:n] - m["eta"][:n]).max())
@@ -126,7 +155,7 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
     """The cross-check table: one row per quantity, with both engines' values, their
     difference, the target and whether it holds. ``full`` / ``mujoco_full``: the ceiling
     metrics of both cases (``small``, ``big``) on the full profile in each engine."""
-    from aphi.experiments.ceiling import case_configs, ceiling_metrics, phases
+    from aphi.experiments.ceiling import case_configs, phases
 
     rows: list[dict[str, Any]] = []
     cases = case_configs(cfg)
@@ -147,8 +176,8 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
     flat = flat_config(big)
     from aphi.experiments.ceiling import ceiling_scenario
 
-    mb = ceiling_metrics(flat, _run(flat, ceiling_scenario(flat)))
-    mm = ceiling_metrics(_mujoco(flat), _run(_mujoco(flat), ceiling_scenario(flat)))
+    mb = _metrics(flat, _run(flat, ceiling_scenario(flat)))
+    mm = _metrics(_mujoco(flat), _run(_mujoco(flat), ceiling_scenario(flat)))
     rows += _contact_rows("flat slide, big N", mb, mm)
     rows += _contact_rows("full profile, big N", full["big"], mujoco_full["big"])
 
@@ -162,8 +191,7 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
     fine = small.model_copy(deep=True)
     set_path(fine, "rates.physics_hz", 2.0 * small.rates.physics_hz)
     for engine, c_fine, coarse in (("builtin", fine, s_b), ("mujoco", _mujoco(fine), s_m)):
-        f = ceiling_metrics(c_fine, _run(c_fine, ceiling_scenario(c_fine)))[
-            "contact_loss_fraction"]
+        f = _metrics(c_fine, _run(c_fine, ceiling_scenario(c_fine)))["contact_loss_fraction"]
         d = None if f is None or coarse is None else abs(f - coarse)
         rows.append(_row("full profile, small N", f"{engine}: loss fraction at half the time "
                          "step", coarse if engine == "builtin" else None,
@@ -174,12 +202,16 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
 
     # free flight
     ff = free_flight(cfg)
-    rows.append(_row("free flight (hover-push, 5 s)", "max position difference (m)", None, None,
-                     ff["position_max_diff_m"], "<= 1 mm",
-                     bool(ff["position_max_diff_m"] <= TARGETS["free_flight_position_m"])))
-    rows.append(_row("free flight (hover-push, 5 s)", "max attitude difference (rad)", None,
-                     None, ff["attitude_max_diff_rad"], "<= 1 mrad",
-                     bool(ff["attitude_max_diff_rad"] <= TARGETS["free_flight_attitude_rad"])))
+    for q, key, tgt, text in (("max position difference (m)", "position_max_diff_m",
+                               "free_flight_position_m", "<= 1 mm"),
+                              ("max attitude difference (rad)", "attitude_max_diff_rad",
+                               "free_flight_attitude_rad", "<= 1 mrad")):
+        v = ff[key]
+        rows.append(_row("free flight (hover-push, 5 s)", q, None, None, v, text,
+                         None if v is None else bool(v <= TARGETS[tgt])))
+    for row in rows:
+        if row["holds"] is None and "reason" not in row:
+            row["reason"] = "a run diverged or measured nothing"
     return rows
 
 

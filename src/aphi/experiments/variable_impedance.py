@@ -194,6 +194,14 @@ def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
         claims.append(Claim(starved_st, "energy tanks",
                             f"not tested: the starved tank paid {se['tank']['paid_J']:.3g} J "
                             f"of its {budget:.3g} J budget: it never ran low", None))
+    elif abs(st["blend_mean_over_slide"] - sw["blend_mean_over_slide"]) < 1e-3:
+        claims.append(Claim(starved_st, "energy tanks",
+                            f"not tested: the starved run's mean blend over the slide "
+                            f"({st['blend_mean_over_slide']:.3f}) equals the unlimited one's "
+                            f"({sw['blend_mean_over_slide']:.3f}): a slowing, if any, is too "
+                            f"short to show in it (paid {se['tank']['paid_J']:.3g} J of a "
+                            f"{budget:.3g} J budget, + refunds {se['tank']['refunded_J']:.3g} "
+                            "J)", None))
     else:
         ok = bool(se["tank"]["min_J"] >= e.tank.min_level_J - 1e-12
                   and se["tank"]["paid_J"] <= budget + se["tank"]["refunded_J"] + 1e-12

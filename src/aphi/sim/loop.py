@@ -28,6 +28,7 @@ its step counter up to ``k_end``.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -36,14 +37,13 @@ from numba import njit
 from aphi._kernels import copy_into
 from aphi.control.actuator_compensation import (
     NONE,
+    ROTOR_SPEED_FEEDBACK,
     SAT_COMP,
     SOURCE_TELEMETRY,
     apply_effectiveness,
-    compensated_command,
     effectiveness_update,
     model_rotor_speed,
-    rotor_speed_rate,
-    target_acceleration,
+    squared_speed_command,
 )
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, idapbc_plant_input
 from aphi.control.impedance import (
@@ -68,6 +68,7 @@ from aphi.model.frames import (
     quat_rotation,
     rotation_zyx,
 )
+from aphi.model.plant import plant_acceleration
 from aphi.model.port_hamiltonian import (
     desired_dissipation_power,
     desired_hamiltonian,
@@ -122,7 +123,7 @@ from aphi.sim.params import (
     state_at,
     vehicle_at,
 )
-from aphi.sim.reference import Waypoints, reference_at
+from aphi.sim.reference import reference_at, reference_state_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
            "control_input", "ft_process_sample",
@@ -284,9 +285,9 @@ def new_scratch() -> LoopScratch:
         np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)), np.empty(3))
 
 
-COMP_ROWS = 20
+COMP_ROWS = 31
 COMP_STEP_S = 1e-5
-"""Step of the central difference of the control law along the target dynamics (s)."""
+"""Step of the central difference of the control law along the predicted motion (s)."""
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -422,26 +423,33 @@ def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
 
 
 @njit(cache=True, _nrt=False)
-def _control_law(ctrl: Controller, trk: Tracker, ref: Waypoints, t: float, q: np.ndarray,
-                 qd: np.ndarray, w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray,
-                 u: np.ndarray, ctmp: np.ndarray) -> bool:
-    """The tracker and IDA-PBC + pre-compensation input at ``(t, q, qd, w)`` with the
-    tracker's integral held (``a_ff``), without touching the loop state."""
+def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
+                 w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray, u: np.ndarray,
+                 ctmp: np.ndarray) -> bool:
+    """The tracker and IDA-PBC + pre-compensation input at ``(q, qd, w)`` with the reference
+    ``cs[9] = [p_d, v_d]``, its pressing force ``cs[13, 4]`` and the tracker's integral held
+    (``a_ff``), without touching the loop state."""
     p_d, v_d, eta_star, u_o = cs[9, 0:3], cs[9, 3:6], cs[10, 0:3], cs[11, 0:4]
-    f_press = reference_at(t, ref.points[: ref.n], p_d, v_d)
     if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, ctrl.m, ctrl.g, trk.K_p,
-                            trk.K_d, trk.s_max, trk.psi, f_press, eta_star, u_o):
+                            trk.K_d, trk.s_max, trk.psi, cs[13, 4], eta_star, u_o):
         return False
     return idapbc_plant_input(q, qd, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
                               ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T,
-                              ctrl.K_R, cs[12:17, 0:4], u, ctmp)
+                              ctrl.K_R, cs[14:19, 0:4], u, ctmp)
 
 
 @njit(cache=True, _nrt=False)
 def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
-    ``st.omega_cmd`` from ``st.omega_des``; False if something is not finite."""
+    ``st.omega_cmd`` from the allocation ``st.omega_des``; False if something is not
+    finite.
+
+    ``ds_des/dt`` is the derivative of the *clipped* allocation of the whole control law
+    along the vehicle's predicted actual motion: the plant's acceleration under the input the
+    rotors deliver (``A Omega_hat^2`` of the model's or the telemetry's speeds) and the
+    controller's wrench, the wrench along its (low-passed) slope, the reference along the
+    segment it is on; a central difference at ``+- h``."""
     cs, qm, qdm, w = sc.comp, sc.qm, sc.qdm, sc.w_ctrl
     dt = V.loop.dt
     cp, ctrl, rot = V.comp, V.ctrl, V.rotors
@@ -452,34 +460,51 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
         slope = (w[j] - st.w_prev[j]) / dt if k > 0 else 0.0
         wr[j] += a * (slope - wr[j])
         st.w_prev[j] = w[j]
-    # q_ddot of the closed loop (28), then the control law at t -+ h along it
+    # the rotor speeds the law works from: telemetry (feedback on it) or the motor model
+    fb = (st.telem_meas if cp.source == SOURCE_TELEMETRY and cp.method == ROTOR_SPEED_FEEDBACK
+          else st.omega_hat)
+    # q_ddot of the plant under the input the rotors deliver
+    ua, w2 = cs[8, 0:4], cs[5, 0:4]
+    for r in range(4):
+        w2[r] = fb[r] * fb[r]
+    for r in range(4):
+        acc = 0.0
+        for c in range(4):
+            acc += rot.A_ctrl[r, c] * w2[c]
+        ua[r] = acc
     qdd = cs[6]
-    b = cs[7, 0:3]
-    for j in range(3):
-        b[j] = sc.R_meas[j, 2]
-    target_acceleration(qdm, qm[3:6], sc.eta_star, w, sc.u_o, b, ctrl.m, ctrl.g, ctrl.m_d,
-                        ctrl.N_inv, ctrl.K_p, ctrl.K_bar_R, ctrl.k_bar_T, qdd)
+    plant_acceleration(qdm, qm[3:6], ua, w, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
+                       cs[20:29, 0:3], qdd)
+    # the reference at t along the segment (or blend) it goes on with: one-sided at a corner
+    p_ref, v_ref, a_ref = cs[12, 0:3], cs[12, 3:6], cs[13, 0:3]
+    f0, f_rate = reference_state_at(t, V.ref.points[: V.ref.n], V.ref.blend, p_ref, v_ref,
+                                    a_ref, True)
     h = COMP_STEP_S
-    u_p, u_m, u_dot = cs[17, 0:4], cs[18, 0:4], cs[19, 0:4]
+    om_p, om_m, u_pm = cs[29, 0:4], cs[30, 0:4], cs[19, 0:4]
     for sgn in (1.0, -1.0):
         q, qd, ws = cs[0], cs[1], cs[2]
         for j in range(6):
             q[j] = qm[j] + sgn * h * qdm[j]
             qd[j] = qdm[j] + sgn * h * qdd[j]
             ws[j] = w[j] + sgn * h * wr[j]
+        for j in range(3):
+            cs[9, j] = p_ref[j] + sgn * h * v_ref[j] + 0.5 * h * h * a_ref[j]
+            cs[9, 3 + j] = v_ref[j] + sgn * h * a_ref[j]
+        cs[13, 4] = f0 + sgn * h * f_rate
         if not attitude_is_regular(q[3:6]):
             return False
-        if not _control_law(ctrl, V.trk, V.ref, t + sgn * h, q, qd, ws, sc.a_ff, cs,
-                            u_p if sgn > 0.0 else u_m, sc.ctmp):
+        if not _control_law(ctrl, V.trk, q, qd, ws, sc.a_ff, cs, u_pm, sc.ctmp):
             return False
-    for j in range(4):
-        u_dot[j] = (u_p[j] - u_m[j]) / (2.0 * h)
-    rate, cmd = cs[3, 0:4], cs[4, 0:4]
-    rotor_speed_rate(rot.A_ctrl_inv, u_dot, st.omega_des, rate)
-    fb = st.telem_meas if cp.source == SOURCE_TELEMETRY else st.omega_hat
-    compensated_command(cp.method, st.omega_des, rate, fb, cp.tau_up, cp.tau_down, cp.k, cmd)
+        allocate(rot.A_ctrl_inv, u_pm, rot.w2_min, rot.w2_max, om_p if sgn > 0.0 else om_m,
+                 sc.ctmp[0:3, 0:4])
+    s_des, s_rate, cmd = cs[3, 0:4], cs[7, 0:4], cs[4, 0:4]
+    for r in range(4):
+        s_des[r] = st.omega_des[r] * st.omega_des[r]
+        s_rate[r] = (om_p[r] * om_p[r] - om_m[r] * om_m[r]) / (2.0 * h)
+    squared_speed_command(cp.method, s_des, s_rate, fb, math.sqrt(max(rot.w2_min, 1.0)),
+                          cp.tau_up, cp.tau_down, cp.k, cmd)
     # through the allocation's priority saturation again, as the wrench A Omega |Omega|
-    w2, uc = cs[5, 0:4], cs[8, 0:4]
+    uc = cs[8, 0:4]
     for r in range(4):
         w2[r] = cmd[r] * abs(cmd[r])
         if not np.isfinite(w2[r]):
@@ -520,7 +545,7 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
     copy_into(st.qd_meas, qdm)
     # 4. reference and tracker
     ref = V.ref.points[: V.ref.n]
-    sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d)
+    sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d, sc.w_tmp[0:3], V.ref.blend)
     tracker_integral(sc.p_d, qm[:3], trk.K_i, trk.i_max, dt_c, st.trk_int, sc.a_ff)
     if not position_tracker(qm[:3], qdm[:3], qm[3:6], sc.p_d, sc.v_d, sc.a_ff, ctrl.m,
                             ctrl.g, trk.K_p, trk.K_d, trk.s_max, trk.psi, sc.f_press[0],

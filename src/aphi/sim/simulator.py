@@ -196,7 +196,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
         body_record(c.vehicle),
         controller_record(c.vehicle, c.idapbc),
         tracker_record(c.tracker),
-        waypoints_record(s.reference),
+        waypoints_record(s.reference, c.tracker.reference_blend_s),
         schedule_record(s.wrenches, tool),
         contact_record(c.contact, s.ceiling, tool.tip_body_m),
         rotors_record(c.vehicle, c.actuator_compensation),
