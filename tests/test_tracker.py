@@ -48,3 +48,25 @@ def test_soft_saturation_slope_one_and_bound():
     trk = PositionTracker(load_config("paper").vehicle, load_config("paper").tracker)
     eta_star, _ = trk.command(np.zeros(6), np.zeros(6), np.r_[100.0, -100.0, 0.0])
     assert np.all(np.abs(eta_star[:2]) < 0.52326)
+
+
+def test_the_contact_torque_feed_forward_keeps_a_press_static():
+    """A press on a flat ceiling at the tool's lever arm: the target's attitude stiffness
+    tilts the vehicle by K_p^-1 tau and the tilted thrust pushes it sideways; with the
+    feed-forward eta* - K_p^-1 tau the attitude stays level and the tip stays within 1 cm."""
+    from aphi import load_config
+    from aphi.experiments.ceiling import case_configs, phases
+    from aphi.experiments.ceiling_cross_check import flat_config, static_press_scenario
+    from aphi.sim.simulator import simulate_batch
+
+    out = {}
+    for ff in (False, True):
+        cfg = load_config("paper", [f"tracker.contact_torque_feedforward={str(ff).lower()}"])
+        big = flat_config(case_configs(cfg)["big"])
+        log = simulate_batch([big], [static_press_scenario(big)])[0]
+        w = log.t >= phases(big)["approach_end"] + 0.5
+        assert np.all(log["f_normal"][w] > 0.0) or not ff        # in contact throughout
+        out[ff] = (np.ptp(log["p"][w, :2], axis=0).max(),
+                   np.abs(log["eta"][w, :2].mean(axis=0)).max())         # the steady tilt
+    assert out[False][0] > 0.2                                   # the drift it removes
+    assert out[True][0] < 0.01 and out[True][1] < 0.25 * out[False][1]

@@ -416,6 +416,12 @@ class TrackerConfig(StrictModel):
     """``r_l`` of Sec. 4.3: the soft saturation bounds sin(phi*), sin(theta*) by sin(r_l)."""
     psi_star_rad: FiniteFloat = 0.0
     """Desired yaw (rad)."""
+    contact_torque_feedforward: bool = False
+    """Shift the roll and pitch set point by ``-K_p^-1 tau`` of the controller's measured
+    torque (:func:`aphi.control.tracker.contact_torque_feedforward`): in steady contact the
+    vehicle then holds the attitude the tracker asks for instead of tilting by the target's
+    compliance, so a press at the tool's lever arm does not push it sideways. Off: the
+    paper's tracker."""
     reference_blend_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.0
     """Duration (s) of a parabolic blend at each corner of a waypoint reference (at most each
     adjacent segment's), so that its velocity is continuous and the control law has no step

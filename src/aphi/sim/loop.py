@@ -58,7 +58,12 @@ from aphi.control.impedance import (
     blend_gains,
     impedance_step,
 )
-from aphi.control.tracker import Tracker, position_tracker, tracker_integral
+from aphi.control.tracker import (
+    Tracker,
+    contact_torque_feedforward,
+    position_tracker,
+    tracker_integral,
+)
 from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
@@ -433,6 +438,8 @@ def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
     if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, ctrl.m, ctrl.g, trk.K_p,
                             trk.K_d, trk.s_max, trk.psi, cs[13, 4], eta_star, u_o):
         return False
+    if trk.ff != 0:
+        contact_torque_feedforward(eta_star, w[3:6], ctrl.K_p, ctmp[0:3, 0:3])
     return idapbc_plant_input(q, qd, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
                               ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T,
                               ctrl.K_R, cs[14:19, 0:4], u, ctmp)
@@ -565,6 +572,8 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         copy_into(sc.w_ctrl, st.mom_w)
     else:
         add_noise(st.rng, STREAM_WRENCH, V.noise.kind, V.noise.wrench, sc.w_ctrl)
+    if trk.ff != 0:
+        contact_torque_feedforward(sc.eta_star, sc.w_ctrl[3:6], ctrl.K_p, sc.otmp[0:3, 0:3])
     # 5b. variable impedance and energy tank: the gains of this step
     imp = V.imp
     if imp.mode != 0 or imp.tank != 0:
