@@ -74,41 +74,26 @@ def plant_derivative(
 @njit(cache=True, _nrt=False)
 def plant_acceleration(q_dot: np.ndarray, eta: np.ndarray, u: np.ndarray, w_ext: np.ndarray,
                        m: float, g: float, J: np.ndarray, J_inv: np.ndarray, tmp: np.ndarray,
-                       out: np.ndarray) -> None:
+                       x: np.ndarray, xd: np.ndarray, out: np.ndarray) -> None:
     """``out = q_ddot = [p_ddot, eta_ddot]`` of the plant (6)-(7) under the input
     ``u = [u_t, u_r body]`` and the wrench ``w_ext = [f world, tau body]``, in the
-    coordinates ``q = [p, eta]`` (``q_dot = [p_dot, eta_dot]``): ``m p_dd = m g e3 - u_t R e3
-    + f``; ``omega = T^-1 eta_dot``, ``M_qr omega_dot = -omega x M_qr omega + u_r + tau``,
-    ``eta_dd = T omega_dot + T_dot omega``. ``tmp``: (9, 3) scratch."""
+    coordinates ``q = [p, eta]`` (``q_dot = [p_dot, eta_dot]``): :func:`plant_derivative` at
+    ``omega = T^-1 eta_dot`` gives ``p_ddot`` and ``omega_dot``, then ``eta_ddot = T
+    omega_dot + T_dot omega``. Scratch: ``tmp`` (9, 3), ``x`` and ``xd`` (>= NX,)."""
     T, T_inv, T_dot = tmp[0:3], tmp[3:6], tmp[6:9]
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
-    ct, st = math.cos(eta[1]), math.sin(eta[1])
-    cp, sp = math.cos(eta[2]), math.sin(eta[2])
-    b0 = cp * st * cf + sp * sf
-    b1 = sp * st * cf - cp * sf
-    b2 = ct * cf
-    out[0] = (-u[0] * b0 + w_ext[0]) / m
-    out[1] = (-u[0] * b1 + w_ext[1]) / m
-    out[2] = (-u[0] * b2 + w_ext[2]) / m + g
     euler_rate_matrix(eta, T)
     euler_rate_matrix_inv(eta, T_inv)
     euler_rate_matrix_dot(eta, q_dot[3:6], T_dot)
-    ed0, ed1, ed2 = q_dot[3], q_dot[4], q_dot[5]
-    w0 = T_inv[0, 0] * ed0 + T_inv[0, 1] * ed1 + T_inv[0, 2] * ed2
-    w1 = T_inv[1, 0] * ed0 + T_inv[1, 1] * ed1 + T_inv[1, 2] * ed2
-    w2 = T_inv[2, 0] * ed0 + T_inv[2, 1] * ed1 + T_inv[2, 2] * ed2
-    h0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
-    h1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
-    h2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
-    r0 = -(w1 * h2 - w2 * h1) + u[1] + w_ext[3]
-    r1 = -(w2 * h0 - w0 * h2) + u[2] + w_ext[4]
-    r2 = -(w0 * h1 - w1 * h0) + u[3] + w_ext[5]
-    a0 = J_inv[0, 0] * r0 + J_inv[0, 1] * r1 + J_inv[0, 2] * r2
-    a1 = J_inv[1, 0] * r0 + J_inv[1, 1] * r1 + J_inv[1, 2] * r2
-    a2 = J_inv[2, 0] * r0 + J_inv[2, 1] * r1 + J_inv[2, 2] * r2
     for i in range(3):
-        out[3 + i] = (T[i, 0] * a0 + T[i, 1] * a1 + T[i, 2] * a2
-                      + T_dot[i, 0] * w0 + T_dot[i, 1] * w1 + T_dot[i, 2] * w2)
+        x[i] = 0.0
+        x[3 + i] = q_dot[i]
+        x[6 + i] = eta[i]
+        x[9 + i] = T_inv[i, 0] * q_dot[3] + T_inv[i, 1] * q_dot[4] + T_inv[i, 2] * q_dot[5]
+    plant_derivative(x, u, w_ext, m, g, J, J_inv, xd)
+    for i in range(3):
+        out[i] = xd[3 + i]
+        out[3 + i] = (T[i, 0] * xd[9] + T[i, 1] * xd[10] + T[i, 2] * xd[11]
+                      + T_dot[i, 0] * x[9] + T_dot[i, 1] * x[10] + T_dot[i, 2] * x[11])
 
 
 @njit(cache=True, _nrt=False, inline="always")

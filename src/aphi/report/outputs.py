@@ -46,7 +46,8 @@ from typing import Any
 __all__ = ["LOCK_SUFFIX", "MANIFEST", "FolderLock", "OutputError", "OutputFolder",
            "OutputWriteError", "atomic_write_bytes", "atomic_write_text", "check_destination",
            "enclosing_output", "foreign_entries", "free_space", "os_error_message",
-           "read_manifest", "remove_listed", "save_figure", "sha256_file", "verify_manifest"]
+           "pid_alive", "read_manifest", "remove_listed", "save_figure", "sha256_file",
+           "verify_manifest"]
 
 MANIFEST = "manifest.json"
 LOCK_SUFFIX = ".aphi-lock"
@@ -345,7 +346,8 @@ class FolderLock:
         self.release()
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process of that PID exists (one of another user counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -415,7 +417,7 @@ class OutputFolder:
                 pid = int(p.name.rsplit("incomplete-", 1)[1].split("-")[0])
             except ValueError:
                 continue
-            if (pid != os.getpid() and not _pid_alive(pid) and (p / _INCOMPLETE).is_file()
+            if (pid != os.getpid() and not pid_alive(pid) and (p / _INCOMPLETE).is_file()
                     and not (p / MANIFEST).exists() and not p.is_symlink()):
                 shutil.rmtree(p, ignore_errors=True)
 

@@ -481,7 +481,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
         ua[r] = acc
     qdd = cs[6]
     plant_acceleration(qdm, qm[3:6], ua, w, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
-                       cs[20:29, 0:3], qdd)
+                       cs[20:29, 0:3], sc.work[4], sc.deriv, qdd)
     # the reference at t along the segment (or blend) it goes on with: one-sided at a corner
     p_ref, v_ref, a_ref = cs[12, 0:3], cs[12, 3:6], cs[13, 0:3]
     f0, f_rate = reference_state_at(t, V.ref.points[: V.ref.n], V.ref.blend, p_ref, v_ref,

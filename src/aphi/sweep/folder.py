@@ -30,6 +30,7 @@ from aphi.report.outputs import (
     atomic_write_bytes,
     check_destination,
     foreign_entries,
+    pid_alive,
     read_manifest,
     sha256_file,
 )
@@ -38,16 +39,6 @@ __all__ = ["SweepFolder"]
 
 _TMP = re.compile(r"^(?:chunks/)?\.[^/]+\.tmp-(\d+)-[0-9a-f]{6}$")
 _CHUNK = re.compile(r"^chunks/chunk_\d{5,}\.parquet$")
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 class SweepFolder:
@@ -143,7 +134,7 @@ class SweepFolder:
     def _stale_tmp(self, rel: str) -> bool:
         """A temporary file of an atomic write by a process that is gone: removed."""
         m = _TMP.match(rel)
-        if m is None or _pid_alive(int(m.group(1))):
+        if m is None or pid_alive(int(m.group(1))):
             return False
         with contextlib.suppress(OSError):
             (self.out / rel).unlink()
