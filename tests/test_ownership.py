@@ -744,3 +744,28 @@ def test_claim_rules_for_comparisons_that_cannot_show_the_effect():
     assert c.holds is None and "small-N case diverged" in c.measured
     c = _compensation_claim("m", {"small": case(0.5), "big": case(None, status="diverged")})
     assert c.holds is None and "big-N case diverged" in c.measured
+
+
+def test_claim_rules_for_the_press_the_line_and_the_engines():
+    from aphi.experiments.ceiling import (LATERAL_BOUND_M, PRESS_DRIFT_BOUND_M, _engines_claim,
+                                          _geometry_claim)
+
+    def case(drift, across, loss=0.0, status="ok"):
+        return {"press_tip_drift_m": drift, "slide_lateral_excursion_m": across,
+                "slide_yaw_max_rad": 0.01, "contact_loss_fraction": loss, "status": status}
+
+    still = case(0.5 * PRESS_DRIFT_BOUND_M, 0.5 * LATERAL_BOUND_M)
+    c = _geometry_claim("t", "p", {"builtin": {"small": still, "big": still}})
+    assert c.holds is True
+    c = _geometry_claim("t", "p", {"builtin": {"small": still, "big": case(
+        0.5 * PRESS_DRIFT_BOUND_M, 1.5 * LATERAL_BOUND_M)}})
+    assert c.holds is False and "builtin big" in c.measured
+    c = _geometry_claim("t", "p", {"builtin": {"small": still,
+                                               "big": case(None, None, status="diverged")}})
+    assert c.holds is None and "not tested" in c.measured
+    c = _engines_claim("t", {"small": case(0, 0, 0.0), "big": case(0, 0, 0.0)},
+                       {"small": case(0, 0, 0.2), "big": case(0, 0, 0.0)})
+    assert c.holds is False
+    c = _engines_claim("t", {"small": case(0, 0, 0.0), "big": case(0, 0, 0.0)},
+                       {"small": case(0, 0, None, "diverged"), "big": case(0, 0, 0.0)})
+    assert c.holds is None and "diverged" in c.measured

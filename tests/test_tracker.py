@@ -70,3 +70,42 @@ def test_the_contact_torque_feed_forward_keeps_a_press_static():
                    np.abs(log["eta"][w, :2].mean(axis=0)).max())         # the steady tilt
     assert out[False][0] > 0.2                                   # the drift it removes
     assert out[True][0] < 0.01 and out[True][1] < 0.25 * out[False][1]
+
+
+def test_the_feed_forward_keeps_the_slide_on_its_line():
+    """Sliding on the flat ceiling: the friction at the tool tip, off the yaw axis by the tool's
+    lateral offset, is a yaw torque ``(r x F)_z = r_y mu f_n``; the target's yaw stiffness
+    turns the vehicle by ``K_p,zz^-1 tau_z`` and the tip swings across the slide. With the
+    feed-forward on all three angles the yaw stays within a tenth of that and the tip within
+    3 cm of its line, the press (before the slide) within 1 cm of where it started; without it
+    the press alone moves the tip by more than 10 cm."""
+    from aphi import load_config
+    from aphi.experiments.ceiling import (case_configs, ceiling_scenario, phases,
+                                          press_and_slide_geometry)
+    from aphi.experiments.ceiling_cross_check import flat_config
+    from aphi.sim.simulator import simulate_batch
+
+    out = {}
+    for ff in (False, True):
+        cfg = load_config("paper", [f"tracker.contact_torque_feedforward={str(ff).lower()}"])
+        big = flat_config(case_configs(cfg)["big"])
+        log = simulate_batch([big], [ceiling_scenario(big)])[0]
+        ph = phases(big)
+        slide = (log.t >= ph["slide_start"] + 3.0) & (log.t <= ph["slide_end"])
+        assert np.all(log["f_normal"][slide] > 0.0)
+        tau_z = float(log["w_ext"][slide, 5].mean())            # true contact yaw torque
+        out[ff] = (press_and_slide_geometry(big, log), float(log["eta"][slide, 2].mean()), tau_z)
+    K_zz = np.asarray(big.idapbc.K_p)[2, 2]
+    # friction (at most mu f_n, against the slide) at the tip's lateral offset: the yaw torque
+    # has the sign of r_y and at most its size
+    bound = abs(big.vehicle.tool.tip_body_m[1] * big.contact.friction_mu * 2.0)
+    for ff in (False, True):
+        tau = out[ff][2]
+        assert np.sign(tau) == np.sign(big.vehicle.tool.tip_body_m[1])
+        assert 0.5 * bound < abs(tau) < 1.05 * bound
+    yaw_static = out[False][2] / K_zz            # the target at rest: K_p (eta - eta*) = tau
+    assert abs(out[False][1] - yaw_static) < 0.05 * abs(yaw_static)
+    assert abs(out[True][1]) < 0.1 * abs(out[True][2] / K_zz)
+    assert out[False][0]["press_tip_drift_m"] > 0.1
+    assert out[True][0]["press_tip_drift_m"] < 0.01
+    assert out[True][0]["slide_lateral_excursion_m"] < 0.03

@@ -57,6 +57,8 @@ def hover_push_cases(runs: Path) -> str:
             ("max position error (m)", "max_position_error_m", ".3f"),
             ("identified N (pitch)", "identified_N", ".5f"),
             ("identified N, relative error", "identified_N_relative_error", ".2%"),
+            ("identified N (roll)", "identified_N_roll", ".5f"),
+            ("identified N (roll), relative error", "identified_N_roll_relative_error", ".2%"),
             ("energy-balance residual (relative)", "energy_balance_residual", ".2e")]
     out = ["| metric | small N | big N |", "| --- | --- | --- |"]
     for label, key, fmt in rows:
@@ -82,6 +84,48 @@ def ceiling_cases(runs: Path) -> str:
     for label, key, fmt in rows:
         vals = [_pct(c.get(key)) if fmt == "pct" else _f(c.get(key), fmt) for _, c in cols]
         out.append(f"| {label} | " + " | ".join(vals) + " |")
+    return "\n".join(out)
+
+
+def _feedforward_rows(m: dict[str, Any], stack: str) -> list[str]:
+    ff = m.get("feedforward") or {}
+    variants: list[tuple[str, dict[str, Any]]] = [("paper's tracker, built-in",
+                                                   {"small": m["small"], "big": m["big"]})]
+    if m.get("mujoco"):
+        variants.append(("paper's tracker, MuJoCo", m["mujoco"]))
+    if ff.get("builtin"):
+        variants.append(("feed-forward, built-in", ff["builtin"]))
+    if ff.get("mujoco"):
+        variants.append(("feed-forward, MuJoCo", ff["mujoco"]))
+    for r in ff.get("lowpass", []):
+        variants.append((f"feed-forward low-passed {r['time_constant_s']:g} s, built-in", r))
+
+    def cell(c: dict[str, Any], key: str, fmt: str) -> str:
+        if c.get("status", "ok") != "ok":
+            return "diverged"
+        v = c.get(key)
+        if fmt == "pct":
+            return _pct(v)
+        return _f(_scaled(v, 100.0), ".1f") if fmt == "cm" else _f(v, fmt)
+
+    out = []
+    for label, cases in variants:
+        cells = [cell(cases[n], k, f) for k, f in (("contact_loss_fraction", "pct"),
+                                                   ("press_tip_drift_m", "cm"),
+                                                   ("slide_lateral_excursion_m", "cm"),
+                                                   ("normal_force_std_N", ".2f"))
+                 for n in ("small", "big")]
+        out.append(f"| {stack} | {label} | " + " | ".join(cells) + " |")
+    return out
+
+
+def ceiling_feedforward(runs: Path) -> str:
+    out = ["| stack | tracker, engine | contact lost small | big | press drift small (cm) | big "
+           "| across the slide small (cm) | big | force std small (N) | big |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out += _feedforward_rows(_load(runs, "ceiling"), "ideal")
+    if (runs / "ceiling-realistic" / "metrics.json").exists():
+        out += _feedforward_rows(_load(runs, "ceiling-realistic"), "realistic")
     return "\n".join(out)
 
 
@@ -400,8 +444,34 @@ def hover_push_lag_scan(runs: Path) -> str:
                 elif r[f"{case}_status"] != "ok":
                     cells.append("diverged")
                 else:
-                    cells.append(_pct(r[f"{case}_identified_N_relative_error"]))
+                    roll = r.get(f"{case}_identified_N_roll_relative_error")
+                    cells.append(_pct(r[f"{case}_identified_N_relative_error"])
+                                 + ("" if roll is None else f" / {_pct(roll)}"))
             out.append(f"| {method} | {case} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def hover_push_mismatch_scan(runs: Path) -> str:
+    """Identified ``N`` error (pitch / roll) with the controller's motor model off, and with an
+    asymmetric plant (hover-push on the realistic stack)."""
+    m = _load(runs, "hover-push-realistic")
+    out = ["| method | rotor speeds from | model tau_hat / tau | plant spin-down (ms) | model "
+           "spin-down | small: N error pitch / roll | big: N error pitch / roll |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in m.get("mismatch_scan") or []:
+        cells = []
+        for case in ("small", "big"):
+            if r[f"{case}_status"] != "ok":
+                cells.append("diverged")
+                continue
+            roll = r.get(f"{case}_identified_N_roll_relative_error")
+            cells.append(_pct(r[f"{case}_identified_N_relative_error"])
+                         + ("" if roll is None else f" / {_pct(roll)}"))
+        model_down = ("matched" if r.get("matched_down") else
+                      ("symmetric" if r["plant_tau_down_s"] is not None else "—"))
+        out.append(f"| {r['method']} | {r['rotor_speed_source']} | {_f(r['tau_hat_ratio'], 'g')} "
+                   f"| {_f(_scaled(r['plant_tau_down_s'], 1e3), '.0f')} | {model_down} | "
+                   + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -410,12 +480,14 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "lag-modes": lag_modes,
     "loop-modes": loop_modes,
     "hover-push-lag-scan": hover_push_lag_scan,
+    "hover-push-mismatch-scan": hover_push_mismatch_scan,
     "performance-peers": performance_peers,
     "performance-guard": performance_guard,
     "performance-reproduce": performance_reproduce,
     "hover-push-cases": hover_push_cases,
     "ceiling-cases": ceiling_cases,
     "ceiling-cross-check": ceiling_cross_check,
+    "ceiling-feedforward": ceiling_feedforward,
     "variable-impedance-cases": variable_impedance_cases,
     "faults-table": faults_table,
     "estimation-sources": estimation_sources,

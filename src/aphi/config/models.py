@@ -417,20 +417,35 @@ class TrackerConfig(StrictModel):
     psi_star_rad: FiniteFloat = 0.0
     """Desired yaw (rad)."""
     contact_torque_feedforward: bool = False
-    """Shift the roll and pitch set point by ``-K_p^-1 tau`` of the controller's measured
-    torque (:func:`aphi.control.tracker.contact_torque_feedforward`): in steady contact the
-    vehicle then holds the attitude the tracker asks for instead of tilting by the target's
-    compliance, so a press at the tool's lever arm does not push it sideways. Off: the
-    paper's tracker."""
+    """Shift the attitude set point (roll, pitch and yaw) by ``-K_p^-1 tau`` of the
+    controller's measured torque (:func:`aphi.control.tracker.contact_torque_feedforward`): in
+    steady contact the vehicle then holds the attitude the tracker asks for instead of turning
+    by the target's compliance, so a press at the tool's lever arm does not push it sideways
+    and the tip's friction does not yaw it. Off: the paper's tracker."""
+    contact_torque_feedforward_time_constant_s: Vector3 = Field(
+        default_factory=lambda: np.zeros(3))
+    """Time constants (s; roll, pitch, yaw; each in [0, 10]) of first-order low-passes through
+    which the feed-forward sees the measured torque. Unfiltered (0, the default), the shift
+    cancels the measured torque in the target's rotational dynamics at every frequency,
+    ``N omega_dot = -K_p (eta - eta*) - K_d omega + (tau - tau_measured)``: the press is static,
+    and the shaped inertia ``N`` no longer meets the measured contact torque on that axis.
+    Low-passed, ``N`` meets the torques faster than ``1/T``, but in contact the lag closes a
+    loop (attitude -> tool-tip force -> torque -> set point); on the ceiling it measured worse
+    (docs: ceiling, the feed-forward table)."""
     reference_blend_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.0
     """Duration (s) of a parabolic blend at each corner of a waypoint reference (at most each
     adjacent segment's), so that its velocity is continuous and the control law has no step
     there; 0: sharp corners (the paper's piecewise-linear reference)."""
 
-    @field_validator("K_p_pos", "K_d_pos", "K_i_pos")
+    @field_validator("K_p_pos", "K_d_pos", "K_i_pos",
+                     "contact_torque_feedforward_time_constant_s")
     @classmethod
     def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
-        return _nonneg_vec(getattr(info, "field_name", "gain"), v)
+        name = getattr(info, "field_name", "gain")
+        v = _nonneg_vec(name, v)
+        if name.endswith("_s") and np.any(v > 10.0):
+            raise ValueError(f"{name} must be at most 10 s per axis, got {v.tolist()}")
+        return v
 
 
 CompensationMethod = Literal["none", "inverse_model", "rotor_speed_feedback"]
@@ -1015,6 +1030,10 @@ class CeilingConfig(StrictModel):
     scan_K_bar_R_factor: list[PositiveFloat] = Field(
         default_factory=lambda: [0.5, 2.0], min_length=1)
     """One-at-a-time variations around the preset for the scan of conditions."""
+    scan_feedforward_time_constant_s: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.05, 0.1, 0.25])
+    """Low-pass time constants (s, roll and pitch) of the contact-torque feed-forward tried
+    beside the unfiltered one (built-in physics; empty: none)."""
 
 
 

@@ -172,28 +172,32 @@ class Tracker(NamedTuple):
     s_max: Any      # sin of the tilt limit
     psi: Any        # desired yaw (rad)
     ff: Any         # int: contact-torque feed-forward on the attitude set point
+    ff_T: Any       # (3,) its low-pass time constants per axis (s; 0: the torque as it is)
 
 
 def tracker_record(cfg: TrackerConfig) -> Tracker:
     return Tracker(np.asarray(cfg.K_p_pos, dtype=float), np.asarray(cfg.K_d_pos, dtype=float),
                    np.asarray(cfg.K_i_pos, dtype=float), float(cfg.integral_limit_mps2),
                    math.sin(cfg.tilt_limit_rad), float(cfg.psi_star_rad),
-                   int(cfg.contact_torque_feedforward))
+                   int(cfg.contact_torque_feedforward),
+                   np.asarray(cfg.contact_torque_feedforward_time_constant_s, dtype=float))
 
 
 @njit(cache=True)
 def tracker_at(b: Any, i: int) -> Tracker:
-    return Tracker(b.K_p[i], b.K_d[i], b.K_i[i], b.i_max[i], b.s_max[i], b.psi[i], b.ff[i])
+    return Tracker(b.K_p[i], b.K_d[i], b.K_i[i], b.i_max[i], b.s_max[i], b.psi[i], b.ff[i],
+                   b.ff_T[i])
 
 
 @njit(cache=True, _nrt=False)
 def contact_torque_feedforward(eta_star: np.ndarray, tau_body: np.ndarray, K_p: np.ndarray,
                                tmp: np.ndarray) -> None:
-    """Shift the roll and pitch set point by the tilt that the target's attitude stiffness
-    gives under the measured torque, ``eta* -= (K_p^-1 tau)`` (roll, pitch): the target (28)
-    at rest, ``K_p (eta - eta*) = tau``, then holds the attitude the tracker asked for, so a
-    press at the tool's lever arm does not tilt the thrust and push the vehicle sideways.
-    ``tmp``: (3, 3) scratch."""
+    """Shift the attitude set point by the rotation that the target's attitude stiffness
+    gives under the measured torque, ``eta* -= K_p^-1 tau`` (roll, pitch and yaw): the target
+    (28) at rest, ``K_p (eta - eta*) = tau``, then holds the attitude the tracker asked for,
+    so a press at the tool's lever arm does not tilt the thrust and push the vehicle sideways,
+    and the friction at a tool tip off the yaw axis does not turn it and swing the tip across
+    the slide. ``tmp``: (3, 3) scratch."""
     inv3(K_p, tmp)
-    for i in range(2):
+    for i in range(3):
         eta_star[i] -= tmp[i, 0] * tau_body[0] + tmp[i, 1] * tau_body[1] + tmp[i, 2] * tau_body[2]

@@ -41,7 +41,8 @@ from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate_batch, simulate_batches
 
 __all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario",
-           "compensation_comparison", "phases", "preflight", "run_ceiling"]
+           "compensation_comparison", "feedforward_comparison", "phases", "preflight",
+           "press_and_slide_geometry", "run_ceiling", "tool_tip"]
 
 SETTINGS = ExperimentSettings(
     "ceiling", "ceiling",
@@ -127,6 +128,37 @@ CONTACT_METRICS = ("contact_loss_fraction", "n_contact_losses", "normal_force_me
                    "z_std_m", "roll_std_rad", "pitch_std_rad", "max_penetration_m")
 
 
+def tool_tip(cfg: AphiConfig, log: SimLog) -> np.ndarray:
+    """``(n, 3)`` world position of the tool tip, ``p + R(eta) r_tip``."""
+    R = rotations_zyx(log["eta"])
+    return log["p"] + np.einsum("kij,j->ki", R, cfg.vehicle.tool.tip_body_m)
+
+
+def press_and_slide_geometry(cfg: AphiConfig, log: SimLog) -> dict[str, float | None]:
+    """Where the tip goes while it should not move: ``press_tip_drift_m``, the largest
+    horizontal distance of the tool tip from where it was at the end of the approach, over the
+    static press (end of the approach to the start of the slide), and
+    ``slide_lateral_excursion_m``, the largest ``|y_tip - y_tip,ref|`` over the slide (across
+    its direction; the reference's tip is the CoM reference plus the level tool offset) and
+    ``slide_yaw_max_rad``, the largest ``|psi - psi*|`` over the slide."""
+    ph = phases(cfg)
+    t = log.t
+    tip = tool_tip(cfg, log)
+    press = (t >= ph["approach_end"]) & (t <= ph["slide_start"])
+    slide = (t >= ph["slide_start"]) & (t <= ph["slide_end"])
+    out: dict[str, float | None] = dict.fromkeys(
+        ("press_tip_drift_m", "slide_lateral_excursion_m", "slide_yaw_max_rad"))
+    if np.any(press):
+        d = tip[press, :2] - tip[press, :2][0]
+        out["press_tip_drift_m"] = float(np.sqrt((d ** 2).sum(axis=1)).max())
+    if np.any(slide):
+        y_ref = log["p_d"][slide, 1] + cfg.vehicle.tool.tip_body_m[1]
+        out["slide_lateral_excursion_m"] = float(np.abs(tip[slide, 1] - y_ref).max())
+        out["slide_yaw_max_rad"] = float(np.abs(log["eta"][slide, 2]
+                                                - cfg.tracker.psi_star_rad).max())
+    return out
+
+
 def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     """Metrics of one case over the sliding phase (from the first touch); the contact
     metrics are None, with the reason in ``not_measured``, if the tool never touched the
@@ -140,6 +172,7 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "slide_completed": bool(tip_x.size and tip_x.max() >= _features_end(cfg)),
         "N": np.asarray(cfg.idapbc.N).tolist(),
         "first_touch_s": float(t[touched[0]]) if touched.size else None,
+        **press_and_slide_geometry(cfg, log),
         **stack_metrics(cfg, log),
     }
     win = (t >= max(ph["slide_start"], float(t[touched[0]]) if touched.size else np.inf)) \
@@ -313,8 +346,7 @@ def _figures(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path, tag: str =
                     label="ceiling")
     ax.plot(prof[:, 0], prof[:, 1], color="k", lw=1.0)
     for name, log in logs.items():
-        R = rotations_zyx(log["eta"])
-        tip = log["p"] + np.einsum("kij,j->ki", R, r)
+        tip = tool_tip(cfg, log)
         ax.plot(tip[:, 0], tip[:, 2], color=colors[name], lw=1.0, label=f"tool tip ({name})")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m, NED: up is negative)")
@@ -379,6 +411,99 @@ def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
             {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
              "first_touch_s": _first_touch(c, log)})
     return out
+
+
+def _feedforward_config(cfg: AphiConfig, T_rp: float | None) -> AphiConfig:
+    """``cfg`` with the contact-torque feed-forward on; ``T_rp``: its roll and pitch low-pass
+    time constant (s), None: as configured."""
+    v = cfg.model_copy(deep=True)
+    set_path(v, "tracker.contact_torque_feedforward", True)
+    if T_rp is not None:
+        T = np.array(v.tracker.contact_torque_feedforward_time_constant_s, dtype=float)
+        T[:2] = T_rp
+        set_path(v, "tracker.contact_torque_feedforward_time_constant_s", T)
+    return v
+
+
+def feedforward_comparison(cfg: AphiConfig, mujoco: bool) -> dict[str, Any]:
+    """Both cases with the tracker's contact-torque feed-forward on
+    (``tracker.contact_torque_feedforward``, :func:`aphi.control.tracker.
+    contact_torque_feedforward`), everything else as in ``cfg``: ``{"builtin": {"small": ...,
+    "big": ...}, "mujoco": ..., "lowpass": [{"time_constant_s": T, "small": ..., "big": ...},
+    ...]}``: MuJoCo when ``mujoco``; ``lowpass``: built-in, with the roll and pitch torque
+    low-passed at each ``experiments.ceiling.scan_feedforward_time_constant_s``. A case that
+    diverged has its status and no contact metrics."""
+    lows = list(cfg.experiments.ceiling.scan_feedforward_time_constant_s)
+    variants = [_feedforward_config(cfg, None)] + [_feedforward_config(cfg, T) for T in lows]
+    cfgs, keys = [], []
+    for j, v in enumerate(variants):
+        for name, c in case_configs(v).items():
+            cfgs.append(c)
+            keys.append((j, name))
+    logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
+    res: list[dict[str, Any]] = [{} for _ in variants]
+    for (j, name), c, log in zip(keys, cfgs, logs, strict=True):
+        res[j][name] = (
+            ceiling_metrics(c, log) | {"status": "ok"} if log.status == "ok" else
+            {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
+             "first_touch_s": _first_touch(c, log)})
+    del logs
+    out: dict[str, Any] = {"builtin": res[0],
+                           "lowpass": [{"time_constant_s": T} | r
+                                       for T, r in zip(lows, res[1:], strict=True)]}
+    if mujoco:
+        mj = variants[0].model_copy(deep=True)
+        set_path(mj, "physics", "mujoco")
+        _, out["mujoco"] = _mujoco_cases(case_configs(mj))
+    return out
+
+
+PRESS_DRIFT_BOUND_M = 0.01
+"""A press that moves the tool tip less than this (horizontally, over the static press) is
+called static."""
+LATERAL_BOUND_M = 0.03
+"""A slide whose tip stays within this distance across its direction keeps its line."""
+ENGINE_LOSS_BOUND = 0.10
+"""The two engines agree on a case when their contact-loss fractions differ by at most this."""
+
+
+def _geometry_claim(label: str, paper: str, engines: dict[str, dict[str, Any]]) -> Claim:
+    """The press is static and the slide keeps its line, for every case of every engine."""
+    st = (f"[{label}] The press is static (tool tip within {100 * PRESS_DRIFT_BOUND_M:.0f} cm) "
+          f"and the slide keeps its line (within {100 * LATERAL_BOUND_M:.0f} cm across)")
+    parts, holds, tested = [], True, True
+    for engine, cases in engines.items():
+        for name in ("small", "big"):
+            c = cases[name]
+            d, y = c.get("press_tip_drift_m"), c.get("slide_lateral_excursion_m")
+            if c.get("status", "ok") != "ok" or d is None or y is None:
+                tested = False
+                parts.append(f"{engine} {name}: not measured ({c.get('status', 'no slide')})")
+                continue
+            parts.append(f"{engine} {name}: press {100 * d:.1f} cm, across {100 * y:.1f} cm, "
+                         f"yaw {c['slide_yaw_max_rad']:.3f} rad")
+            holds &= d <= PRESS_DRIFT_BOUND_M and y <= LATERAL_BOUND_M
+    measured = "; ".join(parts)
+    if not tested:
+        return Claim(st, paper, "not tested: a case diverged or did not slide; " + measured,
+                     None)
+    return Claim(st, paper, measured, bool(holds))
+
+
+def _engines_claim(label: str, b: dict[str, Any], m: dict[str, Any]) -> Claim:
+    st = (f"[{label}] The built-in contact model and MuJoCo agree on the contact loss of each "
+          f"case (within {100 * ENGINE_LOSS_BOUND:.0f} points)")
+    paper = "consistency check of the simulation (not a claim of the paper)"
+    parts, holds = [], True
+    for name in ("small", "big"):
+        lb, lm = b[name].get("contact_loss_fraction"), m[name].get("contact_loss_fraction")
+        if lb is None or lm is None:
+            why = b[name].get("status") if lb is None else m[name].get("status")
+            return Claim(st, paper, f"not tested: the {name}-N case has no contact loss in one "
+                         f"engine ({why})", None)
+        parts.append(f"{name}: built-in {_pct(lb)}, MuJoCo {_pct(lm)}")
+        holds &= abs(lb - lm) <= ENGINE_LOSS_BOUND
+    return Claim(st, paper, "; ".join(parts), bool(holds))
 
 
 def _first_touch(cfg: AphiConfig, log: SimLog) -> float | None:
@@ -501,6 +626,11 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     if cfg.physics == "builtin" and cfg.vehicle.rotors.enabled:
         progress("actuator compensation", 0.2)
         metrics["compensation"] = compensation_comparison(cfg)
+    ff_on = bool(cfg.tracker.contact_torque_feedforward)
+    if cfg.physics == "builtin" and not ff_on:
+        progress("contact-torque feed-forward", 0.25)
+        metrics["feedforward"] = feedforward_comparison(
+            cfg, cfg.experiments.ceiling.cross_check and _mujoco_installed())
     if cfg.physics == "builtin":
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
@@ -548,6 +678,30 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
         "A bigger N gives fewer oscillations in z, roll and pitch",
         "Sec. 4.5: 'a smaller desired inertia ... causes more oscillations for the system along "
         "the z_W axis and also around its rotational axes'", osc_measured, osc))
+    tracker = "tracker with the contact-torque feed-forward" if ff_on else "paper's tracker"
+    main: dict[str, dict[str, Any]] = {cfg.physics: {"small": s, "big": b}}
+    if metrics.get("mujoco"):
+        main["mujoco"] = metrics["mujoco"]
+    claims.append(_geometry_claim(
+        tracker, "consistency check of the experiment (not a claim of the paper): the static "
+        "press of Fig. 8 (a) and the slide (b)-(f)", main))
+    ff = metrics.get("feedforward")
+    if ff:
+        claims.append(_geometry_claim(
+            "tracker with the contact-torque feed-forward", "consistency check of the "
+            "experiment (not a claim of the paper): the static press and the slide",
+            {k: ff[k] for k in ("builtin", "mujoco") if k in ff}))
+        claims.append(_contact_claim(
+            "[contact-torque feed-forward, press static] A bigger N keeps contact better and "
+            "the force steadier", "Sec. 4.5, Fig. 8 (with the press static)",
+            ff["builtin"]["small"], ff["builtin"]["big"], "built-in physics, feed-forward"))
+        if "mujoco" in ff:
+            claims.append(_contact_claim(
+                "[contact-torque feed-forward, MuJoCo] A bigger N keeps contact better and "
+                "the force steadier", "Sec. 4.5, Fig. 8 (with the press static, MuJoCo)",
+                ff["mujoco"]["small"], ff["mujoco"]["big"], "MuJoCo, feed-forward"))
+            claims.append(_engines_claim("contact-torque feed-forward", ff["builtin"],
+                                         ff["mujoco"]))
     scan = metrics.get("condition_scan")
     if scan:
         n_hold = sum(r["big_keeps_contact_better"] is True for r in scan)

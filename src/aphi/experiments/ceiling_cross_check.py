@@ -5,7 +5,8 @@ inputs; MuJoCo's contact parameters are mapped from the built-in law
 (:func:`aphi.sim.mujoco_backend.mujoco_contact_parameters`). Checks, each with its target
 (:data:`TARGETS`):
 
-* **static press**: the tool held against the flat ceiling at the pressing force; the mean
+* **static press**: the tool held against the flat ceiling at the pressing force, with the
+  tracker's contact-torque feed-forward so that the tip stays where it was put; the mean
   normal force and the penetration depth over the last second (the depth checks the mapped
   stiffness; the force is statics);
 * **flat slide**: the big-``N`` case on the profile without dent and bulge, at the slide
@@ -161,11 +162,16 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
     cases = case_configs(cfg)
     big = cases["big"]
 
-    # static press
-    sc = static_press_scenario(big)
-    t_from = phases(big)["slide_start"] + PRESS_HOLD_S - 1.0
-    fb, db = _press_stats(_run(big, sc), t_from)
-    fm, dm = _press_stats(_run(_mujoco(big), sc), t_from)
+    # static press, on the flat ceiling and with the tracker's contact-torque feed-forward:
+    # without it the press at the lever arm moves the vehicle half a metre sideways, into the
+    # dent's slope on the full profile or off the edge of a flat one
+    flat = flat_config(big)
+    press = flat.model_copy(deep=True)
+    set_path(press, "tracker.contact_torque_feedforward", True)
+    sc = static_press_scenario(press)
+    t_from = phases(press)["slide_start"] + PRESS_HOLD_S - 1.0
+    fb, db = _press_stats(_run(press, sc), t_from)
+    fm, dm = _press_stats(_run(_mujoco(press), sc), t_from)
     for q, a, b, tgt in (("normal force (N)", fb, fm, "static_force_rel"),
                          ("penetration (m)", db, dm, "static_depth_rel")):
         r = _rel(a, b)
@@ -173,7 +179,6 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
                          None if r is None else bool(r <= TARGETS[tgt])))
 
     # flat slide, big N
-    flat = flat_config(big)
     from aphi.experiments.ceiling import ceiling_scenario
 
     mb = _metrics(flat, _run(flat, ceiling_scenario(flat)))

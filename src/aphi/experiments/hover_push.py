@@ -113,6 +113,7 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     t = log.t
     window = push_window(cfg)
     n_cmd = float(cfg.idapbc.N[PITCH, PITCH])
+    n_roll = float(cfg.idapbc.N[ROLL, ROLL])
     pos_err = np.linalg.norm(log["p"] - log["p_d"], axis=1)
     energy = energy_balance(log)
     out: dict[str, Any] = {
@@ -125,7 +126,8 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         **stack_metrics(cfg, log),
     }
     response = ("settling_time_s", "attitude_error_settling_time_s", "peak_pitch_rad",
-                "identified_N", "identified_N_relative_error", "identified")
+                "identified_N", "identified_N_relative_error", "identified_N_roll",
+                "identified_N_roll_relative_error", "identified")
     if window is None:
         out.update(dict.fromkeys(response))
         out["not_measured"] = dict.fromkeys(response, NO_PUSH)
@@ -144,6 +146,8 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "peak_pitch_rad": float(np.max(np.abs(theta[t >= t0] - theta[t <= t0].mean()))),
         "identified_N": ident["pitch"]["N"],
         "identified_N_relative_error": abs(ident["pitch"]["N"] - n_cmd) / n_cmd,
+        "identified_N_roll": ident["roll"]["N"],
+        "identified_N_roll_relative_error": abs(ident["roll"]["N"] - n_roll) / n_roll,
         "identified": ident,
     })
     if out["energy_balance_residual"] is None:
@@ -185,6 +189,11 @@ def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
                                              / (2 * math.sqrt(c.idapbc.K_p[PITCH, PITCH] * n)))
         row[f"{name}_identified_N_relative_error"] = abs(
             identify_axis(log, PITCH, max(0.0, t0 - 0.2), float(log.t[-1])).N - n) / n \
+            if ok else None
+        # roll: the push on the tool tip excites both axes (the tip is off both at 45 deg)
+        n_r = float(c.idapbc.N[ROLL, ROLL])
+        row[f"{name}_identified_N_roll_relative_error"] = abs(
+            identify_axis(log, ROLL, max(0.0, t0 - 0.2), float(log.t[-1])).N - n_r) / n_r \
             if ok else None
         row[f"{name}_energy_balance_residual"] = (
             energy_balance(log)["residual_relative"] if ok else None)
@@ -253,7 +262,8 @@ def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
         down = point["plant_tau_down_s"]
         set_path(c, "vehicle.rotors.tau_motor_down_s", None if down == tau else down)
         set_path(c, "actuator_compensation.tau_up_s", point["tau_hat_ratio"] * tau)
-        set_path(c, "actuator_compensation.tau_down_s", point["tau_hat_ratio"] * tau)
+        set_path(c, "actuator_compensation.tau_down_s",
+                 down if point.get("matched_down") else point["tau_hat_ratio"] * tau)
 
     variants = [(m, "model") for m in _compensations(cfg) if m != "none"]
     if "rotor_speed_feedback" in _compensations(cfg):
@@ -265,6 +275,10 @@ def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     points += [{"method": m, "rotor_speed_source": src, "tau_hat_ratio": 1.0,
                 "plant_tau_down_s": hp.asymmetric_down_factor * tau}
                for m, src in [("none", "model"), *variants]]
+    # the same asymmetric plant under a controller whose model is asymmetric too (matched)
+    points += [{"method": m, "rotor_speed_source": "model", "tau_hat_ratio": 1.0,
+                "plant_tau_down_s": hp.asymmetric_down_factor * tau, "matched_down": True}
+               for m, _ in variants if _ == "model"]
     return _scan(cfg, points, mismatch)
 
 
@@ -306,16 +320,19 @@ def where_methods_hold(lag_scan: list[dict[str, Any]], ideal_big_settle: float |
                        n_tolerance: float = 0.05, settle_tolerance: float = 0.15
                        ) -> dict[str, Any]:
     """Per compensation: the largest motor time constant of the scan up to which, at every
-    scanned value, both identified N are within ``n_tolerance`` and the big case settles
-    within ``settle_tolerance`` of the ideal stack (None: not even the smallest)."""
+    scanned value, both cases' identified N (pitch and roll) are within ``n_tolerance`` and the
+    big case settles within ``settle_tolerance`` of the ideal stack (None: not even the
+    smallest)."""
     out: dict[str, Any] = {}
     for m in dict.fromkeys(r["method"] for r in lag_scan):
         rows = sorted((r for r in lag_scan if r["method"] == m), key=lambda r: r["tau_motor_s"])
         best = None
         for r in rows:
-            errs = [r[f"{c}_identified_N_relative_error"] for c in ("small", "big")]
+            got = [r.get(f"{c}_identified_N{ax}_relative_error") for c in ("small", "big")
+                   for ax in ("", "_roll")]
+            errs = [float(e) for e in got if e is not None]
             b = r["big_settling_time_s"]
-            ok = (None not in errs and max(errs) < n_tolerance and b is not None
+            ok = (len(errs) == len(got) and max(errs) < n_tolerance and b is not None
                   and ideal_big_settle is not None
                   and abs(b - ideal_big_settle) <= settle_tolerance * ideal_big_settle)
             if not ok:
@@ -522,14 +539,17 @@ def _claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
     if settle is None:
         settle_txt = "neither case settled within the run, so their settling cannot be " \
                      "compared; " + settle_txt
-    ident_ok = all(metrics[k]["identified_N_relative_error"] < 0.02 for k in ("small", "big"))
+    ident_ok = all(metrics[k][f"identified_N{ax}_relative_error"] < 0.02
+                   for k in ("small", "big") for ax in ("", "_roll"))
     return [
         Claim(settle_st, settle_paper, settle_txt, settle),
         Claim(ident_st, ident_paper,
               f"identified N_yy: small {s['identified_N']:.5f} (commanded "
               f"{s['N'][1][1]:g}), big {b['identified_N']:.5f} (commanded {b['N'][1][1]:g}); "
               f"errors {100 * s['identified_N_relative_error']:.2f} %, "
-              f"{100 * b['identified_N_relative_error']:.2f} %", ident_ok),
+              f"{100 * b['identified_N_relative_error']:.2f} %; roll N_xx: errors "
+              f"{100 * s['identified_N_roll_relative_error']:.2f} %, "
+              f"{100 * b['identified_N_roll_relative_error']:.2f} %", ident_ok),
         energy_claim,
     ]
 

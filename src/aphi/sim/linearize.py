@@ -11,12 +11,12 @@ internally stable about hover if and only if all of them lie inside the unit cir
 also given as a continuous-time rate ``ln(mu) / dt`` (1/s), negative real part: stable.
 
 What is perturbed (the state ``z``): the plant ``[p, v, eta, omega]`` and, with the rotor model,
-the rotor speeds; the controller's motor model ``omega_hat``; the tracker's integral; the
-previous wrench and its filtered slope; the telemetry's delay line and latest reading; the
-Lyapunov and momentum observers' estimates and the state they saw last. The energy integrals
-(integrators without feedback, eigenvalue 1 by construction) and the counters are not. The
-estimated-state stack (UKF) is not linearized here: run it with ``sensing.state_source =
-"true"``.
+the rotor speeds; the controller's motor model ``omega_hat``; the tracker's integral and the
+feed-forward's low-passed torque; the previous wrench and its filtered slope; the telemetry's
+delay line and latest reading; the Lyapunov and momentum observers' estimates and the state
+they saw last. The energy integrals (integrators without feedback, eigenvalue 1 by
+construction) and the counters are not. The estimated-state stack (UKF) is not linearized
+here: run it with ``sensing.state_source = "true"``.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ __all__ = ["closed_loop_eigenvalues", "loop_jacobian", "spectral_radius"]
 
 _PLANT = list(range(12))
 _ROTORS = list(range(15, 19))
-_FIELDS = ("omega_hat", "trk_int", "w_prev", "w_rate", "telem_buf", "telem_meas", "obs_wq",
-           "obs_w", "mom_w", "q_meas", "qd_meas")
+_FIELDS = ("omega_hat", "trk_int", "trk_ff", "w_prev", "w_rate", "telem_buf", "telem_meas",
+           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas")
 
 
 def _index(S: Any, rotors: bool) -> list[tuple[str, tuple[int, ...]]]:

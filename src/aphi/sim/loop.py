@@ -290,7 +290,7 @@ def new_scratch() -> LoopScratch:
         np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)), np.empty(3))
 
 
-COMP_ROWS = 31
+COMP_ROWS = 32
 COMP_STEP_S = 1e-5
 """Step of the central difference of the control law along the predicted motion (s)."""
 
@@ -429,17 +429,17 @@ def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
 
 @njit(cache=True, _nrt=False)
 def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
-                 w: np.ndarray, a_ff: np.ndarray, cs: np.ndarray, u: np.ndarray,
-                 ctmp: np.ndarray) -> bool:
+                 w: np.ndarray, a_ff: np.ndarray, tau_ff: np.ndarray, cs: np.ndarray,
+                 u: np.ndarray, ctmp: np.ndarray) -> bool:
     """The tracker and IDA-PBC + pre-compensation input at ``(q, qd, w)`` with the reference
-    ``cs[9] = [p_d, v_d]``, its pressing force ``cs[13, 4]`` and the tracker's integral held
-    (``a_ff``), without touching the loop state."""
+    ``cs[9] = [p_d, v_d]``, its pressing force ``cs[13, 4]``, the tracker's integral held
+    (``a_ff``) and the feed-forward's torque ``tau_ff``, without touching the loop state."""
     p_d, v_d, eta_star, u_o = cs[9, 0:3], cs[9, 3:6], cs[10, 0:3], cs[11, 0:4]
     if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, ctrl.m, ctrl.g, trk.K_p,
                             trk.K_d, trk.s_max, trk.psi, cs[13, 4], eta_star, u_o):
         return False
     if trk.ff != 0:
-        contact_torque_feedforward(eta_star, w[3:6], ctrl.K_p, ctmp[0:3, 0:3])
+        contact_torque_feedforward(eta_star, tau_ff, ctrl.K_p, ctmp[0:3, 0:3])
     return idapbc_plant_input(q, qd, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
                               ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T,
                               ctrl.K_R, cs[14:19, 0:4], u, ctmp)
@@ -487,20 +487,24 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
     f0, f_rate = reference_state_at(t, V.ref.points[: V.ref.n], V.ref.blend, p_ref, v_ref,
                                     a_ref, True)
     h = COMP_STEP_S
-    om_p, om_m, u_pm = cs[29, 0:4], cs[30, 0:4], cs[19, 0:4]
+    om_p, om_m, u_pm, tau_ff = cs[29, 0:4], cs[30, 0:4], cs[19, 0:4], cs[31, 0:3]
+    ff_T = V.trk.ff_T
     for sgn in (1.0, -1.0):
         q, qd, ws = cs[0], cs[1], cs[2]
         for j in range(6):
             q[j] = qm[j] + sgn * h * qdm[j]
             qd[j] = qdm[j] + sgn * h * qdd[j]
             ws[j] = w[j] + sgn * h * wr[j]
+        for j in range(3):              # the feed-forward's torque along its own low-pass
+            tau_ff[j] = ws[3 + j] if ff_T[j] <= 0.0 else (
+                st.trk_ff[j] + sgn * h * (w[3 + j] - st.trk_ff[j]) / ff_T[j])
         for j in range(3):
             cs[9, j] = p_ref[j] + sgn * h * v_ref[j] + 0.5 * h * h * a_ref[j]
             cs[9, 3 + j] = v_ref[j] + sgn * h * a_ref[j]
         cs[13, 4] = f0 + sgn * h * f_rate
         if not attitude_is_regular(q[3:6]):
             return False
-        if not _control_law(ctrl, V.trk, q, qd, ws, sc.a_ff, cs, u_pm, sc.ctmp):
+        if not _control_law(ctrl, V.trk, q, qd, ws, sc.a_ff, tau_ff, cs, u_pm, sc.ctmp):
             return False
         allocate(rot.A_ctrl_inv, u_pm, rot.w2_min, rot.w2_max, om_p if sgn > 0.0 else om_m,
                  sc.ctmp[0:3, 0:4])
@@ -573,7 +577,11 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
     else:
         add_noise(st.rng, STREAM_WRENCH, V.noise.kind, V.noise.wrench, sc.w_ctrl)
     if trk.ff != 0:
-        contact_torque_feedforward(sc.eta_star, sc.w_ctrl[3:6], ctrl.K_p, sc.otmp[0:3, 0:3])
+        # the measured torque through the feed-forward's low-pass (as it is with ff_T = 0)
+        for j in range(3):
+            fa = 1.0 if trk.ff_T[j] <= 0.0 else dt_c / (trk.ff_T[j] + dt_c)
+            st.trk_ff[j] += fa * (sc.w_ctrl[3 + j] - st.trk_ff[j])
+        contact_torque_feedforward(sc.eta_star, st.trk_ff, ctrl.K_p, sc.otmp[0:3, 0:3])
     # 5b. variable impedance and energy tank: the gains of this step
     imp = V.imp
     if imp.mode != 0 or imp.tank != 0:

@@ -134,6 +134,7 @@ class SimState(NamedTuple):
     k: np.ndarray          # (n,) int64 next control step
     status: np.ndarray     # (n,) int64 STATUS_*
     trk_int: np.ndarray    # (n, 3) integral of the position error (m s)
+    trk_ff: np.ndarray     # (n, 3) low-passed measured torque of the feed-forward (N m)
     omega_cmd: np.ndarray  # (n, 4) held rotor speed commands (rad/s)
     sat: np.ndarray        # (n,) int64 last saturation flag of the allocation
     rng: np.ndarray        # (n, N_STREAMS) uint64 noise streams
@@ -181,6 +182,7 @@ class VehicleState(NamedTuple):
     k: np.ndarray
     status: np.ndarray
     trk_int: np.ndarray
+    trk_ff: np.ndarray
     omega_cmd: np.ndarray
     sat: np.ndarray
     rng: np.ndarray
@@ -222,7 +224,7 @@ def state_at(S: SimState, i: int) -> VehicleState:
     j = slice(i, i + 1)
     return VehicleState(
         S.x[i], S.u[i], S.comps[i], S.eta_star[i], S.u_o[i], S.w_ref[j], S.k[j], S.status[j],
-        S.trk_int[i], S.omega_cmd[i], S.sat[j], S.rng[i], S.q_meas[i], S.qd_meas[i],
+        S.trk_int[i], S.trk_ff[i], S.omega_cmd[i], S.sat[j], S.rng[i], S.q_meas[i], S.qd_meas[i],
         S.ft_bias[i], S.ft_meas[i], S.ftp[i], S.ft_z[i], S.obs_wq[i], S.obs_w[i], S.mom_w[i],
         S.imu_bias[i], S.imu[i], S.imu_v_prev[i], S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i],
         S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
