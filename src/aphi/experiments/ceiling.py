@@ -18,7 +18,11 @@ Metrics per case, over the sliding phase: ``slide_completed`` (the tip got past 
 the bulge), ``contact_loss_fraction`` (time without contact
 after the first touch over the sliding time), ``n_contact_losses`` (contact -> no contact
 transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``z_std_m``, ``roll_std_rad``,
-``pitch_std_rad``; plus the F/T sensor's view of the normal force.
+``pitch_std_rad``; plus the F/T sensor's view of the normal force, and where the tool tip
+went while it should not have moved (``press_tip_drift_m`` over the static press,
+``slide_lateral_excursion_m`` across the slide, ``slide_yaw_max_rad``). With the paper's
+tracker, both cases are run again with the tracker's contact-torque feed-forward, unfiltered in
+both engines and low-passed at ``scan_feedforward_time_constant_s`` (``feedforward``).
 """
 
 from __future__ import annotations
