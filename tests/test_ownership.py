@@ -747,8 +747,12 @@ def test_claim_rules_for_comparisons_that_cannot_show_the_effect():
 
 
 def test_claim_rules_for_the_press_the_line_and_the_engines():
-    from aphi.experiments.ceiling import (LATERAL_BOUND_M, PRESS_DRIFT_BOUND_M, _engines_claim,
-                                          _geometry_claim)
+    from aphi.experiments.ceiling import (
+        LATERAL_BOUND_M,
+        PRESS_DRIFT_BOUND_M,
+        _engines_claim,
+        _geometry_claim,
+    )
 
     def case(drift, across, loss=0.0, status="ok"):
         return {"press_tip_drift_m": drift, "slide_lateral_excursion_m": across,

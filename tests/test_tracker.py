@@ -80,8 +80,12 @@ def test_the_feed_forward_keeps_the_slide_on_its_line():
     3 cm of its line, the press (before the slide) within 1 cm of where it started; without it
     the press alone moves the tip by more than 10 cm."""
     from aphi import load_config
-    from aphi.experiments.ceiling import (case_configs, ceiling_scenario, phases,
-                                          press_and_slide_geometry)
+    from aphi.experiments.ceiling import (
+        case_configs,
+        ceiling_scenario,
+        phases,
+        press_and_slide_geometry,
+    )
     from aphi.experiments.ceiling_cross_check import flat_config
     from aphi.sim.simulator import simulate_batch
 
