@@ -773,3 +773,14 @@ def test_claim_rules_for_the_press_the_line_and_the_engines():
     c = _engines_claim("t", {"small": case(0, 0, 0.0), "big": case(0, 0, 0.0)},
                        {"small": case(0, 0, None, "diverged"), "big": case(0, 0, 0.0)})
     assert c.holds is None and "diverged" in c.measured
+
+
+def test_a_press_that_breaks_its_bound_is_not_hidden_by_a_diverged_case():
+    from aphi.experiments.ceiling import PRESS_DRIFT_BOUND_M, _geometry_claim
+
+    far = {"press_tip_drift_m": 10 * PRESS_DRIFT_BOUND_M, "slide_lateral_excursion_m": 0.0,
+           "slide_yaw_max_rad": 0.0, "status": "ok"}
+    gone = {"status": "diverged"}
+    c = _geometry_claim("t", "p", {"builtin": {"small": far, "big": far},
+                                   "mujoco": {"small": gone, "big": far}})
+    assert c.holds is False and "mujoco small: not measured" in c.measured

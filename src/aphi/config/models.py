@@ -426,9 +426,10 @@ class TrackerConfig(StrictModel):
         default_factory=lambda: np.zeros(3))
     """Time constants (s; roll, pitch, yaw; each in [0, 10]) of first-order low-passes through
     which the feed-forward sees the measured torque. Unfiltered (0, the default), the shift
-    cancels the measured torque in the target's rotational dynamics at every frequency,
-    ``N omega_dot = -K_p (eta - eta*) - K_d omega + (tau - tau_measured)``: the press is static,
-    and the shaped inertia ``N`` no longer meets the measured contact torque on that axis.
+    cancels the measured torque ``tau_m`` in the closed loop at every frequency, ``N eta_ddot =
+    -K_p (eta - eta*) - K_bar_R eta_dot + N T(eta) J^-1 (tau - tau_m)``: the press is static,
+    and the shaped inertia ``N`` no longer meets the measured contact torque on that axis. The
+    shifted set point is not bounded by ``tilt_limit_rad``.
     Low-passed, ``N`` meets the torques faster than ``1/T``, but in contact the lag closes a
     loop (attitude -> tool-tip force -> torque -> set point); on the ceiling it measured worse
     (docs: ceiling, the feed-forward table)."""
@@ -1030,7 +1031,8 @@ class CeilingConfig(StrictModel):
     scan_K_bar_R_factor: list[PositiveFloat] = Field(
         default_factory=lambda: [0.5, 2.0], min_length=1)
     """One-at-a-time variations around the preset for the scan of conditions."""
-    scan_feedforward_time_constant_s: list[PositiveFloat] = Field(
+    scan_feedforward_time_constant_s: list[
+        Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)]] = Field(
         default_factory=lambda: [0.05, 0.1, 0.25])
     """Low-pass time constants (s, roll and pitch) of the contact-torque feed-forward tried
     beside the unfiltered one (built-in physics; empty: none)."""

@@ -488,10 +488,12 @@ def _geometry_claim(label: str, paper: str, engines: dict[str, dict[str, Any]]) 
                          f"yaw {c['slide_yaw_max_rad']:.3f} rad")
             holds &= d <= PRESS_DRIFT_BOUND_M and y <= LATERAL_BOUND_M
     measured = "; ".join(parts)
+    if not holds:                       # a measured case already breaks a bound
+        return Claim(st, paper, measured, False)
     if not tested:
         return Claim(st, paper, "not tested: a case diverged or did not slide; " + measured,
                      None)
-    return Claim(st, paper, measured, bool(holds))
+    return Claim(st, paper, measured, True)
 
 
 def _engines_claim(label: str, b: dict[str, Any], m: dict[str, Any]) -> Claim:

@@ -587,20 +587,27 @@ def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim
             continue
         s, b = cases["small"], cases["big"]
         errs = [s["identified_N_relative_error"], b["identified_N_relative_error"]]
+        roll = [s.get("identified_N_roll_relative_error"),
+                b.get("identified_N_roll_relative_error")]
         res = [s["energy_balance_residual"], b["energy_balance_residual"]]
         ib = ideal["big"].get("settling_time_s")
         bs = b["settling_time_s"]
         settle_ok = bs is not None and ib is not None and abs(bs - ib) <= 0.15 * ib
-        holds = bool(None not in errs and max(errs) < 0.05 and settle_ok
+        holds = bool(None not in errs + roll and max(errs + roll) < 0.05 and settle_ok
                      and None not in res and max(res) <= 0.02)
         out.append(Claim(st, paper,
                          f"identified N_yy error small {100 * errs[0]:.1f} %, big "
-                         f"{100 * errs[1]:.1f} % (target < 5 %); big-N settling "
+                         f"{100 * errs[1]:.1f} %, N_xx {_pct_or(roll[0])}, {_pct_or(roll[1])} "
+                         "(target < 5 %); big-N settling "
                          f"{_fmt_s(bs)} vs {_fmt_s(ib)} on the ideal stack (target within 15 "
                          f"%); energy residual {_fmt_e(s, b)} (target <= 2 %); holds up to "
                          f"tau = {_fmt_tau(metrics['holds_up_to_tau_s'].get(m))} in the lag "
                          "scan", holds))
     return out
+
+
+def _pct_or(v: float | None) -> str:
+    return "not measured" if v is None else f"{100 * v:.1f} %"
 
 
 def _fmt_tau(v: float | None) -> str:

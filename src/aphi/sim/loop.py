@@ -497,7 +497,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
             ws[j] = w[j] + sgn * h * wr[j]
         for j in range(3):              # the feed-forward's torque along its own low-pass
             tau_ff[j] = ws[3 + j] if ff_T[j] <= 0.0 else (
-                st.trk_ff[j] + sgn * h * (w[3 + j] - st.trk_ff[j]) / ff_T[j])
+                st.trk_ff[j] + sgn * h * (w[3 + j] - st.trk_ff[j]) / (ff_T[j] + dt))
         for j in range(3):
             cs[9, j] = p_ref[j] + sgn * h * v_ref[j] + 0.5 * h * h * a_ref[j]
             cs[9, 3 + j] = v_ref[j] + sgn * h * a_ref[j]
