@@ -425,6 +425,14 @@ def loop_modes(runs: Path) -> str:
     return "\n".join(out)
 
 
+def _pitch_roll(row: dict[str, Any], case: str) -> str:
+    """A scan row's identified-N error of ``case``, pitch / roll (pitch alone in rows from
+    before roll was identified)."""
+    roll = row.get(f"{case}_identified_N_roll_relative_error")
+    return (_pct(row[f"{case}_identified_N_relative_error"])
+            + ("" if roll is None else f" / {_pct(roll)}"))
+
+
 def hover_push_lag_scan(runs: Path) -> str:
     """Identified ``N_yy`` error against the motor constant, per compensation (hover-push on
     the realistic stack)."""
@@ -444,9 +452,7 @@ def hover_push_lag_scan(runs: Path) -> str:
                 elif r[f"{case}_status"] != "ok":
                     cells.append("diverged")
                 else:
-                    roll = r.get(f"{case}_identified_N_roll_relative_error")
-                    cells.append(_pct(r[f"{case}_identified_N_relative_error"])
-                                 + ("" if roll is None else f" / {_pct(roll)}"))
+                    cells.append(_pitch_roll(r, case))
             out.append(f"| {method} | {case} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
@@ -464,9 +470,7 @@ def hover_push_mismatch_scan(runs: Path) -> str:
             if r[f"{case}_status"] != "ok":
                 cells.append("diverged")
                 continue
-            roll = r.get(f"{case}_identified_N_roll_relative_error")
-            cells.append(_pct(r[f"{case}_identified_N_relative_error"])
-                         + ("" if roll is None else f" / {_pct(roll)}"))
+            cells.append(_pitch_roll(r, case))
         model_down = ("matched" if r.get("matched_down") else
                       ("symmetric" if r["plant_tau_down_s"] is not None else "—"))
         out.append(f"| {r['method']} | {r['rotor_speed_source']} | {_f(r['tau_hat_ratio'], 'g')} "

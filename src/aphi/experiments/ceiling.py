@@ -37,6 +37,7 @@ from aphi.config.explicit import explicit_paths, mark_explicit, set_path
 from aphi.config.loader import apply_overrides, config_from_dict
 from aphi.config.models import AphiConfig
 from aphi.experiments.ceiling_cross_check import cross_check
+from aphi.experiments.metrics import percent_text as _pct
 from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
@@ -410,11 +411,17 @@ def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
     logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
     out: dict[str, dict[str, Any]] = {}
     for (m, name), c, log in zip(keys, cfgs, logs, strict=True):
-        out.setdefault(m, {})[name] = (
-            ceiling_metrics(c, log) | {"status": "ok"} if log.status == "ok" else
-            {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
-             "first_touch_s": _first_touch(c, log)})
+        out.setdefault(m, {})[name] = _case_result(c, log)
     return out
+
+
+def _case_result(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
+    """A built-in case's metrics with ``status`` "ok", or, if it diverged, its status, where
+    it stopped and when it first touched."""
+    if log.status == "ok":
+        return ceiling_metrics(cfg, log) | {"status": "ok"}
+    return {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
+            "first_touch_s": _first_touch(cfg, log)}
 
 
 def _feedforward_config(cfg: AphiConfig, T_rp: float | None) -> AphiConfig:
@@ -447,10 +454,7 @@ def feedforward_comparison(cfg: AphiConfig, mujoco: bool) -> dict[str, Any]:
     logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
     res: list[dict[str, Any]] = [{} for _ in variants]
     for (j, name), c, log in zip(keys, cfgs, logs, strict=True):
-        res[j][name] = (
-            ceiling_metrics(c, log) | {"status": "ok"} if log.status == "ok" else
-            {"status": log.status, "stopped_at_s": float(log.t[-1]) if len(log) else 0.0,
-             "first_touch_s": _first_touch(c, log)})
+        res[j][name] = _case_result(c, log)
     del logs
     out: dict[str, Any] = {"builtin": res[0],
                            "lowpass": [{"time_constant_s": T} | r
@@ -556,10 +560,6 @@ KEY_METRICS = ("slide_completed", "contact_loss_fraction", "n_contact_losses",
 MIN_CONTACT_LOSS = 0.005
 """A contact comparison is judged only when the small-N case lost contact more than this
 fraction of the slide (otherwise neither case shows the effect)."""
-
-
-def _pct(v: float | None) -> str:
-    return "not measured" if v is None else f"{100 * v:.1f} %"
 
 
 def _num(v: float | None, f: str = ".2f") -> str:

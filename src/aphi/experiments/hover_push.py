@@ -30,6 +30,7 @@ from aphi.experiments.metrics import (
     energy_balance,
     energy_residual,
     identify_axis,
+    percent_text,
     settling_time,
     stack_metrics,
 )
@@ -597,17 +598,13 @@ def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim
                      and None not in res and max(res) <= 0.02)
         out.append(Claim(st, paper,
                          f"identified N_yy error small {100 * errs[0]:.1f} %, big "
-                         f"{100 * errs[1]:.1f} %, N_xx {_pct_or(roll[0])}, {_pct_or(roll[1])} "
-                         "(target < 5 %); big-N settling "
+                         f"{100 * errs[1]:.1f} %, N_xx {percent_text(roll[0])}, "
+                         f"{percent_text(roll[1])} (target < 5 %); big-N settling "
                          f"{_fmt_s(bs)} vs {_fmt_s(ib)} on the ideal stack (target within 15 "
                          f"%); energy residual {_fmt_e(s, b)} (target <= 2 %); holds up to "
                          f"tau = {_fmt_tau(metrics['holds_up_to_tau_s'].get(m))} in the lag "
                          "scan", holds))
     return out
-
-
-def _pct_or(v: float | None) -> str:
-    return "not measured" if v is None else f"{100 * v:.1f} %"
 
 
 def _fmt_tau(v: float | None) -> str:

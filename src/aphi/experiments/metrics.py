@@ -33,7 +33,12 @@ from aphi.config.models import AphiConfig
 from aphi.sim.log import SimLog
 
 __all__ = ["Identification", "energy_balance", "energy_residual", "identify_axis",
-           "settling_time", "stack_metrics"]
+           "percent_text", "settling_time", "stack_metrics"]
+
+
+def percent_text(v: float | None) -> str:
+    """A fraction as a percentage with one decimal for a claim's text, or "not measured"."""
+    return "not measured" if v is None else f"{100 * v:.1f} %"
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, t0: float, band: float = 0.02) -> float | None:
