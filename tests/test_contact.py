@@ -48,6 +48,20 @@ def test_normal_along_the_profile_normal_and_friction_is_mu_fn():
     np.testing.assert_allclose(ft / np.linalg.norm(ft), -v_t / np.linalg.norm(v_t), atol=1e-12)
 
 
+def test_a_tip_inside_near_an_end_is_pushed_out_through_the_end_face():
+    """The ceiling is a solid over its profile: a tip 5 cm above the underside's level but
+    3 mm inside an end is 3 mm into that end face (force k delta along x, outwards), not
+    5 cm into the underside; with the underside the nearer face nothing changes."""
+    k = 5e4
+    for x, n_x in ((2.0 - 0.003, 1.0), (-1.0 + 0.003, -1.0)):
+        f, _, delta = _force([x, 0.0, -2.05], [0.0, 0.0, 0.0], k=k, lam=0.0, mu=0.0)
+        np.testing.assert_allclose(delta, 0.003, rtol=1e-9)
+        np.testing.assert_allclose(f, [n_x * k * 0.003, 0.0, 0.0], rtol=1e-9)
+    f, _, delta = _force([2.0 - 0.003, 0.0, -2.002], [0.0, 0.0, 0.0], k=k, lam=0.0, mu=0.0)
+    np.testing.assert_allclose(delta, 0.002, rtol=1e-9)             # the underside is nearer
+    np.testing.assert_allclose(f, [0.0, 0.0, k * 0.002], rtol=1e-9)
+
+
 def _bounce(lam, mu, vx=0.0, steps=4000, h=1e-5):
     """A 0.5 kg point mass thrown up into the ceiling (no gravity), RK4."""
     m = 0.5

@@ -53,7 +53,11 @@ def _runs(tmp_path: Path) -> Path:
     f = {"survived": True, "peak_attitude_deviation_rad": 0.009, "peak_position_deviation_m":
          0.003, "time_to_recover_s": 0.0, "time_on_observer_s": 1.19,
          "nonfinite_inputs_applied": 0}
-    _write(runs, "faults", {"hover-push": {"ft_nan": f}, "ceiling": {"ft_nan": f}})
+    est = {"no fault": {"estimate_window_s": [1.4, 16.6], "healthy_estimate_error_max": 0.007},
+           "rotor_loss": {"estimate_window_s": [6.0, 16.6], "healthy_estimate_error_max": 0.006,
+                          "faulted_estimate_settle_s": 3.1, "faulted_estimate_error_final": 0.002}}
+    _write(runs, "faults", {"hover-push": {"ft_nan": f}, "ceiling": {"ft_nan": f},
+                            "effectiveness_estimate": {"hover-push": est, "ceiling": est}})
     axis = {"rmse": 0.25, "offset": -0.5, "lag_s": 0.009, "noise_std": 0.0125}
     src = {a: axis for a in ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z")}
     cl = {"identified_N": 0.00837, "identified_N_relative_error": 0.046, "settling_time_s": 3.02,

@@ -154,3 +154,63 @@ def test_effectiveness_estimation_finds_the_lost_thrust_and_restores_the_hover()
     assert np.linalg.norm(le["p"][-1] - set_point) < 0.01
     assert np.linalg.norm(ln["p"][-1] - set_point) > 0.1
     assert np.all(np.isnan(ln["rotor_effectiveness"]))
+
+
+def test_effectiveness_estimate_holds_in_contact_and_finds_a_fault_during_the_slide():
+    """Ceiling slide (big N, rotor model, F/T wrench): from the first touch to the end of the
+    slide every healthy rotor's estimate stays within 3 % of 1, with no fault and with rotor
+    0 at 70 % from 6 s; rotor 0's estimate is within 3 % of 0.7 over the slide's last 4 s.
+    The observer lags every contact change by 1/K: compared without like filtering the
+    healthy estimate fell outside the band at the first touch."""
+    from aphi.experiments.ceiling import phases
+    from aphi.experiments.faults import fault_cases
+
+    cases = fault_cases(load_config("paper"), "ceiling")
+    names = ["none (effectiveness estimation)", "rotor_loss"]
+    logs = simulate_batch([cases[n][0] for n in names], [cases[n][1] for n in names])
+    end = phases(cases[names[0]][0])["slide_end"]
+    for name, log in zip(names, logs, strict=True):
+        assert log.status == "ok", name
+        touch = log.t[np.nonzero(log["penetration"] > 0.0)[0][0]]
+        est = log["rotor_effectiveness"]
+        w = (log.t >= touch) & (log.t <= end)
+        healthy = [0, 1, 2, 3] if name.startswith("none") else [1, 2, 3]
+        assert np.abs(est[w][:, healthy] - 1.0).max() <= 0.03, name
+        assert np.mean(log["penetration"][w] > 0.0) > 0.8       # mostly in contact
+    late = (logs[1].t >= end - 4.0) & (logs[1].t <= end)
+    assert np.abs(logs[1]["rotor_effectiveness"][late, 0] - 0.7).max() <= 0.03
+
+
+def test_the_allocation_with_the_estimate_keeps_roll_and_pitch_within_the_motor_limits():
+    """Rotor 0 at 70 % (and known): allocating a demanding input with A diag(e) gives rotor
+    speeds within [omega_min, omega_max] whose delivered wrench A diag(e) Omega^2 has exactly
+    the demanded roll and pitch torque (the priority saturation gives up thrust first), where
+    clipping rotor 0 alone after a nominal allocation changes roll and pitch."""
+    from aphi.control.actuator_compensation import FDI_E, effective_allocation
+    from aphi.model.rotors import allocate, rotors_record
+
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true"])
+    rot = rotors_record(cfg.vehicle, cfg.actuator_compensation)
+    e = np.array([0.7, 1.0, 1.0, 1.0])
+    est = np.zeros(64)
+    est[FDI_E:FDI_E + 4] = e
+    A_eff, A_eff_inv = np.empty((4, 4)), np.empty((4, 4))
+    effective_allocation(rot.A_ctrl, rot.A_ctrl_inv, est, A_eff, A_eff_inv)
+    np.testing.assert_allclose(A_eff, rot.A_ctrl @ np.diag(e), rtol=1e-15)
+    np.testing.assert_allclose(A_eff @ A_eff_inv, np.eye(4), atol=1e-12)
+    hover = 4.0 * rot.w2_max * rot.A_ctrl[0, 0] * 0.75       # 75 % of the rotors' full thrust
+    u = np.array([hover, 0.15, -0.1, 0.01])
+    omega = np.empty(4)
+    flag = allocate(A_eff_inv, u, rot.w2_min, rot.w2_max, omega, np.empty((3, 4)))
+    assert flag != 0                                         # the input is not feasible
+    assert np.all(omega ** 2 <= rot.w2_max * (1 + 1e-12))
+    assert np.all(omega ** 2 >= rot.w2_min * (1 - 1e-12))
+    delivered = A_eff @ omega ** 2
+    np.testing.assert_allclose(delivered[1:3], u[1:3], rtol=1e-9)
+    assert delivered[0] < u[0]
+    # the nominal allocation, then rotor 0 alone sped up by 1/sqrt(0.7) and clipped
+    nominal = np.empty(4)
+    allocate(rot.A_ctrl_inv, u, rot.w2_min, rot.w2_max, nominal, np.empty((3, 4)))
+    clipped = nominal.copy()
+    clipped[0] = min(np.sqrt(rot.w2_max), nominal[0] / np.sqrt(0.7))
+    assert np.abs(A_eff @ clipped ** 2 - u)[1:3].max() > 0.01

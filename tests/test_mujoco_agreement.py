@@ -80,6 +80,21 @@ def test_ceiling_plane_gives_the_builtin_penetration_along_the_profile():
         np.testing.assert_allclose(data.contact.dist[0], -delta, atol=1e-9)
         checked += 1
     assert checked == 60
+    # a tip inside the ceiling solid nearer to an end face than to the underside: the plane
+    # goes on that end face, and MuJoCo's distance is again the built-in penetration
+    for x_end, into in ((prof[-1, 0], -1.0), (prof[0, 0], 1.0)):
+        p = np.array([x_end + into * 0.004, 0.2, prof[0, 1] - 0.05])       # 5 cm above
+        assert place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])
+        data.mocap_pos[1] = C @ p
+        mujoco.mj_forward(model, data)
+        _, delta = tip_contact_force(p, np.zeros(3), prof, prof.shape[0], 1.0, 0.0, 0.0, 1e-3,
+                                     out)
+        np.testing.assert_allclose(delta, 0.004, rtol=1e-9)
+        assert data.ncon == 1
+        np.testing.assert_allclose(data.contact.dist[0], -delta, atol=1e-9)
+        # MuJoCo's contact normal (plane to sphere, world z-up) is the end face's, along x
+        np.testing.assert_allclose(np.abs(data.contact.frame[0][:3]), [1.0, 0.0, 0.0],
+                                   atol=1e-9)
     # off the profile the plane is far away: no contact
     p = np.array([prof[-1, 0] + 0.05, 0.0, prof[-1, 1]])
     assert not place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])

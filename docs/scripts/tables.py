@@ -160,14 +160,28 @@ def faults_table(runs: Path) -> str:
     out = ["| task | fault | survived | peak attitude dev. (rad) | peak position dev. (m) | "
            "recovered after (s) | on observer (s) | contact lost in fault | non-finite inputs |",
            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for task, rows in m.items():
-        for name, r in rows.items():
+    for task in ("hover-push", "ceiling"):
+        for name, r in m[task].items():
             surv = "yes" if r["survived"] else ("infeasible" if "infeasible" in r else "no")
             out.append(f"| {task} | {name} | {surv} | {_f(r['peak_attitude_deviation_rad'], '.3f')}"
                        f" | {_f(r['peak_position_deviation_m'], '.3f')} | "
                        f"{_f(r['time_to_recover_s'], '.2f')} | {_f(r['time_on_observer_s'], '.2f')}"
                        f" | {_pct(r.get('contact_loss_fraction_during_fault'))} | "
                        f"{r['nonfinite_inputs_applied']} |")
+    return "\n".join(out)
+
+
+def faults_effectiveness(runs: Path) -> str:
+    m = _load(runs, "faults")["effectiveness_estimate"]
+    out = ["| task | run | judged from - to (s) | healthy rotors' largest error | faulted rotor "
+           "settled after (s) | its error at the end |", "| --- | --- | --- | --- | --- | --- |"]
+    for task, rows in m.items():
+        for name, r in rows.items():
+            t0, t1 = r["estimate_window_s"]
+            out.append(f"| {task} | {name} | {_f(t0, '.2f')} - {_f(t1, '.2f')} | "
+                       f"{_pct(r['healthy_estimate_error_max'])} | "
+                       f"{_f(r.get('faulted_estimate_settle_s'), '.2f')} | "
+                       f"{_pct(r.get('faulted_estimate_error_final'))} |")
     return "\n".join(out)
 
 
@@ -494,6 +508,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "ceiling-feedforward": ceiling_feedforward,
     "variable-impedance-cases": variable_impedance_cases,
     "faults-table": faults_table,
+    "faults-effectiveness": faults_effectiveness,
     "estimation-sources": estimation_sources,
     "estimation-closed-loop": estimation_closed_loop,
     "stack-comparison": stack_comparison,

@@ -494,6 +494,12 @@ class ActuatorCompensationConfig(StrictModel):
     """Low-pass of the effectiveness estimate (s)."""
     effectiveness_min: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.3
     """Lowest effectiveness the estimate may reach."""
+    effectiveness_gate: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.01
+    """The estimate holds while the misalignment of the controller's wrench and the
+    observer's, expressed as an effectiveness error (the wrench's slope times the wrench
+    path's delay, through the allocation), exceeds this: the 1 % default keeps a touch, a
+    bounce or a stiff edge from moving it, and lets it follow a steady contact and free
+    flight."""
     wrench_derivative_time_constant_s: NonNegFloat | None = None
     """Low-pass (s) on the slope of the controller's wrench that the compensation's derivative
     follows. None: ``1 / (2 pi sensing.ft_pipeline.lowpass_cutoff_hz)``, the bandwidth in

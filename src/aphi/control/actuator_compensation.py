@@ -47,12 +47,16 @@ __all__ = [
     "SOURCE_MODEL",
     "SOURCE_TELEMETRY",
     "Compensation",
-    "apply_effectiveness",
     "compensation_at",
     "compensation_record",
+    "effective_allocation",
+    "effectiveness_start",
     "effectiveness_update",
+    "hold_command",
     "model_rotor_speed",
+    "new_effectiveness_state",
     "squared_speed_command",
+    "wrench_path_delay",
     "wrench_slope_time_constant",
 ]
 
@@ -120,6 +124,8 @@ class Compensation(NamedTuple):
     fdi: Any        # int: rotor effectiveness estimation on
     tau_e: Any      # s: its low-pass
     e_min: Any      # lowest effectiveness
+    tau_g: Any      # s: the controller's wrench's lag behind the true wrench
+    gate: Any       # misalignment (in effectiveness) above which the estimate holds
 
 
 def compensation_record(cfg: Any) -> Compensation:
@@ -131,7 +137,20 @@ def compensation_record(cfg: Any) -> Compensation:
                         float(c.feedback_gain_per_s), wrench_slope_time_constant(cfg),
                         SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else
                         SOURCE_MODEL, int(c.effectiveness_estimation),
-                        float(c.effectiveness_time_constant_s), float(c.effectiveness_min))
+                        float(c.effectiveness_time_constant_s), float(c.effectiveness_min),
+                        wrench_path_delay(cfg), float(c.effectiveness_gate))
+
+
+def wrench_path_delay(cfg: Any) -> float:
+    """How far (s) the controller's wrench lags the true wrench at low frequency: for the
+    F/T sensor the pipeline's low-pass (its group delay at DC) plus half a sample of the
+    hold, otherwise half a control period (a sample against the observer's period mean)."""
+    from aphi.sensing.ft_pipeline import pipeline_delay_s
+
+    half = 0.5 / float(cfg.rates.control_hz)
+    if cfg.sensing.wrench_source != "ft_sensor":
+        return half
+    return pipeline_delay_s(cfg.sensing.ft_pipeline, float(cfg.sensing.ft_sensor.rate_hz))
 
 
 def wrench_slope_time_constant(cfg: Any) -> float:
@@ -149,48 +168,179 @@ def wrench_slope_time_constant(cfg: Any) -> float:
 @njit(cache=True)
 def compensation_at(b: Any, i: int) -> Compensation:
     return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i],
-                        b.source[i], b.fdi[i], b.tau_e[i], b.e_min[i])
+                        b.source[i], b.fdi[i], b.tau_e[i], b.e_min[i], b.tau_g[i], b.gate[i])
 
 
-FDI_WIDTH = 12
-"""Effectiveness state: estimate (4), the previous step's nominal and commanded rotor speeds
-(4 + 4, rad/s)."""
+FDI_E, FDI_OMEGA, FDI_CMD, FDI_U, FDI_W, FDI_UF, FDI_WF, FDI_G, FDI_GATE = (
+    0, 4, 8, 12, 16, 22, 26, 32, 48)
+FDI_WIDTH = 49
+"""Effectiveness state (offsets ``FDI_*``): the estimate (4); the controller's model of the
+delivered rotor speeds (4, rad/s) and the held command (4, rad/s); the previous step's input
+``u`` (4) and controller's wrench (6); the like-filtered input (4), wrench (6) and squared
+speeds per wrench channel and rotor (4 x 4, row-major); the filtered misalignment (1)."""
 
 
 @njit(cache=True, _nrt=False)
-def effectiveness_update(comp: Compensation, A_inv: np.ndarray, est: np.ndarray,
-                         w_obs: np.ndarray, w_ctrl: np.ndarray, b: np.ndarray,
-                         dt: float) -> None:
-    """Rotor effectiveness from the momentum observer's residual.
-
-    The observer models the plant with the input the controller believes applied,
-    ``u = A Omega_nom^2``; the rotors apply ``A diag(e) Omega_cmd^2``. What the observer sees
-    beyond the controller's own wrench ``w_ctrl`` is then the deficit
-    ``delta = [b . (f_obs - f_ctrl), -(tau_obs - tau_ctrl)]`` (a thrust deficit pushes along
-    ``b = R e3``, a torque deficit acts as an opposite torque), and
-    ``A^-1 delta = Omega_nom^2 - e Omega_cmd^2`` per rotor, so
-    ``e_i = (Omega_nom,i^2 - (A^-1 delta)_i) / Omega_cmd,i^2``, low-passed with ``tau_e``
-    and kept in ``[e_min, 1]``. ``est``: (FDI_WIDTH,) state."""
-    d0 = (b[0] * (w_obs[0] - w_ctrl[0]) + b[1] * (w_obs[1] - w_ctrl[1])
-          + b[2] * (w_obs[2] - w_ctrl[2]))
-    d1, d2, d3 = w_ctrl[3] - w_obs[3], w_ctrl[4] - w_obs[4], w_ctrl[5] - w_obs[5]
-    a = dt / (comp.tau_e + dt)
+def _solve4(F: np.ndarray, r: np.ndarray, out: np.ndarray) -> bool:
+    """``out = F^-1 r`` (4x4) by Gaussian elimination with partial pivoting on ``F[:, :4]``
+    augmented by ``r`` in ``F[:, 4]`` (``F`` is overwritten); False if ``F`` is singular to
+    working precision."""
+    scale = 0.0
     for i in range(4):
-        x = A_inv[i, 0] * d0 + A_inv[i, 1] * d1 + A_inv[i, 2] * d2 + A_inv[i, 3] * d3
-        w2c = est[8 + i] * est[8 + i]
-        if w2c < 1.0:
+        F[i, 4] = r[i]
+        for j in range(4):
+            scale = max(scale, abs(F[i, j]))
+    if not scale > 0.0:
+        return False
+    for c in range(4):
+        p = c
+        for i in range(c + 1, 4):
+            if abs(F[i, c]) > abs(F[p, c]):
+                p = i
+        if abs(F[p, c]) <= 1e-12 * scale:
+            return False
+        if p != c:
+            for j in range(5):
+                F[c, j], F[p, j] = F[p, j], F[c, j]
+        for i in range(c + 1, 4):
+            f = F[i, c] / F[c, c]
+            for j in range(c, 5):
+                F[i, j] -= f * F[c, j]
+    for c in range(3, -1, -1):
+        acc = F[c, 4]
+        for j in range(c + 1, 4):
+            acc -= F[c, j] * out[j]
+        out[c] = acc / F[c, c]
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def effectiveness_start(est: np.ndarray, u: np.ndarray, w_ctrl: np.ndarray) -> None:
+    """Remember the first step's input and controller's wrench (the filters start from the
+    initial state, which :func:`new_effectiveness_state` set)."""
+    for j in range(4):
+        est[FDI_U + j] = u[j]
+    for j in range(6):
+        est[FDI_W + j] = w_ctrl[j]
+
+
+@njit(cache=True, _nrt=False)
+def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
+                         K_obs: np.ndarray, est: np.ndarray, u: np.ndarray,
+                         w_obs: np.ndarray, w_ctrl: np.ndarray, b: np.ndarray, dt: float,
+                         F: np.ndarray) -> None:
+    """Rotor effectiveness from the momentum observer's residual, compared like-filtered.
+
+    The momentum observer low-passes, per channel ``j`` with its gain ``K_j``, what the
+    motion says acts beyond the input ``u`` it was told: the contact wrench plus the deficit
+    ``u - A diag(e) s`` of the rotors (``s = Omega^2`` delivered; a thrust deficit pushes
+    along ``b = R e3``, a torque deficit acts as an opposite torque). Passing the
+    controller's wrench, ``u`` and ``s`` through the same filters ``L_j`` (``exp(-K_j h)``
+    per step over the held values, as the observer does) makes the comparison exact for any
+    motion, not only in a steady state:
+
+        L_j(u_j) - delta_j = sum_i A_ji e_i L_j(s_i),
+        delta = [b . (f_obs - L(f_ctrl)), -(tau_obs - L(tau_ctrl))],
+
+    a 4x4 linear system for ``e`` (``F_ji = A_ji L_j(s_i)``; with equal gains on every channel
+    it is ``e_i = (A^-1 r)_i / L(s_i)``). ``s`` comes from the controller's first-order motor
+    model driven by the commands it sent (``est``). The one part the filters cannot align is
+    the controller's wrench's own lag behind the true wrench (the F/T pipeline's delay
+    ``comp.tau_g``): a wrench changing at ``w_dot`` misaligns the two paths by about
+    ``tau_g w_dot``, which in effectiveness is ``eps = max_i sum_j |A^-1_ij| tau_g |w_dot_j|
+    / s_i``, filtered like the observer (the misalignment stays in its memory for ``1/K``).
+    The estimate (low-passed with ``tau_e``, kept in ``[e_min, 1]``) is held while ``eps``
+    exceeds ``comp.gate``: a stiff touch or a bouncing contact does not move it.
+    ``F``: (4, 5) scratch."""
+    K_t = b[0] * b[0] * K_obs[0] + b[1] * b[1] * K_obs[1] + b[2] * b[2] * K_obs[2]
+    # the delivered squared speeds over the period: the motor model under the held command
+    s_avg = F[0, 0:4]
+    for i in range(4):
+        w0 = est[FDI_OMEGA + i]
+        cmd = est[FDI_CMD + i]
+        tau = comp.tau_up if cmd >= w0 else comp.tau_down
+        w1 = cmd + (w0 - cmd) * math.exp(-dt / tau)
+        est[FDI_OMEGA + i] = w1
+        s_avg[i] = 0.5 * (w0 * w0 + w1 * w1)
+    for j in range(4):
+        a = math.exp(-(K_t if j == 0 else K_obs[2 + j]) * dt)
+        est[FDI_UF + j] = a * est[FDI_UF + j] + (1.0 - a) * est[FDI_U + j]
+        for i in range(4):
+            g = FDI_G + 4 * j + i
+            est[g] = a * est[g] + (1.0 - a) * s_avg[i]
+    for j in range(6):
+        a = math.exp(-K_obs[j] * dt)
+        est[FDI_WF + j] = (a * est[FDI_WF + j]
+                           + (1.0 - a) * 0.5 * (est[FDI_W + j] + w_ctrl[j]))
+    # the misalignment of the wrench paths, in effectiveness
+    v0 = abs(b[0] * (w_ctrl[0] - est[FDI_W]) + b[1] * (w_ctrl[1] - est[FDI_W + 1])
+             + b[2] * (w_ctrl[2] - est[FDI_W + 2])) * comp.tau_g / dt
+    eps = 0.0
+    for i in range(4):
+        x = abs(A_inv[i, 0]) * v0
+        for j in range(1, 4):
+            x += abs(A_inv[i, j] * (w_ctrl[2 + j] - est[FDI_W + 2 + j])) * comp.tau_g / dt
+        eps = max(eps, x / max(est[FDI_G + i], 1.0))
+    a = math.exp(-K_t * dt)
+    est[FDI_GATE] = a * est[FDI_GATE] + (1.0 - a) * eps
+    for j in range(4):
+        est[FDI_U + j] = u[j]
+    for j in range(6):
+        est[FDI_W + j] = w_ctrl[j]
+    if est[FDI_GATE] > comp.gate:
+        return
+    # the residual and the regression
+    r = F[1, 0:4]
+    r[0] = est[FDI_UF] - (b[0] * (w_obs[0] - est[FDI_WF]) + b[1] * (w_obs[1] - est[FDI_WF + 1])
+                          + b[2] * (w_obs[2] - est[FDI_WF + 2]))
+    for j in range(1, 4):
+        r[j] = est[FDI_UF + j] + (w_obs[2 + j] - est[FDI_WF + 2 + j])
+    M = F[2:6, 0:5]
+    for j in range(4):
+        for i in range(4):
+            M[j, i] = A[j, i] * est[FDI_G + 4 * j + i]
+    e = F[0, 0:4]
+    if not _solve4(M, r, e):
+        return
+    alpha = dt / (comp.tau_e + dt)
+    for i in range(4):
+        if est[FDI_G + i] < 1.0 or not np.isfinite(e[i]):
             continue
-        e = (est[4 + i] * est[4 + i] - x) / w2c
-        est[i] += a * (e - est[i])
-        est[i] = min(1.0, max(comp.e_min, est[i]))
+        est[FDI_E + i] += alpha * (e[i] - est[FDI_E + i])
+        est[FDI_E + i] = min(1.0, max(comp.e_min, est[FDI_E + i]))
+
+
+def new_effectiveness_state(A: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """The effectiveness state of a vehicle starting at rotor speeds ``omega`` (rad/s) in
+    free flight: estimate 1, the motor model at ``omega``, the filters in the steady state of
+    the input ``A omega^2`` (the observer starts from a zero wrench)."""
+    est = np.zeros(FDI_WIDTH)
+    est[FDI_E:FDI_E + 4] = 1.0
+    est[FDI_OMEGA:FDI_OMEGA + 4] = omega
+    est[FDI_CMD:FDI_CMD + 4] = omega
+    s = np.asarray(omega, dtype=float) ** 2
+    est[FDI_UF:FDI_UF + 4] = np.asarray(A, dtype=float) @ s
+    est[FDI_G:FDI_G + 16] = np.tile(s, 4)
+    return est
 
 
 @njit(cache=True, _nrt=False)
-def apply_effectiveness(est: np.ndarray, omega_cmd: np.ndarray, w2_max: float) -> None:
-    """Command each rotor ``Omega / sqrt(e_hat)`` (its thrust back to the nominal), at most
-    ``sqrt(w2_max)``; remember the nominal and the commanded speeds in ``est``."""
-    top = np.sqrt(w2_max)
+def effective_allocation(A: np.ndarray, A_inv: np.ndarray, est: np.ndarray,
+                         A_eff: np.ndarray, A_eff_inv: np.ndarray) -> None:
+    """The controller's rotor model with the estimate: ``A_eff = A diag(e_hat)`` and
+    ``A_eff^-1 = diag(1 / e_hat) A^-1``. Allocating with it commands a weak rotor faster
+    within the motors' own speed limits, through the allocation's priority saturation
+    (roll and pitch before thrust before yaw), not by clipping one rotor afterwards."""
     for i in range(4):
-        est[4 + i] = omega_cmd[i]
-        omega_cmd[i] = min(top, omega_cmd[i] / np.sqrt(est[i]))
-        est[8 + i] = omega_cmd[i]
+        e = est[FDI_E + i]
+        for j in range(4):
+            A_eff[j, i] = A[j, i] * e
+            A_eff_inv[i, j] = A_inv[i, j] / e
+
+
+@njit(cache=True, _nrt=False)
+def hold_command(est: np.ndarray, omega_cmd: np.ndarray) -> None:
+    """Remember the rotor-speed command held over the next period (the estimate's motor
+    model follows it)."""
+    for i in range(4):
+        est[FDI_CMD + i] = omega_cmd[i]

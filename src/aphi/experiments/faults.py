@@ -22,6 +22,7 @@ contact-loss fraction and the normal-force error during the fault.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -71,8 +72,9 @@ def _ft(kind: str, start: float, e: Any) -> FtFaultConfig:
 
 def fault_cases(cfg: AphiConfig, task: str) -> dict[str, tuple[AphiConfig, Scenario]]:
     """``{name: (config, scenario)}`` of the fault table for ``task`` (``hover-push`` or
-    ``ceiling``), the fault-free runs ``none`` and ``none (realistic)`` and ``none
-    (estimated)`` included."""
+    ``ceiling``), the fault-free runs (named ``none ...``: ideal, with the fallback, on the
+    rotor model, on the estimated state, and on the rotor model with the effectiveness
+    estimation) included."""
     base = SETTINGS.resolve(cfg)
     e = base.experiments.faults
     if task == "hover-push":
@@ -93,11 +95,14 @@ def fault_cases(cfg: AphiConfig, task: str) -> dict[str, tuple[AphiConfig, Scena
     set_path(rotors, "sensing.state_source", "true")
     estimated = ideal.model_copy(deep=True)
     set_path(estimated, "sensing.state_source", "estimated")
+    healthy = rotors.model_copy(deep=True)
+    set_path(healthy, "actuator_compensation.effectiveness_estimation", True)
     out: dict[str, tuple[AphiConfig, Scenario]] = {
         "none": (ideal, scen(ideal)),
         "none (fallback on)": (with_fb, scen(with_fb)),
         "none (rotor model)": (rotors, scen(rotors)),
         "none (estimated state)": (estimated, scen(estimated)),
+        "none (effectiveness estimation)": (healthy, scen(healthy)),
     }
     variants = [("", with_fb)] + ([(" (no fallback)", ideal)] if task == "ceiling" else [])
     for kind in FT_FAULTS:
@@ -183,6 +188,58 @@ def _metrics(cfg: AphiConfig, task: str, name: str, log: SimLog, ref: SimLog,
     return out
 
 
+EFFECTIVENESS_BAND = 0.03
+"""How close (absolute) the effectiveness estimate must stay to the truth."""
+
+
+def _estimate_window(cfg: AphiConfig, task: str, log: SimLog) -> tuple[float, float]:
+    """Where the estimate is judged: the ceiling from the first touch to the end of the
+    slide (in contact), hover-push the whole run (the push included)."""
+    if task == "ceiling":
+        touch = np.nonzero(log["penetration"] > 0.0)[0]
+        t0 = float(log.t[touch[0]]) if touch.size else math.inf
+        return t0, ceiling_exp.phases(cfg)["slide_end"]
+    return 0.0, float(log.t[-1]) if len(log) else 0.0
+
+
+def effectiveness_metrics(cfg: AphiConfig, task: str, log: SimLog,
+                          fault: tuple[int, float, float] | None) -> dict[str, Any]:
+    """How the rotor-effectiveness estimate did: the largest error of the healthy rotors'
+    estimate (from 1) in the judged window (:func:`_estimate_window`; after the fault's start
+    with a fault) and, with ``fault = (rotor, start_s, effectiveness)``, the time from the
+    fault's start until the faulted rotor's estimate stays within
+    :data:`EFFECTIVENESS_BAND` of the truth to the window's end (None if it never does) and
+    its error at the window's end. None where the run ended before the window."""
+    t0, t1 = _estimate_window(cfg, task, log)
+    t, est = log.t, log["rotor_effectiveness"]
+    truth = np.ones(4)
+    start = t0
+    if fault is not None:
+        truth[fault[0]] = fault[2]
+        start = max(t0, fault[1])
+    w = (t >= start) & (t <= t1)
+    ended_early = log.status != "ok" or not w.any()
+    healthy = [i for i in range(4) if fault is None or i != fault[0]]
+    out: dict[str, Any] = {
+        "estimate_window_s": [start, t1],
+        "healthy_estimate_error_max": (None if ended_early else
+                                       float(np.abs(est[w][:, healthy] - 1.0).max())),
+    }
+    if fault is None:
+        return out
+    out["faulted_estimate_settle_s"] = out["faulted_estimate_error_final"] = None
+    if ended_early:
+        return out
+    err = np.abs(est[w, fault[0]] - fault[2])
+    out["faulted_estimate_error_final"] = float(err[-1])
+    bad = np.nonzero(err > EFFECTIVENESS_BAND)[0]
+    if bad.size == 0:
+        out["faulted_estimate_settle_s"] = 0.0
+    elif bad[-1] < err.size - 1:
+        out["faulted_estimate_settle_s"] = float(t[w][bad[-1] + 1] - fault[1])
+    return out
+
+
 KEEP = ("ft_stuck", "ft_nan", "contact_loss")
 """Logs kept for the figure and the run folder (the others are reduced to their metrics)."""
 
@@ -204,6 +261,9 @@ def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], di
         dur = (e.mocap_dropout_s if n.startswith("mocap") else
                0.0 if n.startswith(("rotor", "contact")) else e.fault_duration_s)
         out[n] = _metrics(c, task, n, log, kept[_reference(n)], start, start + dur)
+        if n == "rotor_loss":
+            out[n] |= effectiveness_metrics(c, task, log,
+                                            (e.rotor, start, e.rotor_effectiveness))
         if not out[n]["survived"] and n in INFEASIBLE:
             out[n]["infeasible"] = INFEASIBLE[n]
         if n in KEEP:
@@ -239,6 +299,33 @@ def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
     return name
 
 
+def _effectiveness_claim(task: str, rows: dict[str, dict[str, Any]], cfg: AphiConfig
+                         ) -> Claim:
+    """The estimate survives contact: healthy rotors within the band of 1 with no fault and
+    with one, the faulted rotor within the band of the truth once settled, to the window's
+    end (the slide's on the ceiling)."""
+    e = SETTINGS.resolve(cfg).experiments.faults
+    where = "in contact, to the end of the slide" if task == "ceiling" else "to the end"
+    statement = (f"[{task}] the rotor-effectiveness estimate holds {where}: healthy rotors "
+                 f"within {EFFECTIVENESS_BAND:.0%} of 1 with no fault and with a "
+                 f"{1 - e.rotor_effectiveness:.0%} loss, the faulted rotor within "
+                 f"{EFFECTIVENESS_BAND:.0%} of {e.rotor_effectiveness:g} once settled")
+    paper = "actuator faults (not in the paper)"
+    h, f = rows["no fault"], rows["rotor_loss"]
+    values = (h["healthy_estimate_error_max"], f["healthy_estimate_error_max"])
+    why = [n for n, r in (("no fault", h), ("rotor_loss", f)) if r["status"] != "ok"]
+    if why or any(v is None for v in values):
+        return Claim(statement, paper, "run ended early: " + ", ".join(why), False)
+    settle = f["faulted_estimate_settle_s"]
+    measured = (f"healthy rotors' largest error {values[0]:.1%} (no fault), {values[1]:.1%} "
+                "(with the fault); " + (
+                    "the faulted rotor's estimate never stays within the band" if settle is None
+                    else f"the faulted rotor's within the band from {settle:.2f} s after the "
+                    "fault"))
+    return Claim(statement, paper, measured,
+                 settle is not None and max(values) <= EFFECTIVENESS_BAND)
+
+
 def preflight(cfg: AphiConfig) -> None:
     """Every fault of the table acts inside its run (it starts before the end and lasts at
     least one sample of what it acts on): otherwise it would be "survived" untested."""
@@ -261,9 +348,18 @@ def preflight(cfg: AphiConfig) -> None:
 def run_faults(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     metrics: dict[str, Any] = {}
     logs: dict[str, dict[str, SimLog]] = {}
+    estimate: dict[str, dict[str, Any]] = {}
     for j, task in enumerate(("hover-push", "ceiling")):
         progress(task, 0.05 + 0.45 * j)
         metrics[task], logs[task] = _run_task(cfg, task)
+        log = logs[task]["none (effectiveness estimation)"]
+        estimate[task] = {
+            "no fault": {"status": log.status} | effectiveness_metrics(
+                fault_cases(cfg, task)["none (effectiveness estimation)"][0], task, log, None),
+            "rotor_loss": {k: metrics[task]["rotor_loss"][k] for k in (
+                "status", "estimate_window_s", "healthy_estimate_error_max",
+                "faulted_estimate_settle_s", "faulted_estimate_error_final")},
+        }
     progress("figure", 0.95)
     figures = [_figure(logs, out_dir)]
     claims: list[Claim] = []
@@ -298,14 +394,17 @@ def run_faults(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experiment
             + ", ".join(f"{k[3:]} {v:.1%}" for k, v in nofb.items())
             + f"); mean normal force within {ferr:.3f} N of the fault-free slide",
             bool(worst <= 0.02)))
+    for task, rows in estimate.items():
+        claims.append(_effectiveness_claim(task, rows, cfg))
+    metrics["effectiveness_estimate"] = estimate
     out_logs = []
     for task, lg in logs.items():
         for n in ("none (fallback on)", "ft_stuck", "ft_nan"):
             f = f"log_{task}_{n.replace(' ', '_').replace('(', '').replace(')', '')}.parquet"
             lg[n].to_parquet(out_dir / f)
             out_logs.append(f)
-    n_ok = sum(r["survived"] for rows in metrics.values() for r in rows.values())
-    n_all = sum(len(rows) for rows in metrics.values())
+    n_ok = sum(r["survived"] for task in logs for r in metrics[task].values())
+    n_all = sum(len(metrics[task]) for task in logs)
     progress("done", 1.0)
     return ExperimentResult("faults", metrics=metrics, claims=claims, figures=figures,
                             logs=out_logs, summary=f"{n_ok}/{n_all} faulted runs survived")

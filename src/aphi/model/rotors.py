@@ -106,6 +106,18 @@ def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
             thrust_ok = False
     if not thrust_ok:
         flag |= SAT_THRUST
+        # the thrust scaled until every rotor's share is within the bounds: still a pure
+        # thrust when the shares differ (an allocation with an effectiveness estimate); the
+        # same as clipping each share when they are equal
+        lo, hi = 0.0, math.inf
+        for i in range(4):
+            if base[i] > 0.0:
+                lo = max(lo, w_min / base[i])
+                hi = min(hi, w_max / base[i])
+        if hi >= lo and math.isfinite(hi):
+            sc = min(max(1.0, lo), hi)
+            for i in range(4):
+                base[i] *= sc
         for i in range(4):
             base[i] = min(max(base[i], w_min), w_max)
     s_rp = _max_scale(base, rp, w_min, w_max)

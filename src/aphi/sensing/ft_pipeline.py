@@ -32,8 +32,16 @@ from aphi.model.frames import rotation_zyx
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
 
 __all__ = [
-    "FTP_WIDTH", "MAX_SECTIONS", "FtPipeline", "FtPipelineOutput", "FtPipelineParams",
-    "butterworth_sos", "ft_pipeline_at", "ft_pipeline_record", "ft_pipeline_step",
+    "FTP_WIDTH",
+    "MAX_SECTIONS",
+    "FtPipeline",
+    "FtPipelineOutput",
+    "FtPipelineParams",
+    "butterworth_sos",
+    "ft_pipeline_at",
+    "ft_pipeline_record",
+    "ft_pipeline_step",
+    "pipeline_delay_s",
 ]
 
 (FTP_HOLD, FTP_BIAS, FTP_SUM, FTP_RAW, FTP_FILT, FTP_UNB, FTP_COM, FTP_TIP) = (
@@ -53,6 +61,17 @@ def butterworth_sos(order: int, cutoff_hz: float, rate_hz: float) -> tuple[np.nd
                          f"at a sensor rate of {rate_hz} Hz")
     sos, zi = _butterworth_design(int(order), float(cutoff_hz), float(rate_hz))
     return sos.copy(), zi.copy()
+
+
+def pipeline_delay_s(cfg: FtPipelineConfig, rate_hz: float) -> float:
+    """The pipeline's delay (s) at low frequency: its low-pass's group delay at DC plus half
+    a sample of the hold. For a section ``B(z)/A(z)`` in ``z^-1`` the DC group delay is
+    ``sum k b_k / sum b_k - sum k a_k / sum a_k`` samples (the derivative of the phase at
+    ``omega = 0``), summed over the sections."""
+    sos, _ = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
+    k = np.arange(3.0)
+    samples = sum(float(k @ s[:3] / s[:3].sum() - k @ s[3:] / s[3:].sum()) for s in sos)
+    return (samples + 0.5) / float(rate_hz)
 
 
 @functools.lru_cache(maxsize=256)

@@ -5,10 +5,19 @@ The ceiling is the surface ``z = z_c(x)`` (NED: it lies above the robot, the fre
 increasing ``x`` and linear interpolation in between (outside the table there is no ceiling).
 Detection is exact for that profile: the tip at ``p`` touches when ``p_z < z_c(p_x)``.
 
+The ceiling is a solid (the region ``z < z_c(x)`` over ``[x_0, x_1]``), so it has end faces:
+a tip inside it is pushed out through the nearest face (:func:`ceiling_contact_geometry`), the
+underside or an end. A tip that went round an end and comes back above the underside's level
+meets the end face, not a step of ``z_c - p_z`` in penetration (an impulse from inside the
+ceiling). While the underside is the nearest face, which it is wherever the penetration is
+smaller than the distance to an end, nothing changes.
+
 Contact law at the tool tip (world frame):
 
-* normal ``n = (-z_c', 0, 1) / sqrt(1 + z_c'^2)`` (into the free region), penetration
-  ``delta = (z_c(p_x) - p_z) / sqrt(1 + z_c'^2)`` and its rate ``delta_dot = -v . n``;
+* on the underside, normal ``n = (-z_c', 0, 1) / sqrt(1 + z_c'^2)`` (into the free region),
+  penetration ``delta = (z_c(p_x) - p_z) / sqrt(1 + z_c'^2)``; on an end face ``n = (-1, 0, 0)``
+  at ``x_0`` or ``(1, 0, 0)`` at ``x_1`` and ``delta`` the distance to it; the rate
+  ``delta_dot = -v . n``;
 * normal force, Hunt-Crossley with exponent 1, never pulling:
   ``f_n = max(0, k delta (1 + lambda delta_dot))``: continuous at touch-down, its damping part
   ``k lambda delta delta_dot^2 >= 0`` only dissipates and the clamp only removes force while the
@@ -26,7 +35,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ["Contact", "ceiling_height", "contact_at", "contact_record", "tip_contact_force"]
+__all__ = ["Contact", "ceiling_contact_geometry", "ceiling_height", "contact_at", "contact_record",
+           "tip_contact_force"]
 
 
 @njit(cache=True, _nrt=False)
@@ -47,6 +57,28 @@ def ceiling_height(profile: np.ndarray, n: int, x: float) -> tuple[bool, float, 
 
 
 @njit(cache=True, _nrt=False)
+def ceiling_contact_geometry(profile: np.ndarray, n: int, x: float, z: float
+                             ) -> tuple[bool, float, float, float]:
+    """``(on_profile, delta, n_x, n_z)`` for a tip at ``(x, z)`` (NED): the face of the ceiling
+    solid the tip is pushed out through and its penetration ``delta`` along the normal
+    ``(n_x, 0, n_z)`` into the free region (``delta <= 0``: no contact; then the underside's
+    tangent). The face is the nearest of the underside and the two end faces."""
+    inside, zc, s = ceiling_height(profile, n, x)
+    if not inside:
+        return False, -math.inf, 0.0, 1.0
+    norm = math.sqrt(1.0 + s * s)
+    delta = (zc - z) / norm
+    n0, n2 = -s / norm, 1.0 / norm
+    if delta > 0.0:
+        d_lo, d_hi = x - profile[0, 0], profile[n - 1, 0] - x
+        if d_lo < delta and d_lo <= d_hi:
+            return True, d_lo, -1.0, 0.0
+        if d_hi < delta:
+            return True, d_hi, 1.0, 0.0
+    return True, delta, n0, n2
+
+
+@njit(cache=True, _nrt=False)
 def tip_contact_force(
     p_tip: np.ndarray, v_tip: np.ndarray, profile: np.ndarray, n: int, k: float, lam: float,
     mu: float, v_eps: float, out: np.ndarray,
@@ -56,14 +88,11 @@ def tip_contact_force(
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
-    inside, zc, s = ceiling_height(profile, n, p_tip[0])
+    inside, delta, n0, n2 = ceiling_contact_geometry(profile, n, p_tip[0], p_tip[2])
     if not inside:
         return 0.0, -math.inf
-    norm = math.sqrt(1.0 + s * s)
-    delta = (zc - p_tip[2]) / norm
     if delta <= 0.0:
         return 0.0, delta
-    n0, n2 = -s / norm, 1.0 / norm
     vn = v_tip[0] * n0 + v_tip[2] * n2
     fn = k * delta * (1.0 - lam * vn)
     if fn <= 0.0:

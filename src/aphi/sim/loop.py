@@ -36,12 +36,15 @@ from numba import njit
 
 from aphi._kernels import copy_into
 from aphi.control.actuator_compensation import (
+    FDI_E,
     NONE,
     ROTOR_SPEED_FEEDBACK,
     SAT_COMP,
     SOURCE_TELEMETRY,
-    apply_effectiveness,
+    effective_allocation,
+    effectiveness_start,
     effectiveness_update,
+    hold_command,
     model_rotor_speed,
     squared_speed_command,
 )
@@ -460,6 +463,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
     cs, qm, qdm, w = sc.comp, sc.qm, sc.qdm, sc.w_ctrl
     dt = V.loop.dt
     cp, ctrl, rot = V.comp, V.ctrl, V.rotors
+    A, A_inv = st.alloc[0], st.alloc[1]      # with the effectiveness estimate, if any
     # the slope of the controller's wrench over the last period (low-passed if configured)
     wr = st.w_rate
     a = 1.0 if cp.tau_w <= 0.0 else dt / (cp.tau_w + dt)
@@ -477,7 +481,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
     for r in range(4):
         acc = 0.0
         for c in range(4):
-            acc += rot.A_ctrl[r, c] * w2[c]
+            acc += A[r, c] * w2[c]
         ua[r] = acc
     qdd = cs[6]
     plant_acceleration(qdm, qm[3:6], ua, w, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
@@ -506,7 +510,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
             return False
         if not _control_law(ctrl, V.trk, q, qd, ws, sc.a_ff, tau_ff, cs, u_pm, sc.ctmp):
             return False
-        allocate(rot.A_ctrl_inv, u_pm, rot.w2_min, rot.w2_max, om_p if sgn > 0.0 else om_m,
+        allocate(A_inv, u_pm, rot.w2_min, rot.w2_max, om_p if sgn > 0.0 else om_m,
                  sc.ctmp[0:3, 0:4])
     s_des, s_rate, cmd = cs[3, 0:4], cs[7, 0:4], cs[4, 0:4]
     for r in range(4):
@@ -523,9 +527,9 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
     for r in range(4):
         acc = 0.0
         for c in range(4):
-            acc += rot.A_ctrl[r, c] * w2[c]
+            acc += A[r, c] * w2[c]
         uc[r] = acc
-    if allocate(rot.A_ctrl_inv, uc, rot.w2_min, rot.w2_max, st.omega_cmd,
+    if allocate(A_inv, uc, rot.w2_min, rot.w2_max, st.omega_cmd,
                 sc.ctmp[0:3, 0:4]) != 0:
         st.sat[0] |= SAT_COMP
     copy_into(st.rotor_fb, fb)
@@ -601,24 +605,30 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
     if rot.enabled != 0:
         if V.telem.enabled != 0:
             _telemetry_sample(V, st, k)
-        if V.comp.method == NONE:
-            st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_cmd,
-                                 sc.ctmp[0:3, 0:4])
-            copy_into(st.omega_des, st.omega_cmd)
-        else:
-            st.sat[0] = allocate(rot.A_ctrl_inv, st.u, rot.w2_min, rot.w2_max, st.omega_des,
-                                 sc.ctmp[0:3, 0:4])
-            if not _compensate(V, st, k, t, sc):
-                return STATUS_NONFINITE
+        A, A_inv = st.alloc[0], st.alloc[1]
         if V.comp.fdi != 0:
-            # rotor effectiveness from the momentum observer's residual, then allocate with it
+            # rotor effectiveness from the momentum observer's residual over the last period;
+            # the allocation below works with A diag(e_hat)
             if k > 0:
                 b = sc.w_tmp[0:3]
                 for j in range(3):
                     b[j] = sc.R_meas[j, 2]
-                effectiveness_update(V.comp, rot.A_ctrl_inv, st.fdi, st.mom_w, sc.w_ctrl, b,
-                                     dt_c)
-            apply_effectiveness(st.fdi, st.omega_cmd, rot.w2_max)
+                effectiveness_update(V.comp, rot.A_ctrl, rot.A_ctrl_inv, obs.K, st.fdi, st.u,
+                                     st.mom_w, sc.w_ctrl, b, dt_c, sc.comp[0:6, 0:5])
+                effective_allocation(rot.A_ctrl, rot.A_ctrl_inv, st.fdi, A, A_inv)
+            else:
+                effectiveness_start(st.fdi, st.u, sc.w_ctrl)
+        if V.comp.method == NONE:
+            st.sat[0] = allocate(A_inv, st.u, rot.w2_min, rot.w2_max, st.omega_cmd,
+                                 sc.ctmp[0:3, 0:4])
+            copy_into(st.omega_des, st.omega_cmd)
+        else:
+            st.sat[0] = allocate(A_inv, st.u, rot.w2_min, rot.w2_max, st.omega_des,
+                                 sc.ctmp[0:3, 0:4])
+            if not _compensate(V, st, k, t, sc):
+                return STATUS_NONFINITE
+        if V.comp.fdi != 0:
+            hold_command(st.fdi, st.omega_cmd)
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
         g = V.body.g
@@ -704,7 +714,7 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     row[C_FALLBACK] = fh[H_FALLBACK] if on else np.nan
     row[C_FTTRANS] = fh[H_TRANS]
     for j in range(4):
-        row[C_EFF + j] = st.fdi[j] if V.comp.fdi != 0 else np.nan
+        row[C_EFF + j] = st.fdi[FDI_E + j] if V.comp.fdi != 0 else np.nan
     if V.loop.est != 0:
         slot = k % st.ukf_x.shape[0]
         xe = st.ukf_x[slot]

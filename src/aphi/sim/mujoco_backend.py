@@ -17,7 +17,9 @@ the tangent line, along its normal) and the tip is a point in both engines. Sphe
 contact is one analytic contact that cannot switch between facets (a capsule on a heightfield
 flickered between triangles). The plane stays fixed during a step; the tip moves
 ``v h`` (30 um at 0.12 m/s and 4 kHz) within it, so the curvature the plane misses is second
-order. Off the profile the plane is moved far away (no ceiling, as in the built-in model).
+order. Where an end face of the ceiling solid is nearer to a tip inside it than the underside,
+the plane goes on that face, as the built-in model's normal does. Off the profile the plane is
+moved far away (no ceiling, as in the built-in model).
 
 Contact parameters (:func:`mujoco_contact_parameters`). With a constant impedance ``d``
 (``solimp``) MuJoCo's normal force of an active contact is
@@ -53,7 +55,7 @@ from aphi.model.frames import quat_rotation, rotation_zyx
 from aphi.model.rotors import faulted_motor_derivative, faulted_rotor_wrench
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
 from aphi.sensing.ft_sensor import ft_sensor_imperfections
-from aphi.sim.contact import ceiling_height
+from aphi.sim.contact import ceiling_contact_geometry
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.log import SimLog
 from aphi.sim.loop import (
@@ -191,26 +193,30 @@ def _set_contact(model, cfg: AphiConfig) -> MujocoContact | None:  # type: ignor
 @njit(cache=True, _nrt=False)
 def place_ceiling(profile: np.ndarray, p_tip_ned: np.ndarray, radius: float,
                   pos_out: np.ndarray, quat_out: np.ndarray) -> bool:
-    """Pose (MuJoCo world) of the ceiling plane for the tip at ``p_tip_ned``: the profile's
-    tangent at ``x_tip`` set back by ``radius`` into the ceiling, normal into the free
-    region; False (plane moved ``FAR_M`` above) when the tip is off the profile.
+    """Pose (MuJoCo world) of the ceiling plane for the tip at ``p_tip_ned``: the face of the
+    ceiling solid the built-in model pushes the tip out through
+    (:func:`aphi.sim.contact.ceiling_contact_geometry`: the profile's tangent at ``x_tip``, or
+    an end face when it is nearer), set back by ``radius`` into the ceiling, normal into the
+    free region; False (plane moved ``FAR_M`` above) when the tip is off the profile.
 
-    The plane's frame is ``Rx(pi) Ry(phi)`` with ``tan(phi) = -z_c'``: x along the profile,
-    z the normal into the free region; its quaternion is ``(0, cos(phi/2), 0, sin(phi/2))``.
+    The plane's frame is ``Rx(pi) Ry(phi)`` with ``phi = atan2(n_x, n_z)`` of the NED normal
+    (``tan(phi) = -z_c'`` on the underside, ``+-pi/2`` on an end): its quaternion is
+    ``(0, cos(phi/2), 0, sin(phi/2))``.
     """
-    inside, zc, s = ceiling_height(profile, profile.shape[0], p_tip_ned[0])
+    inside, delta, n0, n2 = ceiling_contact_geometry(profile, profile.shape[0],
+                                                     p_tip_ned[0], p_tip_ned[2])
     if not inside:
         pos_out[0] = p_tip_ned[0]
         pos_out[1] = -p_tip_ned[1]
         pos_out[2] = -p_tip_ned[2] + FAR_M
         quat_out[0], quat_out[1], quat_out[2], quat_out[3] = 0.0, 1.0, 0.0, 0.0
         return False
-    norm = math.sqrt(1.0 + s * s)
-    # point on the profile under the tip, moved by `radius` against the normal (-s, 0, 1)/norm
-    pos_out[0] = p_tip_ned[0] + radius * s / norm
+    # the point of the face nearest the tip (the tip moved out by delta along the normal),
+    # moved by `radius` against the normal
+    pos_out[0] = p_tip_ned[0] + (delta - radius) * n0
     pos_out[1] = -p_tip_ned[1]
-    pos_out[2] = -(zc - radius / norm)
-    half = 0.5 * math.atan2(-s, 1.0)
+    pos_out[2] = -(p_tip_ned[2] + (delta - radius) * n2)
+    half = 0.5 * math.atan2(n0, n2)
     quat_out[0], quat_out[1], quat_out[2], quat_out[3] = 0.0, math.cos(half), 0.0, math.sin(half)
     return True
 

@@ -168,6 +168,7 @@ class SimState(NamedTuple):
     imp: np.ndarray        # (n, IMP_WIDTH) impedance blend, contact flag and tank
     fth: np.ndarray        # (n, FTH_WIDTH) F/T health monitor
     fdi: np.ndarray        # (n, FDI_WIDTH) rotor effectiveness estimate
+    alloc: np.ndarray      # (n, 2, 4, 4) the controller's A diag(e_hat) and its inverse
 
 
 class VehicleState(NamedTuple):
@@ -216,6 +217,7 @@ class VehicleState(NamedTuple):
     imp: np.ndarray
     fth: np.ndarray
     fdi: np.ndarray
+    alloc: np.ndarray
 
 
 @njit(cache=True)
@@ -230,4 +232,4 @@ def state_at(S: SimState, i: int) -> VehicleState:
         S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
         S.omega_des[i], S.omega_hat[i], S.telem_buf[i], S.telem_meas[i], S.w_prev[i],
         S.w_rate[i], S.rotor_fb[i], S.imp[i], S.fth[i],
-        S.fdi[i])
+        S.fdi[i], S.alloc[i])

@@ -21,7 +21,7 @@ import numpy as np
 
 from aphi._records import stack
 from aphi.config.models import AphiConfig, WrenchProfileConfig
-from aphi.control.actuator_compensation import compensation_record
+from aphi.control.actuator_compensation import compensation_record, new_effectiveness_state
 from aphi.control.idapbc import controller_record
 from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
 from aphi.control.tracker import tracker_record
@@ -290,7 +290,9 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         w_prev=np.zeros((n, 6)), w_rate=np.zeros((n, 6)), rotor_fb=omega.copy(),
         imp=_impedance_state(cfgs),
         fth=_ft_health_state(cfgs),
-        fdi=np.hstack([np.ones((n, 4)), omega, omega]),
+        fdi=np.stack([new_effectiveness_state(P.rotors.A_ctrl[i], omega[i])
+                      for i in range(n)]),
+        alloc=np.stack([P.rotors.A_ctrl, P.rotors.A_ctrl_inv], axis=1).copy(),
     )
 
 
