@@ -1,32 +1,31 @@
-"""Compensation of the motor lag: the rotors produce the IDA-PBC input despite first-order
-motors (:class:`~aphi.config.models.ActuatorCompensationConfig`).
+"""Compensation of the motor lag, and the rotor-effectiveness estimate.
 
 Each rotor follows ``tau Omega_dot = Omega_cmd - Omega`` (``tau`` = ``tau_up`` while it speeds
 up, ``tau_down`` while it slows down). The IDA-PBC and pre-compensation input ``u_des(t)``
-(eq. (29) with (8)) allocates to the rotor speeds ``Omega_des = sqrt(A^-1 u_des)``; without
-compensation the rotors are commanded ``Omega_des`` and lag it, which in the pitch loop mostly
-removes damping (docs: actuator compensation). Two methods:
+(eq. (29) with (8)) allocates to the rotor speeds ``Omega_des``; without compensation the
+rotors are commanded ``Omega_des`` and lag it, which in the pitch loop mostly removes damping
+(docs: actuator compensation). The compensation works in the coordinates ``s = Omega^2`` in
+which the rotors' wrench is linear (``u = A s``):
 
-* **inverse actuator model** — ``Omega_cmd = Omega_des + tau_hat dOmega_des/dt``: if the model
-  is right, ``e = Omega - Omega_des`` obeys ``tau e_dot = -e`` and the rotors produce
-  ``u_des`` exactly once the initial error has decayed;
-* **rotor-speed feedback** (backstepping on the rotor speeds) —
-  ``Omega_cmd = Omega_hat + tau_hat (dOmega_des/dt - k (Omega_hat - Omega_des))`` with
-  ``Omega_hat`` the rotor speeds measured by the ESC telemetry or from the controller's own
-  motor model: then ``e_dot = -k e`` (measured speeds also absorb an error of ``tau_hat``).
-  With ``k = 1 / tau_hat`` and the model as source it is the inverse model.
+    Omega_cmd = Omega_hat + tau_hat (s_des_dot - k (s_hat - s_des)) / (2 Omega_hat)
 
-``dOmega_des/dt = (A^-1 du_des/dt) / (2 Omega_des)``, and ``du_des/dt`` is the time derivative
-of the whole control law (tracker and IDA-PBC) along the target dynamics (28): the law is
-evaluated at ``t +- h`` with the state moved by ``+- h`` times its derivative (``q_dot``
-measured, ``q_ddot`` of the closed loop (28)) and the wrench by ``+- h`` times its slope (the
-source's own output over the last control period: for the F/T sensor the low-passed pipeline
-output), a central difference of the smooth law with ``h`` = 1e-5 s, exact to O(h^2): the
-chain rule, not a difference of noisy signals over time.
+(:func:`squared_speed_command`) with ``Omega_hat`` the controller's motor model or the ESC
+telemetry; for a first-order motor the error ``s - s_des`` then obeys ``e_dot = -k e``
+(``k = 1 / tau_hat`` for the inverse model). ``s_des_dot`` is the derivative of the *clipped*
+allocation of the whole control law (tracker and IDA-PBC) along the vehicle's predicted
+*actual* motion, the plant under the input the rotors deliver (``A Omega_hat^2``) and the
+controller's wrench: the law is evaluated at ``t +- h`` with the state moved by ``+- h``
+times its derivative, the wrench by its low-passed slope, the reference along the segment it
+is on; a central difference of the smooth law, ``h`` = 1e-5 s. Differentiated along the
+target dynamics instead, the torque error had a hidden mode ``K_bar_R / N - 1 / T`` that a
+transfer function cancels (docs: actuator compensation, with the closed-loop eigenvalues).
 
-The compensated command ``Omega_cmd`` goes through the allocation's priority saturation
-again (as the wrench ``A Omega_cmd |Omega_cmd|``); when that cuts it the flag
-:data:`SAT_COMP` is set.
+The compensated command goes through the allocation's priority saturation again (as the
+wrench ``A Omega_cmd |Omega_cmd|``); when that cuts it the flag :data:`SAT_COMP` is set.
+
+The effectiveness estimate (:func:`effectiveness_update`) compares the momentum observer's
+residual with the controller's wrench through the observer's own filters and allocates with
+``A diag(e_hat)`` (:func:`effective_allocation`).
 """
 
 from __future__ import annotations

@@ -95,14 +95,11 @@ def fault_cases(cfg: AphiConfig, task: str) -> dict[str, tuple[AphiConfig, Scena
     set_path(rotors, "sensing.state_source", "true")
     estimated = ideal.model_copy(deep=True)
     set_path(estimated, "sensing.state_source", "estimated")
-    healthy = rotors.model_copy(deep=True)
-    set_path(healthy, "actuator_compensation.effectiveness_estimation", True)
     out: dict[str, tuple[AphiConfig, Scenario]] = {
         "none": (ideal, scen(ideal)),
         "none (fallback on)": (with_fb, scen(with_fb)),
         "none (rotor model)": (rotors, scen(rotors)),
         "none (estimated state)": (estimated, scen(estimated)),
-        "none (effectiveness estimation)": (healthy, scen(healthy)),
     }
     variants = [("", with_fb)] + ([(" (no fallback)", ideal)] if task == "ceiling" else [])
     for kind in FT_FAULTS:
@@ -121,6 +118,9 @@ def fault_cases(cfg: AphiConfig, task: str) -> dict[str, tuple[AphiConfig, Scena
             set_path(c, "vehicle.rotors.faults", [fault])
             set_path(c, "actuator_compensation.effectiveness_estimation", estimate)
             out[name + suffix] = (c, scen(c))
+    healthy = rotors.model_copy(deep=True)      # the rotor faults' settings, with no fault
+    set_path(healthy, "actuator_compensation.effectiveness_estimation", True)
+    out["none (effectiveness estimation)"] = (healthy, scen(healthy))
     c = estimated.model_copy(deep=True)
     set_path(c, "sensing.mocap.dropout_windows_s", [(start, start + e.mocap_dropout_s)])
     out["mocap_dropout"] = (c, scen(c))
