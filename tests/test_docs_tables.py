@@ -49,7 +49,15 @@ def _runs(tmp_path: Path) -> Path:
                              "mujoco": {"small": _case(3.0), "big": _case(4.0)}})
     e = {"switching_work_J": 0.0027, "residual_relative": 0.0029,
          "residual_with_switching_relative": 0.0025, "extended_residual_relative": None}
-    _write(runs, "variable-impedance", {"switched": _case(0.0) | {"energy": e}})
+    port = {"actuator_port_J": 0.236, "switching_work_J": -0.057, "residual_relative": 0.0755,
+            "extended_residual_relative": 0.00175,
+            "extended_residual_with_unpaid_relative": 0.00175,
+            "tank": {"actuator_paid_J": 0.236, "actuator_refunded_J": 0.0007,
+                     "actuator_unpaid_J": 0.0}}
+    _write(runs, "variable-impedance", {"switched": _case(0.0) | {"energy": e}} | {
+        n: {"energy": port} for n in ("switched_tank_rotors", "hover_push_switched_tank_rotors",
+                                      "hover_push_switched_tank_rotors_uncompensated",
+                                      "hover_push_starved_tank_rotors_uncompensated")})
     f = {"survived": True, "peak_attitude_deviation_rad": 0.009, "peak_position_deviation_m":
          0.003, "time_to_recover_s": 0.0, "time_on_observer_s": 1.19,
          "nonfinite_inputs_applied": 0}

@@ -107,3 +107,50 @@ def test_a_low_tank_pays_no_more_than_it_holds():
     assert ll["tank_J"].min() >= 0.001 - 1e-15
     assert ll["tank_paid_J"][-1] <= 0.0002 + ll["tank_refunded_J"][-1] + 1e-15
     assert ll["W_switch"][-1] < lf["W_switch"][-1]
+
+
+@pytest.fixture(scope="module")
+def rotor_tank_runs():
+    """Hover-push switched by the push on the rotor model without compensation (a large
+    actuator port), with the experiment's tank and with a starved one."""
+    from aphi.experiments.variable_impedance import hover_push_case
+
+    cfg = load_config("paper")
+    cases = [hover_push_case(cfg, "none", starved) for starved in (False, True)]
+    return cases, simulate_batch([c for c, _ in cases], [s for _, s in cases])
+
+
+def test_the_tank_meters_the_actuator_port_the_plant_integrates(rotor_tank_runs):
+    """The port's work the controller metered (its motor model, once per control period,
+    paid + unpaid - refunded) against the port the physics integrates from the true rotor
+    speeds at the physics rate (E_act): within 1 % of it, and the tank's books close
+    (level = initial + harvested - paid - unpaid-free payments + refunds - spilled)."""
+    (cases, logs) = rotor_tank_runs
+    for (cfg, _), log in zip(cases, logs, strict=True):
+        assert log.status == "ok"
+        e_act = log["E_act"][-1]
+        metered = (log["tank_actuator_paid_J"][-1] + log["tank_actuator_unpaid_J"][-1]
+                   - log["tank_actuator_refunded_J"][-1])
+        assert abs(e_act) > 0.1                         # a port worth metering
+        assert abs(metered - e_act) <= 0.01 * abs(e_act)
+        tank = cfg.idapbc.tank
+        books = (tank.initial_J + log["tank_harvested_J"] - log["tank_paid_J"]
+                 + log["tank_refunded_J"] - log["tank_actuator_paid_J"]
+                 + log["tank_actuator_refunded_J"] - log["tank_spilled_J"])
+        np.testing.assert_allclose(log["tank_J"], books, rtol=0, atol=1e-12)
+        assert log["tank_J"].min() >= tank.min_level_J - 1e-12
+
+
+def test_with_the_unpaid_work_booked_the_extended_balance_closes_on_the_rotor_model(
+        rotor_tank_runs):
+    """H_d + T changes by the ports' work: with the actuator port metered and paid the
+    extended residual is small where Proposition 2 alone is not; a starved tank cannot pay
+    (unpaid > 0) and its extended residual closes only once the unpaid work is booked."""
+    (_, logs) = rotor_tank_runs
+    full, starved = (energy_balance(log) for log in logs)
+    assert full["tank"]["actuator_unpaid_J"] == 0.0
+    assert full["residual_relative"] > 0.05
+    assert full["extended_residual_relative"] < 0.01
+    assert starved["tank"]["actuator_unpaid_J"] > 0.1
+    assert starved["extended_residual_relative"] > 0.05
+    assert starved["extended_residual_with_unpaid_relative"] < 0.01

@@ -144,7 +144,7 @@ def variable_impedance_cases(runs: Path) -> str:
     out = ["| case | contact lost | force std (N) | W_switch (J) | residual | with W_switch "
            "booked | extended (H_d + T) |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in m.items():
-        if not isinstance(c, dict) or "energy" not in c:
+        if not isinstance(c, dict) or "energy" not in c or "contact_loss_fraction" not in c:
             continue
         e = c["energy"]
         out.append(f"| {name} | {_pct(c['contact_loss_fraction'])} | "
@@ -168,6 +168,27 @@ def faults_table(runs: Path) -> str:
                        f"{_f(r['time_to_recover_s'], '.2f')} | {_f(r['time_on_observer_s'], '.2f')}"
                        f" | {_pct(r.get('contact_loss_fraction_during_fault'))} | "
                        f"{r['nonfinite_inputs_applied']} |")
+    return "\n".join(out)
+
+
+def variable_impedance_actuator_port(runs: Path) -> str:
+    m = _load(runs, "variable-impedance")
+    out = ["| case | actuator port (J) | W_switch (J) | tank paid / refunded for it (J) | "
+           "unpaid (J) | Prop. 2 residual | extended (H_d + T) | with the unpaid booked |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name in ("switched_tank_rotors", "hover_push_switched_tank_rotors",
+                 "hover_push_switched_tank_rotors_uncompensated",
+                 "hover_push_starved_tank_rotors_uncompensated"):
+        e = m[name]["energy"]
+        t = e.get("tank", {})
+        out.append(f"| {name} | {_f(e.get('actuator_port_J'), '.3g')} | "
+                   f"{_f(e.get('switching_work_J'), '.3g')} | "
+                   f"{_f(t.get('actuator_paid_J'), '.3g')} / "
+                   f"{_f(t.get('actuator_refunded_J'), '.3g')} | "
+                   f"{_f(t.get('actuator_unpaid_J'), '.3g')} | "
+                   f"{_f(e.get('residual_relative'), '.2e')} | "
+                   f"{_f(e.get('extended_residual_relative'), '.2e')} | "
+                   f"{_f(e.get('extended_residual_with_unpaid_relative'), '.2e')} |")
     return "\n".join(out)
 
 
@@ -509,6 +530,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "variable-impedance-cases": variable_impedance_cases,
     "faults-table": faults_table,
     "faults-effectiveness": faults_effectiveness,
+    "variable-impedance-actuator-port": variable_impedance_actuator_port,
     "estimation-sources": estimation_sources,
     "estimation-closed-loop": estimation_closed_loop,
     "stack-comparison": stack_comparison,

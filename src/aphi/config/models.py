@@ -303,6 +303,10 @@ class EnergyTankConfig(StrictModel):
     initial_J: NonNegFloat = 0.1
     min_level_J: PositiveFloat = 0.001
     harvest_fraction: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+    actuator_port: bool = True
+    """On the rotor model, also meter the actuator port (the rotors' deviation from the
+    IDA-PBC input, from the controller's motor model) and pay it from the tank; what the tank
+    cannot pay is logged as unpaid (``tank_actuator_unpaid_J``). No effect without rotors."""
 
     @model_validator(mode="after")
     def _check(self) -> EnergyTankConfig:

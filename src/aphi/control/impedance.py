@@ -24,6 +24,17 @@ cannot pay a step, the step of ``s`` is scaled to what the tank holds above ``T_
 extended balance is ``(H_d + T)(t) - (H_d + T)(0) = E_in - E_diss + beta E_harvest + W_ref -
 E_spill + (W_switch - paid + refunded)``; the last bracket is zero when the controller's
 state is the true state. All of it is computed by the controller from the state it sees.
+
+Actuator port. On real rotors the input delivered is not the IDA-PBC input ``u``: the
+deviation adds ``P_act`` (:func:`aphi.sim.integrator.actuator_port_power`) to ``dH_d/dt``, a
+port no gain schedule controls. With ``tank.actuator_port`` the controller meters it each
+control step from its own motor model (the delivered input ``A diag(e_hat) Omega_hat^2`` over
+the period, its state and model) and books it in the tank like the switching: it pays
+``P_act dt > 0`` while it holds energy above ``T_min`` and takes back ``P_act dt < 0``; what
+it cannot pay is logged as *unpaid*, the energy the actuators put into ``H_d`` beyond the
+tank. The extended balance gains the bracket ``(E_act - paid_act + refunded_act)``, which is
+the unpaid work plus the meter's error (the motor model against the real rotors, the seen
+state against the true one).
 """
 
 from __future__ import annotations
@@ -36,13 +47,15 @@ from numba import njit
 
 from aphi._kernels import inv3
 
-__all__ = ["IMP_WIDTH", "I_CONTACT", "I_HARVEST", "I_PAID", "I_REFUND", "I_S", "I_SPILL", "I_TANK",
-           "I_WSWITCH", "Impedance", "blend_gains", "impedance_at", "impedance_record",
-           "impedance_step"]
+__all__ = ["IMP_WIDTH", "I_ACT_PAID", "I_ACT_REFUND", "I_ACT_UNPAID", "I_CONTACT", "I_HARVEST",
+           "I_PAID", "I_REFUND", "I_S", "I_SPILL", "I_TANK", "I_WSWITCH", "Impedance",
+           "blend_gains", "impedance_at", "impedance_record", "impedance_step",
+           "tank_actuator_port"]
 
 # state of one vehicle: blend, contact flag, tank level, paid, refunded, spilled,
-# harvested, switching work on the true state (J)
-(I_S, I_CONTACT, I_TANK, I_PAID, I_REFUND, I_SPILL, I_HARVEST, I_WSWITCH, IMP_WIDTH) = range(9)
+# harvested, switching work on the true state, the actuator port paid, refunded and unpaid (J)
+(I_S, I_CONTACT, I_TANK, I_PAID, I_REFUND, I_SPILL, I_HARVEST, I_WSWITCH, I_ACT_PAID,
+ I_ACT_REFUND, I_ACT_UNPAID, IMP_WIDTH) = range(12)
 
 
 class Impedance(NamedTuple):
@@ -62,11 +75,13 @@ class Impedance(NamedTuple):
     t_min: Any      # J
     beta: Any       # harvested fraction of the dissipated power
     t0: Any         # J: initial level
+    act: Any        # int: the tank meters the actuator port
 
 
-def impedance_record(gains: Any) -> Impedance:
+def impedance_record(gains: Any, rotors_enabled: bool = False) -> Impedance:
     """The record of an :class:`~aphi.config.models.IdaPbcConfig` (its ``schedule`` and
-    ``tank``)."""
+    ``tank``); the actuator port is metered only on the rotor model
+    (``rotors_enabled``)."""
     sch, tk = gains.schedule, gains.tank
     N0 = np.asarray(gains.N, dtype=float)
     Kb0 = np.asarray(gains.K_bar_R, dtype=float)
@@ -77,13 +92,15 @@ def impedance_record(gains: Any) -> Impedance:
     rate = math.inf if sch.ramp_s == 0.0 else 1.0 / float(sch.ramp_s)
     return Impedance(int(on), N0, N1, Kb0, Kb1, float(gains.k_d), float(sch.contact_on_N),
                      float(sch.contact_off_N), rate, int(tk.enabled), float(tk.capacity_J),
-                     float(tk.min_level_J), float(tk.harvest_fraction), float(tk.initial_J))
+                     float(tk.min_level_J), float(tk.harvest_fraction), float(tk.initial_J),
+                     int(tk.enabled and tk.actuator_port and rotors_enabled))
 
 
 @njit(cache=True)
 def impedance_at(b: Any, i: int) -> Impedance:
     return Impedance(b.mode[i], b.N0[i], b.N1[i], b.Kb0[i], b.Kb1[i], b.k_d[i], b.on[i],
-                     b.off[i], b.rate[i], b.tank[i], b.cap[i], b.t_min[i], b.beta[i], b.t0[i])
+                     b.off[i], b.rate[i], b.tank[i], b.cap[i], b.t_min[i], b.beta[i], b.t0[i],
+                     b.act[i])
 
 
 @njit(cache=True, _nrt=False)
@@ -171,3 +188,21 @@ def impedance_step(imp: Impedance, st: np.ndarray, f_ctrl: np.ndarray, eta_dot_s
     st[I_WSWITCH] += _kinetic_change(imp, ds, eta_dot_true)
     st[I_S] = min(1.0, max(0.0, s + ds))
     return True
+
+
+@njit(cache=True, _nrt=False)
+def tank_actuator_port(imp: Impedance, st: np.ndarray, work: float) -> None:
+    """Book the actuator port's metered work ``work`` (J, this control period) in the tank:
+    pay it while the tank holds energy above ``T_min`` (the rest is unpaid), take back a
+    negative work (what exceeds the capacity is spilled)."""
+    if work > 0.0:
+        pay = min(work, max(0.0, st[I_TANK] - imp.t_min))
+        st[I_TANK] -= pay
+        st[I_ACT_PAID] += pay
+        st[I_ACT_UNPAID] += work - pay
+    else:
+        st[I_TANK] -= work
+        st[I_ACT_REFUND] -= work
+        if st[I_TANK] > imp.cap:
+            st[I_SPILL] += st[I_TANK] - imp.cap
+            st[I_TANK] = imp.cap

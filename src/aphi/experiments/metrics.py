@@ -19,7 +19,10 @@ Definitions (used by every experiment and quoted in the docs):
   the rotors' deviation from the IDA-PBC input is a port of its own, ``E_act``
   (:mod:`aphi.sim.integrator`); ``residual_with_actuator_port_relative`` books it, which
   checks the bookkeeping, while ``residual_relative`` (without it) measures how far the
-  actuators break the balance of Proposition 2.
+  actuators break the balance of Proposition 2. With an energy tank that meters the actuator
+  port (``idapbc.tank.actuator_port``), ``extended_residual_relative`` is the balance of
+  ``H_d + T`` and ``extended_residual_with_unpaid_relative`` books the port's work the tank
+  could not pay: what is left is the meter's error.
 """
 
 from __future__ import annotations
@@ -136,6 +139,17 @@ def energy_balance(log: SimLog) -> dict[str, Any]:
         }
         out["extended_residual_relative"] = (float(np.abs(ext).max() / scale) if scale > 0
                                              else None)
+        paid = log["tank_actuator_paid_J"]
+        if np.any(paid != 0.0) or np.any(log["tank_actuator_refunded_J"] != 0.0):
+            # the tank also paid the metered actuator port: (H_d + T) then changes by the
+            # port's true work minus what the tank booked, i.e. the unpaid work plus the
+            # meter's error
+            unpaid = log["tank_actuator_unpaid_J"]
+            out["tank"] |= {"actuator_paid_J": float(paid[-1]),
+                            "actuator_refunded_J": float(log["tank_actuator_refunded_J"][-1]),
+                            "actuator_unpaid_J": float(unpaid[-1])}
+            out["extended_residual_with_unpaid_relative"] = (
+                float(np.abs(ext - unpaid).max() / scale) if scale > 0 else None)
     e_act = log["E_act"]
     if np.any(np.isfinite(e_act)) and np.any(e_act != 0.0):
         # the rotors' deviation from the IDA-PBC input, booked as a port of its own

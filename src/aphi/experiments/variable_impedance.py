@@ -24,6 +24,8 @@ import numpy as np
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
+from aphi.config.stacks import with_stack
+from aphi.experiments import hover_push as hover_exp
 from aphi.experiments.ceiling import MIN_CONTACT_LOSS, ceiling_metrics, ceiling_scenario, phases
 from aphi.experiments.ceiling import case_configs as ceiling_cases
 from aphi.experiments.ceiling import preflight as ceiling_preflight
@@ -31,7 +33,7 @@ from aphi.experiments.metrics import energy_balance
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, Requirement
 from aphi.sim.log import SimLog
-from aphi.sim.simulator import simulate_batch
+from aphi.sim.simulator import Scenario, simulate_batch
 
 __all__ = ["CASES", "SETTINGS", "case_configs", "run_variable_impedance"]
 
@@ -44,7 +46,20 @@ SETTINGS = ExperimentSettings(
     requires=(Requirement("physics", "builtin", "runs on the built-in physics only"),),
 )
 
-CASES = ("fixed_small", "fixed_big", "switched", "switched_tank", "switched_starved_tank")
+CASES = ("fixed_small", "fixed_big", "switched", "switched_tank", "switched_starved_tank",
+         "switched_tank_rotors")
+HOVER_CASES = {
+    "hover_push_switched_tank_rotors": (None, False),
+    "hover_push_switched_tank_rotors_uncompensated": ("none", False),
+    "hover_push_starved_tank_rotors_uncompensated": ("none", True),
+}
+"""Hover-push cases on the rotor model: ``(actuator_compensation.method or None for the
+stack's, starved tank)``."""
+ROTOR_CASES = ("switched_tank_rotors", *HOVER_CASES)
+"""The cases on the rotor model (true state), where the tank also pays the actuator port."""
+BALANCE_BOUND = 0.01
+"""How close (relative) the extended balance must close on the rotor model, the unpaid work
+booked."""
 PROP2_LEVEL = 2e-3
 """The relative residual Proposition 2's balance reaches with fixed gains (about 1e-3): the
 level the extended balance must reach under switching."""
@@ -64,8 +79,10 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
             set_path(c, "idapbc.schedule.contact_off_N", e.contact_off_N)
             set_path(c, "idapbc.schedule.ramp_s", e.ramp_s)
             set_path(c, "idapbc.schedule.mode", "contact")
-        if name == "switched_tank":
+        if name in ("switched_tank", "switched_tank_rotors"):
             set_path(c, "idapbc.tank", e.tank.model_copy(update={"enabled": True}))
+        if name == "switched_tank_rotors":
+            c = _on_rotors(c)
         if name == "switched_starved_tank":
             set_path(c, "idapbc.tank", e.tank.model_copy(update={
                 "enabled": True, "initial_J": e.starved_initial_J, "harvest_fraction": 0.0}))
@@ -73,10 +90,38 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
     return out
 
 
+def _on_rotors(c: AphiConfig) -> AphiConfig:
+    """``c`` on the realistic stack's rotors and compensation, with the true state (the
+    actuator port alone, not the state estimate)."""
+    r = with_stack(c, "realistic")
+    set_path(r, "sensing.state_source", "true")
+    return r
+
+
+def hover_push_case(cfg: AphiConfig, method: str | None = None, starved: bool = False
+                    ) -> tuple[AphiConfig, Scenario]:
+    """Hover-push's small case with the schedule (switched on by the push) and the tank, on
+    the rotor model: switching where it is resolvable, not hidden in a touch. ``method``:
+    the actuator compensation (None: the stack's); ``starved``: the tank of the
+    ``switched_starved_tank`` case (``starved_initial_J``, no harvest)."""
+    e = cfg.experiments.variable_impedance
+    c = case_configs(cfg)["switched_starved_tank" if starved else "switched_tank"]
+    h = hover_exp.case_configs(cfg)["small"]
+    set_path(h, "idapbc.N", np.array(e.N_free))
+    set_path(h, "idapbc.schedule", c.idapbc.schedule.model_copy(deep=True))
+    set_path(h, "idapbc.tank", c.idapbc.tank.model_copy(deep=True))
+    h = _on_rotors(h)
+    if method is not None:
+        set_path(h, "actuator_compensation.method", method)
+    return h, hover_exp.scenario(h)
+
+
 def preflight(cfg: AphiConfig) -> None:
     ceiling_preflight(cfg)
     for c in case_configs(cfg).values():
         ceiling_scenario(c)
+    for method, starved in HOVER_CASES.values():
+        hover_push_case(cfg, method, starved)
 
 
 def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
@@ -92,6 +137,42 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
     out["first_switch_s"] = float(log.t[switched[0]]) if switched.size else None
     out["energy"] = energy_balance(log)
     return out
+
+
+def hover_case_metrics(log: SimLog) -> dict[str, Any]:
+    """The switched hover-push's energy balance, when it switched and the peak attitude."""
+    switched = np.nonzero(log["impedance_blend"] > 0.0)[0]
+    return {"status": log.status,
+            "first_switch_s": float(log.t[switched[0]]) if switched.size else None,
+            "blend_max": float(log["impedance_blend"].max()),
+            "peak_roll_pitch_rad": float(np.abs(log["eta"][:, :2]).max()),
+            "energy": energy_balance(log)}
+
+
+def _rotor_claim(m: dict[str, dict[str, Any]]) -> Claim:
+    """The tank meters the actuator port: the extended balance closes on the rotor model."""
+    statement = ("On the rotor model the tank also pays the actuator port as the controller "
+                 "meters it: the balance of H_d + T closes to "
+                 f"{BALANCE_BOUND:.0%} with the unpaid work booked (ceiling slide; switched "
+                 "hover-push compensated, uncompensated, and with a starved tank)")
+    paper = "Prop. 2 on real rotors (energy tanks; not in the paper)"
+    parts, values = [], []
+    for name in ROTOR_CASES:
+        en = m[name]["energy"]
+        tk = en.get("tank", {})
+        r = en.get("extended_residual_with_unpaid_relative")
+        if r is None or "actuator_paid_J" not in tk:
+            return Claim(statement, paper, f"not tested: {name} metered no actuator port",
+                         None)
+        values.append(r)
+        parts.append(
+            f"{name}: actuator port {en['actuator_port_J']:.3g} J (switching "
+            f"{en.get('switching_work_J', 0.0):.3g} J), metered paid "
+            f"{tk['actuator_paid_J']:.3g} J, refunded {tk['actuator_refunded_J']:.3g} J, "
+            f"unpaid {tk['actuator_unpaid_J']:.3g} J; extended residual "
+            f"{en['extended_residual_relative']:.2e}, {r:.2e} with the unpaid booked "
+            f"(Prop. 2 alone {en['residual_relative']:.2e})")
+    return Claim(statement, paper, "; ".join(parts), max(values) <= BALANCE_BOUND)
 
 
 def _figure(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path) -> str:
@@ -221,17 +302,21 @@ def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
           "Sec. 4.5 (extension)", settings=SETTINGS, preflight=preflight)
 def run_variable_impedance(cfg: AphiConfig, out_dir: Path, progress: Progress
                            ) -> ExperimentResult:
-    progress("five cases", 0.05)
+    progress("nine cases", 0.05)
     cases = case_configs(cfg)
-    runs = simulate_batch(list(cases.values()), [ceiling_scenario(c) for c in cases.values()])
-    logs = dict(zip(cases, runs, strict=True))
+    hover = [hover_push_case(cfg, *v) for v in HOVER_CASES.values()]
+    runs = simulate_batch([*cases.values(), *(h for h, _ in hover)],
+                          [*(ceiling_scenario(c) for c in cases.values()),
+                           *(sc for _, sc in hover)])
+    logs = dict(zip([*cases, *HOVER_CASES], runs, strict=True))
     metrics: dict[str, Any] = {}
     for name, log in logs.items():
-        metrics[name] = case_metrics(cases[name], log)
+        metrics[name] = (case_metrics(cases[name], log) if name in cases else
+                         hover_case_metrics(log))
         log.to_parquet(out_dir / f"log_{name}.parquet")
     progress("figure", 0.9)
     figures = [_figure(cfg, logs, out_dir)]
-    claims = _claims(cfg, metrics)
+    claims = [*_claims(cfg, metrics), _rotor_claim(metrics)]
     sw = metrics["switched"]
     summary = (f"switched N: contact lost {sw['contact_loss_fraction']:.1%} of the slide, "
                f"W_switch {sw['energy'].get('switching_work_J', 0.0):.3g} J")

@@ -96,7 +96,8 @@ def closed_loop_derivative(
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
-    out[19] = _actuator_port_power(body, ctrl, x, u, tmp[4, 0:4], q_dot, b) if act else 0.0
+    out[19] = (actuator_port_power(body.m, body.J_inv, ctrl.m_d, ctrl.N, x[6:9], u,
+                                   tmp[4, 0:4], q_dot, b) if act else 0.0)
     p_in = port_power(q_dot, b, w, u_o, body.m, ctrl.m_d, ctrl.N)
     out[12] = p_in
     out[13] = desired_dissipation_power(b, q_dot, ctrl.k_bar_T, ctrl.K_bar_R)
@@ -104,27 +105,30 @@ def closed_loop_derivative(
 
 
 @njit(cache=True, _nrt=False)
-def _actuator_port_power(body: Body, ctrl: Controller, x: np.ndarray, u: np.ndarray,
-                         ua: np.ndarray, q_dot: np.ndarray, b: np.ndarray) -> float:
-    """``P_act`` of the module docstring: what ``u_a - u`` adds to ``dH_d/dt`` (W)."""
+def actuator_port_power(m: float, J_inv: np.ndarray, m_d: float, N: np.ndarray,
+                        eta: np.ndarray, u: np.ndarray, ua: np.ndarray, q_dot: np.ndarray,
+                        b: np.ndarray) -> float:
+    """``P_act`` of the module docstring: what the delivered input ``ua`` instead of ``u``
+    adds to ``dH_d/dt`` (W), for a vehicle of mass ``m`` and inverse inertia ``J_inv`` at
+    attitude ``eta`` moving at ``q_dot`` (``b = R e3``). The plant evaluates it on the true
+    state and the delivered input; the energy tank on the state and motor model the
+    controller has."""
     dut = ua[0] - u[0]
-    # M_qr^-1 du_r, then T of the true attitude
-    J_inv = body.J_inv
+    # M_qr^-1 du_r, then T of the attitude
     d0, d1, d2 = ua[1] - u[1], ua[2] - u[2], ua[3] - u[3]
     a0 = J_inv[0, 0] * d0 + J_inv[0, 1] * d1 + J_inv[0, 2] * d2
     a1 = J_inv[1, 0] * d0 + J_inv[1, 1] * d1 + J_inv[1, 2] * d2
     a2 = J_inv[2, 0] * d0 + J_inv[2, 1] * d1 + J_inv[2, 2] * d2
-    cf, sf = math.cos(x[6]), math.sin(x[6])
-    ct, st = math.cos(x[7]), math.sin(x[7])
+    cf, sf = math.cos(eta[0]), math.sin(eta[0])
+    ct, st = math.cos(eta[1]), math.sin(eta[1])
     e0 = a0 + sf * st / ct * a1 + cf * st / ct * a2
     e1 = cf * a1 - sf * a2
     e2 = (sf * a1 + cf * a2) / ct
-    N = ctrl.N
     rot = 0.0
     for j in range(3):
         rot += q_dot[3 + j] * (N[j, 0] * e0 + N[j, 1] * e1 + N[j, 2] * e2)
     bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
-    return -(ctrl.m_d / body.m) * dut * bp + rot
+    return -(m_d / m) * dut * bp + rot
 
 
 WORK_ROWS = 16

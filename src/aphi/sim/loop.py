@@ -50,6 +50,9 @@ from aphi.control.actuator_compensation import (
 )
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, idapbc_plant_input
 from aphi.control.impedance import (
+    I_ACT_PAID,
+    I_ACT_REFUND,
+    I_ACT_UNPAID,
     I_CONTACT,
     I_HARVEST,
     I_PAID,
@@ -60,6 +63,7 @@ from aphi.control.impedance import (
     I_WSWITCH,
     blend_gains,
     impedance_step,
+    tank_actuator_port,
 )
 from aphi.control.tracker import (
     Tracker,
@@ -114,7 +118,7 @@ from aphi.sensing.noise import (
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
 from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import WORK_ROWS, closed_loop_derivative, rk4_step
+from aphi.sim.integrator import WORK_ROWS, actuator_port_power, closed_loop_derivative, rk4_step
 from aphi.sim.params import (
     NXS,
     STATUS_ESTIMATOR,
@@ -155,7 +159,8 @@ LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("tank_J", 1), ("tank_paid_J", 1), ("tank_refunded_J", 1), ("tank_spilled_J", 1),
     ("tank_harvested_J", 1),
     ("ft_fault", 1), ("ft_healthy", 1), ("wrench_fallback", 1), ("ft_fallback_transitions", 1),
-    ("rotor_effectiveness", 4),
+    ("rotor_effectiveness", 4), ("tank_actuator_paid_J", 1), ("tank_actuator_refunded_J", 1),
+    ("tank_actuator_unpaid_J", 1),
 )
 """Logged signals (name, width), one row per control step. Units: s, m, m/s, rad, rad/s,
 N and N m (``u*``: ``[thrust, torque]``), ``w_*``: ``[f world, tau body]`` at the CoM except
@@ -182,7 +187,9 @@ faults and fallback (:mod:`aphi.sensing.ft_health`): the kind of the injected fa
 at the last sample (0 none, 1 stuck, 2 NaN, 3 dropout, 4 saturation, 5 bias jump), the
 monitor's healthy flag and whether the controller used the observer's wrench (NaN without
 the fallback), and the count of fallback transitions. ``rotor_effectiveness``: the
-controller's estimate of each rotor's effectiveness (NaN without the estimation)."""
+controller's estimate of each rotor's effectiveness (NaN without the estimation). With the
+tank on the rotor model (``idapbc.tank.actuator_port``): the actuator port's metered work it
+paid, took back and could not pay (J)."""
 
 
 def _offsets() -> tuple[int, ...]:
@@ -200,7 +207,8 @@ def _offsets() -> tuple[int, ...]:
  C_WOBS, C_WMOM, C_FCONTACT, C_FNORMAL, C_PEN, C_FPRESS, C_UACT, C_ROTOR, C_SAT,
  C_IMU, C_EOMEGA, C_EBIAS, C_ESIGMA, C_ENEES, C_ENIS, C_MAGE, C_OMDES, C_OMCMD, C_OMFB,
  C_EACT, C_PACT, C_IMPS, C_IMPC, C_NDIAG, C_WSW, C_TANK, C_TPAID, C_TREF, C_TSPILL, C_THARV,
- C_FTFAULT, C_FTHEALTHY, C_FALLBACK, C_FTTRANS, C_EFF, LOG_WIDTH) = _offsets()
+ C_FTFAULT, C_FTHEALTHY, C_FALLBACK, C_FTTRANS, C_EFF, C_TAPAID, C_TAREF, C_TAUNPAID,
+ LOG_WIDTH) = _offsets()
 
 
 def log_slices() -> dict[str, slice]:
@@ -293,7 +301,7 @@ def new_scratch() -> LoopScratch:
         np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)), np.empty(3))
 
 
-COMP_ROWS = 32
+COMP_ROWS = 34
 COMP_STEP_S = 1e-5
 """Step of the central difference of the control law along the predicted motion (s)."""
 
@@ -305,6 +313,29 @@ def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
     current sample period (trapezoid); every physics backend calls it after each step."""
     for j in range(3):
         st.imu_w_int[j] += 0.5 * h * (omega_before[j] + omega_after[j])
+
+
+@njit(cache=True, _nrt=False)
+def _metered_port(V: VehicleParams, st: VehicleState, sc: LoopScratch, A: np.ndarray,
+                  s0: np.ndarray, dt: float) -> None:
+    """Book in the tank the actuator port of the coming period as the controller meters it:
+    the delivered input ``A diag(e_hat) s`` with ``s`` the motor model's mean over the period
+    (``s0`` now, ``omega_hat`` at its end), on the state and model it has."""
+    ua = sc.comp[COMP_ROWS - 1, 0:4]
+    for r in range(4):
+        s0[r] = 0.5 * (s0[r] + st.omega_hat[r] * st.omega_hat[r])
+    for r in range(4):
+        acc = 0.0
+        for c in range(4):
+            acc += A[r, c] * s0[c]
+        ua[r] = acc
+    b = sc.w_tmp[0:3]
+    for j in range(3):
+        b[j] = sc.R_meas[j, 2]
+    ctrl = V.ctrl
+    p = actuator_port_power(ctrl.m, ctrl.J_inv, ctrl.m_d, ctrl.N, sc.qm[3:6], st.u, ua,
+                            sc.qdm, b)
+    tank_actuator_port(V.imp, st.imp, p * dt)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -606,6 +637,9 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         if V.telem.enabled != 0:
             _telemetry_sample(V, st, k)
         A, A_inv = st.alloc[0], st.alloc[1]
+        s0 = sc.comp[COMP_ROWS - 2, 0:4]       # the motor model's s = Omega^2 now
+        for r in range(4):
+            s0[r] = st.omega_hat[r] * st.omega_hat[r]
         if V.comp.fdi != 0:
             # rotor effectiveness from the momentum observer's residual over the last period;
             # the allocation below works with A diag(e_hat)
@@ -629,6 +663,13 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                 return STATUS_NONFINITE
         if V.comp.fdi != 0:
             hold_command(st.fdi, st.omega_cmd)
+        if V.imp.act != 0:
+            # the actuator port over the coming period, metered from the motor model, into
+            # the tank (the compensation advanced the model already)
+            if V.comp.method == NONE:
+                model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down,
+                                  dt_c)
+            _metered_port(V, st, sc, A, s0, dt_c)
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
         g = V.body.g
@@ -707,6 +748,9 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
     row[C_TREF] = im[I_REFUND]
     row[C_TSPILL] = im[I_SPILL]
     row[C_THARV] = im[I_HARVEST]
+    row[C_TAPAID] = im[I_ACT_PAID]
+    row[C_TAREF] = im[I_ACT_REFUND]
+    row[C_TAUNPAID] = im[I_ACT_UNPAID]
     fh = st.fth
     row[C_FTFAULT] = fh[H_FAULT]
     on = V.fth.enabled != 0

@@ -213,7 +213,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
         imu_record(sens.imu),
         mocap_record(sens.mocap, mocap_latency_steps(c)),
         ukf,
-        impedance_record(c.idapbc),
+        impedance_record(c.idapbc, c.vehicle.rotors.enabled),
         ft_health_record(sens),
     )
 
