@@ -260,3 +260,28 @@ def test_no_one_step_spike_at_the_corners_of_the_reference():
         step = law[k - 2: k + 3].max()
         assert step > 5.0                                         # the law steps here ...
         assert np.abs(np.diff(lead, axis=0))[k - 2: k + 3].max() < 0.1 * step   # ... alone
+
+
+def test_the_corner_metric_sees_a_step_and_not_a_smooth_command():
+    """corner_jump_ratio on a made-up log at 1 kHz: a rotor command rising 1 rad/s per step
+    with a 30 rad/s step at a corner gives 31 / 1; the same without the step 1; a corner
+    outside the log is skipped (None when none is inside)."""
+    from aphi.experiments.metrics import corner_jump_ratio
+    from aphi.sim.log import SimLog
+    from aphi.sim.loop import LOG_FIELDS, LOG_WIDTH
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    data = np.zeros((t.size, LOG_WIDTH))
+    data[:, 0] = t
+    col = 0
+    for name, width in LOG_FIELDS:
+        if name == "omega_cmd":
+            break
+        col += width
+    ramp = 500.0 + np.arange(t.size, dtype=float)
+    for r in range(4):
+        data[:, col + r] = ramp + 30.0 * (t >= 0.5)
+    np.testing.assert_allclose(corner_jump_ratio(SimLog(data), [0.5, 5.0]), 31.0, rtol=1e-9)
+    data[:, col:col + 4] = ramp[:, None]
+    np.testing.assert_allclose(corner_jump_ratio(SimLog(data), [0.5]), 1.0, rtol=1e-9)
+    assert corner_jump_ratio(SimLog(data), [5.0]) is None

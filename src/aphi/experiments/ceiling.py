@@ -37,8 +37,8 @@ from aphi.config.explicit import explicit_paths, mark_explicit, set_path
 from aphi.config.loader import apply_overrides, config_from_dict
 from aphi.config.models import AphiConfig
 from aphi.experiments.ceiling_cross_check import cross_check
+from aphi.experiments.metrics import corner_jump_ratio, stack_metrics
 from aphi.experiments.metrics import percent_text as _pct
-from aphi.experiments.metrics import stack_metrics
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
 from aphi.model.frames import rotations_zyx
@@ -180,6 +180,11 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         **press_and_slide_geometry(cfg, log),
         **stack_metrics(cfg, log),
     }
+    if cfg.vehicle.rotors.enabled:
+        # the reference's corners: the press, the slide's start and end
+        corners = [ph["approach_end"], ph["slide_start"], ph["slide_end"]]
+        out["corner_jump_ratio"] = corner_jump_ratio(log, corners)
+        out["corner_law_jump_ratio"] = corner_jump_ratio(log, corners, "omega_des")
     win = (t >= max(ph["slide_start"], float(t[touched[0]]) if touched.size else np.inf)) \
         & (t <= ph["slide_end"])
     if not np.any(win):
@@ -398,21 +403,40 @@ def _mujoco_cases(cases: dict[str, AphiConfig]) -> tuple[dict[str, SimLog],
     return logs, metrics
 
 
-def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
+CORNER_BLEND_S = 0.05
+"""The corner blend (``tracker.reference_blend_s``, s) of the reference the corner check also
+flies: the paper's piecewise-linear reference steps its velocity at a corner, and the law
+steps with it whatever the compensation does."""
+
+
+def compensation_comparison(cfg: AphiConfig) -> tuple[dict[str, dict[str, Any]],
+                                                      dict[str, dict[str, Any]]]:
     """With the rotor model on: both cases with each actuator compensation of
-    ``experiments.hover_push.compensation_scan`` (built-in physics)."""
+    ``experiments.hover_push.compensation_scan`` (built-in physics), and the same with the
+    reference's corners blended over :data:`CORNER_BLEND_S` (only its status and corner
+    figures kept)."""
     cfgs, keys = [], []
-    for m in cfg.experiments.hover_push.compensation_scan:
-        v = cfg.model_copy(deep=True)
-        set_path(v, "actuator_compensation.method", m)
-        for name, c in case_configs(v).items():
-            cfgs.append(c)
-            keys.append((m, name))
+    for blend in (None, CORNER_BLEND_S):
+        for m in cfg.experiments.hover_push.compensation_scan:
+            v = cfg.model_copy(deep=True)
+            set_path(v, "actuator_compensation.method", m)
+            if blend is not None:
+                set_path(v, "tracker.reference_blend_s", blend)
+            for name, c in case_configs(v).items():
+                cfgs.append(c)
+                keys.append((blend, m, name))
     logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
     out: dict[str, dict[str, Any]] = {}
-    for (m, name), c, log in zip(keys, cfgs, logs, strict=True):
-        out.setdefault(m, {})[name] = _case_result(c, log)
-    return out
+    blended: dict[str, dict[str, Any]] = {}
+    for (blend, m, name), c, log in zip(keys, cfgs, logs, strict=True):
+        r = _case_result(c, log)
+        if blend is None:
+            out.setdefault(m, {})[name] = r
+        else:
+            blended.setdefault(m, {})[name] = {k: r.get(k) for k in (
+                "status", "stopped_at_s", "corner_jump_ratio", "corner_law_jump_ratio",
+                "contact_loss_fraction")}
+    return out, blended
 
 
 def _case_result(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
@@ -593,6 +617,37 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
     return Claim(statement, paper, measured, holds)
 
 
+CORNER_BOUND = 3.0
+"""The compensated command's largest jump at a reference corner, as a multiple of its
+neighbours', below which there is no one-step spike."""
+
+
+def _corner_claim(method: str, cases: dict[str, Any], blended: dict[str, Any]) -> Claim:
+    """No one-step spike of the compensated command at the reference's corners: judged on
+    the reference with blended corners (:data:`CORNER_BLEND_S`); with the paper's reference
+    the law's own jump (``omega_des``) is shown beside the command's."""
+    st = (f"[rotors, compensation {method}] No one-step spike of the compensated command at "
+          f"the reference's corners (largest jump within {CORNER_BOUND:g}x its neighbours', "
+          f"corners blended over {CORNER_BLEND_S:g} s)")
+    paper = "actuator compensation (not in the paper)"
+    bad = [f"{n} N {c['status']} at {c['stopped_at_s']:.2f} s" for n, c in blended.items()
+           if c.get("status") != "ok"]
+    if bad:
+        return Claim(st, paper, "not tested: " + "; ".join(bad), None)
+    vals = {n: c.get("corner_jump_ratio") for n, c in blended.items()}
+    if any(v is None for v in vals.values()):
+        missing = [n for n, v in vals.items() if v is None]
+        return Claim(st, paper, "not tested: no corner inside the run of "
+                     + ", ".join(missing), None)
+    paper_ref = "; ".join(
+        f"{n} N command {_num(c.get('corner_jump_ratio'))}x, law "
+        f"{_num(c.get('corner_law_jump_ratio'))}x" if c.get("status") == "ok"
+        else f"{n} N diverged" for n, c in cases.items())
+    return Claim(st, paper, "; ".join(f"{n} N: {v:.2f}x" for n, v in vals.items())
+                 + f" (the paper's piecewise-linear reference: {paper_ref}, the law steps "
+                 "with the reference's velocity)", max(vals.values()) <= CORNER_BOUND)
+
+
 def _compensation_claim(method: str, cases: dict[str, Any]) -> Claim:
     """The contact claim on the motors with one compensation. A case that diverged is not a
     contact finding (the controller failed, whatever the contact did): the comparison is
@@ -631,7 +686,8 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     del logs                                # written and drawn: free them before the scans
     if cfg.physics == "builtin" and cfg.vehicle.rotors.enabled:
         progress("actuator compensation", 0.2)
-        metrics["compensation"] = compensation_comparison(cfg)
+        metrics["compensation"], metrics["compensation_blended_reference"] = (
+            compensation_comparison(cfg))
     ff_on = bool(cfg.tracker.contact_torque_feedforward)
     if cfg.physics == "builtin" and not ff_on:
         progress("contact-torque feed-forward", 0.25)
@@ -725,6 +781,9 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
             None if all(r["holds"] is None for r in xc) else not bad))
     for m, cases in (metrics.get("compensation") or {}).items():
         claims.append(_compensation_claim(m, cases))
+        if m != "none":
+            claims.append(_corner_claim(m, cases,
+                                        metrics["compensation_blended_reference"][m]))
     mj = metrics.get("mujoco")
     if mj:
         claims.append(_contact_claim(

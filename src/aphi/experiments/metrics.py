@@ -35,8 +35,14 @@ import numpy as np
 from aphi.config.models import AphiConfig
 from aphi.sim.log import SimLog
 
-__all__ = ["Identification", "energy_balance", "energy_residual", "identify_axis",
-           "percent_text", "settling_time", "stack_metrics"]
+__all__ = ["CORNER_GUARD_S", "CORNER_NEIGHBOURS_S", "Identification", "corner_jump_ratio",
+           "energy_balance", "energy_residual", "identify_axis", "percent_text",
+           "settling_time", "stack_metrics"]
+
+CORNER_GUARD_S = 0.003
+"""Half-width (s) of the window around a reference corner in which a spike would fall."""
+CORNER_NEIGHBOURS_S = 0.05
+"""How far (s) either side of that window the neighbouring steps reach."""
 
 
 def percent_text(v: float | None) -> str:
@@ -158,6 +164,34 @@ def energy_balance(log: SimLog) -> dict[str, Any]:
         out["residual_with_actuator_port_relative"] = (
             float(np.abs(res_act).max() / scale) if scale > 0 else None)
     return out
+
+
+def corner_jump_ratio(log: SimLog, corners: list[float], signal: str = "omega_cmd"
+                      ) -> float | None:
+    """The largest one-step jump of a rotor-speed signal (``omega_cmd``, the command, or
+    ``omega_des``, the law's allocation; any rotor, rad/s per logged step) within
+    :data:`CORNER_GUARD_S` of a corner of the reference, divided by the largest jump over the
+    :data:`CORNER_NEIGHBOURS_S` either side of that window: the worst ratio over ``corners``
+    (s). A differentiation that straddles a kink of the reference, or a step of the law
+    itself, shows as a ratio far above 1. None without the rotor model or a corner inside
+    the log."""
+    cmd = log[signal]
+    if not np.all(np.isfinite(cmd)) or len(log) < 3:
+        return None
+    t = log.t[1:]
+    jump = np.abs(np.diff(cmd, axis=0)).max(axis=1)
+    worst = None
+    for tc in corners:
+        near = np.abs(t - tc) <= CORNER_GUARD_S
+        side = (np.abs(t - tc) > CORNER_GUARD_S) & (np.abs(t - tc) <= CORNER_GUARD_S
+                                                    + CORNER_NEIGHBOURS_S)
+        if not near.any() or not side.any():
+            continue
+        ref = float(jump[side].max())
+        r = float(jump[near].max()) / ref if ref > 0.0 else (0.0 if jump[near].max() == 0.0
+                                                             else float("inf"))
+        worst = r if worst is None else max(worst, r)
+    return worst
 
 
 def stack_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, float]:
