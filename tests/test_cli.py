@@ -145,3 +145,20 @@ def test_compile_ahead_marks_the_cache_only_when_every_set_compiled(tmp_path, mo
     started.clear()
     w.ensure_compiled()
     assert started == []                            # marked: nothing to do
+
+
+def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():
+    """`aphi config check`: the paper's gains pass on both stacks; N = 0.06 with the paper's
+    tracker is a loop whose linearization about hover has a growing mode (the eigenvalue
+    check, not a transfer function): exit 2 with the mode's rate, before anything flies."""
+    for stack in ("ideal", "realistic"):
+        res = runner.invoke(app, ["config", "check", "--stack", stack])
+        assert res.exit_code == 0, res.output
+        text = " ".join(res.output.split())
+        assert "holds: the loop about hover is internally stable" in text
+    res = runner.invoke(app, ["config", "check", "--set",
+                              "idapbc.N=[[0.06,0,0],[0,0.06,0],[0,0,0.0274]]"])
+    text = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "does NOT hold: the loop about hover is internally stable" in text
+    assert "least stable mode +" in text
