@@ -614,6 +614,10 @@ def _contact_claim(statement: str, paper: str, s: dict[str, Any], b: dict[str, A
     holds = bool(s["slide_completed"] and b["slide_completed"]
                  and b["contact_loss_fraction"] <= s["contact_loss_fraction"]
                  and b["normal_force_std_N"] < s["normal_force_std_N"])
+    stuck = [n for n, c in (("small", s), ("big", b)) if not c["slide_completed"]]
+    if stuck:
+        measured += (f"; the {' and '.join(stuck)}-N slide did not cross the ceiling's "
+                     "features (not completed)")
     return Claim(statement, paper, measured, holds)
 
 
