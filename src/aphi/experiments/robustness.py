@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from aphi.config.explicit import is_explicit
+from aphi.config.explicit import is_explicit, set_path
 from aphi.config.loader import ConfigError, parse_override
 from aphi.config.models import AphiConfig
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
@@ -113,7 +113,8 @@ def run_robustness(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
     claims = [_claim_a(rows["kT_state_noise"], sigma_v, metrics),
               _claim_b(rows["md_wrench_noise"], sigma_f, cfg.vehicle.m, metrics),
               _claim_c(rows["es_attitude_noise"], metrics),
-              *_claims_d(rows["tau_wrench_noise"], cfg, metrics)]
+              *_claims_d(rows["tau_wrench_noise"],
+                         base_config(specs["tau_wrench_noise"], base), metrics)]
     for name, r in rows.items():
         bad = [x for x in r if x["status"] != "ok"]
         if bad:
@@ -258,13 +259,35 @@ def _by_n(rows: list[dict[str, Any]]) -> dict[float, dict[str, float]]:
             for n, rs in sorted(out.items())}
 
 
+def _loop_stability(cfg: AphiConfig, rows: list[dict[str, Any]],
+                    d: dict[float, dict[str, Any]]) -> None:
+    """Study (d): whether the whole loop is internally stable about hover at each N (the
+    eigenvalues of its linearization, :mod:`aphi.sim.linearize`), into ``d``."""
+    from aphi.sim.linearize import closed_loop_eigenvalues
+
+    full: dict[float, np.ndarray] = {}
+    for r in rows:
+        n = r["idapbc.N"]
+        arr = np.asarray(json.loads(n) if isinstance(n, str) else n, dtype=float)
+        mat = np.diag(arr) if arr.ndim == 1 else arr
+        full.setdefault(float(mat[1, 1]), mat)
+    for nyy, v in d.items():
+        c = cfg.model_copy(deep=True)
+        set_path(c, "idapbc.N", full[nyy])
+        r = closed_loop_eigenvalues(c)
+        v["loop_stable_about_hover"] = bool(r["stable"])
+        v["least_stable_rate_per_s"] = float(complex(r["rate"][0]).real)
+
+
 def _claims_d(rows: list[dict[str, Any]], cfg: AphiConfig, metrics: dict[str, Any]
               ) -> list[Claim]:
+    """Study (d)'s claims; ``cfg``: the configuration its sweep started from."""
     st1 = "Printed (55), torque part: noise tau_N disturbs the closed loop by (I - N) tau_N"
     st2 = ("Closed loop (this project): the torque noise disturbs N eta_dd by "
            "(I - N T M_qr^-1) tau_N, zero at N = M_qr")
     paper = "Sec. 2.4.3, eqs. (53)-(55), torque part"
     d = _by_n(rows)
+    _loop_stability(cfg, rows, d)
     metrics["d_torque_noise_by_N_yy"] = d
     if len(d) < 2:
         why = "fewer than two values of N ran"
@@ -282,6 +305,11 @@ def _claims_d(rows: list[dict[str, Any]], cfg: AphiConfig, metrics: dict[str, An
            f"{', '.join(f'{v:.4f}' for v in closed)}")
     ratio = ", ".join(f"{p / s:.2f}" if s > 1e-2 * scale else f"{p:.4f} N m vs ~0"
                       for p, s in zip(printed, sim, strict=True))
+    unstable = [f"{x:g} ({v['least_stable_rate_per_s']:+.3g} 1/s)" for x, v in d.items()
+                if not v["loop_stable_about_hover"]]
+    if unstable:
+        txt += ("; the linearized loop about hover (aphi config check) is unstable at N_yy = "
+                + ", ".join(unstable) + ": a slowly growing mode there, not a steady residual")
     return [
         Claim(st1, paper, f"{txt}; printed / simulated: {ratio}; largest difference "
               f"{100 * err_p:.0f} % of the largest value", bool(err_p < 0.05)),
