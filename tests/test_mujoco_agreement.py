@@ -130,3 +130,71 @@ def test_flat_slide_agrees_between_engines():
     press = flat.experiments.ceiling.press_force_N
     for m in (mb, mm):
         assert m["normal_force_mean_N"] == pytest.approx(press, rel=0.05)
+
+
+def _restitution_builtin(ct, m, v0, h=2e-6):
+    """A point mass of ``m`` kg thrown into the built-in ceiling at ``v0`` (no gravity, RK4):
+    the rebound speed over the impact speed."""
+    prof = np.array([[-1.0, 0.0], [1.0, 0.0]])
+    out = np.empty(3)
+
+    def acc(z, v):
+        tip_contact_force(np.array([0.0, 0.0, z]), np.array([0.0, 0.0, v]), prof, 2,
+                          ct.stiffness_N_per_m, ct.hunt_crossley_s_per_m, 0.0, 1e-3, out)
+        return out[2] / m
+
+    z, v = 1e-9, -v0
+    for _ in range(int(0.5 / h)):
+        k1 = (v, acc(z, v))
+        k2 = (v + 0.5 * h * k1[1], acc(z + 0.5 * h * k1[0], v + 0.5 * h * k1[1]))
+        k3 = (v + 0.5 * h * k2[1], acc(z + 0.5 * h * k2[0], v + 0.5 * h * k2[1]))
+        k4 = (v + h * k3[1], acc(z + h * k3[0], v + h * k3[1]))
+        z += h * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]) / 6
+        v += h * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]) / 6
+        if z > 1e-9 and v > 0.0:
+            return v / v0
+    raise AssertionError("no rebound")
+
+
+def _restitution_mujoco(ct, m, v0):
+    """The same throw in MuJoCo with the mapped contact parameters (sphere tip on a plane)."""
+    xml = f"""<mujoco><option timestep="0.00025" gravity="0 0 0" integrator="RK4"/>
+<worldbody><geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
+<body name="b" pos="0 0 0.1"><freejoint/>
+<inertial pos="0 0 0" mass="{m}" diaginertia="0.03 0.03 0.05"/>
+<geom name="tip" type="sphere" size="0.003" pos="0 0 -0.1" mass="0" contype="0"
+      conaffinity="0"/></body></worldbody>
+<contact><pair geom1="tip" geom2="floor" condim="1" solref="-1 -1"
+      solimp="{ct.mujoco_impedance} {ct.mujoco_impedance} 0.001 0.5 2"/></contact></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    model.pair_solref[0] = mujoco_contact_parameters(
+        ct, float(model.body_invweight0[1, 0])).solref
+    data = mujoco.MjData(model)
+    data.qpos[2] = 0.1 + 0.003 + 1e-7
+    data.qvel[2] = -v0
+    touched = False
+    for _ in range(40000):
+        mujoco.mj_step(model, data)
+        inside = data.ncon > 0 and data.contact.dist[0] < 0.0
+        touched = touched or inside
+        if touched and not inside and data.qvel[2] > 0.0:
+            return data.qvel[2] / v0
+    raise AssertionError("no rebound")
+
+
+def test_the_two_impact_laws_bounce_differently():
+    """A 1.5 kg body thrown at the contact (a bouncing-ball test of the two laws with the
+    paper's contact, mapped as the engines use it): MuJoCo's constant damping (the
+    Hunt-Crossley damping at the reference force's depth) gives the same restitution at every
+    impact speed, the built-in Hunt-Crossley law (damping proportional to the depth)
+    dissipates more the harder the impact. At the speeds of a chattering tool (0.1 m/s and
+    above) MuJoCo's contact gives back far more of the impact: a bounce the built-in law damps
+    is sustained there (the small-N ceiling's contact loss is higher in MuJoCo)."""
+    ct = load_config("paper").contact
+    m = 1.5
+    speeds = (0.03, 0.1, 0.3)
+    e_mj = np.array([_restitution_mujoco(ct, m, v) for v in speeds])
+    e_hc = np.array([_restitution_builtin(ct, m, v) for v in speeds])
+    np.testing.assert_allclose(e_mj, e_mj[0], rtol=0.01)     # speed-independent
+    assert np.all(np.diff(e_hc) < 0.0)                        # harder impact, less rebound
+    assert np.all(e_mj[1:] > e_hc[1:] + 0.2)                  # MuJoCo bounces more there
