@@ -214,3 +214,36 @@ def test_the_allocation_with_the_estimate_keeps_roll_and_pitch_within_the_motor_
     clipped = nominal.copy()
     clipped[0] = min(np.sqrt(rot.w2_max), nominal[0] / np.sqrt(0.7))
     assert np.abs(A_eff @ clipped ** 2 - u)[1:3].max() > 0.01
+
+
+def test_the_estimate_holds_while_the_controller_uses_the_observers_wrench():
+    """With the F/T fallback active the controller's wrench is the Lyapunov observer's, which
+    carries the rotors' deficit too: the comparison would cancel it, so the estimate holds
+    (its filters run on). Without the hold the same steps move it."""
+    from aphi.control.actuator_compensation import (
+        FDI_E,
+        compensation_record,
+        effectiveness_start,
+        effectiveness_update,
+        new_effectiveness_state,
+    )
+    from aphi.model.rotors import rotors_record
+
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true",
+                                "actuator_compensation.effectiveness_estimation=true"])
+    rot = rotors_record(cfg.vehicle, cfg.actuator_compensation)
+    comp = compensation_record(cfg)
+    omega = np.full(4, 600.0)
+    u = rot.A_ctrl @ omega ** 2
+    K = np.full(6, 10.0)
+    b = np.array([0.0, 0.0, 1.0])
+    w_obs = np.array([0.0, 0.0, 0.3 * u[0] / 4, 0.0, 0.0, 0.0])   # a deficit the observer sees
+    moved = []
+    for hold in (True, False):
+        est = new_effectiveness_state(rot.A_ctrl, omega)
+        effectiveness_start(est, u, np.zeros(6))
+        for _ in range(50):
+            effectiveness_update(comp, rot.A_ctrl, rot.A_ctrl_inv, K, est, u, w_obs,
+                                 np.zeros(6), b, 1e-3, hold, np.empty((6, 5)))
+        moved.append(float(np.abs(est[FDI_E:FDI_E + 4] - 1.0).max()))
+    assert moved[0] == 0.0 and moved[1] > 0.01

@@ -227,7 +227,7 @@ def effectiveness_start(est: np.ndarray, u: np.ndarray, w_ctrl: np.ndarray) -> N
 def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
                          K_obs: np.ndarray, est: np.ndarray, u: np.ndarray,
                          w_obs: np.ndarray, w_ctrl: np.ndarray, b: np.ndarray, dt: float,
-                         F: np.ndarray) -> None:
+                         hold: bool, F: np.ndarray) -> None:
     """Rotor effectiveness from the momentum observer's residual, compared like-filtered.
 
     The momentum observer low-passes, per channel ``j`` with its gain ``K_j``, what the
@@ -249,8 +249,10 @@ def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
     ``tau_g w_dot``, which in effectiveness is ``eps = max_i sum_j |A^-1_ij| tau_g |w_dot_j|
     / s_i``, filtered like the observer (the misalignment stays in its memory for ``1/K``).
     The estimate (low-passed with ``tau_e``, kept in ``[e_min, 1]``) is held while ``eps``
-    exceeds ``comp.gate``: a stiff touch or a bouncing contact does not move it.
-    ``F``: (4, 5) scratch."""
+    exceeds ``comp.gate``: a stiff touch or a bouncing contact does not move it, and while
+    ``hold`` (the controller's wrench is the Lyapunov observer's, the F/T fallback: it holds
+    the rotors' deficit too, which the comparison would cancel); the filters run on.
+    ``F``: (6, 5) scratch."""
     K_t = b[0] * b[0] * K_obs[0] + b[1] * b[1] * K_obs[1] + b[2] * b[2] * K_obs[2]
     # the delivered squared speeds over the period: the motor model under the held command
     s_avg = F[0, 0:4]
@@ -286,7 +288,7 @@ def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
         est[FDI_U + j] = u[j]
     for j in range(6):
         est[FDI_W + j] = w_ctrl[j]
-    if est[FDI_GATE] > comp.gate:
+    if hold or est[FDI_GATE] > comp.gate:
         return
     # the residual and the regression
     r = F[1, 0:4]

@@ -234,7 +234,7 @@ def effectiveness_metrics(cfg: AphiConfig, task: str, log: SimLog,
     out["faulted_estimate_error_final"] = float(err[-1])
     bad = np.nonzero(err > EFFECTIVENESS_BAND)[0]
     if bad.size == 0:
-        out["faulted_estimate_settle_s"] = 0.0
+        out["faulted_estimate_settle_s"] = float(t[w][0] - fault[1])
     elif bad[-1] < err.size - 1:
         out["faulted_estimate_settle_s"] = float(t[w][bad[-1] + 1] - fault[1])
     return out
@@ -314,8 +314,11 @@ def _effectiveness_claim(task: str, rows: dict[str, dict[str, Any]], cfg: AphiCo
     h, f = rows["no fault"], rows["rotor_loss"]
     values = (h["healthy_estimate_error_max"], f["healthy_estimate_error_max"])
     why = [n for n, r in (("no fault", h), ("rotor_loss", f)) if r["status"] != "ok"]
-    if why or any(v is None for v in values):
+    if why:
         return Claim(statement, paper, "run ended early: " + ", ".join(why), False)
+    if any(v is None for v in values):
+        return Claim(statement, paper, "not tested: no sample in the judged window (on the "
+                     "ceiling: the tool never touched before the end of the slide)", None)
     settle = f["faulted_estimate_settle_s"]
     measured = (f"healthy rotors' largest error {values[0]:.1%} (no fault), {values[1]:.1%} "
                 "(with the fault); " + (

@@ -146,7 +146,8 @@ def energy_balance(log: SimLog) -> dict[str, Any]:
         out["extended_residual_relative"] = (float(np.abs(ext).max() / scale) if scale > 0
                                              else None)
         paid = log["tank_actuator_paid_J"]
-        if np.any(paid != 0.0) or np.any(log["tank_actuator_refunded_J"] != 0.0):
+        if (np.any(paid != 0.0) or np.any(log["tank_actuator_refunded_J"] != 0.0)
+                or np.any(log["tank_actuator_unpaid_J"] != 0.0)):
             # the tank also paid the metered actuator port: (H_d + T) then changes by the
             # port's true work minus what the tank booked, i.e. the unpaid work plus the
             # meter's error

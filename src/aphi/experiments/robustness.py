@@ -264,6 +264,7 @@ def _loop_stability(cfg: AphiConfig, rows: list[dict[str, Any]],
     """Study (d): whether the whole loop is internally stable about hover at each N (the
     eigenvalues of its linearization, :mod:`aphi.sim.linearize`), into ``d``."""
     from aphi.sim.linearize import closed_loop_eigenvalues
+    from aphi.sim.simulator import SimulationError
 
     full: dict[float, np.ndarray] = {}
     for r in rows:
@@ -274,7 +275,13 @@ def _loop_stability(cfg: AphiConfig, rows: list[dict[str, Any]],
     for nyy, v in d.items():
         c = cfg.model_copy(deep=True)
         set_path(c, "idapbc.N", full[nyy])
-        r = closed_loop_eigenvalues(c)
+        try:
+            r = closed_loop_eigenvalues(c)
+        except (SimulationError, ValueError) as exc:     # the hover itself was not reached
+            v["loop_stable_about_hover"] = False
+            v["least_stable_rate_per_s"] = None
+            v["linearization_note"] = str(exc)
+            continue
         v["loop_stable_about_hover"] = bool(r["stable"])
         v["least_stable_rate_per_s"] = float(complex(r["rate"][0]).real)
 
@@ -305,8 +312,9 @@ def _claims_d(rows: list[dict[str, Any]], cfg: AphiConfig, metrics: dict[str, An
            f"{', '.join(f'{v:.4f}' for v in closed)}")
     ratio = ", ".join(f"{p / s:.2f}" if s > 1e-2 * scale else f"{p:.4f} N m vs ~0"
                       for p, s in zip(printed, sim, strict=True))
-    unstable = [f"{x:g} ({v['least_stable_rate_per_s']:+.3g} 1/s)" for x, v in d.items()
-                if not v["loop_stable_about_hover"]]
+    unstable = [f"{x:g} (" + (f"{v['least_stable_rate_per_s']:+.3g} 1/s" if
+                             v["least_stable_rate_per_s"] is not None else "no hover") + ")"
+                for x, v in d.items() if not v["loop_stable_about_hover"]]
     if unstable:
         txt += ("; the linearized loop about hover (aphi config check) is unstable at N_yy = "
                 + ", ".join(unstable) + ": a slowly growing mode there, not a steady residual")

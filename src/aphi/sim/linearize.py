@@ -14,9 +14,10 @@ What is perturbed (the state ``z``): the plant ``[p, v, eta, omega]`` and, with 
 the rotor speeds; the controller's motor model ``omega_hat``; the tracker's integral and the
 feed-forward's low-passed torque; the previous wrench and its filtered slope; the telemetry's
 delay line and latest reading; the Lyapunov and momentum observers' estimates and the state
-they saw last. The energy integrals (integrators without feedback, eigenvalue 1 by
-construction) and the counters are not. The estimated-state stack (UKF) is not linearized
-here: run it with ``sensing.state_source = "true"``.
+they saw last; the rotor-effectiveness estimate with its motor model and filters (its
+allocation matrix follows from the estimate). The energy integrals (integrators without
+feedback, eigenvalue 1 by construction) and the counters are not. The estimated-state stack
+(UKF) is not linearized here: run it with ``sensing.state_source = "true"``.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ __all__ = ["closed_loop_eigenvalues", "loop_jacobian", "spectral_radius"]
 _PLANT = list(range(12))
 _ROTORS = list(range(15, 19))
 _FIELDS = ("omega_hat", "trk_int", "trk_ff", "w_prev", "w_rate", "telem_buf", "telem_meas",
-           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas")
+           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas", "fdi")
 
 
 def _index(S: Any, rotors: bool) -> list[tuple[str, tuple[int, ...]]]:

@@ -647,8 +647,10 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                 b = sc.w_tmp[0:3]
                 for j in range(3):
                     b[j] = sc.R_meas[j, 2]
+                on_observer = V.fth.enabled != 0 and st.fth[H_FALLBACK] != 0.0
                 effectiveness_update(V.comp, rot.A_ctrl, rot.A_ctrl_inv, obs.K, st.fdi, st.u,
-                                     st.mom_w, sc.w_ctrl, b, dt_c, sc.comp[0:6, 0:5])
+                                     st.mom_w, sc.w_ctrl, b, dt_c, on_observer,
+                                     sc.comp[0:6, 0:5])
                 effective_allocation(rot.A_ctrl, rot.A_ctrl_inv, st.fdi, A, A_inv)
             else:
                 effectiveness_start(st.fdi, st.u, sc.w_ctrl)
