@@ -24,13 +24,10 @@ from aphi.sim.mujoco_backend import (  # noqa: E402
 C = np.diag([1.0, -1.0, -1.0])
 
 
-@pytest.mark.parametrize("impedance", [1.0e-3, 1.0e-2, 0.2])
-@pytest.mark.parametrize("k", [2.0e4, 5.0e4, 2.0e5])
-def test_mapped_solref_gives_the_builtin_static_stiffness(impedance, k):
-    """A 1.5 kg body resting on a sphere tip: MuJoCo's penetration is m g / k_c for every
-    impedance (statics of the soft constraint, f = k_ref r / R)."""
-    m, g = 1.5, 9.81
-    ct = ContactConfig(stiffness_N_per_m=k, mujoco_impedance=impedance)
+def _tip_on_floor(ct, m, g):
+    """A free body of ``m`` kg 0.1 m above a floor on a 3 mm sphere tip (RK4, 4 kHz, gravity
+    ``g``), the tip-floor pair with ``ct``'s mapped MuJoCo contact parameters."""
+    d = ct.mujoco_impedance
     xml = f"""<mujoco><option timestep="0.00025" gravity="0 0 {-g}" integrator="RK4"/>
 <worldbody><geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
 <body name="b" pos="0 0 0.1"><freejoint/>
@@ -38,10 +35,21 @@ def test_mapped_solref_gives_the_builtin_static_stiffness(impedance, k):
 <geom name="tip" type="sphere" size="0.003" pos="0 0 -0.1" mass="0" contype="0"
       conaffinity="0"/></body></worldbody>
 <contact><pair geom1="tip" geom2="floor" condim="1" solref="-1 -1"
-               solimp="{impedance} {impedance} 0.001 0.5 2"/></contact></mujoco>"""
+               solimp="{d} {d} 0.001 0.5 2"/></contact></mujoco>"""
     model = mujoco.MjModel.from_xml_string(xml)
-    mc = mujoco_contact_parameters(ct, float(model.body_invweight0[1, 0]))
-    model.pair_solref[0] = mc.solref
+    model.pair_solref[0] = mujoco_contact_parameters(
+        ct, float(model.body_invweight0[1, 0])).solref
+    return model
+
+
+@pytest.mark.parametrize("impedance", [1.0e-3, 1.0e-2, 0.2])
+@pytest.mark.parametrize("k", [2.0e4, 5.0e4, 2.0e5])
+def test_mapped_solref_gives_the_builtin_static_stiffness(impedance, k):
+    """A 1.5 kg body resting on a sphere tip: MuJoCo's penetration is m g / k_c for every
+    impedance (statics of the soft constraint, f = k_ref r / R)."""
+    m, g = 1.5, 9.81
+    ct = ContactConfig(stiffness_N_per_m=k, mujoco_impedance=impedance)
+    model = _tip_on_floor(ct, m, g)
     data = mujoco.MjData(model)
     data.qpos[2] = 0.1 + 0.003
     for _ in range(16000):                       # 4 s: the damped bounce has died out
@@ -158,17 +166,7 @@ def _restitution_builtin(ct, m, v0, h=2e-6):
 
 def _restitution_mujoco(ct, m, v0):
     """The same throw in MuJoCo with the mapped contact parameters (sphere tip on a plane)."""
-    xml = f"""<mujoco><option timestep="0.00025" gravity="0 0 0" integrator="RK4"/>
-<worldbody><geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
-<body name="b" pos="0 0 0.1"><freejoint/>
-<inertial pos="0 0 0" mass="{m}" diaginertia="0.03 0.03 0.05"/>
-<geom name="tip" type="sphere" size="0.003" pos="0 0 -0.1" mass="0" contype="0"
-      conaffinity="0"/></body></worldbody>
-<contact><pair geom1="tip" geom2="floor" condim="1" solref="-1 -1"
-      solimp="{ct.mujoco_impedance} {ct.mujoco_impedance} 0.001 0.5 2"/></contact></mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.pair_solref[0] = mujoco_contact_parameters(
-        ct, float(model.body_invweight0[1, 0])).solref
+    model = _tip_on_floor(ct, m, 0.0)
     data = mujoco.MjData(model)
     data.qpos[2] = 0.1 + 0.003 + 1e-7
     data.qvel[2] = -v0

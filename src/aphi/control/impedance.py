@@ -137,6 +137,14 @@ def _kinetic_change(imp: Impedance, ds: float, eta_dot: np.ndarray) -> float:
     return 0.5 * ds * acc
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def _spill(imp: Impedance, st: np.ndarray) -> None:
+    """What the tank holds beyond its capacity is spilled (dissipated)."""
+    if st[I_TANK] > imp.cap:
+        st[I_SPILL] += st[I_TANK] - imp.cap
+        st[I_TANK] = imp.cap
+
+
 @njit(cache=True, _nrt=False)
 def impedance_step(imp: Impedance, st: np.ndarray, f_ctrl: np.ndarray, eta_dot_seen: np.ndarray,
                    eta_dot_true: np.ndarray, p_diss_seen: float, dt: float) -> bool:
@@ -148,9 +156,7 @@ def impedance_step(imp: Impedance, st: np.ndarray, f_ctrl: np.ndarray, eta_dot_s
     if imp.tank != 0:
         st[I_HARVEST] += imp.beta * p_diss_seen * dt
         st[I_TANK] += imp.beta * p_diss_seen * dt
-        if st[I_TANK] > imp.cap:
-            st[I_SPILL] += st[I_TANK] - imp.cap
-            st[I_TANK] = imp.cap
+        _spill(imp, st)
     if imp.mode == 0:
         return False
     f = math.sqrt(f_ctrl[0] ** 2 + f_ctrl[1] ** 2 + f_ctrl[2] ** 2)
@@ -182,9 +188,7 @@ def impedance_step(imp: Impedance, st: np.ndarray, f_ctrl: np.ndarray, eta_dot_s
         else:
             st[I_TANK] -= dh
             st[I_REFUND] -= dh
-            if st[I_TANK] > imp.cap:
-                st[I_SPILL] += st[I_TANK] - imp.cap
-                st[I_TANK] = imp.cap
+            _spill(imp, st)
     st[I_WSWITCH] += _kinetic_change(imp, ds, eta_dot_true)
     st[I_S] = min(1.0, max(0.0, s + ds))
     return True
@@ -203,6 +207,4 @@ def tank_actuator_port(imp: Impedance, st: np.ndarray, work: float) -> None:
     else:
         st[I_TANK] -= work
         st[I_ACT_REFUND] -= work
-        if st[I_TANK] > imp.cap:
-            st[I_SPILL] += st[I_TANK] - imp.cap
-            st[I_TANK] = imp.cap
+        _spill(imp, st)

@@ -244,7 +244,10 @@ KEEP = ("ft_stuck", "ft_nan", "contact_loss")
 """Logs kept for the figure and the run folder (the others are reduced to their metrics)."""
 
 
-def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], dict[str, SimLog]]:
+def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], dict[str, SimLog],
+                                                  dict[str, Any]]:
+    """The fault table's metrics, the logs kept, and the effectiveness metrics of the
+    fault-free run with the estimation."""
     cases = fault_cases(cfg, task)
     names = list(cases)                       # the fault-free references come first
     runs = simulate_batches([cases[n][0] for n in names], [cases[n][1] for n in names],
@@ -253,7 +256,12 @@ def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], di
     start = e.hover_fault_start_s if task == "hover-push" else e.ceiling_fault_start_s
     out: dict[str, dict[str, Any]] = {}
     kept: dict[str, SimLog] = {}
+    healthy: dict[str, Any] = {}
     for n, log in zip(names, runs, strict=True):
+        if n == "none (effectiveness estimation)":
+            healthy = {"status": log.status} | effectiveness_metrics(cases[n][0], task, log,
+                                                                     None)
+            continue
         if n.startswith("none"):
             kept[n] = log.copy()          # not a view: it would keep its group alive
             continue
@@ -268,7 +276,7 @@ def _run_task(cfg: AphiConfig, task: str) -> tuple[dict[str, dict[str, Any]], di
             out[n]["infeasible"] = INFEASIBLE[n]
         if n in KEEP:
             kept[n] = log.copy()          # not a view: it would keep its group alive
-    return out, kept
+    return out, kept, healthy
 
 
 def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
@@ -354,11 +362,9 @@ def run_faults(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experiment
     estimate: dict[str, dict[str, Any]] = {}
     for j, task in enumerate(("hover-push", "ceiling")):
         progress(task, 0.05 + 0.45 * j)
-        metrics[task], logs[task] = _run_task(cfg, task)
-        log = logs[task]["none (effectiveness estimation)"]
+        metrics[task], logs[task], healthy = _run_task(cfg, task)
         estimate[task] = {
-            "no fault": {"status": log.status} | effectiveness_metrics(
-                fault_cases(cfg, task)["none (effectiveness estimation)"][0], task, log, None),
+            "no fault": healthy,
             "rotor_loss": {k: metrics[task]["rotor_loss"][k] for k in (
                 "status", "estimate_window_s", "healthy_estimate_error_max",
                 "faulted_estimate_settle_s", "faulted_estimate_error_final")},

@@ -638,8 +638,9 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
             _telemetry_sample(V, st, k)
         A, A_inv = st.alloc[0], st.alloc[1]
         s0 = sc.comp[COMP_ROWS - 2, 0:4]       # the motor model's s = Omega^2 now
-        for r in range(4):
-            s0[r] = st.omega_hat[r] * st.omega_hat[r]
+        if V.imp.act != 0:
+            for r in range(4):
+                s0[r] = st.omega_hat[r] * st.omega_hat[r]
         if V.comp.fdi != 0:
             # rotor effectiveness from the momentum observer's residual over the last period;
             # the allocation below works with A diag(e_hat)
