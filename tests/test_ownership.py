@@ -604,16 +604,16 @@ def test_a_preset_name_never_reads_the_current_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "paper").mkdir()
     res = runner.invoke(app, ["config", "show", "paper"])
-    assert res.exit_code == 0 and '"m": 1.49' in res.output
+    assert res.exit_code == 0 and "\nm = 1.49\n" in res.output
     shutil.rmtree(tmp_path / "paper")
     (tmp_path / "paper").write_text('[vehicle]\nm = 9.0\n')
     res = runner.invoke(app, ["config", "show", "paper"])
-    assert res.exit_code == 0 and '"m": 1.49' in res.output       # the preset, not the file
+    assert res.exit_code == 0 and "\nm = 1.49\n" in res.output       # the preset, not the file
     (tmp_path / "mine.toml").write_text('base = "paper"\n')
     res = runner.invoke(app, ["config", "show", "mine.toml"])
-    assert res.exit_code == 0 and '"m": 1.49' in res.output       # base = "paper": the preset
+    assert res.exit_code == 0 and "\nm = 1.49\n" in res.output       # base = "paper": the preset
     res = runner.invoke(app, ["config", "show", "./paper"])
-    assert res.exit_code == 0 and '"m": 9.0' in res.output         # a path: the file
+    assert res.exit_code == 0 and "\nm = 9.0\n" in res.output         # a path: the file
     res = runner.invoke(app, ["config", "show", "papr"])
     assert res.exit_code == 2 and "unknown preset 'papr'" in res.output
 

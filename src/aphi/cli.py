@@ -28,21 +28,60 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from aphi.config import ConfigError, Remark1Warning, list_presets, load_config
 from aphi.config.models import AphiConfig
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Aerial physical interaction with quadrotors through IDA-PBC.")
-config_app = typer.Typer(no_args_is_help=True, help="Inspect configurations.")
+config_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                         help="Write, inspect and check configurations.")
 app.add_typer(config_app, name="config")
 
-console = Console(stderr=True)
-out_console = Console()
+console = Console(stderr=True, soft_wrap=True)
+out_console = Console(soft_wrap=True)
 
-ConfigOpt = Annotated[str, typer.Option("--config", "-c",
-                                        help="Preset name or TOML file (default: paper).")]
+ConfigOpt = Annotated[str, typer.Option("--config", "-c", metavar="PRESET|FILE",
+                                        help="Preset name or TOML file.")]
 SetOpt = Annotated[list[str] | None, typer.Option(
-    "--set", "-s", help="Override a config entry, e.g. --set idapbc.k_d=2.0 (repeatable).")]
+    "--set", "-s", metavar="KEY=VALUE",
+    help="Override a config entry, e.g. --set idapbc.k_d=2.0 (repeatable).")]
 StackOpt = Annotated[str, typer.Option(
-    "--stack", help="Flight stack: ideal (as configured) or realistic (rotor model + "
-    "UKF state estimate).")]
+    "--stack", metavar="ideal|realistic", help="Flight stack: ideal (as configured) or "
+    "realistic (rotor model + UKF state estimate).")]
+
+_VERBOSITY = {"level": 0}
+"""-1 quiet (errors and results only), 0 normal (progress, warnings), 1 verbose (also the
+log messages of the ``aphi`` logger)."""
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        out_console.print(f"aphi {version('aphi')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="Print the version and exit.")] = False,
+    quiet: Annotated[bool, typer.Option(
+        "--quiet", "-q", help="No progress: print only errors, warnings and each command's "
+        "result line.")] = False,
+    verbose: Annotated[bool, typer.Option(
+        "--verbose", "-v", help="Also print the log messages of each stage.")] = False,
+) -> None:
+    """Aerial physical interaction with quadrotors through IDA-PBC."""
+    import logging
+
+    if quiet and verbose:
+        raise _fail("give --quiet or --verbose, not both")
+    _VERBOSITY["level"] = -1 if quiet else (1 if verbose else 0)
+    logger = logging.getLogger("aphi")
+    logger.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    if verbose and not logger.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(asctime)s %(name)s: %(message)s"))
+        logger.addHandler(handler)
 
 
 def _fail(message: str, code: int = 2) -> typer.Exit:
@@ -133,7 +172,16 @@ class _PlainProgress:
             console.print(f"{desc} {completed:g}/{self._total:g}", highlight=False)
 
 
+class _NoProgress(_PlainProgress):
+    """No progress at all (``--quiet``)."""
+
+    def _show(self, desc: str, completed: float) -> None:
+        return None
+
+
 def _progress_bar(label: str) -> Progress | _PlainProgress:
+    if _VERBOSITY["level"] < 0:
+        return _NoProgress()
     if not console.is_terminal:
         return _PlainProgress()
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(),
@@ -214,11 +262,20 @@ def _interrupted(what: str) -> typer.Exit:
     return typer.Exit(code=130)
 
 
+def _experiment_names() -> str:
+    from aphi.experiments import REGISTRY
+
+    return ", ".join(sorted(REGISTRY))
+
+
 @app.command()
 def run(
-    experiment: Annotated[str, typer.Argument(help="Experiment name (see `aphi list`).")],
+    experiment: Annotated[str, typer.Argument(
+        metavar="EXPERIMENT", help=f"One of: {_experiment_names()} (`aphi list`).")],
     config: ConfigOpt = "paper",
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="Output folder.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", metavar="DIR", show_default="runs/EXPERIMENT",
+        help="Output folder.")] = None,
     set_: SetOpt = None,
     stack: StackOpt = "ideal",
     rosbag: Annotated[bool, typer.Option(
@@ -244,7 +301,8 @@ def run(
 @app.command()
 def reproduce(
     config: ConfigOpt = "paper",
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("runs"),
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="DIR",
+                                      help="Output folder.")] = Path("runs"),
     set_: SetOpt = None,
 ) -> None:
     """Run every registered experiment and write OUT/index.html; the experiments with key
@@ -299,18 +357,21 @@ def reproduce(
 
 @app.command()
 def sweep(
-    spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sweep"),
+    spec: Annotated[Path, typer.Argument(metavar="SPEC.toml", help="Sweep spec (TOML).")],
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="DIR",
+                                      help="Output folder.")] = Path("sweep"),
     resume: Annotated[bool, typer.Option(help="Continue a sweep: compute missing chunks.")] = False,
-    workers: Annotated[int, typer.Option(min=0, help="Start a local Dask cluster of N "
+    workers: Annotated[int, typer.Option(min=0, metavar="N", help="Start a local Dask cluster of N "
                                                      "workers.")] = 0,
-    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT.")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        metavar="tcp://HOST:PORT", help="A running Dask scheduler.")] = None,
     csv: Annotated[bool, typer.Option(help="Also write samples.csv.")] = False,
     sample: Annotated[int | None, typer.Option(
+        metavar="INDEX",
         help="Rerun this one sample alone (by its index) and print its row.")] = None,
     wait_workers: Annotated[float, typer.Option(
-        min=0.1, max=3600.0, help="With --scheduler: how long (s) the scheduler may have no "
-        "worker before the sweep is refused.")] = 60.0,
+        min=0.1, max=3600.0, metavar="SECONDS", help="With --scheduler: how long (s) the "
+        "scheduler may have no worker before the sweep is refused.")] = 60.0,
 ) -> None:
     """Run a parameter sweep; writes samples.parquet, figures and (last) summary.json into
     --out. Finished chunks are kept: an interrupted sweep continues with --resume."""
@@ -374,12 +435,14 @@ def _export_destination(run_dir: Path) -> Path:
 
 @app.command()
 def export(
-    run_dir: Annotated[Path, typer.Argument(help="A folder written by `aphi run`.")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR",
+                                            help="A folder written by `aphi run`.")],
     format_: Annotated[str, typer.Option(
-        "--format", help="Output format: rosbag2 (ROS 2 bag, MCAP storage).")] = "rosbag2",
+        "--format", metavar="rosbag2",
+        help="Output format: rosbag2 (ROS 2 bag, MCAP storage).")] = "rosbag2",
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Output folder (default: RUN_DIR-rosbag2 beside the run, or beside "
-        "the outermost output that holds it).")] = None,
+        "--out", "-o", metavar="DIR", help="Output folder (default: RUN_DIR-rosbag2 beside "
+        "the run, or beside the outermost output that holds it).")] = None,
 ) -> None:
     """Export a run's logs: one ROS 2 bag (MCAP) per log, with standard message types
     (poses, twists, wrenches, IMU, tf) and the other signals as a labelled array."""
@@ -427,20 +490,79 @@ def list_experiments() -> None:
 
 @config_app.command("show")
 def config_show(
-    name: Annotated[str, typer.Argument(help="Preset name or TOML file.")] = "paper",
+    name: Annotated[str, typer.Argument(metavar="PRESET|FILE",
+                                        help="Preset name or TOML file.")] = "paper",
     set_: SetOpt = None,
+    format_: Annotated[str, typer.Option(
+        "--format", metavar="toml|json", help="toml: every entry as TOML (loading it back "
+        "makes every entry yours; to start a file of your own use `aphi config init`); "
+        "json: the same as JSON.")] = "toml",
 ) -> None:
-    """Print a validated configuration as JSON (after overrides)."""
+    """Print a validated configuration (after overrides), every entry."""
+    from aphi.config.template import config_toml
+
+    if format_ not in ("toml", "json"):
+        raise _fail(f"--format must be toml or json, got {format_!r}")
     with _warnings_once():
         cfg = _load(name, set_)
-    out_console.print_json(json.dumps(cfg.model_dump(mode="json")))
+    if format_ == "json":
+        out_console.print_json(json.dumps(cfg.model_dump(mode="json")))
+    else:
+        out_console.print(config_toml(cfg), end="", markup=False, highlight=False,
+                          soft_wrap=True)
     k_R_ok = cfg.idapbc.remark1_holds
     console.print(f"Remark 1 (K_R positive definite): {'holds' if k_R_ok else 'does NOT hold'}")
 
 
+@config_app.command("init")
+def config_init(
+    file: Annotated[Path, typer.Argument(metavar="FILE.toml",
+                                         help="The file to write (must not exist).")],
+    from_: Annotated[str, typer.Option("--from", metavar="PRESET",
+                                       help="The preset it starts from.")] = "paper",
+    set_: SetOpt = None,
+) -> None:
+    """Write a commented TOML of the whole model to edit for your own vehicle: every entry
+    with its meaning, unit and the preset's value (and the preset's reason for it),
+    commented out under ``base = PRESET``; the entries given with --set are written active.
+    Never replaces a file."""
+    import os as _os
+    import secrets
+
+    from aphi.config.template import config_template
+
+    if file.suffix != ".toml":
+        raise _fail(f"{file}: a configuration file must end in .toml (that is how aphi "
+                    "tells a file from a preset name)")
+    if file.exists() or file.is_symlink():
+        raise _fail(f"{file} exists; aphi config init never replaces a file: choose another "
+                    "name or remove it yourself")
+    if not file.parent.is_dir():
+        raise _fail(f"{file}: the folder {file.parent} does not exist")
+    with _warnings_once():
+        try:
+            text = config_template(from_, set_ or [])
+        except ConfigError as exc:
+            raise _fail(str(exc)) from None
+    tmp = file.with_name(f".{file.name}.tmp-{_os.getpid()}-{secrets.token_hex(3)}")
+    try:
+        with _system_errors(file, "was not written"):
+            tmp.write_text(text, encoding="utf-8")
+            try:
+                _os.link(tmp, file)        # never replaces: fails if FILE appeared meanwhile
+            except FileExistsError:
+                raise _fail(f"{file} appeared meanwhile; it was left as it is") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    n = sum(1 for line in text.splitlines() if line.startswith("# ") and " = " in line)
+    out_console.print(f"{escape(str(file))}: the model of {from_!r}, {n} entries to set "
+                      f"(commented out); check it with: aphi config check {escape(str(file))}")
+
+
 @config_app.command("check")
 def config_check(
-    name: Annotated[str, typer.Argument(help="Preset name or TOML file.")] = "paper",
+    name: Annotated[str, typer.Argument(metavar="PRESET|FILE",
+                                        help="Preset name or TOML file.")] = "paper",
     set_: SetOpt = None,
     stack: StackOpt = "ideal",
 ) -> None:

@@ -23,11 +23,11 @@ __all__ = ["check_path", "explicit_paths", "get_path", "is_explicit", "leaf_path
 
 def leaf_paths(data: dict[str, Any], prefix: str = "") -> set[str]:
     """Dotted paths of the non-table entries of a raw TOML dict (a list of tables, such as
-    ``[[experiments.hover_push.push]]``, is one entry)."""
+    ``[[experiments.hover_push.push]]``, is one entry; an empty table sets nothing)."""
     out: set[str] = set()
     for k, v in data.items():
         path = f"{prefix}{k}"
-        if isinstance(v, dict) and v:
+        if isinstance(v, dict):
             out |= leaf_paths(v, path + ".")
         else:
             out.add(path)

@@ -9,13 +9,16 @@ its own.
 
 from __future__ import annotations
 
+import difflib
+import inspect
 import os
 import tomllib
+import typing
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from aphi.config.explicit import leaf_paths, mark_explicit
 from aphi.config.models import AphiConfig
@@ -199,13 +202,49 @@ def apply_overrides(data: dict[str, Any], overrides: list[str],
     return data
 
 
+def _section_class(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The model class of the table at ``loc`` (list indices skipped), None if it is none."""
+    cls: type[BaseModel] = AphiConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = cls.model_fields.get(str(part))
+        if field is None:
+            return None
+        ann = field.annotation
+        if typing.get_origin(ann) is list and typing.get_args(ann):
+            ann = typing.get_args(ann)[0]
+        if not (inspect.isclass(ann) and issubclass(ann, BaseModel)):
+            return None
+        cls = ann
+    return cls
+
+
+def unknown_key_hint(loc: tuple[Any, ...]) -> str:
+    """What to write instead of the unknown key at ``loc``: the closest entry names of its
+    table, or what a derived (read-only) quantity of that name is computed from."""
+    cls = _section_class(loc[:-1])
+    name = str(loc[-1])
+    if cls is None:
+        return ""
+    hint = ""
+    attr = inspect.getattr_static(cls, name, None)
+    if isinstance(attr, property):
+        doc = " ".join((attr.__doc__ or "").replace("``", "").split()).rstrip(".")
+        hint = f"; {name} is derived from the entries ({doc}), not one of them"
+    near = difflib.get_close_matches(name, list(cls.model_fields), n=3, cutoff=0.6)
+    if near:
+        return hint + f"; did you mean {', '.join(near)}?"
+    return hint + f"; its entries are {', '.join(cls.model_fields)}"
+
+
 def _format_validation_error(exc: ValidationError) -> str:
     lines = []
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"]) or "<root>"
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
-            msg = "unknown key"
+            msg = "unknown key" + unknown_key_hint(tuple(err["loc"]))
         lines.append(f"{loc}: {msg.removeprefix('Value error, ')}")
     return "invalid configuration:\n  " + "\n  ".join(lines)
 

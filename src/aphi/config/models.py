@@ -132,10 +132,12 @@ def require_rotation(name: str, a: np.ndarray) -> np.ndarray:
 
 
 class StrictModel(BaseModel):
-    """Base: unknown keys are errors, values are validated on assignment too."""
+    """Base: unknown keys are errors, values are validated on assignment too; each field's
+    docstring is its description (the template of ``aphi config init`` is made from it)."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False,
-                              arbitrary_types_allowed=True, allow_inf_nan=False)
+                              arbitrary_types_allowed=True, allow_inf_nan=False,
+                              use_attribute_docstrings=True)
 
 
 class ToolConfig(StrictModel):
@@ -154,8 +156,14 @@ class ToolConfig(StrictModel):
              [0.0, 0.0, -1.0]]
         )
     )
+    """``R_S^B`` of (69): maps sensor-frame components to body-aligned components (a rotation
+    matrix)."""
     d_s_body_m: Vector3 = Field(default_factory=lambda: np.array([0.0, 0.0, -0.05]))
+    """Sensor origin ``P_S`` from the CoM, body frame (m); the paper's sensor sits above the CoM
+    (NED body: ``-z``)."""
     d_l_sensor_m: Vector3 = Field(default_factory=lambda: np.array([0.2, 0.0, 0.15]))
+    """Tool tip ``P_T`` from the sensor origin, sensor frame (m): the paper's ``bar d_l`` (footnote
+    8). The body-frame lever arm ``d_l_body_m`` is derived from it."""
 
     @field_validator("R_sensor_to_body")
     @classmethod
@@ -180,7 +188,10 @@ class RotorTelemetryConfig(StrictModel):
     closed-loop speed controller (the paper gives none)."""
 
     enabled: bool = False
+    """Measure the rotor speeds (needed by ``actuator_compensation.rotor_speed_source =
+    "telemetry"``)."""
     rate_hz: PositiveFloat = 500.0
+    """Sampling rate of the telemetry (Hz); must divide ``rates.control_hz``."""
     noise_std_radps: NonNegFloat = 5.0
     """White noise per sample (rad/s); 5 rad/s is about 1 % of the hover speed."""
     delay_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.002
@@ -194,10 +205,16 @@ class RotorFaultConfig(StrictModel):
     value when the fault starts. Needs the rotor model."""
 
     rotor: Annotated[int, Field(ge=0, le=3)]
+    """Index of the faulty rotor (0-3; the order of :func:`aphi.model.rotors.allocation_matrix`)."""
     start_s: NonNegFloat
+    """Start of the fault (s of simulated time)."""
     duration_s: PositiveFloat
+    """Duration of the fault (s)."""
     effectiveness: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.7
+    """Fraction of its thrust and drag torque the rotor still produces (0-1)."""
     stuck: bool = False
+    """Freeze the rotor's speed at its value when the fault starts (``effectiveness`` is then not
+    used)."""
 
 
 class RotorConfig(StrictModel):
@@ -215,7 +232,10 @@ class RotorConfig(StrictModel):
     PX4 Gazebo) to 50 ms (PX4 SIH, Flightmare)."""
 
     enabled: bool = False
+    """Simulate the rotors and motors (allocation, speed limits, motor lag); off: the plant
+    receives ``[u_t, u_r]`` exactly."""
     layout: Literal["plus", "x"] = "plus"
+    """Rotor layout: ``plus`` (a rotor on each body axis) or ``x`` (rotors at 45 deg)."""
     arm_m: PositiveFloat = 0.25
     """``d_p``: rotor distance from the CoM (m)."""
     c_f: PositiveFloat = 1.0e-5
@@ -223,13 +243,17 @@ class RotorConfig(StrictModel):
     c_t: PositiveFloat = 1.6e-7
     """Drag-torque coefficient ``tau_i = c_t Omega_i^2`` (N m s^2)."""
     omega_min_radps: NonNegFloat = 100.0
+    """Lowest rotor speed (rad/s): the motors idle there and never stop in flight."""
     omega_max_radps: PositiveFloat = 1000.0
+    """Highest rotor speed (rad/s): commands beyond it saturate (priority saturation of the
+    allocation)."""
     tau_motor_s: PositiveFloat = 0.03
     """Motor time constant while spinning up (and down, unless ``tau_motor_down_s``), s."""
     tau_motor_down_s: PositiveFloat | None = None
     """Time constant while spinning down (s); None: ``tau_motor_s``. Real ESCs brake slower
     than they accelerate (e.g. 25 ms against 12.5 ms)."""
     telemetry: RotorTelemetryConfig = Field(default_factory=RotorTelemetryConfig)
+    """Rotor-speed measurement (ESC telemetry)."""
     faults: list[RotorFaultConfig] = Field(default_factory=list)
     """Rotor faults (loss of effectiveness, a stuck rotor)."""
     spin_first: Literal[1, -1] = 1
@@ -261,7 +285,9 @@ class VehicleConfig(StrictModel):
     g: PositiveFloat = 9.81
     """Gravity (m/s^2), acting along +z of NED."""
     tool: ToolConfig = Field(default_factory=ToolConfig)
+    """Geometry of the F/T sensor and the tool."""
     rotors: RotorConfig = Field(default_factory=RotorConfig)
+    """Rotors and motors (off by default)."""
 
 
 
@@ -299,10 +325,17 @@ class EnergyTankConfig(StrictModel):
     energy that switching ``N`` injects; below ``min_level_J`` the switching slows down."""
 
     enabled: bool = False
+    """Use the tank: switching ``N`` is paid from it, and slows down when it runs low."""
     capacity_J: PositiveFloat = 0.5
+    """Largest energy the tank holds (J); harvest beyond it is dropped."""
     initial_J: NonNegFloat = 0.1
+    """Energy in the tank at the start (J), between ``min_level_J`` and ``capacity_J``."""
     min_level_J: PositiveFloat = 0.001
+    """Level below which the tank pays nothing more (J): switching then slows down so that it never
+    empties."""
     harvest_fraction: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+    """Fraction (0-1) of the energy the controller's damping dissipates that the tank
+    stores."""
     actuator_port: bool = True
     """On the rotor model, also meter the actuator port (the rotors' deviation from the
     IDA-PBC input, from the controller's motor model) and pay it from the tank; what the tank
@@ -475,6 +508,8 @@ class ActuatorCompensationConfig(StrictModel):
     unless you set ``method`` (:func:`aphi.config.with_stack`)."""
 
     method: CompensationMethod = "none"
+    """Compensation of the motor lag: ``none``, ``inverse_model`` or ``rotor_speed_feedback`` (see
+    above)."""
     tau_up_s: PositiveFloat | None = None
     """The controller's spin-up time constant (s); None: ``vehicle.rotors.tau_motor_s``."""
     tau_down_s: PositiveFloat | None = None
@@ -517,7 +552,9 @@ class RatesConfig(StrictModel):
     """Rates (Hz). The physics rate must be an integer multiple of the control rate."""
 
     control_hz: PositiveFloat = 1000.0
+    """Rate of the controller, tracker, observers and logs (Hz): the paper's 1 kHz."""
     physics_hz: PositiveFloat = 2000.0
+    """Rate of the RK4 physics step (Hz); an integer multiple of ``control_hz``."""
 
     @model_validator(mode="after")
     def _ratio(self) -> RatesConfig:
@@ -550,10 +587,16 @@ class NoiseConfig(StrictModel):
     """
 
     kind: Literal["gaussian", "uniform"] = "gaussian"
+    """Distribution of the noise: ``gaussian`` (levels are standard deviations) or ``uniform``
+    (levels are bounds)."""
     position_m: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Noise on the position the controller sees, per world axis (m)."""
     attitude_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Noise on the Euler angles the controller sees, roll, pitch, yaw (rad)."""
     velocity_mps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Noise on the velocity the controller sees, per world axis (m/s)."""
     euler_rate_radps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Noise on the Euler-angle rates the controller sees (rad/s)."""
     attitude_bias_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
     """Constant attitude error of the state estimate (any sign), e.g. a motion-capture/IMU
     misalignment: the low-frequency part of the attitude error, which white noise lacks."""
@@ -619,16 +662,23 @@ class FtPipelineConfig(StrictModel):
     """
 
     lowpass_order: Annotated[int, Field(ge=0, le=8)] = 2
+    """Order of the Butterworth low-pass (0-8; 0: no filter)."""
     lowpass_cutoff_hz: PositiveFloat = 25.0
+    """Cut-off of the low-pass (Hz), below the sensor's Nyquist frequency."""
     bias_time_constant_s: PositiveFloat = 0.5
+    """Time constant of the bias estimate's exponential average in free flight (s)."""
     bias_initial_window_s: NonNegFloat = 0.5
+    """Start-up window (s) in which the robot is taken to be free and the bias is tared."""
     contact_detection: Literal["signal", "flag"] = "signal"
+    """How contact is detected (the bias freezes in contact): ``signal`` (from the thresholds
+    below) or ``flag`` (the simulator's contact flag)."""
     contact_force_N: PositiveFloat = 0.3
     """About 20 x the filtered force noise of the default sensor."""
     contact_torque_Nm: PositiveFloat = 0.02
     """About 20 x the filtered torque noise; a pure torque below it is taken as free flight
     and learned into the bias."""
     contact_hold_s: NonNegFloat = 0.3
+    """A detected contact is held this long after the signal drops below the thresholds (s)."""
 
 
 class ObserverConfig(StrictModel):
@@ -641,9 +691,16 @@ class ObserverConfig(StrictModel):
     """
 
     c_o: PositiveFloat | Vector6 = 10.0
+    """Gain of the Lyapunov observer (63)-(64): one number or 6 per-axis values (the error decays
+    as ``expm(-c_o B^-1 t)``)."""
     momentum_gain: PositiveFloat | Vector6 = 10.0
+    """Gains of the momentum-observer baseline (1/s): one number or 6 per-axis values (error
+    ``exp(-K t)``)."""
     mass_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.0
+    """Relative mass error of the observers' model, ``m_hat = (1 + mass_error) m`` (-1 to 1)."""
     inertia_error: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] = 0.0
+    """Relative inertia error of the observers' model, ``M_hat = (1 + inertia_error) M_qr`` (-1 to
+    1)."""
 
     @field_validator("c_o", "momentum_gain")
     @classmethod
@@ -666,13 +723,17 @@ class ImuConfig(StrictModel):
     accelerometer noise by an order of magnitude."""
 
     acc_noise_std_mps2: NonNegFloat = 0.05
+    """White noise of the accelerometer per sample (m/s^2)."""
     gyro_noise_std_radps: NonNegFloat = 0.003
+    """White noise of the gyro per sample (rad/s)."""
     acc_bias_mps2: Vector3 = Field(default_factory=lambda: np.array([0.05, -0.03, 0.08]))
     """Initial accelerometer bias (body frame)."""
     gyro_bias_radps: Vector3 = Field(default_factory=lambda: np.array([0.002, -0.001, 0.0015]))
     """Initial gyro bias (body frame)."""
     acc_bias_walk_mps2_per_sqrt_s: NonNegFloat = 1.0e-3
+    """Random walk of the accelerometer bias (m/s^2 per sqrt(s))."""
     gyro_bias_walk_radps_per_sqrt_s: NonNegFloat = 1.0e-4
+    """Random walk of the gyro bias (rad/s per sqrt(s))."""
 
 
 class MocapConfig(StrictModel):
@@ -682,13 +743,18 @@ class MocapConfig(StrictModel):
     (capture, processing and radio link), the paper gives none."""
 
     rate_hz: PositiveFloat = 120.0
+    """Rate of the motion-capture samples (Hz)."""
     position_std_m: NonNegFloat = 5.0e-4
+    """Position noise per world axis (m)."""
     attitude_std_rad: NonNegFloat = 2.0e-3
+    """Attitude noise, a body rotation vector per axis (rad)."""
     latency_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.01
     """Rounded to whole control periods in the loop; at most 1 s (the state estimator keeps
     a delay line of that many control steps)."""
     dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)] = 0.0
+    """Probability that a sample is lost (0 to below 1)."""
     dropout_windows_s: list[tuple[float, float]] = Field(default_factory=list)
+    """Windows ``[t0, t1)`` (s) in which no sample arrives."""
 
     @field_validator("dropout_windows_s")
     @classmethod
@@ -707,21 +773,32 @@ class UkfConfig(StrictModel):
     standard deviations ``initial_*_std``."""
 
     alpha: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+    """Spread ``alpha`` of the sigma points (0 to 1)."""
     beta: NonNegFloat = 2.0
+    """``beta`` of the scaled unscented transform (2 is optimal for Gaussian priors)."""
     kappa: NonNegFloat = 0.0
     """Scaled unscented transform; the defaults give non-negative weights (a positive
     semi-definite covariance by construction)."""
     imu_noise_scale: PositiveFloat = 1.0
+    """The filter's IMU noise, a factor on ``sensing.imu``'s (1: the truth)."""
     mocap_noise_scale: PositiveFloat = 1.0
+    """The filter's motion-capture noise, a factor on ``sensing.mocap``'s (1: the truth)."""
     initial_position_error_m: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Error of the filter's initial position (world, m)."""
     initial_velocity_error_mps: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Error of the filter's initial velocity (world, m/s)."""
     initial_attitude_error_rad: Vector3 = Field(default_factory=lambda: np.zeros(3))
     """Body rotation vector of the initial attitude error."""
     initial_position_std_m: PositiveFloat = 0.01
+    """Initial standard deviation of the position estimate (m)."""
     initial_velocity_std_mps: PositiveFloat = 0.05
+    """Initial standard deviation of the velocity estimate (m/s)."""
     initial_attitude_std_rad: PositiveFloat = 0.02
+    """Initial standard deviation of the attitude estimate (rad)."""
     initial_acc_bias_std_mps2: PositiveFloat = 0.1
+    """Initial standard deviation of the accelerometer-bias estimate (m/s^2)."""
     initial_gyro_bias_std_radps: PositiveFloat = 0.005
+    """Initial standard deviation of the gyro-bias estimate (rad/s)."""
 
 
 FtFaultKind = Literal["stuck", "nan", "dropout", "saturation", "bias_jump"]
@@ -735,11 +812,17 @@ class FtFaultConfig(StrictModel):
     ``bias_jump`` adds ``bias`` (sensor frame, ``[N, N m]``)."""
 
     kind: FtFaultKind
+    """The fault: ``stuck``, ``nan``, ``dropout``, ``saturation`` or ``bias_jump`` (see above)."""
     start_s: NonNegFloat
+    """Start of the fault (s of simulated time)."""
     duration_s: PositiveFloat
+    """Duration of the fault (s)."""
     level_N: PositiveFloat = 1.0
+    """Force level of a ``saturation`` fault (N)."""
     level_Nm: PositiveFloat = 0.1
+    """Torque level of a ``saturation`` fault (N m)."""
     bias: Vector6 = Field(default_factory=lambda: np.zeros(6))
+    """Offset of a ``bias_jump`` fault, sensor frame ``[N, N m]``."""
 
 
 class FtFallbackConfig(StrictModel):
@@ -750,12 +833,21 @@ class FtFallbackConfig(StrictModel):
     ``disagreement_N`` for ``disagreement_s``; healthy again after ``recover_s`` of none."""
 
     enabled: bool = False
+    """Monitor the sensor and switch the controller's wrench to the observer while it is
+    unhealthy."""
     bad_samples: Annotated[int, Field(ge=1)] = 3
+    """Non-finite or saturated samples in a row that make the sensor unhealthy."""
     stuck_samples: Annotated[int, Field(ge=2)] = 10
+    """Identical samples in a row that make the sensor unhealthy."""
     timeout_s: PositiveFloat = 0.01
+    """Time without a sample that makes the sensor unhealthy (s)."""
     disagreement_N: PositiveFloat = 2.0
+    """Force disagreement with the observer that, held for ``disagreement_s``, makes the sensor
+    unhealthy (N)."""
     disagreement_s: PositiveFloat = 0.2
+    """How long the disagreement must last (s)."""
     recover_s: PositiveFloat = 0.2
+    """Time without a symptom after which the sensor is healthy again (s)."""
 
 
 class SensingConfig(StrictModel):
@@ -766,10 +858,17 @@ class SensingConfig(StrictModel):
     IMU and motion capture (``noise`` is then not applied to the state)."""
 
     wrench_source: WrenchSource = "true"
+    """The wrench the controller uses: ``true`` (the true wrench plus ``noise.wrench``),
+    ``ft_sensor`` (the onboard sensor through the pipeline), ``observer`` (the Lyapunov
+    observer) or ``momentum_observer``."""
     state_source: StateSource = "true"
+    """The state the controller uses: ``true`` (plus ``noise``) or ``estimated`` (the UKF)."""
     imu: ImuConfig = Field(default_factory=ImuConfig)
+    """IMU model."""
     mocap: MocapConfig = Field(default_factory=MocapConfig)
+    """Motion-capture model."""
     ukf: UkfConfig = Field(default_factory=UkfConfig)
+    """State estimator."""
 
     @model_validator(mode="after")
     def _estimator_noise(self) -> SensingConfig:
@@ -781,9 +880,13 @@ class SensingConfig(StrictModel):
                         "filter needs a positive measurement noise)")
         return self
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    """Noise on the true state and wrench (the paper's (34) and (51))."""
     ft_sensor: FtSensorConfig = Field(default_factory=FtSensorConfig)
+    """The onboard F/T sensor."""
     ft_pipeline: FtPipelineConfig = Field(default_factory=FtPipelineConfig)
+    """Processing of the F/T samples."""
     observer: ObserverConfig = Field(default_factory=ObserverConfig)
+    """Wrench observers."""
     ft_faults: list[FtFaultConfig] = Field(default_factory=list)
     """Faults injected into the F/T samples."""
     ft_fallback: FtFallbackConfig = Field(default_factory=FtFallbackConfig)
@@ -804,13 +907,21 @@ class WrenchProfileConfig(StrictModel):
     """
 
     profile: Literal["step", "pulse", "half_sine", "ramp", "table"] = "half_sine"
+    """Shape in time: ``step``, ``pulse``, ``half_sine``, ``ramp`` or ``table`` (see above)."""
     start_s: NonNegFloat = 1.0
+    """Start (s of simulated time)."""
     duration_s: NonNegFloat = 0.3
+    """Duration of a ``pulse`` or ``half_sine``, rise time of a ``ramp`` (s)."""
     force_world_N: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Peak force, world frame (N)."""
     torque_world_Nm: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Peak pure torque, world frame (N m)."""
     torque_body_Nm: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Peak pure torque, body frame (N m)."""
     point: Literal["tool_tip", "com"] | Vector3 = "tool_tip"
+    """Where the force acts: ``tool_tip``, ``com`` or 3 numbers (body frame, m, from the CoM)."""
     table: list[list[FiniteFloat]] | None = None
+    """Rows ``[t_s, fx, fy, fz, tx, ty, tz]`` (world frame) of a ``table`` profile."""
 
     @model_validator(mode="after")
     def _check(self) -> WrenchProfileConfig:
@@ -831,7 +942,9 @@ class HoverPushConfig(StrictModel):
     """Experiment ``hover-push`` (paper Sec. 4.4, Fig. 7)."""
 
     hover_position_world_m: Vector3 = Field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    """Hover position (NED world, m; ``z = -1`` is 1 m above the ground)."""
     duration_s: PositiveFloat = 10.0
+    """Length of each run (s)."""
     push: list[WrenchProfileConfig] = Field(
         default_factory=lambda: [
             WrenchProfileConfig(
@@ -840,8 +953,11 @@ class HoverPushConfig(StrictModel):
             )
         ]
     )
+    """The pushes (Fig. 7: a push on top of the tool tip)."""
     N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    """``N`` of the small-inertia case (kg m^2)."""
     N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.03, 0.03, 0.0274]))
+    """``N`` of the big-inertia case (kg m^2)."""
     settle_band: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.02
     """Settling band, a fraction of the peak pitch deviation."""
     damping_scan: list[PositiveFloat] = Field(
@@ -869,11 +985,15 @@ class EstimationConfig(StrictModel):
     """Experiment ``estimation`` (paper Sec. 3.3, Fig. 5)."""
 
     duration_s: PositiveFloat = 17.0
+    """Length of the run (s)."""
     first_push_s: PositiveFloat = 2.0
+    """Start of the first push (s); the F/T bias is tared before it."""
     period_s: PositiveFloat = 2.5
     """Time between the starts of successive pushes (one axis each)."""
     ramp_s: PositiveFloat = 0.3
+    """Rise and fall time of each trapezoidal push (s)."""
     hold_s: NonNegFloat = 1.0
+    """Time each push is held at its height (s)."""
     amplitudes: Vector6 = Field(default_factory=lambda: np.array([2.0, -2.0, 2.0,
                                                                  0.1, -0.1, 0.05]))
     """Trapezoid heights at the tool tip: force world (N) x, y, z, then torque world (N m).
@@ -916,10 +1036,12 @@ class ContactConfig(StrictModel):
     regularized Coulomb friction. The default stiffness makes a 5 N press 0.1 mm deep."""
 
     stiffness_N_per_m: PositiveFloat = 5.0e4
+    """Normal stiffness ``k`` of the surface (N/m)."""
     hunt_crossley_s_per_m: NonNegFloat = 10.0
     """``lambda`` of ``f_n = k delta (1 + lambda delta_dot)``: restitution about
     ``1 - (2/3) lambda v`` at impact speed ``v``."""
     friction_mu: NonNegFloat = 0.2
+    """Coulomb friction coefficient of the tool tip on the surface."""
     stiction_velocity_mps: PositiveFloat = 0.005
     """``v_eps`` of the regularized stick/slip law."""
     removed_at_s: NonNegFloat | None = None
@@ -951,17 +1073,30 @@ class SurfaceConfig(StrictModel):
     ``[x_m, z_m]`` (strictly increasing ``x``, linear in between)."""
 
     z_m: FiniteFloat = -2.0
+    """Height of the flat ceiling (NED, m; -2 is 2 m above the ground)."""
     x_start_m: FiniteFloat = -0.5
+    """Where the ceiling starts along ``x`` (m)."""
     length_m: PositiveFloat = 1.73
+    """Length of the ceiling along ``x`` (m)."""
     dent_center_m: FiniteFloat = 0.1
+    """Centre of the dent along ``x`` (m)."""
     dent_width_m: NonNegFloat = 0.3
+    """Width of the dent (m; 0: none)."""
     dent_depth_m: NonNegFloat = 0.015
+    """How far the dent recedes upward (m)."""
     dent_edge_m: PositiveFloat = 0.06
+    """Width of the dent's rounded edges (m; at most half its width)."""
     bulge_center_m: FiniteFloat = 0.75
+    """Centre of the bulge along ``x`` (m)."""
     bulge_width_m: NonNegFloat = 0.5
+    """Width of the bulge (m; 0: none)."""
     bulge_height_m: NonNegFloat = 0.025
+    """How far the bulge comes down (m)."""
     resolution_m: PositiveFloat = 0.002
+    """Spacing of the profile's points along ``x`` (m)."""
     table: list[list[FiniteFloat]] | None = None
+    """Profile points ``[x_m, z_m]`` (strictly increasing ``x``) in place of the flat ceiling, dent
+    and bulge."""
 
     @model_validator(mode="after")
     def _check(self) -> SurfaceConfig:
@@ -1006,8 +1141,11 @@ class CeilingConfig(StrictModel):
     """Experiment ``ceiling`` (paper Sec. 4.5, Fig. 8)."""
 
     surface: SurfaceConfig = Field(default_factory=SurfaceConfig)
+    """The ceiling's shape."""
     N_small: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.004, 0.004, 0.0274]))
+    """``N`` of the small-inertia case (kg m^2)."""
     N_big: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
+    """``N`` of the big-inertia case (kg m^2)."""
     press_force_N: PositiveFloat = 2.0
     """Upward force the tracker adds to its thrust (a force term in ``u_o``). At the tool's
     0.2 m lever arm it is also a 0.4 N m roll/pitch torque, which the attitude stiffness
@@ -1017,27 +1155,37 @@ class CeilingConfig(StrictModel):
     in for the pilot: the contact torque at the tool's lever arm otherwise leaves a large
     steady position error with the PD tracker."""
     tracker_integral_limit_mps2: PositiveFloat = 5.0
+    """Anti-windup bound of this experiment's integral action (m/s^2)."""
     slide_speed_mps: PositiveFloat = 0.12
+    """Speed of the slide along ``x`` (m/s)."""
     approach_below_m: PositiveFloat = 0.15
     """The approach starts with the tool tip this far below the ceiling."""
     approach_s: PositiveFloat = 2.0
+    """Time of the approach to the ceiling (s)."""
     settle_s: NonNegFloat = 1.5
+    """Time pressed in place before and after the slide (s)."""
     margin_m: NonNegFloat = 0.08
     """Sliding stops this far (tool tip) from each end of the ceiling."""
     physics_hz: PositiveFloat = 4000.0
     """Physics rate of this experiment (the contact needs a finer step than free flight)."""
     wrench_source: WrenchSource = "ft_sensor"
+    """The wrench the controller uses in this experiment (the paper flew on the sensor); as
+    ``sensing.wrench_source``."""
     cross_check: bool = True
     """With the built-in physics, also run both cases in MuJoCo (when it is installed) and
     report the two backends side by side."""
     scan_press_force_N: list[PositiveFloat] = Field(
         default_factory=lambda: [1.0, 4.0], min_length=1)
+    """Pressing forces of the scan of conditions (N)."""
     scan_speed_mps: list[PositiveFloat] = Field(
         default_factory=lambda: [0.06, 0.24], min_length=1)
+    """Slide speeds of the scan of conditions (m/s)."""
     scan_stiffness_N_per_m: list[PositiveFloat] = Field(
         default_factory=lambda: [2.0e4, 2.0e5], min_length=1)
+    """Surface stiffnesses of the scan of conditions (N/m)."""
     scan_cutoff_hz: list[PositiveFloat] = Field(
         default_factory=lambda: [10.0, 60.0], min_length=1)
+    """F/T low-pass cut-offs of the scan of conditions (Hz)."""
     scan_K_bar_R_factor: list[PositiveFloat] = Field(
         default_factory=lambda: [0.5, 2.0], min_length=1)
     """One-at-a-time variations around the preset for the scan of conditions."""
@@ -1058,13 +1206,26 @@ class VariableImpedanceConfig(StrictModel):
     N_contact: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.014, 0.014, 0.0274]))
     """``N`` in contact (the ceiling's big ``N``)."""
     ramp_s: NonNegFloat = 0.05
+    """Time of a full blend between the two ``N`` (s)."""
     contact_on_N: PositiveFloat = 1.0
+    """Contact is detected above this force (N)."""
     contact_off_N: NonNegFloat = 0.3
+    """... and released below this one (N)."""
     tank: EnergyTankConfig = Field(default_factory=lambda: EnergyTankConfig(enabled=True))
     """The tank of the ``switched_tank`` case."""
     starved_initial_J: PositiveFloat = 0.0015
     """Initial level of the ``switched_starved_tank`` case, which harvests nothing: it can
     pay ``starved_initial_J - tank.min_level_J`` of switching in all."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _tank_on(cls, data: object) -> object:
+        """A ``tank`` table that does not say ``enabled`` keeps this experiment's tank on (its
+        default), as if the table only changed the entries it names."""
+        if isinstance(data, dict) and isinstance(data.get("tank"), dict) \
+                and "enabled" not in data["tank"]:
+            data = {**data, "tank": {**data["tank"], "enabled": True}}
+        return data
 
     @model_validator(mode="after")
     def _check(self) -> VariableImpedanceConfig:
@@ -1087,13 +1248,19 @@ class FaultsConfig(StrictModel):
     ceiling_fault_start_s: NonNegFloat = 6.0
     """Start of each fault in the ceiling slide (during the slide)."""
     fault_duration_s: PositiveFloat = 1.0
+    """Duration of each F/T fault (s)."""
     saturation_level_N: PositiveFloat = 1.0
+    """Force level of the ``saturation`` fault (N)."""
     saturation_level_Nm: PositiveFloat = 0.1
+    """Torque level of the ``saturation`` fault (N m)."""
     bias_jump: Vector6 = Field(default_factory=lambda: np.array([1.0, 1.0, 3.0, 0.1, 0.1, 0.0]))
     """Offset of the ``bias_jump`` fault (sensor frame, N and N m)."""
     rotor: Annotated[int, Field(ge=0, le=3)] = 0
+    """The rotor of the rotor faults (0-3)."""
     rotor_effectiveness: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.7
+    """Effectiveness left to it in the loss-of-effectiveness fault (0-1)."""
     mocap_dropout_s: PositiveFloat = 0.5
+    """Length of the motion-capture dropout (s)."""
     recover_band_rad: PositiveFloat = 0.02
     """Recovered once roll and pitch stay within this of the fault-free run (rad)."""
     recover_band_m: PositiveFloat = 0.02
@@ -1101,28 +1268,44 @@ class FaultsConfig(StrictModel):
 
 
 class ExperimentsConfig(StrictModel):
+    """The experiments' own settings (``aphi run NAME``): what each runs, and the values it
+    gives the model where the user did not set them (:mod:`aphi.experiments.settings`)."""
+
     hover_push: HoverPushConfig = Field(default_factory=HoverPushConfig)
+    """Experiment ``hover-push``."""
     estimation: EstimationConfig = Field(default_factory=EstimationConfig)
+    """Experiment ``estimation``."""
     ceiling: CeilingConfig = Field(default_factory=CeilingConfig)
+    """Experiment ``ceiling``."""
     variable_impedance: VariableImpedanceConfig = Field(
         default_factory=VariableImpedanceConfig)
+    """Experiment ``variable-impedance``."""
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
+    """Experiment ``faults``."""
 
 
 class AphiConfig(StrictModel):
     """Root of the configuration; the ``paper`` preset fills every field."""
 
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    """The vehicle: rigid body, tool and rotors."""
     idapbc: IdaPbcConfig = Field(default_factory=IdaPbcConfig)
+    """The IDA-PBC controller's gains."""
     tracker: TrackerConfig = Field(default_factory=TrackerConfig)
+    """The position tracker."""
     rates: RatesConfig = Field(default_factory=RatesConfig)
+    """Control and physics rates."""
     sensing: SensingConfig = Field(default_factory=SensingConfig)
+    """Sensors, estimators and the controller's signal sources."""
     contact: ContactConfig = Field(default_factory=ContactConfig)
+    """The tool-tip contact law."""
     actuator_compensation: ActuatorCompensationConfig = Field(
         default_factory=ActuatorCompensationConfig)
+    """Compensation of the motor lag."""
     physics: Literal["builtin", "mujoco"] = "builtin"
     """Physics engine of the contact experiments: the built-in RK4 model or MuJoCo."""
     experiments: ExperimentsConfig = Field(default_factory=ExperimentsConfig)
+    """The experiments' own settings."""
     seed: Annotated[int, Field(ge=0, le=2**64 - 1)] = 0
     """Seed of every random stream of a run (noise, sensor drift): an integer in
     [0, 2^64 - 1]; distinct seeds give distinct streams
