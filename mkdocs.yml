@@ -28,6 +28,7 @@ nav:
       - Your own robot: own-robot.md
       - Command line: usage.md
       - Sweeps on Dask: dask.md
+      - Log schema: log-schema.md
       - ROS 2 bags: rosbag.md
       - Performance: performance.md
       - Dependencies and layout: dependencies.md

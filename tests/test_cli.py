@@ -62,6 +62,13 @@ def test_reproduce_writes_index(tmp_path):
                if r["case"] == "big" and r["metric"] == "identified_N_relative_error")
     assert row["realistic, rotor_speed_feedback"] < 0.05
     assert "realistic, inverse_model" in page
+    # the report of every experiment: the claims first, no table without rows
+    from test_report_html import _Tables
+
+    parsed = _Tables()
+    parsed.feed(page)
+    assert parsed.headings[0] == "Claims"
+    assert parsed.tables and all(n > 0 for n in parsed.tables), parsed.tables
 
 
 def test_run_accepts_the_stack_option(tmp_path):
@@ -93,6 +100,20 @@ def test_run_estimation_writes_per_source_metrics(tmp_path):
         assert m["ft_unbiased"]["f_x"]["rmse"] < m["ft_filtered"]["f_x"]["rmse"]
         assert m["ft_unbiased"]["f_x"]["rmse"] < m["observer"]["f_x"]["rmse"]
     assert (tmp_path / "wrench_estimation_biased.png").stat().st_size > 1000
+    # where the numbers came from
+    from aphi.report.provenance import config_sha256
+
+    prov = data["run"]["provenance"]
+    assert prov["config_sha256"] == config_sha256(data["run"]["config"])
+    assert prov["versions"]["aphi"] and prov["command"]
+    # the F/T-versus-observer numbers of Fig. 5 (source -> axis -> metric) render with rows
+    from aphi.report.html import write_index
+    from test_report_html import _Tables
+
+    parsed = _Tables()
+    parsed.feed(write_index(tmp_path, {"estimation": tmp_path}).read_text())
+    assert parsed.tables and all(n > 0 for n in parsed.tables), parsed.tables
+    assert "momentum_observer" in parsed.headings
 
 
 def test_sweep_command_writes_table_and_figures(tmp_path):

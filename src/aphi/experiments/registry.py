@@ -25,6 +25,7 @@ import numpy as np
 from aphi.config.models import AphiConfig
 from aphi.experiments.settings import ExperimentSettings
 from aphi.report.outputs import OutputFolder, atomic_write_text
+from aphi.report.provenance import provenance
 
 __all__ = [
     "REGISTRY",
@@ -228,6 +229,7 @@ class PreparedRun:
                 "summary": result.summary,
                 "run": {"wall_time_s": time.perf_counter() - t0,
                         "python": platform.python_version(), "stack": stack_name(cfg),
+                        "provenance": provenance(cfg),
                         "config": cfg.model_dump(mode="json")},
             }
             atomic_write_text(tmp / "metrics.json", json.dumps(_jsonable(payload), indent=2))

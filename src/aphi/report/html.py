@@ -20,7 +20,53 @@ td,th{border:1px solid #ccc;padding:.3em .6em;text-align:left;vertical-align:top
 th{background:#f4f4f4} .ok{color:#1a7f37;font-weight:600} .no{color:#b42318;font-weight:600}
 .nt{color:#8a6d00;font-weight:600}
 img{max-width:100%;border:1px solid #eee;margin:.5em 0} code{background:#f4f4f4;padding:0 .2em}
+.tw{max-width:100%;overflow-x:auto} figure{margin:1em 0} figcaption{font-size:.9em;color:#555}
+.counts span{margin-right:1.2em}
 """
+
+CAPTIONS = {
+    "pitch_response": "Pitch after the push on the tool tip for the small and the big desired "
+                      "inertia N (the paper's Fig. 7).",
+    "position_energy": "Position error, and the energy balance of Proposition 2 (stored "
+                       "energy against the port's work and the dissipation).",
+    "motor_lag_scan": "The commanded inertia's error and the energy residual against the "
+                      "motor time constant, per actuator compensation.",
+    "hover_push": "Side view of the two flights (vehicle arm, tool and push), animated.",
+    "ceiling": "The slide on the uneven ceiling: contact force, tool-tip height, attitude "
+               "and position for the small and the big N (the paper's Fig. 8).",
+    "ceiling_side_view": "Side view: the tool tip's path against the ceiling's profile.",
+    "wrench_estimation": "The external wrench at the CoM: the F/T sensor's stages and the "
+                         "observers against the true wrench (the paper's Fig. 5).",
+    "faults": "Each F/T fault with the fallback to the wrench observer.",
+    "variable_impedance": "N switched on contact, with and without the energy tank.",
+    "a_di_force": "(a) The damping injection's force under state noise, against k_bar_T.",
+    "a_position_error": "(a) The vertical position error under state noise.",
+    "b_co_force": "(b) The wrench feed-through's force under wrench noise, against m_d.",
+    "b_position_error": "(b) The position error under wrench noise.",
+    "c_es_torque": "(c) The energy-shaping torque under state noise, with the bound of "
+                   "Sec. 2.4.",
+    "d_torque_noise": "(d) Torque-measurement noise through IDA-PBC and the "
+                      "pre-compensation (8).",
+}
+"""Captions of the experiments' figures, by file stem (a suffix such as ``_mujoco`` or
+``_white`` is named after the caption); a figure without one is captioned by its name."""
+
+
+def _caption(filename: str) -> str:
+    stem = Path(filename).stem
+    for key in sorted(CAPTIONS, key=len, reverse=True):
+        if stem == key or stem.startswith(key + "_"):
+            rest = stem[len(key):].strip("_").replace("_", " ")
+            return CAPTIONS[key] + (f" ({rest})" if rest else "")
+    return stem.replace("_", " ")
+
+
+def _table(head: str, rows: list[str]) -> str:
+    """A table in a box that scrolls sideways when it is wider than the page; nothing for no
+    rows (a table with only its header says nothing)."""
+    if not rows:
+        return ""
+    return '<div class="tw"><table>' + head + "".join(rows) + "</table></div>"
 
 
 _CLASS = {"holds": "ok", "does not hold": "no", "not tested": "nt"}
@@ -62,42 +108,54 @@ def _fmt(v: Any) -> str:
     return html.escape(str(v))
 
 
-def _nested(v: Any) -> bool:
-    """A dict of per-case dicts (e.g. ``compensation``: method -> case -> metrics)."""
-    return isinstance(v, dict) and bool(v) and all(
-        isinstance(x, dict) and any(isinstance(y, dict) for y in x.values())
-        for x in v.values())
+def _flat(v: Any) -> bool:
+    """A dict of values only (no dict inside): one column of a case table."""
+    return isinstance(v, dict) and not any(isinstance(x, dict) for x in v.values())
 
 
-def _metrics_table(metrics: dict[str, Any]) -> str:
-    cases = {k: v for k, v in metrics.items()
-             if isinstance(v, dict) and k != "not_measured" and not _nested(v)}
-    scalars = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
+def _records(v: Any) -> bool:
+    """A list of dicts: the rows of a table."""
+    return isinstance(v, list) and bool(v) and all(isinstance(r, dict) for r in v)
+
+
+def _metrics_table(metrics: dict[str, Any], depth: int = 3) -> str:
+    """Every entry of ``metrics`` in tables: its values in a two-column table, its flat
+    dicts as the columns of one case table, its lists of dicts as tables of their own, and
+    any deeper dict under a heading of its own, recursively. Nothing is left out, and no
+    table is written without rows."""
+    metrics = {k: v for k, v in metrics.items() if k != "not_measured"}
+    cases = {k: v for k, v in metrics.items() if _flat(v) and v}
+    scalars = {k: v for k, v in metrics.items()
+               if not isinstance(v, dict) and not _records(v)}
     parts = []
     if cases:
         keys: list[str] = []
         for v in cases.values():
-            keys += [k for k, x in v.items() if not isinstance(x, dict) and k not in keys]
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in cases)
-        rows = "".join(
+            keys += [k for k in v if k not in keys and k != "not_measured"]
+        head = "<tr><th>metric</th>" + "".join(f"<th>{html.escape(c)}</th>"
+                                               for c in cases) + "</tr>"
+        parts.append(_table(head, [
             f"<tr><td><code>{html.escape(k)}</code></td>"
             + "".join(f"<td>{_fmt(cases[c].get(k))}</td>" for c in cases) + "</tr>"
-            for k in keys)
-        parts.append(f"<table><tr><th>metric</th>{head}</tr>{rows}</table>")
+            for k in keys]))
     if scalars:
-        rows = "".join(f"<tr><td><code>{html.escape(k)}</code></td><td>{_fmt(v)}</td></tr>"
-                       for k, v in scalars.items())
-        parts.append(f"<table>{rows}</table>")
+        parts.append(_table("", [f"<tr><td><code>{html.escape(k)}</code></td>"
+                                 f"<td>{_fmt(v)}</td></tr>" for k, v in scalars.items()]))
+    h = f"h{min(depth, 6)}"
     for k, v in metrics.items():
-        if _nested(v):
-            parts.append(f"<h3>{html.escape(k)}</h3>" + _metrics_table(v))
-        if isinstance(v, list) and v and isinstance(v[0], dict):
-            cols = list(v[0])
-            head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-            rows = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols)
-                           + "</tr>" for r in v)
-            parts.append(f"<h3>{html.escape(k)}</h3><table><tr>{head}</tr>{rows}</table>")
-    return "\n".join(parts)
+        if isinstance(v, dict) and v and not _flat(v):
+            inner = _metrics_table(v, depth + 1)
+            if inner:
+                parts.append(f"<{h}>{html.escape(k)}</{h}>" + inner)
+        elif _records(v):
+            cols: list[str] = []
+            for r in v:
+                cols += [c for c in r if c not in cols]
+            head = "<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cols) + "</tr>"
+            parts.append(f"<{h}>{html.escape(k)}</{h}>" + _table(head, [
+                "<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>"
+                for r in v]))
+    return "\n".join(p for p in parts if p)
 
 
 def _comparison(comparison: dict[str, list[dict[str, Any]]]) -> str:
@@ -121,10 +179,26 @@ def _comparison(comparison: dict[str, list[dict[str, Any]]]) -> str:
             "allocation with speed limits and first-order motors, and the state from the UKF "
             "fusing the 1 kHz IMU with 120 Hz motion capture (latency, noise). Folders "
             "<code>NAME-realistic/</code>; the last columns are the realistic stack with each "
-            "actuator compensation.</p><table><tr><th>experiment</th><th>case</th>"
+            "actuator compensation.</p><div class='tw'><table><tr><th>experiment</th><th>case</th>"
             "<th>metric</th><th>ideal</th><th>realistic</th>"
             + "".join(f"<th>{html.escape(k)}</th>" for k in extra)
-            + f"</tr>{rows}</table>")
+            + f"</tr>{rows}</table></div>")
+
+
+def _summary(claims: list[tuple[str, str, dict[str, Any]]]) -> str:
+    """The claims of every experiment first: the counts, then one row per claim with its
+    status, its number and a link to its section."""
+    counts = {k: sum(_status(c) == k for _, _, c in claims) for k in _CLASS}
+    head = ('<h2 id="claims">Claims</h2><p class="counts">'
+            + "".join(f'<span class="{_CLASS[k]}">{n} {k}</span>' for k, n in counts.items())
+            + "</p>")
+    order = {"does not hold": 0, "not tested": 1, "holds": 2}
+    rows = [f"<tr><td class={_CLASS[_status(c)]}>{_status(c)}</td>"
+            f'<td><a href="#{html.escape(name)}">{html.escape(title)}</a></td>'
+            f"<td>{html.escape(c['statement'])}</td><td>{html.escape(c['measured'])}</td></tr>"
+            for name, title, c in sorted(claims, key=lambda x: order[_status(x[2])])]
+    return head + _table("<tr><th></th><th>experiment</th><th>claim</th><th>measured</th></tr>",
+                         rows)
 
 
 def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
@@ -133,6 +207,7 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
     ideal-versus-realistic ``comparison`` rows, when given)."""
     sections = []
     toc = []
+    summary: list[tuple[str, str, dict[str, Any]]] = []
     for name, d in experiment_dirs.items():
         data = json.loads((d / "metrics.json").read_text())
         rel = d.relative_to(out_dir)
@@ -145,8 +220,11 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
             f"<tr><td>{html.escape(c['statement'])}</td><td>{html.escape(c['paper'])}</td>"
             f"<td>{html.escape(c['measured'])}</td>"
             f"<td class={_CLASS[_status(c)]}>{_status(c)}</td></tr>" for c in data["claims"])
-        figs = "".join(f'<img src="{rel}/{html.escape(f)}" alt="{html.escape(f)}">'
-                       for f in data["figures"])
+        for c in data["claims"]:
+            summary.append((name, title, c))
+        figs = "".join(f'<figure><img src="{rel}/{html.escape(f)}" alt="{html.escape(f)}">'
+                       f"<figcaption>{html.escape(_caption(f))} <code>{html.escape(f)}"
+                       "</code></figcaption></figure>" for f in data["figures"])
         notes = "".join(f"<li>{html.escape(n)}</li>" for n in data.get("notes", []))
         sections.append(
             f'<h2 id="{name}">{html.escape(data["title"])} '
@@ -155,8 +233,9 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
             f"{'' if stack == 'ideal' else ' --stack realistic'}</code> — folder "
             f"<code>{rel}/</code>, "
             f"run in {data['run']['wall_time_s']:.1f} s. {html.escape(data['summary'])}</p>"
-            "<table><tr><th>claim</th><th>paper</th><th>measured</th><th></th></tr>"
-            f"{claims}</table>{figs}"
+            + _table("<tr><th>claim</th><th>paper</th><th>measured</th><th></th></tr>",
+                     [claims] if claims else [])
+            + figs
             + (f"<ul>{notes}</ul>" if notes else "")
             + _metrics_table(data["metrics"]) + _not_measured(data["metrics"]))
     stacks_link = ("<li><a href=#stacks>Ideal versus realistic flight stack</a></li>"
@@ -167,7 +246,8 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
         "<h1>aphi: Aerial physical interaction via IDA-PBC — reproduction report</h1>"
         "<p>Simulation of Yüksel, Secchi, Bülthoff and Franchi (IJRR 2019) with the "
         "corrections of the derivation notes. Each claim of the paper is shown beside what "
-        f"this run measured.</p><ul>{''.join(toc)}{stacks_link}</ul>{''.join(sections)}"
+        f"this run measured.</p>{_summary(summary)}<h2>Contents</h2>"
+        f"<ul>{''.join(toc)}{stacks_link}</ul>{''.join(sections)}"
         f"{_comparison(comparison or {})}</body></html>")
     path = out_dir / "index.html"
     atomic_write_text(path, page)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +27,13 @@ class SimLog:
         self.status = status
         self.warnings: list[str] = list(warnings or [])
         """What the physics engine reported during the run (MuJoCo's warnings)."""
+
+    def __repr__(self) -> str:
+        n = len(self)
+        span = f"t = {self.t[0]:.4g} .. {self.t[-1]:.4g} s" if n else "empty"
+        return (f"SimLog({n} rows, {span}, status={self.status!r}, {len(LOG_FIELDS)} signals: "
+                f"{', '.join(self.names[:8])}, ...; units and frames: "
+                "aphi.sim.log_schema.SIGNALS)")
 
     def copy(self) -> SimLog:
         """This log with its own copy of the data (a batch's logs are views of one array, which
@@ -60,16 +69,49 @@ class SimLog:
                     cols[f"{name}_{j}"] = v[:, j]
         return cols
 
-    def to_parquet(self, path: str | Path) -> Path:
+    def to_arrow(self, metadata: dict[str, str] | None = None) -> Any:
+        """The log as a ``pyarrow.Table``: one float64 column per component, each with its
+        field metadata (``unit``, ``frame``, ``description``, ``signal``, ``component``;
+        :mod:`aphi.sim.log_schema`), and ``status`` (plus ``metadata``) on the schema."""
+        import pyarrow as pa
+
+        from aphi.sim.log_schema import column_fields
+
+        fields, arrays = [], []
+        for name, width in LOG_FIELDS:
+            v = self.data[:, _SLICES[name]]
+            for j, (col, meta) in enumerate(column_fields(name, width)):
+                fields.append(pa.field(col, pa.float64(), metadata=meta))
+                arrays.append(pa.array(np.ascontiguousarray(v[:, j]), type=pa.float64()))
+        return pa.Table.from_arrays(arrays, schema=pa.schema(
+            fields, metadata={"status": self.status, **(metadata or {})}))
+
+    def to_pandas(self) -> Any:
+        """The log as a ``pandas.DataFrame`` (columns as in the Parquet file; each column's
+        unit, frame and description in ``df.attrs["columns"]``). Needs pandas."""
+        try:
+            import pandas  # noqa: F401
+        except ImportError:
+            raise ImportError("SimLog.to_pandas needs pandas: pip install pandas") from None
+        from aphi.sim.log_schema import column_fields
+
+        df = self.to_arrow().to_pandas()
+        df.attrs["columns"] = {col: meta for name, width in LOG_FIELDS
+                               for col, meta in column_fields(name, width)}
+        df.attrs["status"] = self.status
+        return df
+
+    def to_parquet(self, path: str | Path, metadata: dict[str, str] | None = None) -> Path:
+        """Write the log (:meth:`to_arrow`) atomically, with the provenance
+        (:func:`aphi.report.provenance.provenance`) and ``metadata`` on the schema."""
         import io
 
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
         from aphi.report.outputs import atomic_write_bytes
+        from aphi.report.provenance import provenance
 
-        table = pa.table(self.columns())
-        table = table.replace_schema_metadata({"status": self.status})
+        table = self.to_arrow({"provenance": json.dumps(provenance()), **(metadata or {})})
         path = Path(path)
         buf = io.BytesIO()
         pq.write_table(table, buf)

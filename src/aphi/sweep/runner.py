@@ -37,6 +37,7 @@ import numpy as np
 
 from aphi.config.loader import ConfigError, apply_overrides, config_from_dict, read_layers
 from aphi.config.models import AphiConfig
+from aphi.report.provenance import provenance
 from aphi.sweep.folder import SweepFolder
 from aphi.sweep.scenarios import METRICS, SCENARIOS
 from aphi.sweep.spec import SweepSpec, samples
@@ -518,5 +519,6 @@ def _write_summary(spec: SweepSpec, rows: list[dict[str, Any]], folder: SweepFol
                "failed": [{"sample": r["sample"], "status": r["status"], "error": r["error"]}
                           for r in rows if r["status"] != "ok"],
                "metrics": stats, "files": digests,
-               "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
+               "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
+               "provenance": provenance(spec)}
     folder.write("summary.json", json.dumps(summary, indent=2).encode("utf-8"))

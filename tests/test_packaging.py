@@ -1,0 +1,39 @@
+"""What the package says about itself agrees: version, license, citation, constraints."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from importlib.metadata import version
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_version_license_and_citation_agree():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["version"] == version("aphi")
+    assert project["license"] == "MIT"
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert re.search(r'^version: "([^"]+)"$', cff, re.M).group(1) == project["version"]
+    assert re.search(r"^license: (\S+)$", cff, re.M).group(1) == project["license"]
+    assert 'title: "Aerial physical interaction via IDA-PBC"' in cff
+
+
+def test_the_constraints_pin_every_dependency_the_install_names():
+    """CI installs against constraints.txt: each direct dependency (and the extras) is pinned
+    there to one version."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, ver = line.partition("==")
+            assert ver, line
+            pins[re.sub(r"[-_.]+", "-", name).lower()] = ver
+    wanted = list(project["dependencies"])
+    for extra in project["optional-dependencies"].values():
+        wanted += extra
+    for req in wanted:
+        name = re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9_.-]+", req).group(0)).lower()
+        assert name in pins, req
