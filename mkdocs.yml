@@ -40,7 +40,9 @@ plugins:
         python:
           paths: [src]
           options:
-            docstring_style: sphinx
+            docstring_style: numpy
+            extensions:
+              - docs/scripts/griffe_docstrings.py:ReSTDocstrings
             show_source: false
             show_signature_annotations: true
             separate_signature: true
@@ -48,5 +50,13 @@ markdown_extensions:
   - tables
   - admonition
   - pymdownx.superfences
+  - pymdownx.arithmatex:
+      generic: true
+extra_javascript:
+  - assets/katex/katex.min.js
+  - assets/katex/auto-render.min.js
+  - assets/katex/render.js
+extra_css:
+  - assets/katex/katex.min.css
 exclude_docs: |
   scripts/

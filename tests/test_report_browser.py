@@ -49,3 +49,34 @@ def test_report_images_and_animation_load_in_chromium(tmp_path: Path):
     assert int(m.group(1)) >= 3
     assert m.group(2) == "[]"
     assert int(m.group(3)) == 1                    # the animated side view
+
+
+def _build_docs(site: Path) -> None:
+    pytest.importorskip("mkdocs")
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run(["mkdocs", "build", "--strict", "--site-dir", str(site)], cwd=root,
+                         capture_output=True, text=True, timeout=300,
+                         env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert res.returncode == 0, res.stderr[-3000:]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
+def test_docs_typeset_their_math_offline(tmp_path: Path):
+    """The derivations page as a browser shows it: every formula typeset by the KaTeX served
+    with the site (no network), none left as an error; the API reference shows no raw Sphinx
+    roles and keeps each doctest line."""
+    site = tmp_path / "site"
+    _build_docs(site)
+    out = subprocess.run(
+        [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu",
+         "--allow-file-access-from-files", "--virtual-time-budget=10000", "--dump-dom",
+         (site / "derivations" / "index.html").as_uri()],
+        capture_output=True, text=True, timeout=120)
+    dom = out.stdout
+    formulas = (site / "derivations" / "index.html").read_text().count('class="arithmatex"')
+    assert formulas > 50
+    assert dom.count('class="katex"') >= formulas        # each formula typeset
+    assert "katex-error" not in dom
+    api = (site / "api" / "index.html").read_text()
+    assert not re.search(r":(func|class|mod|data|meth):`", api)
+    assert api.count('<span class="gp">&gt;&gt;&gt; </span>') >= 4
