@@ -461,6 +461,18 @@ def export(
     logs = json.loads((run_dir / "metrics.json").read_text()).get("logs", [])
     if not logs:
         raise _fail(f"{run_dir}: the run has no logs to export")
+    try:        # the run's own configuration: the sensor's frames, the IMU's covariances
+        from aphi.config import config_from_dict
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Remark1Warning)
+            run_cfg: AphiConfig | None = config_from_dict(
+                json.loads((run_dir / "config.json").read_text()), set())
+    except (OSError, ValueError) as exc:
+        run_cfg = None
+        console.print(f"[yellow]note:[/] {escape(str(run_dir))}/config.json could not be read "
+                      f"({escape(str(exc).splitlines()[0])}); the bags have no sensor or tool "
+                      "frames and no IMU covariances")
     dest = out or _export_destination(run_dir)
     folder = OutputFolder(dest, "rosbag2", str(man.get("name")))
     try:
@@ -473,7 +485,7 @@ def export(
                 log = SimLog.from_parquet(run_dir / f)
                 for w in log.warnings:
                     console.print(f"[yellow]note:[/] {escape(f)}: {escape(w)}")
-                write_rosbag(log, tmp / Path(f).stem)
+                write_rosbag(log, tmp / Path(f).stem, run_cfg)
     except KeyboardInterrupt:
         raise _interrupted(f"nothing was written; {dest} is as it was") from None
     out_console.print(f"{len(logs)} bag(s) -> {escape(str(dest))}")

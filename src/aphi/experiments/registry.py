@@ -214,7 +214,7 @@ class PreparedRun:
 
                 for f in result.logs:
                     stem = Path(f).stem
-                    write_rosbag(SimLog.from_parquet(tmp / f), tmp / "rosbag2" / stem)
+                    write_rosbag(SimLog.from_parquet(tmp / f), tmp / "rosbag2" / stem, cfg)
                     bags.append(f"rosbag2/{stem}")
             payload = {
                 "experiment": exp.name,

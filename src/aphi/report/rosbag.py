@@ -1,9 +1,11 @@
 """ROS 2 bags (MCAP storage) of a run's logs, for ros2 bag, Foxglove and PlotJuggler.
 
 Written with the ``rosbags`` library (pure Python; no ROS installation needed), one bag per
-logged flight, messages at the logged rate, stamped with the simulation time (s from 0).
-Frames: ``world_ned`` (x north, y east, z down; aphi's world), ``base_link_frd`` (the body:
-forward, right, down) and ``ft_sensor`` (the F/T sensor frame ``F_S``).
+logged flight, messages at the logged rate, stamped with the simulation time (s from 0), MCAP
+chunks compressed with zstd. Frames: ``world`` (the z-up root tools such as Foxglove's 3D panel
+expect: x east, y north, z up), ``world_ned`` (x north, y east, z down; aphi's world),
+``base_link_frd`` (the body: forward, right, down), ``ft_sensor`` (the F/T sensor frame
+``F_S``) and ``tool_tip``.
 
 Topics (``type``: content):
 
@@ -12,21 +14,25 @@ Topics (``type``: content):
 * ``/aphi/twist`` (``geometry_msgs/msg/TwistStamped``): velocity and angular velocity,
   ``world_ned``;
 * ``/tf`` (``tf2_msgs/msg/TFMessage``): ``world_ned -> base_link_frd``, the true pose;
+* ``/tf_static`` (``TFMessage``, once at the start, transient-local): ``world -> world_ned``
+  and, with the run's configuration, ``base_link_frd -> ft_sensor`` (the sensor's origin
+  ``d_s_body_m`` and ``R_sensor_to_body``) and ``ft_sensor -> tool_tip`` (``d_l_sensor_m``);
 * ``/aphi/wrench/{true, controller, ft_com, observer, momentum}``
   (``geometry_msgs/msg/WrenchStamped``): the true external wrench at the CoM, the one the
   controller used, the F/T pipeline's at the CoM and both observers', ``world_ned``;
 * ``/aphi/wrench/{ft_raw, ft_filtered, ft_unbiased}`` (``WrenchStamped``): the F/T stages,
   ``ft_sensor``, about ``P_S``;
 * ``/aphi/imu`` (``sensor_msgs/msg/Imu``): the IMU sample (estimated-state runs only);
-* ``/aphi/signals`` (``std_msgs/msg/Float64MultiArray``): every other logged signal.
+* ``/aphi/signals`` (``aphi_msgs/msg/Signals``, a message type of this module whose definition
+  the bag carries): every other logged signal as a named ``float64`` field, the log's column
+  name in lower case (``h_d``, ``u_0``, ``rotor_speed_2``; units and frames on the log schema
+  page, :mod:`aphi.sim.log_schema`).
 
 Torques logged in the body frame (``w_*``: ``[f world, tau body]``) are rotated into
 ``world_ned`` with the true attitude so that force and torque share the message's frame. The
 IMU message carries ``a_m`` and ``w_m`` (body) with ``orientation_covariance[0] = -1`` (no
-orientation). ``/aphi/signals`` holds, in each message, the values of the logged scalar
-signals in the order of ``layout.dim[0].label``, a comma-separated list of their names
-(``name_j`` for component ``j`` of a vector
-signal, as in the Parquet log), the same in every message.
+orientation) and, with the run's configuration, the diagonal covariances of the IMU's white
+noise per sample (``sensing.imu``; the biases are not in them).
 """
 
 from __future__ import annotations
@@ -39,15 +45,21 @@ import numpy as np
 from aphi.model.frames import quats_from_euler, rotations_zyx
 from aphi.sim.log import SimLog
 
-__all__ = ["ROSBAG_TOPICS", "SIGNAL_EXCLUDE", "signal_labels", "write_rosbag"]
+__all__ = ["ROSBAG_TOPICS", "SIGNALS_TYPE", "SIGNAL_EXCLUDE", "signal_labels",
+           "signals_msgdef", "write_rosbag"]
 
-WORLD, BODY, SENSOR = "world_ned", "base_link_frd", "ft_sensor"
+ROOT, WORLD, BODY, SENSOR, TIP = "world", "world_ned", "base_link_frd", "ft_sensor", "tool_tip"
+SIGNALS_TYPE = "aphi_msgs/msg/Signals"
+NED_IN_ENU: tuple[float, ...] = (0.0, 0.0, 0.0, float(np.sqrt(0.5)), float(np.sqrt(0.5)),
+                                 0.0, 0.0)
+"""``world -> world_ned``: no translation, the rotation by pi about ``(1, 1, 0)/sqrt(2)``
+(``[x, y, z, qx, qy, qz, qw]``), which maps NED components to ENU ones (x east = y_ned,
+y north = x_ned, z up = -z_ned)."""
 POSE = "geometry_msgs/msg/PoseStamped"
 TWIST = "geometry_msgs/msg/TwistStamped"
 WRENCH = "geometry_msgs/msg/WrenchStamped"
 TF = "tf2_msgs/msg/TFMessage"
 IMU = "sensor_msgs/msg/Imu"
-ARRAY = "std_msgs/msg/Float64MultiArray"
 
 # wrench topics: (topic, log signal, frame, rotate the torque from the body into the world)
 WRENCH_TOPICS = (
@@ -61,8 +73,8 @@ WRENCH_TOPICS = (
     ("/aphi/wrench/momentum", "w_momentum", WORLD, True),
 )
 ROSBAG_TOPICS = {"/aphi/pose": POSE, "/aphi/pose_estimated": POSE, "/aphi/twist": TWIST,
-                 "/tf": TF, **{t: WRENCH for t, *_ in WRENCH_TOPICS}, "/aphi/imu": IMU,
-                 "/aphi/signals": ARRAY}
+                 "/tf": TF, "/tf_static": TF, **{t: WRENCH for t, *_ in WRENCH_TOPICS},
+                 "/aphi/imu": IMU, "/aphi/signals": SIGNALS_TYPE}
 """Topic -> message type of a bag (``/aphi/imu`` only for runs on the estimated state)."""
 SIGNAL_EXCLUDE = ("t", "p", "v", "eta", "omega", "q_meas", "imu",
                   *(s for _, s, *_ in WRENCH_TOPICS))
@@ -79,13 +91,23 @@ def _signals(log: SimLog) -> list[str]:
 
 
 def signal_labels(log: SimLog) -> list[str]:
-    """Names of the values of ``/aphi/signals``, in order: the log's column names
-    (``name`` or ``name_j`` for component ``j`` of a vector signal)."""
+    """Field names of ``/aphi/signals``, in order: the log's column names (``name`` or
+    ``name_j`` for component ``j`` of a vector signal) in lower case, as ROS 2 field names
+    must be."""
     out = []
     for name in _signals(log):
         v = log[name]
         out += [name] if v.ndim == 1 else [f"{name}_{j}" for j in range(v.shape[1])]
-    return out
+    labels = [x.lower() for x in out]
+    if len(set(labels)) != len(labels):
+        raise ValueError("two logged columns differ only in case; the bag cannot name both")
+    return labels
+
+
+def signals_msgdef(labels: list[str]) -> str:
+    """The ROS 2 message definition of ``/aphi/signals`` (a header and one ``float64`` per
+    signal)."""
+    return "std_msgs/Header header\n" + "".join(f"float64 {x}\n" for x in labels)
 
 
 def _signal_matrix(log: SimLog) -> np.ndarray:
@@ -93,14 +115,38 @@ def _signal_matrix(log: SimLog) -> np.ndarray:
     return np.hstack(cols) if cols else np.zeros((len(log), 0))
 
 
-def write_rosbag(log: SimLog, path: Path) -> Path:
+def _static_transforms(cfg: Any) -> list[tuple[str, str, tuple[float, ...]]]:
+    """``(parent, child, [x, y, z, qx, qy, qz, qw])`` of the fixed frames."""
+    out: list[tuple[str, str, tuple[float, ...]]] = [(ROOT, WORLD, NED_IN_ENU)]
+    if cfg is not None:
+        from scipy.spatial.transform import Rotation
+
+        tool = cfg.vehicle.tool
+        qs = Rotation.from_matrix(np.asarray(tool.R_sensor_to_body)).as_quat()  # x, y, z, w
+        out.append((BODY, SENSOR, (*map(float, tool.d_s_body_m), *map(float, qs))))
+        out.append((SENSOR, TIP, (*map(float, tool.d_l_sensor_m), 0.0, 0.0, 0.0, 1.0)))
+    return out
+
+
+def write_rosbag(log: SimLog, path: Path, cfg: Any | None = None) -> Path:
     """Write ``log`` as a ROS 2 bag (MCAP) into the new folder ``path`` (``metadata.yaml`` and
-    the ``.mcap`` file). Callers write into an output folder that is completed atomically
-    (:class:`aphi.report.outputs.OutputFolder`)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
+    the ``.mcap`` file). ``cfg``: the run's configuration (:class:`aphi.config.AphiConfig`),
+    for the sensor's and the tool's frames and the IMU's covariances. Callers write into an
+    output folder that is completed atomically (:class:`aphi.report.outputs.OutputFolder`)."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
+    labels = signal_labels(log)
+    ts.register(get_types_from_msg(signals_msgdef(labels), SIGNALS_TYPE))
     T: Any = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
     Point, Quat, Vec = (T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"],
@@ -122,17 +168,26 @@ def write_rosbag(log: SimLog, path: Path) -> Path:
         wrenches.append((topic, frame, wr))
     imu = log["imu"]
     has_imu = bool(np.all(np.isfinite(imu)))
-    labels = signal_labels(log)
     values = _signal_matrix(log)
-    Dim = T["std_msgs/msg/MultiArrayDimension"]
-    layout = T["std_msgs/msg/MultiArrayLayout"](
-        dim=[Dim(label=",".join(labels), size=len(labels), stride=len(labels))], data_offset=0)
-    cov0 = np.zeros(9)
+    Signals = T[SIGNALS_TYPE]
+    cov_acc, cov_gyro = np.zeros(9), np.zeros(9)
+    if cfg is not None:
+        cov_acc[[0, 4, 8]] = cfg.sensing.imu.acc_noise_std_mps2 ** 2
+        cov_gyro[[0, 4, 8]] = cfg.sensing.imu.gyro_noise_std_radps ** 2
     cov_none = np.zeros(9)
     cov_none[0] = -1.0
+    zero = QosTime(sec=0, nsec=0)
+    latched = Qos(history=QosHistory.KEEP_LAST, depth=1, reliability=QosReliability.RELIABLE,
+                  durability=QosDurability.TRANSIENT_LOCAL, deadline=zero, lifespan=zero,
+                  liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=zero,
+                  avoid_ros_namespace_conventions=False)
 
-    with Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as bag:
-        conns = {topic: bag.add_connection(topic, typ, typestore=ts)
+    writer = Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer as bag:
+        conns = {topic: bag.add_connection(
+                     topic, typ, typestore=ts,
+                     offered_qos_profiles=[latched] if topic == "/tf_static" else [])
                  for topic, typ in ROSBAG_TOPICS.items()
                  if topic != "/aphi/imu" or has_imu}
 
@@ -140,6 +195,15 @@ def write_rosbag(log: SimLog, path: Path) -> Path:
             typ = ROSBAG_TOPICS[topic]
             bag.write(conns[topic], int(ns[k]), ts.serialize_cdr(msg, typ))
 
+        if n:
+            t0 = Time(sec=int(ns[0] // 1_000_000_000), nanosec=int(ns[0] % 1_000_000_000))
+            put("/tf_static", T[TF](transforms=[
+                T["geometry_msgs/msg/TransformStamped"](
+                    header=Header(stamp=t0, frame_id=parent), child_frame_id=child,
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=Vec(x=x[0], y=x[1], z=x[2]),
+                        rotation=Quat(x=x[3], y=x[4], z=x[5], w=x[6])))
+                for parent, child, x in _static_transforms(cfg)]), 0)
         for k in range(n):
             stamp = Time(sec=int(ns[k] // 1_000_000_000), nanosec=int(ns[k] % 1_000_000_000))
             hw = Header(stamp=stamp, frame_id=WORLD)
@@ -173,8 +237,9 @@ def write_rosbag(log: SimLog, path: Path) -> Path:
                     orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0),
                     orientation_covariance=cov_none,
                     angular_velocity=Vec(x=imu[k, 3], y=imu[k, 4], z=imu[k, 5]),
-                    angular_velocity_covariance=cov0,
+                    angular_velocity_covariance=cov_gyro,
                     linear_acceleration=Vec(x=imu[k, 0], y=imu[k, 1], z=imu[k, 2]),
-                    linear_acceleration_covariance=cov0), k)
-            put("/aphi/signals", T[ARRAY](layout=layout, data=values[k].copy()), k)
+                    linear_acceleration_covariance=cov_acc), k)
+            put("/aphi/signals", Signals(header=hw, **dict(zip(labels, map(float, values[k]),
+                                                              strict=True))), k)
     return Path(path)
