@@ -239,3 +239,38 @@ def test_the_own_robot_guide_runs_as_printed(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     thrust = float(re.search(r"thrust ([\d.]+) N", out).group(1))
     assert thrust == pytest.approx(cfg.vehicle.m * cfg.vehicle.g, rel=1e-3)
+
+
+def test_config_check_push_speeds_balance_the_push_statically():
+    """The rotor speeds the check reports for the hover-push's push hold the vehicle: their
+    thrusts, placed at the rotors' positions by hand (plus layout, thrust along -z_B), carry
+    the weight plus the push and cancel the push's moment about the centre of mass."""
+    from aphi.config.check import push_rotor_speeds
+
+    cfg = load_config("paper", ["vehicle.rotors.enabled=true"])
+    speeds = push_rotor_speeds(cfg)
+    assert speeds.shape == (1, 4) and np.all(speeds > 0)
+    r, d = cfg.vehicle.rotors, cfg.vehicle.rotors.arm_m
+    f = r.c_f * speeds[0] ** 2                                 # rotor thrusts (N)
+    pos = np.array([[d, 0, 0], [0, d, 0], [-d, 0, 0], [0, -d, 0]])   # front, right, back, left
+    push = cfg.experiments.hover_push.push[0].force_world_N
+    tip = cfg.vehicle.tool.d_s_body_m + cfg.vehicle.tool.R_sensor_to_body @ \
+        cfg.vehicle.tool.d_l_sensor_m
+    moment = sum(np.cross(p, [0, 0, -fi]) for p, fi in zip(pos, f, strict=True))
+    drag = r.c_t * speeds[0] ** 2 * np.array([1, -1, 1, -1])
+    assert f.sum() == pytest.approx(cfg.vehicle.m * cfg.vehicle.g + push[2], rel=1e-12)
+    np.testing.assert_allclose(moment[:2] + np.cross(tip, push)[:2], 0, atol=1e-12)
+    assert drag.sum() + np.cross(tip, push)[2] == pytest.approx(0, abs=1e-12)
+
+
+def test_config_check_says_what_to_change():
+    res = runner.invoke(app, ["config", "check", "--set", "idapbc.k_d=50"])
+    assert res.exit_code == 2
+    assert "to fix: lower idapbc.k_d below 7.299" in res.output
+    res = runner.invoke(app, ["config", "check", "--stack", "realistic", "--set",
+                              "experiments.hover_push.push=[{profile='step', "
+                              "force_world_N=[0, 0, 40.0]}]"])
+    assert res.exit_code == 2 and "peak push inside the rotors' speed range" in res.output
+    res = runner.invoke(app, ["config", "check", "--set",
+                              "sensing.noise.attitude_rad=[0.01, 0.01, 0.01]"])
+    assert res.exit_code == 0 and "K_p eta_N = [0.02, 0.02, 0.01] N m" in res.output

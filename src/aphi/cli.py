@@ -578,46 +578,22 @@ def config_check(
     set_: SetOpt = None,
     stack: StackOpt = "ideal",
 ) -> None:
-    """Check a configuration before flying it: Remark 1, the hover inside the rotors' speed
-    range (rotor model), and the internal stability of the whole compiled loop about hover,
-    the eigenvalues of its linearization (``aphi.sim.linearize``), which sees the modes a
-    transfer function hides. Exits 2, naming what does not hold, if a check fails."""
-    from aphi.config.explicit import set_path
-    from aphi.sim.linearize import closed_loop_eigenvalues
-    from aphi.sim.simulator import SimulationError, hover_rotor_speed
+    """Check a configuration before flying it: Remark 1, the hover and the hover-push's peak
+    push inside the rotors' speed range (rotor model), the Sec. 2.4 disturbances of the
+    configured noise, and the internal stability of the whole compiled loop about hover (the
+    eigenvalues of its linearization, which see the modes a transfer function hides). Exits 2,
+    naming what does not hold and what to change, if a check fails."""
+    from aphi.config.check import check_config
 
     with _warnings_once():
         cfg = _with_stack(_load(name, set_), stack)
-    rows: list[tuple[str, bool, str]] = [
-        ("Remark 1 (K_R positive definite)", bool(cfg.idapbc.remark1_holds), "")]
-    rot = cfg.vehicle.rotors
-    if rot.enabled:
-        w = hover_rotor_speed(cfg)
-        rows.append(("hover inside the rotors' speed range",
-                     bool(rot.omega_min_radps <= w <= rot.omega_max_radps),
-                     f"hover at {w:.0f} rad/s, range [{rot.omega_min_radps:g}, "
-                     f"{rot.omega_max_radps:g}] rad/s"))
-    lin = cfg
-    note = ""
-    if cfg.sensing.state_source == "estimated":
-        lin = cfg.model_copy(deep=True)
-        set_path(lin, "sensing.state_source", "true")
-        note = "; linearized on the true state (the UKF is not linearized)"
-    try:
-        r = closed_loop_eigenvalues(lin)
-    except (SimulationError, ValueError) as exc:
-        rows.append(("the loop about hover is internally stable", False,
-                     f"the hover to linearize about was not reached: {exc}"))
-    else:
-        slow = complex(r["rate"][0])
-        rows.append(("the loop about hover is internally stable", bool(r["stable"]),
-                     f"spectral radius {r['spectral_radius']:.6f} per {r['dt'] * 1e3:g} ms; "
-                     f"least stable mode {slow.real:+.3g} 1/s at {abs(slow.imag):.3g} rad/s, "
-                     f"weighing most on {r['worst']}{note}"))
-    for label, ok, detail in rows:
-        out_console.print(f"{'holds' if ok else 'does NOT hold'}: {label}"
-                          + (f" ({escape(detail)})" if detail else ""))
-    bad = [label for label, ok, _ in rows if not ok]
+    rows = check_config(cfg)
+    for c in rows:
+        mark = {True: "holds", False: "does NOT hold", None: "info"}[c.holds]
+        out_console.print(f"{mark}: {c.label}" + (f" ({escape(c.detail)})" if c.detail else "")
+                          + (f"; to fix: {escape(c.fix)}" if c.holds is False and c.fix
+                             else ""))
+    bad = [c.label for c in rows if c.holds is False]
     if bad:
         raise _fail("the configuration does not pass: " + "; ".join(bad))
 
