@@ -24,7 +24,8 @@ window.addEventListener("load", () => {
   const out = document.createElement("pre");
   out.id = "probe";
   out.textContent = "images=" + imgs.length + " broken=" + JSON.stringify(broken) +
-    " gifs=" + imgs.filter(i => i.src.endsWith(".gif") && i.naturalWidth > 0).length;
+    " gifs=" + imgs.filter(i => i.src.endsWith(".gif") && i.naturalWidth > 0).length +
+    " webps=" + imgs.filter(i => i.src.endsWith(".webp") && i.naturalWidth > 0).length;
   document.body.appendChild(out);
 });
 </script>
@@ -44,11 +45,25 @@ def test_report_images_and_animation_load_in_chromium(tmp_path: Path):
         [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu",
          "--allow-file-access-from-files", "--virtual-time-budget=10000", "--dump-dom",
          probe.as_uri()], capture_output=True, text=True, timeout=120)
-    m = re.search(r"images=(\d+) broken=(\[.*?\]) gifs=(\d+)", out.stdout)
+    m = re.search(r"images=(\d+) broken=(\[.*?\]) gifs=(\d+) webps=(\d+)", out.stdout)
     assert m, out.stdout[-2000:] + out.stderr[-2000:]
     assert int(m.group(1)) >= 3
     assert m.group(2) == "[]"
     assert int(m.group(3)) == 1                    # the animated side view
+    meta = __import__("json").loads((runs / "hover-push" / "metrics.json").read_text())
+    if "hover_push_3d.webp" not in meta["figures"]:           # no offscreen OpenGL here
+        assert any("3D animation not rendered" in n for n in meta["notes"])
+        pytest.skip("no offscreen OpenGL backend: " + next(
+            n for n in meta["notes"] if "3D animation not rendered" in n))
+    assert int(m.group(4)) == 1                    # the 3D animation decodes in the browser
+    from PIL import Image, ImageChops
+
+    with Image.open(runs / "hover-push" / "hover_push_3d.webp") as im:
+        assert im.n_frames > 10 and im.is_animated
+        im.seek(0)
+        first = im.convert("RGB")
+        im.seek(im.n_frames // 2)
+        assert ImageChops.difference(first, im.convert("RGB")).getbbox() is not None  # moves
 
 
 def _build_docs(site: Path) -> None:

@@ -110,3 +110,21 @@ def test_every_metric_is_in_a_table_with_rows_and_the_claims_come_first(tmp_path
     assert any("Fig. 5" in c and "(white)" in c for c in p.captions)
     assert any("other plot" in c for c in p.captions)
     assert "settle_big" in text and "the run diverged" in text
+
+
+def test_a_3d_animation_without_an_opengl_backend_is_left_out_with_the_reason(tmp_path,
+                                                                               monkeypatch):
+    import numpy as np
+
+    from aphi import load_config
+    from aphi.report import animation3d
+    from aphi.sim import Scenario, simulate
+
+    cfg = load_config("paper")
+    log = simulate(cfg, Scenario.hover(cfg, 0.3))
+    monkeypatch.setattr(animation3d, "BACKENDS", ("no-such-gl",))
+    shown, notes = animation3d.render_or_note({"a": log}, tmp_path / "x.webp", cfg)
+    assert shown == [] and len(notes) == 1
+    assert "no-such-gl" in notes[0] and "libegl1" in notes[0]
+    assert list(tmp_path.iterdir()) == []                      # nothing half written
+    assert np.isfinite(log["p"]).all()

@@ -42,6 +42,7 @@ from aphi.experiments.metrics import percent_text as _pct
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, ModelSetting
 from aphi.model.frames import rotations_zyx
+from aphi.report.animation3d import render_or_note
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate_batch, simulate_batches
 
@@ -682,7 +683,12 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     metrics["physics"] = cfg.physics
     figures = _figures(cfg, logs, out_dir)
     figures.append(_animation(cfg, logs, out_dir, progress))
-    notes: list[str] = []
+    shown, notes = render_or_note(
+        logs, out_dir / f"ceiling{'' if cfg.physics == 'builtin' else '_' + cfg.physics}_3d.webp",
+        cfg, ceiling=cfg.experiments.ceiling.surface.profile(), force="f_contact",
+        frame_s=0.2, view=(120.0, 8.0, 2.2), title=f"ceiling ({cfg.physics} physics)",
+        progress=lambda f: progress("3D animation", 0.2 + 0.02 * f))
+    figures += shown
     log_names = list(logs)
     if cfg.physics == "mujoco":
         for name, log in logs.items():

@@ -36,6 +36,7 @@ from aphi.experiments.metrics import (
 )
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.experiments.settings import ExperimentSettings, Requirement
+from aphi.report.animation3d import render_or_note
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import (
     Scenario,
@@ -449,6 +450,12 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
     progress("figures", 0.95)
     figures = _figures(cfg, logs, out_dir)
     figures.append(_animation(cfg, logs, out_dir, progress))
+    shown, missing = render_or_note(
+        logs, out_dir / "hover_push_3d.webp", cfg, force="w_tip", frame_s=0.1,
+        title="hover-push (push on the tool tip)",
+        progress=lambda f: progress("3D animation", 0.95 + 0.04 * f))
+    figures += shown
+    notes += missing
     if "motor_lag_scan" in metrics:
         figures.append(_lag_figure(cfg, metrics, out_dir))
     progress("done", 1.0)

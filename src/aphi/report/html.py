@@ -54,6 +54,9 @@ CAPTIONS = {
 
 def _caption(filename: str) -> str:
     stem = Path(filename).stem
+    if stem.endswith("_3d"):
+        return ("3D animation (MuJoCo's renderer) of the cases side by side, with the force "
+                "on the tool tip as an arrow (5 cm per N): " + _caption(stem[:-3]))
     for key in sorted(CAPTIONS, key=len, reverse=True):
         if stem == key or stem.startswith(key + "_"):
             rest = stem[len(key):].strip("_").replace("_", " ")
