@@ -15,7 +15,12 @@ spec.loader.exec_module(tables)
 
 def _write(runs: Path, name: str, metrics: dict) -> None:
     (runs / name).mkdir(parents=True)
-    (runs / name / "metrics.json").write_text(json.dumps({"metrics": metrics}))
+    claims = [{"statement": f"{name.removesuffix('-realistic')} claim a | b", "paper": "p",
+               "measured": f"{name} measured 1.5", "holds": True},
+              {"statement": "second", "paper": "p", "measured": "2 vs 3", "holds": False},
+              {"statement": "third", "paper": "p", "measured": "no sample", "holds": None}]
+    (runs / name / "metrics.json").write_text(json.dumps({"metrics": metrics,
+                                                          "claims": claims}))
 
 
 def _case(x: float) -> dict:
@@ -90,13 +95,23 @@ def _runs(tmp_path: Path) -> Path:
 
 def test_every_generated_block_of_the_docs_renders_from_metrics(tmp_path):
     runs = _runs(tmp_path)
-    pages = sorted((ROOT / "docs").glob("*.md"))
+    pages = [*sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]
     names = set()
     for page in pages:
         text = page.read_text()
         names |= {m.group("name") for m in tables.BLOCK.finditer(text)}
         tables.render(text, runs)                    # unknown names raise
     assert names == set(tables.TABLES)
+
+
+def test_the_readme_claims_come_from_the_runs(tmp_path):
+    runs = _runs(tmp_path)
+    text = tables.readme_claims(runs)
+    assert "| hover-push | 1 hold, 1 do not hold, 1 not tested | 1 hold, 1 do not hold, 1 not " \
+        "tested | [hover-push](docs/hover-push.md) |" in text
+    assert "| hover-push | hover-push claim a \\| b | **holds**: hover-push measured 1.5 | " \
+        "**holds**: hover-push-realistic measured 1.5 |" in text
+    assert "| estimation | second | **does not hold**: 2 vs 3 | — |" in text
 
 
 def test_tables_carry_the_metrics_values(tmp_path):

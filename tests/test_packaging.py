@@ -37,3 +37,20 @@ def test_the_constraints_pin_every_dependency_the_install_names():
     for req in wanted:
         name = re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9_.-]+", req).group(0)).lower()
         assert name in pins, req
+
+
+def test_the_readme_python_block_runs_as_printed(tmp_path, monkeypatch):
+    """The README's Python API example, verbatim: the controller's input at the given state,
+    and a simulated hover with the paper's push."""
+    import numpy as np
+
+    text = (ROOT / "README.md").read_text()
+    (block,) = re.findall(r"```python\n(.*?)```", text, re.S)
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    exec(compile(block, "README.md", "exec"), env)
+    u, log = env["u"], env["log"]
+    assert u.shape == (4,) and np.all(np.isfinite(u))
+    assert log["w_ext"][:, 2].max() > 2.9                      # the 3 N push is in the log
+    assert (ROOT / "constraints.txt").is_file() and "-c constraints.txt" in \
+        (ROOT / ".ci" / "run").read_text() and "-c constraints.txt" in text

@@ -514,7 +514,67 @@ def hover_push_mismatch_scan(runs: Path) -> str:
     return "\n".join(out)
 
 
+PAGES = {"hover-push": "hover-push.md", "estimation": "estimation.md", "ceiling": "ceiling.md",
+         "robustness": "robustness.md", "variable-impedance": "variable-impedance.md",
+         "faults": "faults.md"}
+"""The docs page of each experiment (README links)."""
+
+
+def _claims(runs: Path, folder: str) -> list[dict[str, Any]]:
+    path = runs / folder / "metrics.json"
+    return json.loads(path.read_text())["claims"] if path.is_file() else []
+
+
+def _status(c: dict[str, Any]) -> str:
+    if "status" in c:
+        return str(c["status"])
+    return {True: "holds", False: "does not hold", None: "not tested"}[c.get("holds")]
+
+
+def _counts(claims: list[dict[str, Any]]) -> str:
+    if not claims:
+        return "—"
+    n = {k: sum(_status(c) == k for c in claims) for k in ("holds", "does not hold",
+                                                         "not tested")}
+    return f"{n['holds']} hold, {n['does not hold']} do not hold, {n['not tested']} not tested"
+
+
+def _cell_text(text: str) -> str:
+    """``text`` safe inside a Markdown table cell."""
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
+def _claim_cell(c: dict[str, Any]) -> str:
+    status, measured = _status(c), str(c["measured"])
+    measured = measured.removeprefix(f"{status}: ")          # the status says it already
+    return f"**{status}**: {_cell_text(measured)}"
+
+
+def readme_claims(runs: Path) -> str:
+    """README: per experiment and stack, the counts of its claims, then every claim with its
+    status and number on each stack (``metrics.json`` of ``aphi reproduce``)."""
+    rows = ["| experiment | ideal stack | realistic stack (rotors, motors, UKF) | page |",
+            "| --- | --- | --- | --- |"]
+    for name, page in PAGES.items():
+        ideal = _claims(runs, name)
+        if not ideal:
+            raise KeyError(f"{runs / name}/metrics.json is missing")
+        rows.append(f"| {name} | {_counts(ideal)} | {_counts(_claims(runs, name + '-realistic'))}"
+                    f" | [{name}](docs/{page}) |")
+    rows += ["", "| experiment | claim | ideal stack | realistic stack |",
+             "| --- | --- | --- | --- |"]
+    for name in PAGES:
+        ideal = {c["statement"]: c for c in _claims(runs, name)}
+        real = {c["statement"]: c for c in _claims(runs, name + "-realistic")}
+        for statement in [*ideal, *(x for x in real if x not in ideal)]:
+            i, r = ideal.get(statement), real.get(statement)
+            rows.append(f"| {name} | {_cell_text(statement)} | "
+                        f"{_claim_cell(i) if i else '—'} | {_claim_cell(r) if r else '—'} |")
+    return "\n".join(rows)
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
+    "readme-claims": readme_claims,
     "lag-closed-form": lag_closed_form,
     "lag-modes": lag_modes,
     "loop-modes": loop_modes,
@@ -571,7 +631,10 @@ def main() -> int:
         return 2
     # every page is rendered first; only if all render is any written (all pages or none)
     pending: list[tuple[Path, str]] = []
-    for page in sorted(a.docs.glob("*.md")):
+    pages = sorted(a.docs.glob("*.md"))
+    if (a.docs.parent / "README.md").is_file():
+        pages.append(a.docs.parent / "README.md")           # its claims table
+    for page in pages:
         text = page.read_text()
         try:
             new = render(text, a.runs, only)

@@ -235,7 +235,8 @@ def _compile_ahead() -> None:
     from aphi._warmup import ensure_compiled, kernels_compiled
 
     if not kernels_compiled():
-        with console.status("compiling the kernels (once per install, about a minute)"):
+        with console.status("compiling the kernels (once per install; the time it takes is "
+                            "on the docs' performance page)"):
             ensure_compiled()
 
 
