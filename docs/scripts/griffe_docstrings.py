@@ -18,7 +18,7 @@ def _fence_doctests(text: str) -> str:
     out: list[str] = []
     block: list[str] = []
     indent = ""
-    for line in text.splitlines() + [""]:
+    for line in [*text.splitlines(), ""]:
         stripped = line.lstrip()
         if stripped.startswith(">>>") or (block and stripped.startswith("...")):
             if not block:
