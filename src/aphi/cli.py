@@ -588,6 +588,7 @@ def config_check(
 
     with _warnings_once():
         cfg = _with_stack(_load(name, set_), stack)
+    _compile_ahead()                 # the loop's linearization runs the compiled kernels
     rows = check_config(cfg)
     for c in rows:
         mark = {True: "holds", False: "does NOT hold", None: "info"}[c.holds]
