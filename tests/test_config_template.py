@@ -274,3 +274,8 @@ def test_config_check_says_what_to_change():
     res = runner.invoke(app, ["config", "check", "--set",
                               "sensing.noise.attitude_rad=[0.01, 0.01, 0.01]"])
     assert res.exit_code == 0 and "K_p eta_N = [0.02, 0.02, 0.01] N m" in res.output
+    # m_d does not follow m: said, with the fix, without failing a deliberate reshaping
+    res = runner.invoke(app, ["config", "check", "--set", "vehicle.m=1.32"])
+    assert res.exit_code == 0, res.output
+    assert "info: apparent mass m_d equals" in res.output
+    assert "set idapbc.m_d = 1.32" in res.output

@@ -4,6 +4,9 @@ Each check is a :class:`Check`: what it tests, whether it holds (or ``None`` for
 that informs without a pass mark), the numbers, and what to change when it fails.
 
 * Remark 1: ``K_bar_R - k_d N`` positive definite (the injected damping is dissipative).
+* The apparent mass ``m_d`` against ``vehicle.m`` (``m_d`` does not follow ``m``): a
+  difference is reported with what it costs, without a pass mark (reshaping the mass is a
+  design choice).
 * With the rotor model: the hover inside the rotors' speed range, and the static rotor speeds
   of the hover-push experiment's peak push (thrust ``m g + f_z`` and the push's torque about
   the centre of mass, allocated exactly; the transient needs more).
@@ -97,6 +100,17 @@ def push_rotor_speeds(cfg: AphiConfig) -> np.ndarray:
     return np.array(out).reshape(-1, 4)
 
 
+def _apparent_mass(cfg: AphiConfig) -> Check:
+    m, m_d = cfg.vehicle.m, cfg.idapbc.m_d
+    return Check("apparent mass m_d equals the vehicle's m (the paper's choice)",
+                 True if m_d == m else None,
+                 f"m_d = {m_d:g} kg, m = {m:g} kg" + ("" if m_d == m else
+                 "; m_d does not follow vehicle.m: with m_d != m a wrench-measurement error "
+                 f"reaches the translation (Sec. 2.4); set idapbc.m_d = {m:g} unless you mean "
+                 "to reshape the mass"),
+                 "")
+
+
 def _noise_bounds(cfg: AphiConfig) -> list[Check]:
     n, g, veh = cfg.sensing.noise, cfg.idapbc, cfg.vehicle
     if not any(np.any(x > 0) for x in (n.attitude_rad, n.euler_rate_radps, n.wrench)):
@@ -148,6 +162,7 @@ def check_config(cfg: AphiConfig) -> list[Check]:
     rows = [_remark1(cfg)]
     if cfg.vehicle.rotors.enabled:
         rows += _rotor_checks(cfg)
+    rows.append(_apparent_mass(cfg))
     rows += _noise_bounds(cfg)
     rows.append(_loop_stability(cfg))
     return rows

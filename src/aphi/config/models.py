@@ -361,7 +361,9 @@ class IdaPbcConfig(StrictModel):
     """
 
     m_d: PositiveFloat = 1.49
-    """Desired (apparent) mass along the thrust axis (kg)."""
+    """Desired (apparent) mass along the thrust axis (kg). It does not follow
+    ``vehicle.m``: set both for your vehicle (at ``m_d = m`` a wrench-measurement error does
+    not reach the translation, Sec. 2.4; ``aphi config check`` says when they differ)."""
     N: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
     """Desired rotational inertia in Euler coordinates (kg m^2)."""
     K_p: SpdMatrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
@@ -630,7 +632,8 @@ class FtSensorConfig(StrictModel):
     """Random-walk drift of the offset (N/sqrt(s), N m/sqrt(s))."""
     range: Vector6 = Field(default_factory=lambda: np.array([100.0, 100.0, 150.0,
                                                             2.0, 2.0, 2.0]))
-    """Measurement range per axis; beyond it the reading saturates and is flagged."""
+    """Measurement range per axis, sensor frame (N, N m); beyond it the reading saturates
+    and is flagged."""
     tool_mass_kg: NonNegFloat = 0.0
     """Mass of the tool beyond the sensor (part of ``m``); the paper neglects it."""
     tool_com_sensor_m: Vector3 = Field(default_factory=lambda: np.array([0.1, 0.0, 0.075]))
@@ -749,7 +752,8 @@ class MocapConfig(StrictModel):
     attitude_std_rad: NonNegFloat = 2.0e-3
     """Attitude noise, a body rotation vector per axis (rad)."""
     latency_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.01
-    """Rounded to whole control periods in the loop; at most 1 s (the state estimator keeps
+    """Latency of each pose (s): the time from the capture to its use by the state
+    estimator, rounded to whole control periods in the loop; at most 1 s (the estimator keeps
     a delay line of that many control steps)."""
     dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)] = 0.0
     """Probability that a sample is lost (0 to below 1)."""
