@@ -16,6 +16,13 @@ from scipy.spatial.transform import Rotation
 from aphi.config import AphiConfig, IdaPbcConfig, Remark1Warning
 
 
+@pytest.fixture(autouse=True)
+def _no_3d_animation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The experiments' 3D animation (MuJoCo's renderer, about 10 s a run) is left out of the
+    runs of the tests (``APHI_ANIMATION_3D=0``); the tests of the animation turn it back on."""
+    monkeypatch.setenv("APHI_ANIMATION_3D", "0")
+
+
 def rot(eta: np.ndarray) -> np.ndarray:
     """Body -> world, R = Rz(psi) Ry(theta) Rx(phi), from scipy (independent of aphi)."""
     return Rotation.from_euler("ZYX", [eta[2], eta[1], eta[0]]).as_matrix()

@@ -33,7 +33,8 @@ window.addEventListener("load", () => {
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
-def test_report_images_and_animation_load_in_chromium(tmp_path: Path):
+def test_report_images_and_animation_load_in_chromium(tmp_path: Path, monkeypatch):
+    monkeypatch.setenv("APHI_ANIMATION_3D", "1")
     runs = tmp_path / "runs"
     res = CliRunner().invoke(app, ["run", "hover-push", "--out", str(runs / "hover-push"),
                                    "--set", "experiments.hover_push.duration_s=2.5"])

@@ -122,6 +122,7 @@ def test_a_3d_animation_without_an_opengl_backend_is_left_out_with_the_reason(tm
 
     cfg = load_config("paper")
     log = simulate(cfg, Scenario.hover(cfg, 0.3))
+    monkeypatch.setenv("APHI_ANIMATION_3D", "1")
     monkeypatch.setattr(animation3d, "BACKENDS", ("no-such-gl",))
     shown, notes = animation3d.render_or_note({"a": log}, tmp_path / "x.webp", cfg)
     assert shown == [] and len(notes) == 1

@@ -10,7 +10,9 @@ Rendering needs an OpenGL context without a display: EGL (Debian's ``libegl1`` a
 OSMesa (``libosmesa6``). MuJoCo picks its backend from ``MUJOCO_GL`` when it is first imported,
 so the frames are drawn in a child process (``_render3d_child.py``) with ``MUJOCO_GL=egl``,
 then ``osmesa``; its time is bounded, and when neither backend starts the animation is left
-out with the reason (:class:`RenderUnavailableError`), never half written.
+out with the reason (:class:`RenderUnavailableError`), never half written. The environment
+variable ``APHI_ANIMATION_3D=0`` leaves it out on purpose (the test suite does, except where it
+tests the animation).
 
 World frame: aphi's NED is drawn in MuJoCo's z-up frame through ``D = diag(1, -1, -1)``
 (x north, y west, z up): positions ``D p``, attitudes ``D R D``.
@@ -137,7 +139,10 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
 def render_or_note(logs: dict[str, SimLog], path: Path, cfg: AphiConfig,
                    **kwargs: Any) -> tuple[list[str], list[str]]:
     """:func:`render_animation` with the vehicle of ``cfg``; ``([file name], [])`` when it is
-    written, ``([], [the reason])`` when no backend could render (a run's figures and notes)."""
+    written, ``([], [the reason])`` when no backend could render or the environment variable
+    ``APHI_ANIMATION_3D`` is ``0`` (a run's figures and notes)."""
+    if os.environ.get("APHI_ANIMATION_3D", "1").strip() == "0":
+        return [], ["3D animation not rendered: APHI_ANIMATION_3D=0"]
     try:
         render_animation(logs, path, cfg.vehicle.rotors.arm_m, cfg.vehicle.tool.d_s_body_m,
                          cfg.vehicle.tool.tip_body_m, **kwargs)
