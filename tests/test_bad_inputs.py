@@ -503,7 +503,8 @@ def test_interrupted_run_says_so_and_keeps_the_folder(tmp_path, monkeypatch):
     # the same for the report of reproduce: nothing of a half-done report appears
     for name, e in list(REGISTRY.items()):
         monkeypatch.setitem(REGISTRY, name, patched(e))
-    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path / "report"), *short])
+    res = runner.invoke(app, ["reproduce", "--jobs", "1", "--out", str(tmp_path / "report"),
+                              *short])                   # --jobs 1: the patch acts in-process
     assert res.exit_code == 130 and not (tmp_path / "report").exists()
     assert not list(tmp_path.glob(".report.*"))
 

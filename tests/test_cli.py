@@ -183,3 +183,14 @@ def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():
     assert res.exit_code == 2, res.output
     assert "does NOT hold: the loop about hover is internally stable" in text
     assert "least stable mode +" in text
+
+
+def test_parallel_reproduce_stops_every_worker_at_the_first_failure(tmp_path):
+    """`aphi reproduce --jobs 2`: the experiments run in worker processes; the first that
+    diverges stops the others, the error names it (exit 1), and nothing is written."""
+    res = runner.invoke(app, ["reproduce", "--jobs", "2", "--out", str(tmp_path / "r"),
+                              "--set", "idapbc.K_p=[1e5, 1e5, 1e5]",
+                              "--set", "experiments.hover_push.duration_s=2"])
+    assert res.exit_code == 1, res.output
+    assert "Euler singularity" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -474,8 +474,8 @@ def test_enospc_from_any_write_is_reported_with_the_path(tmp_path, monkeypatch, 
 
     monkeypatch.setattr(outputs, "atomic_write_bytes", full)
     argv = (["run", "hover-push", "--out", str(tmp_path / "hp"), *SHORT] if command == "run"
-            else ["reproduce", "--out", str(tmp_path / "r"), *SHORT])
-    res = runner.invoke(app, argv)
+            else ["reproduce", "--jobs", "1", "--out", str(tmp_path / "r"), *SHORT])
+    res = runner.invoke(app, argv)                       # --jobs 1: the patch acts in-process
     text = " ".join(res.output.split())
     assert res.exit_code == 1, res.output
     assert "No space left on device" in text and ".parquet" in text and "free" in text

@@ -202,8 +202,83 @@ def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-
         raise _fail(str(exc)) from None
 
 
-def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
+def _print_result(name: str, summary: str, claims: list[Any], shown_out: Path) -> None:
     from aphi.experiments.registry import claims_summary
+
+    mark = claims_summary(claims)
+    color = "red" if any(c.holds is False for c in claims) else "green"
+    out_console.print(f"{escape(name)}: {escape(summary)} ([{color}]{escape(mark)}[/]) "
+                      f"-> {escape(str(shown_out))}/metrics.json")
+
+
+def _reproduce_worker(name: str, cfg: AphiConfig, out_dir: str, threads: int
+                      ) -> tuple[str, list[Any]]:
+    """One experiment of ``aphi reproduce --jobs N`` in a worker process: its checks, its run
+    into ``out_dir`` (inside the report's temporary folder), and its summary and claims."""
+    import numba
+
+    from aphi.experiments.registry import prepare_experiment
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    prepared = prepare_experiment(name, cfg, Path(out_dir))
+    try:
+        result = prepared.run(None)
+    finally:
+        prepared.discard()
+    return result.summary, list(result.claims)
+
+
+def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path], out: Path,
+                  jobs: int) -> None:
+    """Run the plan's experiments ``jobs`` at a time, each in its own (spawned) process, the
+    longest first; each one's result line is printed as it finishes. A failure stops the
+    others and is reported as ``_execute`` reports it; Ctrl-C stops every worker."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from aphi.report.outputs import OutputError
+    from aphi.sim.simulator import SimulationError
+
+    # the ceiling slides run longest, the realistic stack longer than the ideal one
+    order = sorted(plan, key=lambda x: (x[1] != "ceiling", not x[0].endswith("-realistic")))
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+    try:
+        running = {pool.submit(_reproduce_worker, name, c, str(dirs[sub]), threads): (sub, name)
+                   for sub, name, c in order}
+        status = (console.status("") if _VERBOSITY["level"] >= 0 and console.is_terminal
+                  else None)
+        if status is not None:
+            status.start()
+        try:
+            while running:
+                if status is not None:
+                    status.update("running: " + ", ".join(
+                        sub for f, (sub, _) in running.items() if f.running()))
+                done, _ = wait(running, timeout=1.0, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    sub, name = running.pop(fut)
+                    try:
+                        summary, claims = fut.result()
+                    except SimulationError as exc:
+                        raise _fail(f"{name}: {exc}", code=1) from None
+                    except OutputError as exc:
+                        raise _fail(f"{name}: {exc}", code=1) from None
+                    except ValueError as exc:
+                        raise _fail(f"{name}: {exc}") from None
+                    _print_result(name, summary, claims, out / sub)
+        finally:
+            if status is not None:
+                status.stop()
+    except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.kill()                      # a failure or Ctrl-C: no worker runs on
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
     from aphi.report.outputs import OutputError
     from aphi.sim.simulator import SimulationError
 
@@ -222,10 +297,7 @@ def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
             raise _fail(f"{name}: {exc}", code=1) from None
         except ValueError as exc:
             raise _fail(f"{name}: {exc}") from None
-    mark = claims_summary(result.claims)
-    color = "red" if any(c.holds is False for c in result.claims) else "green"
-    out_console.print(f"{escape(name)}: {escape(result.summary)} ([{color}]{escape(mark)}[/]) "
-                      f"-> {escape(str(shown_out))}/metrics.json")
+    _print_result(name, result.summary, list(result.claims), shown_out)
     return {"ok": all(c.holds is not False for c in result.claims)}
 
 
@@ -305,6 +377,10 @@ def reproduce(
     out: Annotated[Path, typer.Option("--out", "-o", metavar="DIR",
                                       help="Output folder.")] = Path("runs"),
     set_: SetOpt = None,
+    jobs: Annotated[int, typer.Option(
+        "--jobs", "-j", min=0, max=64, metavar="N",
+        help="Experiments run at once, each in its own process; 0: one per CPU core (at most "
+        "4); 1: one after the other in this process.")] = 0,
 ) -> None:
     """Run every registered experiment and write OUT/index.html; the experiments with key
     metrics (hover-push, ceiling) run again with the realistic flight stack (OUT/NAME-realistic)
@@ -331,11 +407,14 @@ def reproduce(
             for sub, name, c in plan:
                 _prepare(name, c, folder.tmp / sub).discard()   # type: ignore[operator]
             _compile_ahead()
+            n_jobs = min(jobs or min(os.cpu_count() or 1, 4), len(plan))
             with _system_errors(out), folder as tmp:
-                dirs: dict[str, Path] = {}
-                for sub, name, c in plan:
-                    dirs[sub] = tmp / sub
-                    _execute(_prepare(name, c, dirs[sub]), out / sub)
+                dirs: dict[str, Path] = {sub: tmp / sub for sub, _, _ in plan}
+                if n_jobs <= 1:
+                    for sub, name, c in plan:
+                        _execute(_prepare(name, c, dirs[sub]), out / sub)
+                else:
+                    _run_parallel(plan, dirs, out, n_jobs)
                 comparison = {}
                 for name, exp in REGISTRY.items():
                     if exp.key_metrics:
