@@ -219,6 +219,8 @@ def _reproduce_worker(name: str, cfg: AphiConfig, out_dir: str, threads: int
 
     from aphi.experiments.registry import prepare_experiment
 
+    # the configuration's warnings were shown once by the parent's checks of every experiment
+    warnings.simplefilter("ignore", Remark1Warning)
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     prepared = prepare_experiment(name, cfg, Path(out_dir))
     try:
@@ -235,6 +237,7 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     others and is reported as ``_execute`` reports it; Ctrl-C stops every worker."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     from aphi.report.outputs import OutputError
     from aphi.sim.simulator import SimulationError
@@ -246,15 +249,20 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     try:
         running = {pool.submit(_reproduce_worker, name, c, str(dirs[sub]), threads): (sub, name)
                    for sub, name, c in order}
-        status = (console.status("") if _VERBOSITY["level"] >= 0 and console.is_terminal
-                  else None)
+        shown = _VERBOSITY["level"] >= 0
+        status = console.status("") if shown and console.is_terminal else None
         if status is not None:
             status.start()
+        last = ""
         try:
             while running:
+                now = "running: " + ", ".join(sub for f, (sub, _) in running.items()
+                                              if f.running())
                 if status is not None:
-                    status.update("running: " + ", ".join(
-                        sub for f, (sub, _) in running.items() if f.running()))
+                    status.update(now)
+                elif shown and now != last:          # a log or CI: one line per change
+                    console.print(now, markup=False, highlight=False)
+                last = now
                 done, _ = wait(running, timeout=1.0, return_when=FIRST_COMPLETED)
                 for fut in done:
                     sub, name = running.pop(fut)
@@ -266,6 +274,10 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
                         raise _fail(f"{name}: {exc}", code=1) from None
                     except ValueError as exc:
                         raise _fail(f"{name}: {exc}") from None
+                    except BrokenProcessPool as exc:
+                        raise _fail(f"{name}: its worker process ended abnormally ({exc}); "
+                                    "run with --jobs 1 to see the error in this process",
+                                    code=1) from None
                     _print_result(name, summary, claims, out / sub)
         finally:
             if status is not None:
