@@ -247,3 +247,25 @@ def test_the_estimate_holds_while_the_controller_uses_the_observers_wrench():
                                  np.zeros(6), b, 1e-3, hold, np.empty((6, 5)))
         moved.append(float(np.abs(est[FDI_E:FDI_E + 4] - 1.0).max()))
     assert moved[0] == 0.0 and moved[1] > 0.01
+
+
+def test_the_contact_claim_is_not_tested_when_no_fault_threatens_contact():
+    """The fallback's claim needs a fault that breaks contact without it: with every
+    no-fallback row keeping contact it is not tested; with one that loses it, it holds or not
+    on the fallback's own loss."""
+    from aphi.experiments.faults import FT_FAULTS, contact_fallback_claim
+
+    def rows(with_fb: float, without: float) -> dict:
+        out = {}
+        for k in FT_FAULTS:
+            out[f"ft_{k}"] = {"contact_loss_fraction_during_fault": with_fb,
+                              "normal_force_error_during_fault_N": 0.01}
+            out[f"ft_{k} (no fallback)"] = {"contact_loss_fraction_during_fault": without}
+        return out
+
+    assert contact_fallback_claim(rows(0.0, 0.0)).holds is None
+    assert contact_fallback_claim(rows(0.0, 0.3)).holds is True
+    assert contact_fallback_claim(rows(0.2, 0.3)).holds is False
+    assert contact_fallback_claim({}) is None
+    claim = contact_fallback_claim(rows(0.0, 0.0))
+    assert claim.measured.startswith("not tested: without the fallback the slide kept contact")

@@ -256,8 +256,8 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
         last = ""
         try:
             while running:
-                now = "running: " + ", ".join(sub for f, (sub, _) in running.items()
-                                              if f.running())
+                now = (f"{len(order) - len(running)}/{len(order)} experiments done; waiting "
+                       f"for: {', '.join(sub for sub, _ in running.values())}")
                 if status is not None:
                     status.update(now)
                 elif shown and now != last:          # a log or CI: one line per change

@@ -307,6 +307,38 @@ def _figure(logs: dict[str, dict[str, SimLog]], out_dir: Path) -> str:
     return name
 
 
+CONTACT_LOSS_BOUND = 0.02
+"""The contact the ceiling slide may lose during an F/T fault (a fraction of the fault)."""
+
+
+def contact_fallback_claim(ce: dict[str, Any]) -> Claim | None:
+    """The claim that the observer fallback keeps the ceiling slide in contact through the F/T
+    faults, from the ceiling rows of the table (None without a measured row). It is **not
+    tested** when the slide also kept contact without the fallback in every fault: then the
+    faults do not threaten contact and the fallback's part is not shown."""
+    keep = [n for n in (f"ft_{k}" for k in FT_FAULTS)
+            if (ce.get(n) or {}).get("contact_loss_fraction_during_fault") is not None]
+    if not keep:
+        return None
+    worst = max(ce[n]["contact_loss_fraction_during_fault"] for n in keep)
+    ferr = max(ce[n]["normal_force_error_during_fault_N"] for n in keep)
+    nofb = {n: (ce.get(f"{n} (no fallback)") or {}).get("contact_loss_fraction_during_fault")
+            for n in keep}
+    measured = (f"worst contact loss during an F/T fault {worst:.1%} with the fallback "
+                "(without: " + ", ".join(f"{k[3:]} {'—' if v is None else f'{v:.1%}'}"
+                                         for k, v in nofb.items())
+                + f"); mean normal force within {ferr:.3f} N of the fault-free slide")
+    statement = "F/T faults with the observer fallback keep the ceiling slide in contact"
+    paper = "fault tolerance (not in the paper)"
+    if not any(v is not None and v > CONTACT_LOSS_BOUND for v in nofb.values()):
+        return Claim(statement, paper,
+                     "not tested: without the fallback the slide kept contact too (at most "
+                     f"{CONTACT_LOSS_BOUND:.0%} lost in every fault), so these faults do not "
+                     "threaten contact and the fallback's part in keeping it is not shown; "
+                     + measured, None)
+    return Claim(statement, paper, measured, bool(worst <= CONTACT_LOSS_BOUND))
+
+
 def _effectiveness_claim(task: str, rows: dict[str, dict[str, Any]], cfg: AphiConfig
                          ) -> Claim:
     """The estimate survives contact: healthy rotors within the band of 1 with no fault and
@@ -388,21 +420,9 @@ def run_faults(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experiment
         claims.append(Claim(f"[{task}] no non-finite input ever reaches the actuators",
                             "nothing lost, nothing silent", f"{nf} non-finite inputs applied",
                             nf == 0))
-    ce = metrics["ceiling"]
-    keep = [n for n in (f"ft_{k}" for k in FT_FAULTS)
-            if ce[n].get("contact_loss_fraction_during_fault") is not None]
-    if keep:
-        worst = max(ce[n]["contact_loss_fraction_during_fault"] for n in keep)
-        ferr = max(ce[n]["normal_force_error_during_fault_N"] for n in keep)
-        nofb = {n: ce[f"{n} (no fallback)"]["contact_loss_fraction_during_fault"]
-                for n in keep}
-        claims.append(Claim(
-            "F/T faults with the observer fallback keep the ceiling slide in contact",
-            "fault tolerance (not in the paper)",
-            f"worst contact loss during an F/T fault {worst:.1%} with the fallback (without: "
-            + ", ".join(f"{k[3:]} {v:.1%}" for k, v in nofb.items())
-            + f"); mean normal force within {ferr:.3f} N of the fault-free slide",
-            bool(worst <= 0.02)))
+    contact = contact_fallback_claim(metrics["ceiling"])
+    if contact is not None:
+        claims.append(contact)
     for task, rows in estimate.items():
         claims.append(_effectiveness_claim(task, rows, cfg))
     metrics["effectiveness_estimate"] = estimate
