@@ -129,3 +129,27 @@ def test_a_3d_animation_without_an_opengl_backend_is_left_out_with_the_reason(tm
     assert "no-such-gl" in notes[0] and "libegl1" in notes[0]
     assert list(tmp_path.iterdir()) == []                      # nothing half written
     assert np.isfinite(log["p"]).all()
+
+
+def test_a_stopped_vehicle_stays_where_it_stopped_in_the_3d_animation(tmp_path, monkeypatch):
+    """A log whose vehicle the simulator stopped (NaN rows after the stop) never costs the run
+    its result: the animation holds the last pose, or is left out with the reason."""
+    import numpy as np
+
+    from aphi import load_config
+    from aphi.report import animation3d
+    from aphi.sim import Scenario, simulate
+    from aphi.sim.log import _SLICES
+
+    held = animation3d._held(np.array([[np.nan] * 3, [1.0, 2, 3], [np.nan, 0, 0], [4.0, 5, 6]]))
+    np.testing.assert_array_equal(held, [[0, 0, 0], [1, 2, 3], [1, 2, 3], [4, 5, 6]])
+    monkeypatch.setenv("APHI_ANIMATION_3D", "1")
+    cfg = load_config("paper")
+    log = simulate(cfg, Scenario.hover(cfg, 0.5))
+    for name in ("p", "eta"):
+        log.data[len(log) // 2:, _SLICES[name]] = np.nan
+    shown, notes = animation3d.render_or_note({"a": log}, tmp_path / "x.webp", cfg,
+                                              frame_s=0.05)
+    assert shown == ["x.webp"] or (shown == [] and notes[0].startswith("3D animation not"))
+    if shown:
+        assert (tmp_path / "x.webp").stat().st_size > 0

@@ -99,8 +99,9 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
     offsets = (np.arange(len(logs)) - 0.5 * (len(logs) - 1)) * spacing_m
     pos, quat, fvec, tip = [], [], [], []
     for k, log in enumerate(logs.values()):
-        p = log["p"][idx] @ D.T + np.array([0.0, offsets[k], 0.0])
-        R = D @ rotations_zyx(log["eta"][idx]) @ D                 # (n, 3, 3) in MuJoCo's frame
+        p_ned, eta = _held(log["p"][idx]), _held(log["eta"][idx])
+        p = p_ned @ D.T + np.array([0.0, offsets[k], 0.0])
+        R = D @ rotations_zyx(eta) @ D                            # (n, 3, 3) in MuJoCo's frame
         from scipy.spatial.transform import Rotation
 
         q = Rotation.from_matrix(R).as_quat()[:, [3, 0, 1, 2]]      # w, x, y, z
@@ -136,6 +137,17 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
                             "libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)")
 
 
+def _held(v: np.ndarray) -> np.ndarray:
+    """``v`` with each non-finite row replaced by the last finite one before it (zeros before
+    the first): a vehicle the simulator stopped stays where it stopped."""
+    ok = np.all(np.isfinite(v), axis=1)
+    if ok.all():
+        return v
+    last = np.maximum.accumulate(np.where(ok, np.arange(len(v)), -1))
+    out = np.where((last >= 0)[:, None], v[np.maximum(last, 0)], 0.0)
+    return np.asarray(out, dtype=float)
+
+
 def render_or_note(logs: dict[str, SimLog], path: Path, cfg: AphiConfig,
                    **kwargs: Any) -> tuple[list[str], list[str]]:
     """:func:`render_animation` with the vehicle of ``cfg``; ``([file name], [])`` when it is
@@ -146,7 +158,7 @@ def render_or_note(logs: dict[str, SimLog], path: Path, cfg: AphiConfig,
     try:
         render_animation(logs, path, cfg.vehicle.rotors.arm_m, cfg.vehicle.tool.d_s_body_m,
                          cfg.vehicle.tool.tip_body_m, **kwargs)
-    except RenderUnavailableError as exc:
+    except (RenderUnavailableError, ValueError, OSError) as exc:    # never costs the run
         return [], [f"3D animation not rendered: {exc}"]
     return [path.name], []
 
