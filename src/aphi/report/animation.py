@@ -3,8 +3,10 @@
 The view is the world ``x``-``z`` plane (NED: up is ``-z``, drawn upward), with each case's
 vehicle drawn as its rotor arm along the body ``x`` axis (length ``2 arm_m``) and the tool
 from the CoM to the tip, rotated by the logged attitude, the ceiling profile when there is
-one, and the time. Frames every ``frame_s`` of simulated time, played at ``fps``; written with
-matplotlib's Pillow writer (Pillow comes with matplotlib).
+one, and the time. Frames every ``frame_s`` of simulated time, played at ``fps``. The static
+part (axes, ticks, the ceiling) is drawn once and each frame redraws only the moving lines on
+a copy of it (matplotlib's blitting); the frames share one palette and are written as a GIF
+with Pillow (which comes with matplotlib), atomically.
 """
 
 from __future__ import annotations
@@ -31,8 +33,12 @@ def side_view_animation(
     import matplotlib
 
     matplotlib.use("Agg")
+    import io
+
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
+
+    from aphi.report.outputs import atomic_write_bytes
 
     first = next(iter(logs.values()))
     t = first.t
@@ -61,10 +67,10 @@ def side_view_animation(
         ax.plot(ceiling[:, 0], -ceiling[:, 1], color="k", lw=1.0)
     lines = {}
     for (name, _), c in zip(data.items(), COLORS, strict=False):
-        body, = ax.plot([], [], color=c, lw=3, label=name)
-        tool, = ax.plot([], [], color=c, lw=1.2)
+        body, = ax.plot([], [], color=c, lw=3, label=name, animated=True)
+        tool, = ax.plot([], [], color=c, lw=1.2, animated=True)
         lines[name] = (body, tool)
-    label = ax.text(0.01, 0.95, "", transform=ax.transAxes, va="top")
+    label = ax.text(0.01, 0.95, "", transform=ax.transAxes, va="top", animated=True)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title, fontsize=10)
 
@@ -78,14 +84,22 @@ def side_view_animation(
         label.set_text(f"t = {t[k]:.1f} s")
         return [*(x for pair in lines.values() for x in pair), label]
 
-    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    done = {"n": 0}
-
-    def tick(i: int, n: int) -> None:
+    fig.canvas.draw()                                  # the static part, once
+    background = fig.canvas.copy_from_bbox(fig.bbox)   # type: ignore[attr-defined]
+    images = []
+    for j in range(len(frames)):
+        fig.canvas.restore_region(background)          # type: ignore[attr-defined]
+        for artist in draw(j):
+            ax.draw_artist(artist)
+        rgba = np.asarray(fig.canvas.buffer_rgba())    # type: ignore[attr-defined]
+        images.append(Image.fromarray(np.ascontiguousarray(rgba[..., :3])))
         if progress is not None:
-            progress((i + 1) / max(n, 1))
-        done["n"] = i + 1
-
-    anim.save(str(path), writer=PillowWriter(fps=fps), progress_callback=tick)
+            progress((j + 1) / len(frames))
+    palette = images[0].quantize(colors=64)
+    gif = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
+    buf = io.BytesIO()
+    gif[0].save(buf, format="GIF", save_all=True, append_images=gif[1:],
+                duration=max(1, round(1000 / fps)), loop=0)
+    atomic_write_bytes(Path(path), buf.getvalue())
     plt.close(fig)
     return Path(path)
