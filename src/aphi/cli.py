@@ -230,6 +230,41 @@ def _reproduce_worker(name: str, cfg: AphiConfig, out_dir: str, threads: int
     return result.summary, list(result.claims)
 
 
+def _worker_init() -> None:
+    """A worker's initializer. Ctrl-C is the parent's to handle (it stops every worker), so a
+    worker waiting for its next task prints no traceback; and a worker whose parent is gone
+    (killed with SIGTERM or SIGKILL, which leave no time to stop it) ends within a second
+    instead of running its experiment on."""
+    import signal
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="aphi-parent-watch").start()
+
+
+def _stop_pool(pool: Any) -> None:
+    """Kill every worker of ``pool`` and reap them; a second Ctrl-C meanwhile does not cut the
+    cleanup short."""
+    for _ in range(3):
+        try:
+            procs = getattr(pool, "_processes", None) or {}
+            for proc in list(procs.values()):
+                proc.kill()
+            pool.shutdown(wait=True, cancel_futures=True)
+            return
+        except KeyboardInterrupt:
+            continue
+
+
 def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path], out: Path,
                   jobs: int) -> None:
     """Run the plan's experiments ``jobs`` at a time, each in its own (spawned) process, the
@@ -245,7 +280,8 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     # the ceiling slides run longest, the realistic stack longer than the ideal one
     order = sorted(plan, key=lambda x: (x[1] != "ceiling", not x[0].endswith("-realistic")))
     threads = max(1, (os.cpu_count() or 1) // jobs)
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init)
     try:
         running = {pool.submit(_reproduce_worker, name, c, str(dirs[sub]), threads): (sub, name)
                    for sub, name, c in order}
@@ -274,18 +310,18 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
                         raise _fail(f"{name}: {exc}", code=1) from None
                     except ValueError as exc:
                         raise _fail(f"{name}: {exc}") from None
-                    except BrokenProcessPool as exc:
-                        raise _fail(f"{name}: its worker process ended abnormally ({exc}); "
-                                    "run with --jobs 1 to see the error in this process",
+                    except BrokenProcessPool:
+                        unfinished = [sub, *(x for x, _ in running.values())]
+                        raise _fail("a worker process ended abnormally while these experiments "
+                                    f"were running or waiting: {', '.join(unfinished)}; run "
+                                    "with --jobs 1 to see the error in this process",
                                     code=1) from None
                     _print_result(name, summary, claims, out / sub)
         finally:
             if status is not None:
                 status.stop()
     except BaseException:
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.kill()                      # a failure or Ctrl-C: no worker runs on
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop_pool(pool)                     # a failure or Ctrl-C: no worker runs on
         raise
     pool.shutdown(wait=True)
 

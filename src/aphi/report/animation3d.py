@@ -110,7 +110,9 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
         quat.append(q)
         fvec.append(f)
         tip.append(p + np.einsum("kij,j->ki", R, D @ tip_body_m))
-    with tempfile.TemporaryDirectory(prefix="aphi-render-") as tmp:
+    # the render's scratch lives beside ``path`` (inside the run's temporary output folder), so
+    # a run that is interrupted or killed takes it along instead of leaving it in /tmp
+    with tempfile.TemporaryDirectory(prefix=".aphi-render-", dir=Path(path).parent) as tmp:
         npz = Path(tmp) / "frames.npz"
         np.savez(npz, pos=np.array(pos), quat=np.array(quat), force=np.array(fvec),
                  tip=np.array(tip), t=t[idx], d_s_body=np.asarray(d_s_body_m, float),
