@@ -21,6 +21,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from aphi.report.html import claim_status
+
 DOCS = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)",
                    re.S)
@@ -525,16 +527,10 @@ def _claims(runs: Path, folder: str) -> list[dict[str, Any]]:
     return json.loads(path.read_text())["claims"] if path.is_file() else []
 
 
-def _status(c: dict[str, Any]) -> str:
-    if "status" in c:
-        return str(c["status"])
-    return {True: "holds", False: "does not hold", None: "not tested"}[c.get("holds")]
-
-
 def _counts(claims: list[dict[str, Any]]) -> str:
     if not claims:
         return "—"
-    n = {k: sum(_status(c) == k for c in claims) for k in ("holds", "does not hold",
+    n = {k: sum(claim_status(c) == k for c in claims) for k in ("holds", "does not hold",
                                                          "not tested")}
     return f"{n['holds']} hold, {n['does not hold']} do not hold, {n['not tested']} not tested"
 
@@ -545,7 +541,7 @@ def _cell_text(text: str) -> str:
 
 
 def _claim_cell(c: dict[str, Any]) -> str:
-    status, measured = _status(c), str(c["measured"])
+    status, measured = claim_status(c), str(c["measured"])
     measured = measured.removeprefix(f"{status}: ")          # the status says it already
     return f"**{status}**: {_cell_text(measured)}"
 

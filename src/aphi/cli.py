@@ -202,6 +202,21 @@ def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-
         raise _fail(str(exc)) from None
 
 
+@contextmanager
+def _experiment_errors(name: str) -> Iterator[None]:
+    """An experiment's failure as one line: a divergence or a refused write exits 1, a
+    refusal of its inputs exits 2 (in this process or raised back from a worker)."""
+    from aphi.report.outputs import OutputError
+    from aphi.sim.simulator import SimulationError
+
+    try:
+        yield
+    except (SimulationError, OutputError) as exc:
+        raise _fail(f"{name}: {exc}", code=1) from None
+    except ValueError as exc:
+        raise _fail(f"{name}: {exc}") from None
+
+
 def _print_result(name: str, summary: str, claims: list[Any], shown_out: Path) -> None:
     from aphi.experiments.registry import claims_summary
 
@@ -274,9 +289,6 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    from aphi.report.outputs import OutputError
-    from aphi.sim.simulator import SimulationError
-
     # the ceiling slides run longest, the realistic stack longer than the ideal one
     order = sorted(plan, key=lambda x: (x[1] != "ceiling", not x[0].endswith("-realistic")))
     threads = max(1, (os.cpu_count() or 1) // jobs)
@@ -303,13 +315,8 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
                 for fut in done:
                     sub, name = running.pop(fut)
                     try:
-                        summary, claims = fut.result()
-                    except SimulationError as exc:
-                        raise _fail(f"{name}: {exc}", code=1) from None
-                    except OutputError as exc:
-                        raise _fail(f"{name}: {exc}", code=1) from None
-                    except ValueError as exc:
-                        raise _fail(f"{name}: {exc}") from None
+                        with _experiment_errors(name):
+                            summary, claims = fut.result()
                     except BrokenProcessPool:
                         unfinished = [sub, *(x for x, _ in running.values())]
                         raise _fail("a worker process ended abnormally while these experiments "
@@ -327,9 +334,6 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
 
 
 def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
-    from aphi.report.outputs import OutputError
-    from aphi.sim.simulator import SimulationError
-
     name = prepared.experiment.name
     with _progress_bar("{task.percentage:>3.0f}%") as bar:
         task = bar.add_task(name, total=1.0)
@@ -337,14 +341,8 @@ def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]
         def progress(stage: str, fraction: float) -> None:
             bar.update(task, completed=fraction, description=f"{name}: {escape(stage)}")
 
-        try:
+        with _experiment_errors(name):
             result = prepared.run(progress)
-        except SimulationError as exc:
-            raise _fail(f"{name}: {exc}", code=1) from None
-        except OutputError as exc:
-            raise _fail(f"{name}: {exc}", code=1) from None
-        except ValueError as exc:
-            raise _fail(f"{name}: {exc}") from None
     _print_result(name, result.summary, list(result.claims), shown_out)
     return {"ok": all(c.holds is not False for c in result.claims)}
 

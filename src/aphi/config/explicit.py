@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import typing
 from typing import Any
 
 from pydantic import BaseModel
 
-__all__ = ["check_path", "explicit_paths", "get_path", "is_explicit", "leaf_paths",
-           "mark_explicit", "set_path"]
+__all__ = ["check_path", "closest_names_hint", "explicit_paths", "get_path", "is_explicit",
+           "item_model_class", "leaf_paths", "mark_explicit", "model_class", "set_path"]
 
 
 def leaf_paths(data: dict[str, Any], prefix: str = "") -> set[str]:
@@ -108,9 +109,27 @@ def set_path(model: BaseModel, path: str, value: Any, explicit: bool = False) ->
         node.model_fields_set.discard(name)
 
 
-def _model_class(annotation: Any) -> type[BaseModel] | None:
+def model_class(annotation: Any) -> type[BaseModel] | None:
+    """The model of a field that is a table (its annotation a model class), else None."""
     return annotation if inspect.isclass(annotation) and issubclass(annotation, BaseModel) \
         else None
+
+
+def item_model_class(annotation: Any) -> type[BaseModel] | None:
+    """The item model of a field that is an array of tables (``list[Model]``), else None."""
+    if typing.get_origin(annotation) is list:
+        args = typing.get_args(annotation)
+        if len(args) == 1:
+            return model_class(args[0])
+    return None
+
+
+def closest_names_hint(name: str, names: list[str]) -> str:
+    """``"; did you mean a, b?"`` with the names closest to ``name``, or the list of all of
+    them when none is close (the tail of an unknown-entry message)."""
+    near = difflib.get_close_matches(name, names, n=3)
+    return f"; did you mean {', '.join(near)}?" if near else \
+        f"; its entries are {', '.join(sorted(names))}"
 
 
 def check_path(path: str, root: type[BaseModel] | None = None) -> None:
@@ -127,10 +146,8 @@ def check_path(path: str, root: type[BaseModel] | None = None) -> None:
             raise KeyError(f"{'.'.join(done)} is a value, not a section (in {path!r})")
         fields = cls.model_fields
         if part not in fields:
-            near = difflib.get_close_matches(part, list(fields), n=3)
             where = ".".join(done) or "the configuration"
-            hint = f"; did you mean {', '.join(near)}?" if near else \
-                f"; its entries are {', '.join(sorted(fields))}"
-            raise KeyError(f"unknown config entry {path!r}: {where} has no {part!r}{hint}")
-        cls = _model_class(fields[part].annotation)
+            raise KeyError(f"unknown config entry {path!r}: {where} has no {part!r}"
+                           + closest_names_hint(part, list(fields)))
+        cls = model_class(fields[part].annotation)
         done.append(part)

@@ -9,18 +9,22 @@ its own.
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import os
 import tomllib
-import typing
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
-from aphi.config.explicit import leaf_paths, mark_explicit
+from aphi.config.explicit import (
+    closest_names_hint,
+    item_model_class,
+    leaf_paths,
+    mark_explicit,
+    model_class,
+)
 from aphi.config.models import AphiConfig
 
 __all__ = ["ConfigError", "apply_overrides", "config_from_dict", "list_presets",
@@ -204,19 +208,14 @@ def apply_overrides(data: dict[str, Any], overrides: list[str],
 
 def _section_class(loc: tuple[Any, ...]) -> type[BaseModel] | None:
     """The model class of the table at ``loc`` (list indices skipped), None if it is none."""
-    cls: type[BaseModel] = AphiConfig
+    cls: type[BaseModel] | None = AphiConfig
     for part in loc:
         if isinstance(part, int):
             continue
-        field = cls.model_fields.get(str(part))
+        field = cls.model_fields.get(str(part)) if cls is not None else None
         if field is None:
             return None
-        ann = field.annotation
-        if typing.get_origin(ann) is list and typing.get_args(ann):
-            ann = typing.get_args(ann)[0]
-        if not (inspect.isclass(ann) and issubclass(ann, BaseModel)):
-            return None
-        cls = ann
+        cls = model_class(field.annotation) or item_model_class(field.annotation)
     return cls
 
 
@@ -232,10 +231,7 @@ def unknown_key_hint(loc: tuple[Any, ...]) -> str:
     if isinstance(attr, property):
         doc = " ".join((attr.__doc__ or "").replace("``", "").split()).rstrip(".")
         hint = f"; {name} is derived from the entries ({doc}), not one of them"
-    near = difflib.get_close_matches(name, list(cls.model_fields), n=3, cutoff=0.6)
-    if near:
-        return hint + f"; did you mean {', '.join(near)}?"
-    return hint + f"; its entries are {', '.join(cls.model_fields)}"
+    return hint + closest_names_hint(name, list(cls.model_fields))
 
 
 def _format_validation_error(exc: ValidationError) -> str:

@@ -22,14 +22,13 @@ import math
 import re
 import tempfile
 import textwrap
-import typing
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel
 
-from aphi.config.explicit import explicit_paths
+from aphi.config.explicit import explicit_paths, item_model_class, model_class
 from aphi.config.loader import ConfigError, list_presets, load_config
 from aphi.config.models import AphiConfig, _as_matrix3
 
@@ -73,20 +72,6 @@ def _value(v: Any) -> str:
     if isinstance(v, dict):
         return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items() if x is not None) + "}"
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
-
-
-def _model_of(annotation: Any) -> type[BaseModel] | None:
-    return annotation if inspect.isclass(annotation) and issubclass(annotation, BaseModel) \
-        else None
-
-
-def _list_model_of(annotation: Any) -> type[BaseModel] | None:
-    """The item model of a ``list[Model]`` field (an array of tables), else None."""
-    if typing.get_origin(annotation) is list:
-        args = typing.get_args(annotation)
-        if len(args) == 1:
-            return _model_of(args[0])
-    return None
 
 
 def preset_comments(source: str) -> dict[str, str]:
@@ -139,7 +124,7 @@ def _emit_entries(lines: list[str], cls: type[BaseModel], data: dict[str, Any], 
                   active: set[str], reasons: dict[str, str], commented: bool) -> None:
     """The leaf entries of one table."""
     for name, field in cls.model_fields.items():
-        if _model_of(field.annotation) or _list_model_of(field.annotation):
+        if model_class(field.annotation) or item_model_class(field.annotation):
             continue
         dotted = f"{path}.{name}" if path else name
         lines.append("")
@@ -166,13 +151,13 @@ def _emit_table(lines: list[str], cls: type[BaseModel], data: dict[str, Any], pa
         lines.append(f"[{path}]")
     _emit_entries(lines, cls, data, path, active, reasons, commented)
     for name, field in cls.model_fields.items():
-        sub = _model_of(field.annotation)
+        sub = model_class(field.annotation)
         if sub is not None:
             dotted = f"{path}.{name}" if path else name
             _emit_table(lines, sub, data.get(name) or {}, dotted, active, reasons,
                         commented, sub.__doc__ or field.description)
     for name, field in cls.model_fields.items():
-        item = _list_model_of(field.annotation)
+        item = item_model_class(field.annotation)
         if item is None:
             continue
         dotted = f"{path}.{name}" if path else name

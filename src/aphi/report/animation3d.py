@@ -92,6 +92,8 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
     RenderUnavailableError
         No offscreen OpenGL backend could render; nothing is written.
     """
+    from scipy.spatial.transform import Rotation
+
     first = next(iter(logs.values()))
     t = first.t
     dt = float(t[1] - t[0]) if len(t) > 1 else frame_s
@@ -102,8 +104,6 @@ def render_animation(logs: dict[str, SimLog], path: Path, arm_m: float,
         p_ned, eta = _held(log["p"][idx]), _held(log["eta"][idx])
         p = p_ned @ D.T + np.array([0.0, offsets[k], 0.0])
         R = D @ rotations_zyx(eta) @ D                            # (n, 3, 3) in MuJoCo's frame
-        from scipy.spatial.transform import Rotation
-
         q = Rotation.from_matrix(R).as_quat()[:, [3, 0, 1, 2]]      # w, x, y, z
         f = np.nan_to_num(log[force][idx][:, :3]) @ D.T
         pos.append(p)

@@ -10,7 +10,7 @@ from typing import Any
 
 from aphi.report.outputs import atomic_write_text
 
-__all__ = ["write_index"]
+__all__ = ["claim_status", "write_index"]
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
@@ -75,7 +75,8 @@ def _table(head: str, rows: list[str]) -> str:
 _CLASS = {"holds": "ok", "does not hold": "no", "not tested": "nt"}
 
 
-def _status(claim: dict[str, Any]) -> str:
+def claim_status(claim: dict[str, Any]) -> str:
+    """``holds`` / ``does not hold`` / ``not tested`` of a claim read from ``metrics.json``."""
     if "status" in claim:
         return str(claim["status"])
     return {True: "holds", False: "does not hold", None: "not tested"}[claim.get("holds")]
@@ -191,15 +192,15 @@ def _comparison(comparison: dict[str, list[dict[str, Any]]]) -> str:
 def _summary(claims: list[tuple[str, str, dict[str, Any]]]) -> str:
     """The claims of every experiment first: the counts, then one row per claim with its
     status, its number and a link to its section."""
-    counts = {k: sum(_status(c) == k for _, _, c in claims) for k in _CLASS}
+    counts = {k: sum(claim_status(c) == k for _, _, c in claims) for k in _CLASS}
     head = ('<h2 id="claims">Claims</h2><p class="counts">'
             + "".join(f'<span class="{_CLASS[k]}">{n} {k}</span>' for k, n in counts.items())
             + "</p>")
     order = {"does not hold": 0, "not tested": 1, "holds": 2}
-    rows = [f"<tr><td class={_CLASS[_status(c)]}>{_status(c)}</td>"
+    rows = [f"<tr><td class={_CLASS[claim_status(c)]}>{claim_status(c)}</td>"
             f'<td><a href="#{html.escape(name)}">{html.escape(title)}</a></td>'
             f"<td>{html.escape(c['statement'])}</td><td>{html.escape(c['measured'])}</td></tr>"
-            for name, title, c in sorted(claims, key=lambda x: order[_status(x[2])])]
+            for name, title, c in sorted(claims, key=lambda x: order[claim_status(x[2])])]
     return head + _table("<tr><th></th><th>experiment</th><th>claim</th><th>measured</th></tr>",
                          rows)
 
@@ -222,7 +223,8 @@ def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
         claims = "".join(
             f"<tr><td>{html.escape(c['statement'])}</td><td>{html.escape(c['paper'])}</td>"
             f"<td>{html.escape(c['measured'])}</td>"
-            f"<td class={_CLASS[_status(c)]}>{_status(c)}</td></tr>" for c in data["claims"])
+            f"<td class={_CLASS[claim_status(c)]}>{claim_status(c)}</td></tr>"
+            for c in data["claims"])
         for c in data["claims"]:
             summary.append((name, title, c))
         figs = "".join(f'<figure><img src="{rel}/{html.escape(f)}" alt="{html.escape(f)}">'
