@@ -423,6 +423,15 @@ CLI_CASES: list[tuple[str, list[str], int, list[str]]] = [
      ["is a file"]),
     ("sweep out is foreign", ["sweep", "{tmp}/sweep_ok.toml", "--out", "{tmp}/foreign"], 2,
      ["holds no sweep"]),
+    # a case whose loop is unstable about hover (N = 0.06 under the paper's tracker: its
+    # least stable mode grows at about +0.035 1/s), refused before it flies
+    ("run unstable loop", ["run", "hover-push", "--out", "{tmp}/hp", "--set",
+                           "experiments.hover_push.N_small=[[0.06,0,0],[0,0.06,0],[0,0,0.0274]]"],
+     2, ["hover-push, case small", "unstable about hover", "+0.03", "--no-stability-check"]),
+    ("run heavy vehicle beyond the rotors", ["run", "hover-push", "--stack", "realistic",
+                                             "--out", "{tmp}/hp", "--set",
+                                             "experiments.hover_push.heavy_vehicle_factor=3"],
+     2, ["heavy_vehicle_factor", "omega_max_radps"]),
     # config show
     ("config show unknown preset", ["config", "show", "nope"], 2, ["unknown preset"]),
     ("config show bad set", ["config", "show", "--set", "idapbc.k_d=-1"], 2,

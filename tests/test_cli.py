@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from aphi.cli import app
@@ -57,7 +58,26 @@ def test_reproduce_writes_index(tmp_path):
             assert m["energy_balance_residual"] <= 0.02, (method, case)
         assert abs(comp[method]["big"]["settling_time_s"] - ideal_big) <= 0.15 * ideal_big
     assert comp["none"]["big"]["identified_N_relative_error"] > 0.1     # the problem itself
-    assert hp["metrics"]["holds_up_to_tau_s"]["rotor_speed_feedback"] >= 0.05
+    # within 3 % on roll and pitch up to 40 ms with the vehicle's rotors; every compensated
+    # point of the 5-60 ms scan that misses 3 % was cut by the rotors' speed range and holds
+    # 3 % when flown again with a wider range (the authority, not the compensation)
+    tol = 0.03
+    assert hp["metrics"]["holds_up_to_tau_s"]["rotor_speed_feedback"] >= 0.04
+    wide = {(r["method"], r["tau_motor_s"]): r for r in hp["metrics"]["authority_scan"]}
+    for r in hp["metrics"]["motor_lag_scan"]:
+        if r["method"] == "none":
+            continue
+        for case in ("small", "big"):
+            errs = [r[f"{case}_identified_N{ax}_relative_error"] for ax in ("", "_roll")]
+            if max(errs) < tol:
+                continue
+            assert r[f"{case}_compensation_cut_fraction"] > 0.0, (r["method"], r["tau_motor_s"])
+            w = wide[(r["method"], r["tau_motor_s"])]
+            assert max(w[f"{case}_identified_N{ax}_relative_error"]
+                       for ax in ("", "_roll")) < tol, (r["method"], r["tau_motor_s"], case)
+    robust = [c for c in hp["claims"] if "inertia scan" in c["statement"]
+              or "heavier" in c["statement"] or "speed range is the limit" in c["statement"]]
+    assert len(robust) == 3 and all(c["status"] == "holds" for c in robust), robust
     row = next(r for r in comparison["hover-push"]
                if r["case"] == "big" and r["metric"] == "identified_N_relative_error")
     assert row["realistic, rotor_speed_feedback"] < 0.05
@@ -185,11 +205,36 @@ def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():
     assert "least stable mode +" in text
 
 
+def test_run_refuses_a_case_whose_loop_is_unstable_unless_told_to_fly_it(tmp_path):
+    """The check of `aphi config check` runs on every case before `aphi run` flies: the
+    refusal names the case and the growing mode (exit 2, tested with the bad inputs); the
+    API's ``check_stability=False`` (the CLI's --no-stability-check) passes the same
+    configuration through every other check."""
+    from aphi.config.loader import load_config
+    from aphi.experiments.registry import (
+        UnstableLoopError,
+        check_case_stability,
+        prepare_experiment,
+    )
+
+    cfg = load_config("paper", ["experiments.hover_push.N_big=[[0.06,0,0],[0,0.06,0],"
+                                "[0,0,0.0274]]"])
+    with pytest.raises(UnstableLoopError, match=r"hover-push, case big: .*\+0\.03"):
+        check_case_stability("hover-push", cfg)
+    with pytest.raises(UnstableLoopError):
+        prepare_experiment("hover-push", cfg, tmp_path / "hp")
+    prepared = prepare_experiment("hover-push", cfg, tmp_path / "hp", check_stability=False)
+    prepared.discard()
+    assert not (tmp_path / "hp").exists()
+    check_case_stability("hover-push", load_config("paper"))          # the paper's: stable
+
+
 def test_parallel_reproduce_stops_every_worker_at_the_first_failure(tmp_path):
     """`aphi reproduce --jobs 2`: the experiments run in worker processes; the first that
     diverges stops the others, the error names it (exit 1), and nothing is written."""
+    # --no-stability-check: the linearization would refuse this loop before it flies
     res = runner.invoke(app, ["reproduce", "--jobs", "2", "--out", str(tmp_path / "r"),
-                              "--set", "idapbc.K_p=[1e5, 1e5, 1e5]",
+                              "--no-stability-check", "--set", "idapbc.K_p=[1e5, 1e5, 1e5]",
                               "--set", "experiments.hover_push.duration_s=2"])
     assert res.exit_code == 1, res.output
     assert "Euler singularity" in res.output

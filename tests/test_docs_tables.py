@@ -88,8 +88,22 @@ def _runs(tmp_path: Path) -> Path:
             "big_identified_N_relative_error": 0.02 + t}
            for m in ("none", "inverse_model", "rotor_speed_feedback") for t in (0.01, 0.03)]
     lag[0]["big_status"] = "attitude reached the Euler singularity"
+    for r in lag:
+        r["small_compensation_cut_fraction"] = r["big_compensation_cut_fraction"] = 0.0
+    lag[-1]["small_compensation_cut_fraction"] = 0.017
+    wide = {**lag[-1], "omega_min_radps": 1.0, "omega_max_radps": 3000.0,
+            "vehicle_rotor_range_radps": [100.0, 1000.0], "small_compensation_cut_fraction":
+            0.007, "small_identified_N_relative_error": 0.012}
+    inertia = [{"N_roll_pitch": n, "small_status": "ok", "small_predicted_stable": n < 0.05,
+                "small_least_stable_rate_per_s": -1.4 if n < 0.05 else 0.034,
+                "small_identified_N_relative_error": 0.011,
+                "small_identified_N_roll_relative_error": 0.006} for n in (0.004, 0.06)]
+    heavy = {"mass_factor": 1.5, **{f"{c}_{k}": v for c in ("small", "big") for k, v in (
+        ("status", "ok"), ("predicted_stable", True), ("least_stable_rate_per_s", -1.2),
+        ("identified_N_relative_error", 0.004), ("identified_N_roll_relative_error", 0.024))}}
     _write(runs, "hover-push-realistic", {"small": _case(0.1), "big": _case(0.2),
-                                          "motor_lag_scan": lag})
+                                          "motor_lag_scan": lag, "authority_scan": [wide],
+                                          "inertia_scan": inertia, "heavy_vehicle": heavy})
     return runs
 
 
@@ -116,6 +130,13 @@ def test_the_readme_claims_come_from_the_runs(tmp_path):
 
 def test_tables_carry_the_metrics_values(tmp_path):
     runs = _runs(tmp_path)
+    au = tables.hover_push_authority(runs)
+    assert "| rotor_speed_feedback | 30 | 100-1000 | 1.7 % / 0.0 % | 4.0 % | 5.0 % |" in au
+    assert "| rotor_speed_feedback | 30 | 1-3000 | 0.7 % / 0.0 % | 1.2 % | 5.0 % |" in au
+    ns = tables.hover_push_inertia_scan(runs)
+    assert "| 0.004 | stable | -1.4 | 1.1 % / 0.6 % |" in ns
+    assert "| 0.06 | **unstable** | +0.034 | 1.1 % / 0.6 % |" in ns
+    assert "| big | stable | -1.2 | 0.4 % / 2.4 % |" in ns
     xc = tables.ceiling_cross_check(runs)
     assert "| static press | normal force (N) | 2.25 | 2.5 | 0.111 | within 2% | does not hold |" \
         in xc

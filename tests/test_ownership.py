@@ -641,6 +641,10 @@ def test_distinct_seeds_give_distinct_streams():
     ("experiments.hover_push.motor_lag_scan_s=[]", ["motor_lag_scan_s", "at least 1 item"]),
     ("experiments.hover_push.tau_mismatch_scan=[]", ["tau_mismatch_scan", "at least 1 item"]),
     ("experiments.ceiling.scan_speed_mps=[]", ["scan_speed_mps", "at least 1 item"]),
+    ("experiments.hover_push.inertia_scan=[]", ["inertia_scan", "at least 1 item"]),
+    ("experiments.hover_push.authority_rotor_range_radps=[500,100]",
+     ["authority_rotor_range_radps", "must be below the maximum"]),
+    ("experiments.hover_push.N_tolerance=0", ["N_tolerance", "greater than 0"]),
     ("sensing.mocap.latency_s=5", ["sensing.mocap.latency_s", "less than or equal to 1"]),
     ("vehicle.rotors.telemetry.delay_s=5", ["telemetry.delay_s", "less than or equal to 1"]),
 ])

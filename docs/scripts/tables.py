@@ -516,6 +516,60 @@ def hover_push_mismatch_scan(runs: Path) -> str:
     return "\n".join(out)
 
 
+def _case_cell(row: dict[str, Any], case: str) -> str:
+    return "diverged" if row[f"{case}_status"] != "ok" else _pitch_roll(row, case)
+
+
+def hover_push_authority(runs: Path) -> str:
+    """The lag scan's compensated points that miss the N tolerance while their command was
+    cut, with the vehicle's rotor range and flown again with a wider one (hover-push on the
+    realistic stack)."""
+    m = _load(runs, "hover-push-realistic")
+    scan = m.get("motor_lag_scan") or []
+    out = ["| method | motor tau (ms) | rotor range (rad/s) | command cut (small / big) | "
+           "small: N error pitch / roll | big: N error pitch / roll |",
+           "| --- | --- | --- | --- | --- | --- |"]
+    for w in m.get("authority_scan") or []:
+        r = next((x for x in scan if x["method"] == w["method"]
+                  and x["tau_motor_s"] == w["tau_motor_s"]), None)
+        pairs = [(w, (w["omega_min_radps"], w["omega_max_radps"]))]
+        if r is not None:
+            pairs.insert(0, (r, w["vehicle_rotor_range_radps"] or (None, None)))
+        for row, (lo, hi) in pairs:
+            cut = " / ".join(_pct(row.get(f"{c}_compensation_cut_fraction"))
+                             for c in ("small", "big"))
+            out.append(f"| {w['method']} | {_f(_scaled(w['tau_motor_s'], 1e3), 'g')} | "
+                       f"{_f(lo, 'g')}-{_f(hi, 'g')} | {cut} | "
+                       + " | ".join(_case_cell(row, c) for c in ("small", "big")) + " |")
+    return "\n".join(out)
+
+
+def hover_push_inertia_scan(runs: Path) -> str:
+    """``N`` of roll and pitch scanned on the realistic stack: the loop's least stable mode
+    about hover (computed before the flight) and the identified ``N`` error."""
+    m = _load(runs, "hover-push-realistic")
+    out = ["| N roll, pitch (kg m^2) | predicted | least stable mode (1/s) | N error pitch / "
+           "roll |", "| --- | --- | --- | --- |"]
+    def pred(v: Any) -> str:
+        return "—" if v is None else ("stable" if v else "**unstable**")
+
+    for r in m.get("inertia_scan") or []:
+        out.append(f"| {_f(r['N_roll_pitch'], 'g')} | {pred(r['small_predicted_stable'])} | "
+                   f"{_f(r['small_least_stable_rate_per_s'], '+.2g')} | "
+                   f"{_case_cell(r, 'small')} |")
+    hv = m.get("heavy_vehicle")
+    if hv:
+        out += ["", f"A vehicle {_f(hv['mass_factor'], 'g')}x heavier (mass, inertia, `m_d`):",
+                "",
+                "| case | predicted | least stable mode (1/s) | N error pitch / roll |",
+                "| --- | --- | --- | --- |"]
+        for c in ("small", "big"):
+            out.append(f"| {c} | {pred(hv[f'{c}_predicted_stable'])}"
+                       f" | {_f(hv[f'{c}_least_stable_rate_per_s'], '+.2g')} | "
+                       f"{_case_cell(hv, c)} |")
+    return "\n".join(out)
+
+
 PAGES = {"hover-push": "hover-push.md", "estimation": "estimation.md", "ceiling": "ceiling.md",
          "robustness": "robustness.md", "variable-impedance": "variable-impedance.md",
          "faults": "faults.md"}
@@ -576,6 +630,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "loop-modes": loop_modes,
     "hover-push-lag-scan": hover_push_lag_scan,
     "hover-push-mismatch-scan": hover_push_mismatch_scan,
+    "hover-push-authority": hover_push_authority,
+    "hover-push-inertia-scan": hover_push_inertia_scan,
     "performance-peers": performance_peers,
     "performance-guard": performance_guard,
     "performance-reproduce": performance_reproduce,

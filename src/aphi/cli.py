@@ -45,6 +45,9 @@ SetOpt = Annotated[list[str] | None, typer.Option(
 StackOpt = Annotated[str, typer.Option(
     "--stack", metavar="ideal|realistic", help="Flight stack: ideal (as configured) or "
     "realistic (rotor model + UKF state estimate).")]
+NoStabilityOpt = Annotated[bool, typer.Option(
+    "--no-stability-check", help="Fly cases whose loop is unstable about hover (by default "
+    "each case's loop is linearized first and an unstable one refused, exit 2).")]
 
 _VERBOSITY = {"level": 0}
 """-1 quiet (errors and results only), 0 normal (progress, warnings), 1 verbose (also the
@@ -189,7 +192,8 @@ def _progress_bar(label: str) -> Progress | _PlainProgress:
                     console=console, transient=True)
 
 
-def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-def]
+def _prepare(name: str, cfg: AphiConfig, out: Path,  # type: ignore[no-untyped-def]
+             check_stability: bool = True):
     """Every check of a run before any work (exit 2 with the reason)."""
     from aphi.experiments import REGISTRY
     from aphi.experiments.registry import prepare_experiment
@@ -197,7 +201,7 @@ def _prepare(name: str, cfg: AphiConfig, out: Path):  # type: ignore[no-untyped-
     if name not in REGISTRY:
         raise _fail(f"unknown experiment {name!r}; registered: {', '.join(sorted(REGISTRY))}")
     try:
-        return prepare_experiment(name, cfg, out)
+        return prepare_experiment(name, cfg, out, check_stability)
     except ValueError as exc:
         raise _fail(str(exc)) from None
 
@@ -237,7 +241,8 @@ def _reproduce_worker(name: str, cfg: AphiConfig, out_dir: str, threads: int
     # the configuration's warnings were shown once by the parent's checks of every experiment
     warnings.simplefilter("ignore", Remark1Warning)
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    prepared = prepare_experiment(name, cfg, Path(out_dir))
+    # the parent checked every case's stability before the first experiment started
+    prepared = prepare_experiment(name, cfg, Path(out_dir), check_stability=False)
     try:
         result = prepared.run(None)
     finally:
@@ -399,13 +404,14 @@ def run(
     stack: StackOpt = "ideal",
     rosbag: Annotated[bool, typer.Option(
         "--rosbag", help="Also write each log as a ROS 2 bag (MCAP) into rosbag2/.")] = False,
+    no_stability_check: NoStabilityOpt = False,
 ) -> None:
     """Run one experiment; writes metrics.json, figures and logs into --out (replacing an
     earlier run of the same experiment there only once the new one is complete)."""
     with _warnings_once():
         cfg = _with_stack(_load(config, set_), stack)
         dest = out or Path("runs") / experiment
-        prepared = _prepare(experiment, cfg, dest)
+        prepared = _prepare(experiment, cfg, dest, not no_stability_check)
         prepared.rosbag = rosbag
         try:
             with _system_errors(dest):
@@ -427,6 +433,7 @@ def reproduce(
         "--jobs", "-j", min=0, max=64, metavar="N",
         help="Experiments run at once, each in its own process; 0: one per CPU core (at most "
         "4); 1: one after the other in this process.")] = 0,
+    no_stability_check: NoStabilityOpt = False,
 ) -> None:
     """Run every registered experiment and write OUT/index.html; the experiments with key
     metrics (hover-push, ceiling) run again with the realistic flight stack (OUT/NAME-realistic)
@@ -451,14 +458,15 @@ def reproduce(
         try:
             # every experiment's checks, before the first one runs
             for sub, name, c in plan:
-                _prepare(name, c, folder.tmp / sub).discard()   # type: ignore[operator]
+                _prepare(name, c, folder.tmp / sub,   # type: ignore[operator]
+                         not no_stability_check).discard()
             _compile_ahead()
             n_jobs = min(jobs or min(os.cpu_count() or 1, 4), len(plan))
             with _system_errors(out), folder as tmp:
                 dirs: dict[str, Path] = {sub: tmp / sub for sub, _, _ in plan}
                 if n_jobs <= 1:
                     for sub, name, c in plan:
-                        _execute(_prepare(name, c, dirs[sub]), out / sub)
+                        _execute(_prepare(name, c, dirs[sub], False), out / sub)
                 else:
                     _run_parallel(plan, dirs, out, n_jobs)
                 comparison = {}

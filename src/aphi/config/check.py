@@ -27,7 +27,7 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 
-__all__ = ["Check", "check_config", "push_rotor_speeds"]
+__all__ = ["Check", "check_config", "loop_stability", "push_rotor_speeds"]
 
 
 @dataclass(frozen=True)
@@ -132,16 +132,31 @@ def _noise_bounds(cfg: AphiConfig) -> list[Check]:
                   f"(I - N M_qr^-1) tau_N = {fmt(co_t)} N m (zero at N = M_qr)")]
 
 
-def _loop_stability(cfg: AphiConfig) -> Check:
+def loop_stability(cfg: AphiConfig) -> Check:
+    """The internal stability of the whole compiled loop of ``cfg`` about hover: the
+    eigenvalues of its linearization (:func:`aphi.sim.linearize.closed_loop_eigenvalues`), on
+    the true state and with healthy rotors (the UKF and the configured faults are left out:
+    the loop is the one the controller is designed for).
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        The configuration as it will fly.
+    """
     from aphi.config.explicit import set_path
     from aphi.sim.linearize import closed_loop_eigenvalues
     from aphi.sim.simulator import SimulationError
 
-    lin, note = cfg, ""
-    if cfg.sensing.state_source == "estimated":
+    lin, notes = cfg, []
+    if cfg.sensing.state_source == "estimated" or cfg.vehicle.rotors.faults:
         lin = cfg.model_copy(deep=True)
+    if cfg.sensing.state_source == "estimated":
         set_path(lin, "sensing.state_source", "true")
-        note = "; linearized on the true state (the UKF is not linearized)"
+        notes.append("linearized on the true state (the UKF is not linearized)")
+    if cfg.vehicle.rotors.faults:
+        set_path(lin, "vehicle.rotors.faults", [])
+        notes.append("with healthy rotors (the configured faults are left out)")
+    note = "".join("; " + n for n in notes)
     label = "the loop about hover is internally stable"
     fix = ("raise the damping of the axis it weighs on (idapbc.K_bar_R, tracker.K_d_pos), "
            "lower the stiffness (idapbc.K_p, tracker.K_p_pos), or with slow motors enable "
@@ -164,5 +179,5 @@ def check_config(cfg: AphiConfig) -> list[Check]:
         rows += _rotor_checks(cfg)
     rows.append(_apparent_mass(cfg))
     rows += _noise_bounds(cfg)
-    rows.append(_loop_stability(cfg))
+    rows.append(loop_stability(cfg))
     return rows

@@ -982,6 +982,28 @@ class HoverPushConfig(StrictModel):
     asymmetric_down_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 2.0
     """The model-mismatch scan also flies a plant that spins down this many times slower
     than up, under a controller with a symmetric model (the spin-up constant)."""
+    N_tolerance: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] = 0.03
+    """Relative error of the identified ``N`` (roll and pitch) within which a case holds the
+    commanded inertia on the rotor model (the lag scan's ``holds_up_to_tau_s``, the
+    compensation claims, the authority, inertia and heavy-vehicle scans)."""
+    authority_rotor_range_radps: tuple[NonNegFloat, PositiveFloat] = (1.0, 3000.0)
+    """Rotor speed range (min, max, rad/s) with which the lag scan's points that miss
+    ``N_tolerance`` while the compensated command was cut are flown again: if they then hold,
+    the rotors' authority, not the compensation, is what limits them."""
+    inertia_scan: list[PositiveFloat] = Field(
+        default_factory=lambda: [0.004, 0.008, 0.015, 0.03, 0.06], min_length=1)
+    """``N`` of roll and pitch (kg m^2) scanned on the rotor model with the configured
+    compensation, each point's loop eigenvalues about hover computed before it flies."""
+    heavy_vehicle_factor: Annotated[float, Field(gt=1.0, le=4.0, allow_inf_nan=False)] = 1.5
+    """On the rotor model both cases also fly a vehicle this many times heavier (mass,
+    inertia and the apparent mass ``m_d`` scaled together; rotors, gains and ``N`` kept)."""
+
+    @field_validator("authority_rotor_range_radps")
+    @classmethod
+    def _range(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if v[0] >= v[1]:
+            raise ValueError(f"the minimum ({v[0]:g}) must be below the maximum ({v[1]:g})")
+        return v
 
 
 

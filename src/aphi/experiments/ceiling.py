@@ -671,7 +671,7 @@ def _compensation_claim(method: str, cases: dict[str, Any]) -> Claim:
 
 
 @register("ceiling", "Sliding on an uneven ceiling", "Sec. 4.5, Fig. 8", KEY_METRICS,
-          SETTINGS, preflight)
+          SETTINGS, preflight, cases=case_configs)
 def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     progress(f"both cases ({cfg.physics})", 0.05)
     logs = run_cases(cfg)

@@ -45,9 +45,21 @@ from aphi.sim.simulator import (
     simulate_batches,
 )
 
-__all__ = ["SETTINGS", "case_configs", "case_metrics", "compensation_comparison",
-           "damping_scan", "mismatch_scan", "motor_lag_scan", "preflight", "run_hover_push",
-           "where_methods_hold"]
+__all__ = [
+    "SETTINGS",
+    "authority_scan",
+    "case_configs",
+    "case_metrics",
+    "compensation_comparison",
+    "damping_scan",
+    "heavy_vehicle",
+    "inertia_scan",
+    "mismatch_scan",
+    "motor_lag_scan",
+    "preflight",
+    "run_hover_push",
+    "where_methods_hold",
+]
 
 PITCH, ROLL = 1, 0
 
@@ -104,7 +116,16 @@ def preflight(cfg: AphiConfig) -> None:
     if cfg.vehicle.rotors.enabled:
         n = len(hp.compensation_scan)
         n_scan = max(n_scan, n * len(hp.motor_lag_scan_s), n * len(hp.tau_mismatch_scan) + n,
-                     n + 1)
+                     n + 1, len(hp.inertia_scan))
+        from aphi.sim.simulator import hover_rotor_speed
+
+        rot = cfg.vehicle.rotors
+        w = hover_rotor_speed(cfg) * math.sqrt(hp.heavy_vehicle_factor)
+        if w > rot.omega_max_radps:
+            raise ValueError(
+                f"experiments.hover_push.heavy_vehicle_factor = {hp.heavy_vehicle_factor:g}: "
+                f"that vehicle hovers at {w:.0f} rad/s, above vehicle.rotors.omega_max_radps "
+                f"({rot.omega_max_radps:g}); lower the factor")
     check_run_size(cases * max(1, n_scan), [scenario(c) for c in cases] * max(1, n_scan))
 
 
@@ -158,25 +179,40 @@ def case_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
 
 
 def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
-          modify: Callable[[AphiConfig, dict[str, Any]], None]) -> list[dict[str, Any]]:
-    """Both cases at each point of a scan (a dict of what is varied, applied by ``modify``):
-    settling times, damping ratio, identified N, the energy residual, and whether the
-    settling claim holds. A variant that diverges is recorded with its status, not fatal."""
-    cases = case_configs(cfg)
+          modify: Callable[[AphiConfig, dict[str, Any]], None],
+          cases: tuple[str, ...] = ("small", "big"), predict: bool = False
+          ) -> list[dict[str, Any]]:
+    """The ``cases`` at each point of a scan (a dict of what is varied, applied by
+    ``modify``): settling times, damping ratio, identified N, the energy residual, and (both
+    cases) whether the settling claim holds. A variant that diverges is recorded with its
+    status, not fatal. With ``predict`` each variant's loop is linearized about hover before
+    it flies (:func:`~aphi.sim.linearize.closed_loop_eigenvalues`, on the true state):
+    ``{case}_predicted_stable`` and the least stable mode's rate ``{case}_least_stable_rate_per_s``
+    (1/s; positive grows)."""
+    from aphi.sim.linearize import closed_loop_eigenvalues
+
+    all_cases = case_configs(cfg)
     cfgs, names = [], []
     for j, point in enumerate(points):
-        for name, c in cases.items():
-            cc = c.model_copy(deep=True)
+        for name in cases:
+            cc = all_cases[name].model_copy(deep=True)
             modify(cc, point)
             cfgs.append(cc)
             names.append((j, name))
+    predicted: list[tuple[bool | None, float | None]] = []
+    for c in cfgs if predict else []:
+        try:
+            r = closed_loop_eigenvalues(c)
+            predicted.append((bool(r["stable"]), float(complex(r["rate"][0]).real)))
+        except ValueError:          # the hover to linearize about diverged: unstable
+            predicted.append((False, None))
     logs = simulate_batches(cfgs, [scenario(c) for c in cfgs])
     window = push_window(cfg)
     assert window is not None, "scans need a push inside the run"
     t0 = window[0]
     band = cfg.experiments.hover_push.settle_band
     rows: dict[int, dict[str, Any]] = {}
-    for (j, name), c, log in zip(names, cfgs, logs, strict=True):
+    for k, ((j, name), c, log) in enumerate(zip(names, cfgs, logs, strict=True)):
         row = rows.setdefault(j, {**points[j],
                                   "K_bar_R_pitch": float(c.idapbc.K_bar_R[PITCH, PITCH]),
                                   "k_d": float(c.idapbc.k_d)})
@@ -184,6 +220,9 @@ def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
         ok = log.status == "ok"
         n = float(c.idapbc.N[PITCH, PITCH])
         row[f"{name}_status"] = log.status
+        if predict:
+            row[f"{name}_predicted_stable"], row[f"{name}_least_stable_rate_per_s"] = \
+                predicted[k]
         row[f"{name}_settling_time_s"] = settling_time(log.t, th, t0, band) if ok else None
         row[f"{name}_attitude_error_settling_time_s"] = settling_time(
             log.t, th - log["eta_star"][:, PITCH], t0, band) if ok else None
@@ -204,6 +243,9 @@ def _scan(cfg: AphiConfig, points: list[dict[str, Any]],
                 float(np.mean((log["saturation"].astype(int) & SAT_COMP) > 0)) if ok else None)
     out = []
     for row in rows.values():
+        if "small_status" not in row or "big_status" not in row:
+            out.append(row)
+            continue
         s, b = row["small_settling_time_s"], row["big_settling_time_s"]
         both_ok = row["small_status"] == "ok" and row["big_status"] == "ok"
         # None (not tested): neither case settled, so the two cannot be compared
@@ -284,6 +326,71 @@ def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     return _scan(cfg, points, mismatch)
 
 
+def _n_errors(row: dict[str, Any], case: str) -> list[float] | None:
+    """A scan row's identified-N errors of ``case`` (pitch, roll); None if it did not run."""
+    got = [row.get(f"{case}_identified_N{ax}_relative_error") for ax in ("", "_roll")]
+    return None if None in got else [float(e) for e in got if e is not None]
+
+
+def _holds_n(row: dict[str, Any], case: str, tol: float) -> bool:
+    errs = _n_errors(row, case)
+    return errs is not None and max(errs) < tol
+
+
+def authority_scan(cfg: AphiConfig, lag_scan: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """With the rotor model on: the compensated points of the lag scan where a case misses
+    ``N_tolerance`` while its compensated command was cut by the rotors' range, flown again
+    with ``authority_rotor_range_radps`` (each row: the point, the rotors' range, the result)."""
+    hp = cfg.experiments.hover_push
+    lo, hi = hp.authority_rotor_range_radps
+    rot = cfg.vehicle.rotors
+    points = [{"tau_motor_s": r["tau_motor_s"], "method": r["method"],
+               "omega_min_radps": lo, "omega_max_radps": hi,
+               "vehicle_rotor_range_radps": [rot.omega_min_radps, rot.omega_max_radps]}
+              for r in lag_scan if r["method"] != "none" and any(
+                  not _holds_n(r, c, hp.N_tolerance)
+                  and (r.get(f"{c}_compensation_cut_fraction") or 0.0) > 0.0
+                  for c in ("small", "big"))]
+    if not points:
+        return []
+
+    def widen(c: AphiConfig, point: dict[str, Any]) -> None:
+        set_path(c, "vehicle.rotors.tau_motor_s", point["tau_motor_s"])
+        set_path(c, "vehicle.rotors.tau_motor_down_s", None)
+        set_path(c, "actuator_compensation.method", point["method"])
+        set_path(c, "vehicle.rotors.omega_min_radps", point["omega_min_radps"])
+        set_path(c, "vehicle.rotors.omega_max_radps", point["omega_max_radps"])
+
+    return _scan(cfg, points, widen)
+
+
+def inertia_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
+    """With the rotor model on: the small case with ``N`` of roll and pitch set to each value
+    of ``inertia_scan`` (the configured compensation and motors), each point's loop
+    eigenvalues about hover computed before it flies (``small_predicted_stable``)."""
+
+    def inertia(c: AphiConfig, point: dict[str, Any]) -> None:
+        N = np.array(c.idapbc.N, dtype=float)
+        N[ROLL, ROLL] = N[PITCH, PITCH] = point["N_roll_pitch"]
+        set_path(c, "idapbc.N", N)
+
+    return _scan(cfg, [{"N_roll_pitch": n} for n in cfg.experiments.hover_push.inertia_scan],
+                 inertia, cases=("small",), predict=True)
+
+
+def heavy_vehicle(cfg: AphiConfig) -> dict[str, Any]:
+    """With the rotor model on: both cases on a vehicle ``heavy_vehicle_factor`` times heavier
+    (mass, inertia and ``m_d`` scaled; rotors, gains and ``N`` kept), predicted and flown."""
+    f = cfg.experiments.hover_push.heavy_vehicle_factor
+
+    def heavier(c: AphiConfig, point: dict[str, Any]) -> None:
+        set_path(c, "vehicle.m", f * c.vehicle.m)
+        set_path(c, "vehicle.M_qr", f * np.asarray(c.vehicle.M_qr))
+        set_path(c, "idapbc.m_d", f * c.idapbc.m_d)
+
+    return _scan(cfg, [{"mass_factor": f}], heavier, predict=True)[0]
+
+
 def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
     """With the rotor model on: both cases with each compensation, and the ideal stack (no
     rotor model, the true state) as the reference, with their full case metrics."""
@@ -319,7 +426,7 @@ def compensation_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
 
 
 def where_methods_hold(lag_scan: list[dict[str, Any]], ideal_big_settle: float | None,
-                       n_tolerance: float = 0.05, settle_tolerance: float = 0.15
+                       n_tolerance: float = 0.03, settle_tolerance: float = 0.15
                        ) -> dict[str, Any]:
     """Per compensation: the largest motor time constant of the scan up to which, at every
     scanned value, both cases' identified N (pitch and roll) are within ``n_tolerance`` and the
@@ -405,7 +512,7 @@ KEY_METRICS = ("settling_time_s", "attitude_error_settling_time_s", "peak_pitch_
 
 
 @register("hover-push", "Hover and push: shaping the rotational inertia", "Sec. 4.4, Fig. 7",
-          KEY_METRICS, SETTINGS, preflight)
+          KEY_METRICS, SETTINGS, preflight, cases=case_configs)
 def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     cases = case_configs(cfg)
     logs: dict[str, SimLog] = {}
@@ -442,7 +549,14 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
             progress("model mismatch scan", 0.88)
             metrics["mismatch_scan"] = mismatch_scan(cfg)
             ideal_big = comparison["ideal stack"]["big"].get("settling_time_s")
-            metrics["holds_up_to_tau_s"] = where_methods_hold(lag_scan, ideal_big)
+            metrics["holds_up_to_tau_s"] = where_methods_hold(lag_scan, ideal_big,
+                                                              hp.N_tolerance)
+            progress("rotor authority", 0.9)
+            metrics["authority_scan"] = authority_scan(cfg, lag_scan)
+            progress("inertia scan", 0.91)
+            metrics["inertia_scan"] = inertia_scan(cfg)
+            progress("heavier vehicle", 0.93)
+            metrics["heavy_vehicle"] = heavy_vehicle(cfg)
             for m in dict.fromkeys(r["method"] for r in lag_scan):
                 notes.append(f"{m}: motor time constant (s) -> big-N pitch settling (s) / N "
                              "error: " + ", ".join(_lag_row(r) for r in lag_scan
@@ -462,6 +576,8 @@ def run_hover_push(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experi
     claims = _claims(cfg, metrics)
     if "compensation" in metrics:
         claims += _compensation_claims(cfg, metrics)
+    if "inertia_scan" in metrics:
+        claims += _robustness_claims(cfg, metrics)
     s, b = metrics["small"], metrics["big"]
     if window is None:
         summary = "nothing measured: " + NO_PUSH
@@ -577,7 +693,7 @@ def _energy_claim(cfg: AphiConfig, s: dict[str, Any], b: dict[str, Any], st: str
 def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
     """With the rotor model: per compensation, whether the commanded inertia, the settling and
     the energy balance of the ideal stack are recovered on the motors (the issue's targets:
-    N within 5 %, big-N settling within 15 % of the ideal stack, residual <= 2 %)."""
+    N within ``N_tolerance``, big-N settling within 15 % of the ideal stack, residual <= 2 %)."""
     comp = metrics["compensation"]
     ideal = comp["ideal stack"]
     tau = cfg.vehicle.rotors.tau_motor_s
@@ -601,12 +717,13 @@ def _compensation_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim
         ib = ideal["big"].get("settling_time_s")
         bs = b["settling_time_s"]
         settle_ok = bs is not None and ib is not None and abs(bs - ib) <= 0.15 * ib
-        holds = bool(None not in errs + roll and max(errs + roll) < 0.05 and settle_ok
+        tol = cfg.experiments.hover_push.N_tolerance
+        holds = bool(None not in errs + roll and max(errs + roll) < tol and settle_ok
                      and None not in res and max(res) <= 0.02)
         out.append(Claim(st, paper,
                          f"identified N_yy error small {100 * errs[0]:.1f} %, big "
                          f"{100 * errs[1]:.1f} %, N_xx {percent_text(roll[0])}, "
-                         f"{percent_text(roll[1])} (target < 5 %); big-N settling "
+                         f"{percent_text(roll[1])} (target < {100 * tol:g} %); big-N settling "
                          f"{_fmt_s(bs)} vs {_fmt_s(ib)} on the ideal stack (target within 15 "
                          f"%); energy residual {_fmt_e(s, b)} (target <= 2 %); holds up to "
                          f"tau = {_fmt_tau(metrics['holds_up_to_tau_s'].get(m))} in the lag "
@@ -672,3 +789,63 @@ def _animation(cfg: AphiConfig, logs: dict[str, SimLog], out_dir: Path,
                         progress=lambda f: progress("animation", 0.9 + 0.09 * f))
     return "hover_push.gif"
 
+
+def _fmt_rate(v: float | None) -> str:
+    return "no hover" if v is None else f"{v:+.2g} 1/s"
+
+
+def _err_text(row: dict[str, Any], case: str) -> str:
+    if row[f"{case}_status"] != "ok":
+        return f"{case} diverged ({row[f'{case}_status']})"
+    errs = _n_errors(row, case)
+    assert errs is not None
+    return f"{case} {100 * errs[0]:.1f} / {100 * errs[1]:.1f} %"
+
+
+def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
+    """With the rotor model: the lag scan's misses explained by the rotors' authority, the
+    inertia scan against its eigenvalue prediction, and the heavier vehicle."""
+    hp = cfg.experiments.hover_push
+    tol = hp.N_tolerance
+    method = cfg.actuator_compensation.method
+    tau = cfg.vehicle.rotors.tau_motor_s
+    paper = "Sec. 2.3, eq. (28) on real rotors (not in the paper: issue 21's robustness)"
+    out = []
+    lo, hi = hp.authority_rotor_range_radps
+    rows = metrics["authority_scan"]
+    st = ("[rotors] where the lag scan misses the commanded N with the compensation on, the "
+          "rotors' speed range is the limit: with a wider range the same points hold it")
+    if not rows:
+        out.append(Claim(st, paper, "not tested: no compensated point of the lag scan misses "
+                         f"{100 * tol:g} % while its command is cut", None))
+    else:
+        ok = all(r[f"{c}_status"] == "ok" and _holds_n(r, c, tol)
+                 for r in rows for c in ("small", "big"))
+        txt = "; ".join(f"{r['method']} {1e3 * r['tau_motor_s']:g} ms: "
+                        + ", ".join(_err_text(r, c) for c in ("small", "big"))
+                        for r in rows)
+        out.append(Claim(st, paper, f"with rotors {lo:g}-{hi:g} rad/s (pitch / roll, target < "
+                         f"{100 * tol:g} %): {txt}", ok))
+    scan = metrics["inertia_scan"]
+    st = (f"[rotors, {tau * 1e3:g} ms motors, compensation {method}] every N of the inertia "
+          "scan that the loop's eigenvalues about hover call stable holds the commanded N; the "
+          "others are flagged before they fly")
+    stable = [r for r in scan if r["small_predicted_stable"]]
+    flagged = [r for r in scan if not r["small_predicted_stable"]]
+    ok_stable = all(r["small_status"] == "ok" and _holds_n(r, "small", tol) for r in stable)
+    txt = ", ".join(f"N {r['N_roll_pitch']:g}: {_err_text(r, 'small')} (predicted "
+                    f"{'stable' if r['small_predicted_stable'] else 'unstable'}, "
+                    f"{_fmt_rate(r['small_least_stable_rate_per_s'])})" for r in scan)
+    out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): {txt}; "
+                     f"{len(flagged)} of {len(scan)} flagged unstable",
+                     ok_stable if stable else None))
+    hv = metrics["heavy_vehicle"]
+    st = (f"[rotors, compensation {method}] a vehicle {hp.heavy_vehicle_factor:g}x heavier "
+          "(mass, inertia, m_d) holds the commanded N on both axes, both cases")
+    ok = all(hv[f"{c}_status"] == "ok" and _holds_n(hv, c, tol) for c in ("small", "big"))
+    pred = "stable" if hv["small_predicted_stable"] and hv["big_predicted_stable"] else \
+        "unstable"
+    out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): "
+                     + ", ".join(_err_text(hv, c) for c in ("small", "big"))
+                     + f"; predicted {pred}", ok))
+    return out

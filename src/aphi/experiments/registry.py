@@ -34,6 +34,8 @@ __all__ = [
     "ExperimentResult",
     "PreparedRun",
     "Progress",
+    "UnstableLoopError",
+    "check_case_stability",
     "claims_summary",
     "compare_stacks",
     "prepare_experiment",
@@ -106,6 +108,15 @@ class Experiment:
     preflight: Callable[[AphiConfig], None] = _no_preflight
     """Builds what a run needs (case configs, scenarios, log sizes) and raises ValueError
     naming the problem; runs nothing."""
+    cases: Callable[[AphiConfig], dict[str, AphiConfig]] | None = None
+    """The configurations of the experiment's cases as they fly (None: the model with the
+    experiment's settings); each must have a loop that is stable about hover to run."""
+
+    def case_configs(self, cfg: AphiConfig) -> dict[str, AphiConfig]:
+        """Each case's configuration by name (one, ``""``, for an experiment without cases)."""
+        if self.cases is not None:
+            return self.cases(cfg)
+        return {"": self.settings.resolve(cfg) if self.settings is not None else cfg}
 
 
 REGISTRY: dict[str, Experiment] = {}
@@ -113,7 +124,8 @@ REGISTRY: dict[str, Experiment] = {}
 
 def register(name: str, title: str, paper_section: str,
              key_metrics: tuple[str, ...] = (), settings: ExperimentSettings | None = None,
-             preflight: Callable[[AphiConfig], None] | None = None) -> Callable[
+             preflight: Callable[[AphiConfig], None] | None = None,
+             cases: Callable[[AphiConfig], dict[str, AphiConfig]] | None = None) -> Callable[
     [Callable[[AphiConfig, Path, Progress], ExperimentResult]],
     Callable[[AphiConfig, Path, Progress], ExperimentResult],
 ]:
@@ -123,7 +135,7 @@ def register(name: str, title: str, paper_section: str,
         if name in REGISTRY:
             raise ValueError(f"experiment {name!r} registered twice")
         REGISTRY[name] = Experiment(name, title, paper_section, fn, key_metrics, settings,
-                                    preflight or _no_preflight)
+                                    preflight or _no_preflight, cases)
         return fn
 
     return deco
@@ -239,11 +251,59 @@ class PreparedRun:
         return result
 
 
-def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path) -> PreparedRun:
+STABILITY_OVERRIDE = ("aphi run/reproduce --no-stability-check, or prepare_experiment(..., "
+                      "check_stability=False), flies it anyway")
+
+
+class UnstableLoopError(ValueError):
+    """A case's loop is unstable about hover (its linearization's least stable mode grows):
+    refused before it flies."""
+
+
+def check_case_stability(name: str, cfg: AphiConfig) -> None:
+    """Raise :class:`UnstableLoopError` unless every case of experiment ``name`` has a loop
+    that is internally stable about hover (:func:`aphi.config.check.loop_stability`: the
+    eigenvalues of the whole compiled loop, the modes a transfer function hides included).
+
+    Parameters
+    ----------
+    name : str
+        A registered experiment.
+    cfg : AphiConfig
+        The model as the user configured it (the experiment's settings are applied here).
+    """
+    from aphi.config.check import loop_stability
+
+    for case, c in REGISTRY[name].case_configs(cfg).items():
+        chk = loop_stability(c)
+        if chk.holds is False:
+            where = f"{name}, case {case}" if case else name
+            raise UnstableLoopError(
+                f"{where}: the loop is unstable about hover, refused before it flies "
+                f"({chk.detail}). To fix: {chk.fix}; {STABILITY_OVERRIDE}")
+
+
+def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path,
+                       check_stability: bool = True) -> PreparedRun:
     """Check everything a run of ``name`` needs before any work: the experiment exists, the
     user's explicit settings agree with it, its inputs build (:attr:`Experiment.preflight`),
-    and ``out_dir`` can be written or replaced. Raises ValueError (:class:`ConfigError`,
-    :class:`~aphi.report.outputs.OutputError`) naming the problem."""
+    every case's loop is stable about hover (:func:`check_case_stability`), and ``out_dir`` can be
+    written or replaced. Raises ValueError (:class:`ConfigError`,
+    :class:`UnstableLoopError`, :class:`~aphi.report.outputs.OutputError`) naming the
+    problem.
+
+    Parameters
+    ----------
+    name : str
+        A registered experiment (``aphi list``).
+    cfg : AphiConfig
+        The model as the user configured it.
+    out_dir : Path
+        The output folder (written or replaced only when the run is complete).
+    check_stability : bool
+        Linearize each case's loop about hover and refuse an unstable one (a second of work
+        per case); False flies it anyway (to study a divergence).
+    """
     from aphi import experiments  # noqa: F401  (registers the built-in experiments)
 
     if name not in REGISTRY:
@@ -252,6 +312,8 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path) -> PreparedRun
     notes = exp.settings.check(cfg) if exp.settings is not None else []
     cfg.check_actuators()
     exp.preflight(cfg)
+    if check_stability:
+        check_case_stability(name, cfg)
     folder = OutputFolder(Path(out_dir), "run", name)
     folder.check()
     return PreparedRun(exp, cfg, folder, notes)

@@ -299,7 +299,7 @@ def _claims(cfg: AphiConfig, m: dict[str, dict[str, Any]]) -> list[Claim]:
 
 
 @register("variable-impedance", "Variable impedance on contact with an energy tank",
-          "Sec. 4.5 (extension)", settings=SETTINGS, preflight=preflight)
+          "Sec. 4.5 (extension)", settings=SETTINGS, preflight=preflight, cases=case_configs)
 def run_variable_impedance(cfg: AphiConfig, out_dir: Path, progress: Progress
                            ) -> ExperimentResult:
     progress("nine cases", 0.05)
