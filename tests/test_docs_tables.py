@@ -51,7 +51,10 @@ def _runs(tmp_path: Path) -> Path:
            "mujoco": 2.5, "difference": 0.111, "target": "within 2%", "status": "does not hold"}]
     _write(runs, "ceiling", {"small": _case(1.0), "big": _case(2.0), "cross_check": xc,
                              "condition_scan": cs,
-                             "mujoco": {"small": _case(3.0), "big": _case(4.0)}})
+                             "mujoco": {"small": _case(3.0), "big": _case(4.0)},
+                             "seed_spread": {"small": {
+                                 "seeds": [0, 1, 2], "contact_loss_fraction": [0.05, None, 0.17],
+                                 "press_tip_drift_m": [0.9, None, 0.82]}}})
     e = {"switching_work_J": 0.0027, "residual_relative": 0.0029,
          "residual_with_switching_relative": 0.0025, "extended_residual_relative": None}
     port = {"actuator_port_J": 0.236, "switching_work_J": -0.057, "residual_relative": 0.0755,
@@ -130,6 +133,10 @@ def test_the_readme_claims_come_from_the_runs(tmp_path):
 
 def test_tables_carry_the_metrics_values(tmp_path):
     runs = _runs(tmp_path)
+    sp = tables.ceiling_seed_spread(runs)
+    assert ("| ideal | small | 800.0 % | 5.0-17.0 % (2 seeds) | 1000.0 % | — | 82-90 (2 seeds) "
+            "| — |") in sp
+    assert "| ideal | big | 900.0 % | — | 1100.0 % | — | — | — |" in sp
     au = tables.hover_push_authority(runs)
     assert "| rotor_speed_feedback | 30 | 100-1000 | 1.7 % / 0.0 % | 4.0 % | 5.0 % |" in au
     assert "| rotor_speed_feedback | 30 | 1-3000 | 0.7 % / 0.0 % | 1.2 % | 5.0 % |" in au

@@ -17,6 +17,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from aphi.sim.mujoco_backend import (  # noqa: E402
     TIP_RADIUS_M,
+    depth_damping_solref,
     mujoco_contact_parameters,
     place_ceiling,
 )
@@ -165,13 +166,18 @@ def _restitution_builtin(ct, m, v0, h=2e-6):
 
 
 def _restitution_mujoco(ct, m, v0):
-    """The same throw in MuJoCo with the mapped contact parameters (sphere tip on a plane)."""
+    """The same throw in MuJoCo with the mapped contact parameters (sphere tip on a plane);
+    with ``contact.mujoco_damping = "depth"`` the damping is rewritten before every step from
+    the tip's depth, as the backend does."""
     model = _tip_on_floor(ct, m, 0.0)
+    mc = mujoco_contact_parameters(ct, float(model.body_invweight0[1, 0]))
     data = mujoco.MjData(model)
     data.qpos[2] = 0.1 + 0.003 + 1e-7
     data.qvel[2] = -v0
     touched = False
     for _ in range(40000):
+        if ct.mujoco_damping == "depth":
+            model.pair_solref[0, 1] = depth_damping_solref(ct, mc, 0.1 + 0.003 - data.qpos[2])
         mujoco.mj_step(model, data)
         inside = data.ncon > 0 and data.contact.dist[0] < 0.0
         touched = touched or inside
@@ -180,19 +186,25 @@ def _restitution_mujoco(ct, m, v0):
     raise AssertionError("no rebound")
 
 
-def test_the_two_impact_laws_bounce_differently():
+def test_the_two_impact_laws_bounce_alike_only_with_depth_damping():
     """A 1.5 kg body thrown at the contact (a bouncing-ball test of the two laws with the
-    paper's contact, mapped as the engines use it): MuJoCo's constant damping (the
-    Hunt-Crossley damping at the reference force's depth) gives the same restitution at every
-    impact speed, the built-in Hunt-Crossley law (damping proportional to the depth)
-    dissipates more the harder the impact. At the speeds of a chattering tool (0.1 m/s and
-    above) MuJoCo's contact gives back far more of the impact: a bounce the built-in law damps
-    is sustained there (the small-N ceiling's contact loss is higher in MuJoCo)."""
+    paper's contact, mapped as the engines use it). The built-in Hunt-Crossley law (damping
+    proportional to the depth) dissipates more the harder the impact. MuJoCo with one
+    constant damping (the Hunt-Crossley damping at the reference force's depth,
+    ``mujoco_damping = "reference_depth"``) gives the same restitution at every impact speed,
+    and at the speeds of a chattering tool (0.1 m/s and above) far more than the built-in
+    law: a bounce the built-in law damps is sustained. With the damping rewritten from the
+    depth before every step (``"depth"``, the default) MuJoCo's restitution is the built-in
+    law's at every speed (within 0.01, a time-step effect)."""
     ct = load_config("paper").contact
     m = 1.5
     speeds = (0.03, 0.1, 0.3)
-    e_mj = np.array([_restitution_mujoco(ct, m, v) for v in speeds])
     e_hc = np.array([_restitution_builtin(ct, m, v) for v in speeds])
-    np.testing.assert_allclose(e_mj, e_mj[0], rtol=0.01)     # speed-independent
+    const = ct.model_copy(update={"mujoco_damping": "reference_depth"})
+    e_const = np.array([_restitution_mujoco(const, m, v) for v in speeds])
+    assert ct.mujoco_damping == "depth"
+    e_depth = np.array([_restitution_mujoco(ct, m, v) for v in speeds])
     assert np.all(np.diff(e_hc) < 0.0)                        # harder impact, less rebound
-    assert np.all(e_mj[1:] > e_hc[1:] + 0.2)                  # MuJoCo bounces more there
+    np.testing.assert_allclose(e_const, e_const[0], rtol=0.01)  # speed-independent
+    assert np.all(e_const[1:] > e_hc[1:] + 0.2)               # bounces more there
+    np.testing.assert_allclose(e_depth, e_hc, atol=0.01)

@@ -131,6 +131,38 @@ def ceiling_feedforward(runs: Path) -> str:
     return "\n".join(out)
 
 
+def ceiling_seed_spread(runs: Path) -> str:
+    """The paper's tracker in both engines, with the built-in physics' range over seeds (the
+    noise realization): contact loss and the press drift, per stack and case."""
+    out = ["| stack | case | contact lost: built-in | built-in over seeds | MuJoCo | press drift "
+           "(cm): built-in | built-in over seeds | MuJoCo |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for stack, name in (("ideal", "ceiling"), ("realistic", "ceiling-realistic")):
+        if not (runs / name / "metrics.json").exists():
+            continue
+        m = _load(runs, name)
+        sp, mj = m.get("seed_spread") or {}, m.get("mujoco") or {}
+        for case in ("small", "big"):
+            s = sp.get(case) or {}
+
+            def span(key: str, scale: float, fmt: str, unit: str,
+                     s: dict[str, Any] = s) -> str:
+                got = [v for v in s.get(key) or [] if v is not None]
+                if not got:
+                    return "—"
+                lo, hi = min(got) * scale, max(got) * scale
+                return f"{lo:{fmt}}-{hi:{fmt}}{unit} ({len(got)} seeds)"
+
+            c, j = m[case], mj.get(case, {})
+            out.append(f"| {stack} | {case} | {_pct(c.get('contact_loss_fraction'))} | "
+                       f"{span('contact_loss_fraction', 100.0, '.1f', ' %')} | "
+                       f"{_pct(j.get('contact_loss_fraction'))} | "
+                       f"{_f(_scaled(c.get('press_tip_drift_m'), 100.0), '.0f')} | "
+                       f"{span('press_tip_drift_m', 100.0, '.0f', '')} | "
+                       f"{_f(_scaled(j.get('press_tip_drift_m'), 100.0), '.0f')} |")
+    return "\n".join(out)
+
+
 def ceiling_cross_check(runs: Path) -> str:
     rows = _load(runs, "ceiling").get("cross_check") or []
     out = ["| check | quantity | built-in | MuJoCo | difference | target | status |",
@@ -631,6 +663,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "hover-push-lag-scan": hover_push_lag_scan,
     "hover-push-mismatch-scan": hover_push_mismatch_scan,
     "hover-push-authority": hover_push_authority,
+    "ceiling-seed-spread": ceiling_seed_spread,
     "hover-push-inertia-scan": hover_push_inertia_scan,
     "performance-peers": performance_peers,
     "performance-guard": performance_guard,

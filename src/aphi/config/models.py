@@ -1087,6 +1087,13 @@ class ContactConfig(StrictModel):
     """MuJoCo ``solimp`` (constant impedance ``d``): its soft contact adds an inertance
     ``d / ((1 - d) A_hat)`` (kg) at the contact point to the spring-damper; small ``d``
     makes that mass negligible."""
+    mujoco_damping: Literal["depth", "reference_depth"] = "depth"
+    """How MuJoCo's contact damping is set: ``depth``, the Hunt-Crossley damping
+    ``k lambda delta`` at the tip's current depth, written into the contact's ``solref``
+    before every physics step (it grows from zero with the depth: MuJoCo's restitution then
+    falls with the impact speed as this law's does); ``reference_depth``, one constant, that
+    damping at the depth of ``reference_normal_force_N`` (the same restitution at every
+    impact speed, where this law's falls with it: a bounce this law damps is sustained)."""
 
 
 class SurfaceConfig(StrictModel):
@@ -1220,6 +1227,10 @@ class CeilingConfig(StrictModel):
         default_factory=lambda: [0.05, 0.1, 0.25])
     """Low-pass time constants (s, roll and pitch) of the contact-torque feed-forward tried
     beside the unfiltered one (built-in physics; empty: none)."""
+    seed_spread_runs: Annotated[int, Field(ge=1, le=64)] = 8
+    """Both cases also fly with this many seeds (``seed``, ``seed + 1``, ...: the noise of the
+    sensors and the state estimate), built-in physics, to show how much the contact loss
+    depends on one noise realization (the engines are compared on one seed); 1: not run."""
 
 
 

@@ -46,9 +46,20 @@ from aphi.report.animation3d import render_or_note
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, check_run_size, simulate_batch, simulate_batches
 
-__all__ = ["SETTINGS", "case_configs", "ceiling_metrics", "ceiling_scenario",
-           "compensation_comparison", "feedforward_comparison", "phases", "preflight",
-           "press_and_slide_geometry", "run_ceiling", "tool_tip"]
+__all__ = [
+    "SETTINGS",
+    "case_configs",
+    "ceiling_metrics",
+    "ceiling_scenario",
+    "compensation_comparison",
+    "feedforward_comparison",
+    "phases",
+    "preflight",
+    "press_and_slide_geometry",
+    "run_ceiling",
+    "seed_spread",
+    "tool_tip",
+]
 
 SETTINGS = ExperimentSettings(
     "ceiling", "ceiling",
@@ -491,6 +502,35 @@ def feedforward_comparison(cfg: AphiConfig, mujoco: bool) -> dict[str, Any]:
     return out
 
 
+def seed_spread(cfg: AphiConfig) -> dict[str, Any]:
+    """Both cases with ``experiments.ceiling.seed_spread_runs`` seeds from ``cfg.seed`` on
+    (built-in physics): per case the seeds, each run's contact-loss fraction, press drift and
+    lateral excursion (None where it diverged), and their range."""
+    n = cfg.experiments.ceiling.seed_spread_runs
+    cfgs, keys = [], []
+    for j in range(n):
+        v = cfg.model_copy(deep=True)
+        set_path(v, "seed", (cfg.seed + j) % 2**64)
+        for name, c in case_configs(v).items():
+            cfgs.append(c)
+            keys.append(name)
+    logs = simulate_batches(cfgs, [ceiling_scenario(c) for c in cfgs])
+    out: dict[str, Any] = {}
+    for name, c, log in zip(keys, cfgs, logs, strict=True):
+        r = _case_result(c, log)
+        e = out.setdefault(name, {"seeds": [], "contact_loss_fraction": [],
+                                  "press_tip_drift_m": [], "slide_lateral_excursion_m": []})
+        e["seeds"].append(int(c.seed))
+        for k in ("contact_loss_fraction", "press_tip_drift_m", "slide_lateral_excursion_m"):
+            e[k].append(r.get(k))
+    del logs
+    for e in out.values():
+        got = [v for v in e["contact_loss_fraction"] if v is not None]
+        e["contact_loss_min"] = min(got) if got else None
+        e["contact_loss_max"] = max(got) if got else None
+    return out
+
+
 PRESS_DRIFT_BOUND_M = 0.01
 """A press that moves the tool tip less than this (horizontally, over the static press) is
 called static."""
@@ -525,7 +565,11 @@ def _geometry_claim(label: str, paper: str, engines: dict[str, dict[str, Any]]) 
     return Claim(st, paper, measured, True)
 
 
-def _engines_claim(label: str, b: dict[str, Any], m: dict[str, Any]) -> Claim:
+def _engines_claim(label: str, b: dict[str, Any], m: dict[str, Any],
+                   spread: dict[str, Any] | None = None) -> Claim:
+    """The engines' contact loss per case within :data:`ENGINE_LOSS_BOUND`; with ``spread``
+    (:func:`seed_spread`) the built-in range over seeds and each engine's press drift are
+    reported beside it."""
     st = (f"[{label}] The built-in contact model and MuJoCo agree on the contact loss of each "
           f"case (within {100 * ENGINE_LOSS_BOUND:.0f} points)")
     paper = "consistency check of the simulation (not a claim of the paper)"
@@ -536,7 +580,16 @@ def _engines_claim(label: str, b: dict[str, Any], m: dict[str, Any]) -> Claim:
             why = b[name].get("status") if lb is None else m[name].get("status")
             return Claim(st, paper, f"not tested: the {name}-N case has no contact loss in one "
                          f"engine ({why})", None)
-        parts.append(f"{name}: built-in {_pct(lb)}, MuJoCo {_pct(lm)}")
+        text = f"{name}: built-in {_pct(lb)}, MuJoCo {_pct(lm)}"
+        sp = (spread or {}).get(name)
+        if sp and sp["contact_loss_min"] is not None and len(sp["seeds"]) > 1:
+            text += (f" (built-in over {len(sp['seeds'])} seeds {_pct(sp['contact_loss_min'])}"
+                     f" to {_pct(sp['contact_loss_max'])})")
+        if spread is not None:
+            db, dm = b[name].get("press_tip_drift_m"), m[name].get("press_tip_drift_m")
+            if db is not None and dm is not None:
+                text += f", press drift {100 * db:.0f} vs {100 * dm:.0f} cm"
+        parts.append(text)
         holds &= abs(lb - lm) <= ENGINE_LOSS_BOUND
     return Claim(st, paper, "; ".join(parts), bool(holds))
 
@@ -571,6 +624,9 @@ def preflight(cfg: AphiConfig) -> None:
     if cfg.physics == "builtin":
         scan, _ = _scan_configs(cfg)
         check_run_size(scan, [ceiling_scenario(c) for c in scan])
+        n = cfg.experiments.ceiling.seed_spread_runs
+        if n > 1:
+            check_run_size(cases * n, scen * n)
         for c in scan:
             if c.sensing.wrench_source == "ft_sensor":
                 c.check_ft_rates()
@@ -706,6 +762,9 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
     if cfg.physics == "builtin":
         progress("condition scan", 0.3)
         metrics["condition_scan"] = condition_scan(cfg)
+        if cfg.experiments.ceiling.seed_spread_runs > 1:
+            progress("seed spread", 0.35)
+            metrics["seed_spread"] = seed_spread(cfg)
         if cfg.experiments.ceiling.cross_check:
             if not _mujoco_installed():
                 notes.append("MuJoCo is not installed: no cross-check")
@@ -796,6 +855,8 @@ def run_ceiling(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Experimen
                                         metrics["compensation_blended_reference"][m]))
     mj = metrics.get("mujoco")
     if mj:
+        claims.append(_engines_claim(tracker, {n: metrics[n] for n in ("small", "big")}, mj,
+                                     metrics.get("seed_spread")))
         claims.append(_contact_claim(
             "[MuJoCo cross-check] A bigger N keeps contact better and the force steadier",
             "Sec. 4.5, Fig. 8 (same claim, another physics engine)", mj["small"], mj["big"],

@@ -28,9 +28,12 @@ approximation of the contact's inverse inertia, from ``body_invweight0``), and
 ``b_ref = b / d``, ``k_ref = k / d`` for the direct form ``solref = (-k, -b)``: a spring
 ``k / ((1 - d) A_hat)``, a damper ``b / ((1 - d) A_hat)`` and an inertance ``1 / R``. So
 ``k = k_c (1 - d) A_hat`` gives the built-in stiffness exactly, and statics agree exactly
-whatever ``d``. What cannot be matched: the built-in Hunt-Crossley damping ``k_c lambda delta``
-grows with the penetration, MuJoCo's is constant (matched at the depth of the reference normal
-force, ``c = lambda f_ref``); MuJoCo's friction is a soft constraint inside an elliptic cone
+whatever ``d``. The built-in Hunt-Crossley damping ``k_c lambda delta`` grows with the
+penetration, a MuJoCo contact's is one constant: with ``contact.mujoco_damping = "depth"``
+(the default) it is rewritten before every physics step from the tip's depth
+(:func:`depth_damping_solref`), with ``"reference_depth"`` it is the constant matched at the
+depth of the reference normal force (``c = lambda f_ref``). What cannot be matched: MuJoCo's
+friction is a soft constraint inside an elliptic cone
 (viscous below the cone, slope set through ``solreffriction``, matched to the built-in
 ``mu f_ref / v_eps``; the built-in slope scales with ``f_n``), and the inertance ``1 / R``
 (about ``d`` of the effective mass) has no counterpart.
@@ -79,8 +82,8 @@ from aphi.sim.simulator import (
     initial_state,
 )
 
-__all__ = ["MujocoContact", "build_mjcf", "check_mujoco_config", "mujoco_contact_parameters",
-           "place_ceiling", "simulate_mujoco"]
+__all__ = ["MujocoContact", "build_mjcf", "check_mujoco_config", "depth_damping_solref",
+           "mujoco_contact_parameters", "place_ceiling", "simulate_mujoco"]
 
 C = np.diag([1.0, -1.0, -1.0])
 TIP_RADIUS_M = 0.003
@@ -118,6 +121,25 @@ def mujoco_contact_parameters(contact: ContactConfig, inv_weight: float) -> Mujo
     b_f = float(contact.friction_mu) * f_ref / float(contact.mujoco_stiction_velocity_mps) \
         * scale
     return MujocoContact((-k, -b), (0.0, -b_f), d, d / scale)
+
+
+def depth_damping_solref(contact: ContactConfig, mc: MujocoContact, depth_m: float) -> float:
+    """The damping entry of ``solref`` (direct form, ``-b``) that gives MuJoCo's contact the
+    built-in Hunt-Crossley damping ``k_c lambda delta`` at the tip's depth ``delta``
+    (``contact.mujoco_damping = "depth"``; written before every physics step): the mapped
+    reference damping with ``f_ref`` replaced by ``k_c delta``, zero at touch-down.
+
+    Parameters
+    ----------
+    contact : ContactConfig
+        The built-in contact law.
+    mc : MujocoContact
+        Its mapping (:func:`mujoco_contact_parameters`), whose stiffness ``k`` carries the
+        scale ``(1 - d) A_hat``.
+    depth_m : float
+        The tip's penetration (m); a negative value (no contact) counts as zero.
+    """
+    return -float(contact.hunt_crossley_s_per_m) * -mc.solref[0] * max(depth_m, 0.0)
 
 
 def _quat(Rm: np.ndarray) -> np.ndarray:
@@ -327,7 +349,9 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     import mujoco
 
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, scenario))
-    _set_contact(model, cfg)
+    mc = _set_contact(model, cfg)
+    # damping per metre of depth (direct form), for contact.mujoco_damping = "depth"
+    depth_damping = mc is not None and cfg.contact.mujoco_damping == "depth"
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     quad = model.body("quad").id
@@ -415,8 +439,14 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
                                 data.xfrc_applied[tool_body], x_h, work)
             if mocap >= 0:
                 # a removed ceiling (contact.removed_at_s): an empty profile, the plane far away
-                place_ceiling(profile if t_phys < V.contact.t_off else no_ceiling, x_h,
-                              TIP_RADIUS_M, data.mocap_pos[mocap], data.mocap_quat[mocap])
+                active = profile if t_phys < V.contact.t_off else no_ceiling
+                place_ceiling(active, x_h, TIP_RADIUS_M, data.mocap_pos[mocap],
+                              data.mocap_quat[mocap])
+                if depth_damping and mc is not None:
+                    inside, delta, _, _ = ceiling_contact_geometry(active, active.shape[0],
+                                                                   x_h[0], x_h[2])
+                    model.pair_solref[0, 1] = depth_damping_solref(
+                        cfg.contact, mc, delta if inside else 0.0)
             w_before[:] = data.qvel[3:6]
             mujoco.mj_step(model, data)
             accumulate_body_rate(st, w_before, data.qvel[3:6], h)
