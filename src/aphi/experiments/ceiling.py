@@ -553,7 +553,7 @@ def _geometry_claim(label: str, paper: str, engines: dict[str, dict[str, Any]]) 
                 tested = False
                 parts.append(f"{engine} {name}: not measured ({c.get('status', 'no slide')})")
                 continue
-            parts.append(f"{engine} {name}: press {100 * d:.1f} cm, across {100 * y:.1f} cm, "
+            parts.append(f"{engine} {name}: press {100 * d:.2f} cm, across {100 * y:.2f} cm, "
                          f"yaw {c['slide_yaw_max_rad']:.3f} rad")
             holds &= d <= PRESS_DRIFT_BOUND_M and y <= LATERAL_BOUND_M
     measured = "; ".join(parts)
