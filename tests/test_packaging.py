@@ -54,3 +54,13 @@ def test_the_readme_python_block_runs_as_printed(tmp_path, monkeypatch):
     assert log["w_ext"][:, 2].max() > 2.9                      # the 3 N push is in the log
     assert (ROOT / "constraints.txt").is_file() and "-c constraints.txt" in \
         (ROOT / ".ci" / "run").read_text() and "-c constraints.txt" in text
+
+
+def test_the_package_is_marked_typed_and_ships_the_marker():
+    """PEP 561: ``py.typed`` beside the package, and listed in its package data so that a
+    wheel carries it (type checkers of a user's code then read aphi's annotations)."""
+    from importlib import resources
+
+    assert resources.files("aphi").joinpath("py.typed").is_file()
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "py.typed" in data["package-data"]["aphi"]
