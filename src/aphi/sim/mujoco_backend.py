@@ -350,6 +350,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
 
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, scenario))
     mc = _set_contact(model, cfg)
+    model.opt.noslip_iterations = int(cfg.contact.mujoco_noslip_iterations)
     # damping per metre of depth (direct form), for contact.mujoco_damping = "depth"
     depth_damping = mc is not None and cfg.contact.mujoco_damping == "depth"
     data = mujoco.MjData(model)
