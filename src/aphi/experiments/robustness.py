@@ -34,8 +34,7 @@ from aphi.experiments.registry import Claim, ExperimentResult, Progress, registe
 from aphi.experiments.settings import ExperimentSettings, Requirement
 from aphi.sweep import load_spec, run_sweep
 from aphi.sweep.plots import metric_vs_param
-from aphi.sweep.runner import base_config
-from aphi.sweep.spec import SweepSpec
+from aphi.sweep.spec import SweepSpec, base_config
 
 __all__ = ["SETTINGS", "STUDIES", "preflight", "run_robustness", "study_spec_path"]
 

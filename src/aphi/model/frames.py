@@ -39,8 +39,6 @@ __all__ = [
     "quat_mul",
     "quat_rotation",
     "quats_from_euler",
-    "rotation_x",
-    "rotation_z",
     "rotation_zyx",
     "rotations_zyx",
 ]
@@ -96,24 +94,6 @@ def hat(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 0] = -a[1]
     out[2, 1] = a[0]
     out[2, 2] = 0.0
-
-
-@njit(cache=True, _nrt=False)
-def rotation_x(angle: float, out: np.ndarray) -> None:
-    """Elementary rotation about x."""
-    c, s = math.cos(angle), math.sin(angle)
-    out[0, 0], out[0, 1], out[0, 2] = 1.0, 0.0, 0.0
-    out[1, 0], out[1, 1], out[1, 2] = 0.0, c, -s
-    out[2, 0], out[2, 1], out[2, 2] = 0.0, s, c
-
-
-@njit(cache=True, _nrt=False)
-def rotation_z(angle: float, out: np.ndarray) -> None:
-    """Elementary rotation about z."""
-    c, s = math.cos(angle), math.sin(angle)
-    out[0, 0], out[0, 1], out[0, 2] = c, -s, 0.0
-    out[1, 0], out[1, 1], out[1, 2] = s, c, 0.0
-    out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
 
 
 @njit(cache=True, _nrt=False, inline="always")

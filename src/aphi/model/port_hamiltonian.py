@@ -33,7 +33,6 @@ __all__ = [
     "desired_potential",
     "dissipation_matrix",
     "hamiltonian",
-    "hamiltonian_grad_p",
     "hamiltonian_grad_q",
     "inertia_apply",
     "inertia_inv_apply",
@@ -130,12 +129,6 @@ def hamiltonian_grad_q(m: float, g: float, out: np.ndarray) -> None:
     """``dH/dq = [0, 0, -m g, 0, 0, 0]``."""
     out[:] = 0.0
     out[2] = -m * g
-
-
-@njit(cache=True, _nrt=False)
-def hamiltonian_grad_p(m: float, p: np.ndarray, out: np.ndarray) -> None:
-    """``dH/dp = M^-1 p = q_dot``."""
-    inertia_inv_apply(m, p, out)
 
 
 @njit(cache=True, _nrt=False)

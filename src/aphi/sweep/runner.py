@@ -24,65 +24,26 @@ valid is refused), the log size of a chunk, the output folder and the Dask sched
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import time
-import warnings
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from aphi.config.loader import ConfigError, apply_overrides, config_from_dict, read_layers
+from aphi.config.loader import ConfigError
 from aphi.config.models import AphiConfig
 from aphi.report.provenance import provenance
 from aphi.sweep.folder import SweepFolder
 from aphi.sweep.scenarios import METRICS, SCENARIOS
-from aphi.sweep.spec import SweepSpec, samples
+from aphi.sweep.spec import SweepSpec, base_config, base_layers, sample_config, samples
 
 __all__ = ["SweepResult", "base_config", "config_sha256", "run_chunk", "run_sweep",
            "sample_config"]
 
 Progress = Callable[[int, int], None]
-
-
-def _base_layers(spec: SweepSpec, base_json: str | None = None
-                 ) -> tuple[dict[str, Any], set[str]]:
-    """The raw base config (``spec.base``, or ``base_json`` when given) with the spec's
-    overrides, and the paths set explicitly."""
-    if base_json is None:
-        data, explicit = read_layers(spec.base)
-    else:
-        data, explicit = json.loads(base_json), set()
-    return apply_overrides(data, list(spec.overrides), explicit), explicit
-
-
-def base_config(spec: SweepSpec, base_json: str | None = None) -> AphiConfig:
-    """The validated base configuration of the sweep (before the swept parameters)."""
-    data, explicit = _base_layers(spec, base_json)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return config_from_dict(data, explicit)
-
-
-def _value_literal(v: Any) -> str:
-    """A sample value as a TOML literal for an override (JSON numbers, strings, booleans and
-    arrays are valid TOML)."""
-    return json.dumps(v)
-
-
-def sample_config(spec: SweepSpec, row: dict[str, Any],
-                  base: tuple[dict[str, Any], set[str]] | None = None) -> AphiConfig:
-    """The validated config of one sample (raises ConfigError for an invalid combination)."""
-    data, explicit = _base_layers(spec) if base is None else base
-    data, explicit = copy.deepcopy(data), set(explicit)
-    over = [f"{p.key}={_value_literal(row[p.key])}" for p in spec.param]
-    over.append(f"seed={int(row['seed'])}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return config_from_dict(apply_overrides(data, over, explicit), explicit)
 
 
 def config_sha256(spec: SweepSpec, cfg: AphiConfig) -> str:
@@ -101,7 +62,7 @@ Prepared = tuple[dict[str, Any], AphiConfig | None, str]
 def _prepare(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
              ) -> list[Prepared]:
     """The :data:`Prepared` record of every row."""
-    base = _base_layers(spec, base_json)
+    base = base_layers(spec, base_json)
     out: list[Prepared] = []
     for row in rows:
         try:
@@ -117,7 +78,7 @@ def _prepare(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
 def _first_valid(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | None
                  ) -> AphiConfig | None:
     """The configuration of the first valid sample of ``rows`` (None if none is valid)."""
-    base = _base_layers(spec, base_json)
+    base = base_layers(spec, base_json)
     for row in rows:
         try:
             cfg = sample_config(spec, row, base)

@@ -23,9 +23,12 @@ alone: ``aphi sweep SPEC.toml --sample INDEX`` (bit-identical to its row).
 
 from __future__ import annotations
 
+import copy
 import itertools
+import json
 import math
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -33,9 +36,19 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from aphi.config.explicit import check_path
-from aphi.config.loader import ConfigError, is_path, parse_override, read_text_file
+from aphi.config.loader import (
+    ConfigError,
+    apply_overrides,
+    config_from_dict,
+    is_path,
+    parse_override,
+    read_layers,
+    read_text_file,
+)
+from aphi.config.models import AphiConfig
 
-__all__ = ["ParamSpec", "SweepSpec", "load_spec", "samples"]
+__all__ = ["ParamSpec", "SweepSpec", "base_config", "base_layers", "load_spec", "sample_config",
+           "samples"]
 
 
 
@@ -107,12 +120,6 @@ class ParamSpec(BaseModel):
             raise ValueError(f"param {self.key!r}: values repeat ({vals!r}); use repeats for "
                              "more seeds per point")
 
-    @property
-    def categorical(self) -> bool:
-        """True for string, boolean or list values (plotted as categories, in the order
-        given)."""
-        return self.values is not None and not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in self.values)
 
 
 MAX_SAMPLES = 250_000
@@ -202,8 +209,6 @@ def load_spec(path: str | Path) -> SweepSpec:
         lines = [f"{'.'.join(str(x) for x in e['loc']) or '<root>'}: "
                  f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
         raise ConfigError(f"invalid sweep spec {p}:\n  " + "\n  ".join(lines)) from None
-    from aphi.sweep.runner import base_config
-
     try:
         base_config(spec)
     except ConfigError as exc:
@@ -252,3 +257,40 @@ def samples(spec: SweepSpec) -> list[dict[str, Any]]:
             i = len(out)
             out.append({"sample": i, "seed": spec.seed + i, **point})
     return out
+
+
+def base_layers(spec: SweepSpec, base_json: str | None = None
+                 ) -> tuple[dict[str, Any], set[str]]:
+    """The raw base config (``spec.base``, or ``base_json`` when given) with the spec's
+    overrides, and the paths set explicitly."""
+    if base_json is None:
+        data, explicit = read_layers(spec.base)
+    else:
+        data, explicit = json.loads(base_json), set()
+    return apply_overrides(data, list(spec.overrides), explicit), explicit
+
+
+def base_config(spec: SweepSpec, base_json: str | None = None) -> AphiConfig:
+    """The validated base configuration of the sweep (before the swept parameters)."""
+    data, explicit = base_layers(spec, base_json)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return config_from_dict(data, explicit)
+
+
+def _value_literal(v: Any) -> str:
+    """A sample value as a TOML literal for an override (JSON numbers, strings, booleans and
+    arrays are valid TOML)."""
+    return json.dumps(v)
+
+
+def sample_config(spec: SweepSpec, row: dict[str, Any],
+                  base: tuple[dict[str, Any], set[str]] | None = None) -> AphiConfig:
+    """The validated config of one sample (raises ConfigError for an invalid combination)."""
+    data, explicit = base_layers(spec) if base is None else base
+    data, explicit = copy.deepcopy(data), set(explicit)
+    over = [f"{p.key}={_value_literal(row[p.key])}" for p in spec.param]
+    over.append(f"seed={int(row['seed'])}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return config_from_dict(apply_overrides(data, over, explicit), explicit)
