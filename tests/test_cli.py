@@ -121,7 +121,7 @@ def test_run_estimation_writes_per_source_metrics(tmp_path):
         assert m["ft_unbiased"]["f_x"]["rmse"] < m["observer"]["f_x"]["rmse"]
     assert (tmp_path / "wrench_estimation_biased.png").stat().st_size > 1000
     # where the numbers came from
-    from aphi.report.provenance import config_sha256
+    from aphi.provenance import config_sha256
 
     prov = data["run"]["provenance"]
     assert prov["config_sha256"] == config_sha256(data["run"]["config"])

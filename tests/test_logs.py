@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from aphi import load_config
-from aphi.report.provenance import config_sha256, provenance
+from aphi.provenance import config_sha256, provenance
 from aphi.sim import Scenario, simulate
 from aphi.sim.log import SimLog
 from aphi.sim.log_schema import SIGNALS

@@ -463,16 +463,16 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(small_disk, ear
 @pytest.mark.parametrize("command", ["run", "reproduce"])
 def test_enospc_from_any_write_is_reported_with_the_path(tmp_path, monkeypatch, command):
     """Without a small disk: the first write of a log raises ENOSPC."""
-    import aphi.report.outputs as outputs
+    import aphi._atomic as atomic
 
-    real = outputs.atomic_write_bytes
+    real = atomic.atomic_write_bytes
 
     def full(path, data):
         if path.suffix == ".parquet":
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
         return real(path, data)
 
-    monkeypatch.setattr(outputs, "atomic_write_bytes", full)
+    monkeypatch.setattr(atomic, "atomic_write_bytes", full)
     argv = (["run", "hover-push", "--out", str(tmp_path / "hp"), *SHORT] if command == "run"
             else ["reproduce", "--jobs", "1", "--out", str(tmp_path / "r"), *SHORT])
     res = runner.invoke(app, argv)                       # --jobs 1: the patch acts in-process

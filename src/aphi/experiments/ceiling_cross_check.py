@@ -28,6 +28,12 @@ import numpy as np
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
+from aphi.experiments.ceiling_scenario import (
+    case_configs,
+    ceiling_metrics,
+    ceiling_scenario,
+    phases,
+)
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario, simulate_batch
 
@@ -83,7 +89,6 @@ def diverged_metrics(message: str, stopped_at_s: float) -> NotMeasured:
 
 
 def _metrics(cfg: AphiConfig, log: SimLog | None) -> dict[str, Any]:
-    from aphi.experiments.ceiling import ceiling_metrics
 
     return diverged_metrics("diverged", 0.0) if log is None else ceiling_metrics(cfg, log)
 
@@ -105,7 +110,6 @@ def flat_config(cfg: AphiConfig) -> AphiConfig:
 def static_press_scenario(cfg: AphiConfig) -> Scenario:
     """Approach the flat start of the ceiling and hold the pressing force
     (``approach_s`` + ``settle_s`` + :data:`PRESS_HOLD_S`)."""
-    from aphi.experiments.ceiling import ceiling_scenario, phases
 
     sc = ceiling_scenario(cfg)
     ph = phases(cfg)
@@ -156,7 +160,6 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
     """The cross-check table: one row per quantity, with both engines' values, their
     difference, the target and whether it holds. ``full`` / ``mujoco_full``: the ceiling
     metrics of both cases (``small``, ``big``) on the full profile in each engine."""
-    from aphi.experiments.ceiling import case_configs, phases
 
     rows: list[dict[str, Any]] = []
     cases = case_configs(cfg)
@@ -179,7 +182,6 @@ def cross_check(cfg: AphiConfig, full: dict[str, dict[str, Any]],
                          None if r is None else bool(r <= TARGETS[tgt])))
 
     # flat slide, big N
-    from aphi.experiments.ceiling import ceiling_scenario
 
     mb = _metrics(flat, _run(flat, ceiling_scenario(flat)))
     mm = _metrics(_mujoco(flat), _run(_mujoco(flat), ceiling_scenario(flat)))

@@ -24,8 +24,8 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 from aphi.experiments.settings import ExperimentSettings
+from aphi.provenance import provenance
 from aphi.report.outputs import OutputFolder, atomic_write_text
-from aphi.report.provenance import provenance
 
 __all__ = [
     "REGISTRY",

@@ -43,6 +43,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from aphi._atomic import atomic_write_bytes, atomic_write_text
+
 __all__ = ["LOCK_SUFFIX", "MANIFEST", "FolderLock", "OutputError", "OutputFolder",
            "OutputWriteError", "atomic_write_bytes", "atomic_write_text", "check_destination",
            "enclosing_output", "foreign_entries", "free_space", "os_error_message",
@@ -86,27 +88,6 @@ def os_error_message(exc: OSError, fallback: Path | None = None) -> str:
     if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) and path is not None:
         text += f" ({free_space(path)} on its file system); free some space and run again"
     return text
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename:
-    ``path`` is either its old content or the complete new one (also when the disk fills
-    up: the temporary file is removed and the error raised)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """:func:`atomic_write_bytes` of UTF-8 text."""
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def save_figure(fig: Any, path: Path, dpi: int = 110) -> None:

@@ -103,13 +103,13 @@ class SimLog:
 
     def to_parquet(self, path: str | Path, metadata: dict[str, str] | None = None) -> Path:
         """Write the log (:meth:`to_arrow`) atomically, with the provenance
-        (:func:`aphi.report.provenance.provenance`) and ``metadata`` on the schema."""
+        (:func:`aphi.provenance.provenance`) and ``metadata`` on the schema."""
         import io
 
         import pyarrow.parquet as pq
 
-        from aphi.report.outputs import atomic_write_bytes
-        from aphi.report.provenance import provenance
+        from aphi._atomic import atomic_write_bytes
+        from aphi.provenance import provenance
 
         table = self.to_arrow({"provenance": json.dumps(provenance()), **(metadata or {})})
         path = Path(path)

@@ -35,7 +35,7 @@ import numpy as np
 
 from aphi.config.loader import ConfigError
 from aphi.config.models import AphiConfig
-from aphi.report.provenance import provenance
+from aphi.provenance import provenance
 from aphi.sweep.folder import SweepFolder
 from aphi.sweep.scenarios import METRICS, SCENARIOS
 from aphi.sweep.spec import SweepSpec, base_config, base_layers, sample_config, samples

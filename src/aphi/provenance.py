@@ -73,7 +73,7 @@ def config_sha256(config: Any) -> str:
 
 
 def provenance(config: Any | None = None) -> dict[str, Any]:
-    """The record of :mod:`this module <aphi.report.provenance>` for one output."""
+    """The record of :mod:`this module <aphi.provenance>` for one output."""
     out: dict[str, Any] = {"versions": package_versions(), "git": git_commit(),
                            "command": list(sys.argv)}
     if config is not None:
