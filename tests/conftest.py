@@ -76,3 +76,17 @@ def immutable_folder(path: Path) -> Iterator[Path]:
         yield path
     finally:
         subprocess.run(["chattr", "-i", str(path)], check=True)
+
+
+_MODULE_MARKS = {"test_mujoco_agreement.py": "mujoco", "test_report_browser.py": "browser"}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The ``mujoco`` and ``browser`` markers from where a test lives or what it is called
+    (a test of the MuJoCo backend has ``mujoco`` in its name); ``slow`` is set on the test."""
+    for item in items:
+        mark = _MODULE_MARKS.get(item.path.name)
+        if mark is None and "mujoco" in item.name:
+            mark = "mujoco"
+        if mark is not None:
+            item.add_marker(getattr(pytest.mark, mark))

@@ -30,6 +30,7 @@ def test_run_hover_push_writes_metrics_and_figures(tmp_path):
         assert (out / f).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_reproduce_writes_index(tmp_path):
     res = runner.invoke(app, ["reproduce", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output

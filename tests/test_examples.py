@@ -45,6 +45,7 @@ def test_ceiling_from_a_table():
     assert "slide completed: True" in out
 
 
+@pytest.mark.slow
 def test_sweep_on_a_local_dask_cluster(tmp_path):
     out = _run("sweep_local_dask.py", "--out", str(tmp_path / "sweep"), "--workers", "2")
     # run twice: the second run finds every chunk done and prints the same rows

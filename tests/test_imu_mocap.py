@@ -26,6 +26,7 @@ def test_imu_matches_specific_force_and_rate_with_configured_noise():
                                [0, 0, -9.81, 0, 0, 0], atol=1e-15)
 
 
+@pytest.mark.slow
 def test_imu_bias_random_walk_grows_as_sqrt_time():
     walk, dt, n = 1e-3, 1e-3, 4000
     finals = []

@@ -92,6 +92,7 @@ def test_an_immutable_folder_is_refused_before_any_work(tmp_path):
             OutputFolder(locked, "run", "hover-push").check()
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_the_folder_as_it_was_and_says_incomplete(tmp_path):
     out = tmp_path / "hp"
     run_experiment("hover-push", _cfg(), out)

@@ -558,6 +558,7 @@ def _sweep_process(tmp: Path, address: str, *extra: str, env: dict[str, str] | N
     return res, time.monotonic() - t0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("peer", ["silent", "http"])
 def test_a_peer_that_is_not_a_scheduler_is_an_error_within_the_bound(tmp_path, peer):
     srv, port = (_silent_server if peer == "silent" else _http_server)()
@@ -573,6 +574,7 @@ def test_a_peer_that_is_not_a_scheduler_is_an_error_within_the_bound(tmp_path, p
     assert not list((tmp_path / "sw" / "chunks").glob("*.parquet"))
 
 
+@pytest.mark.slow
 def test_a_scheduler_without_workers_is_reported_within_the_bound(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

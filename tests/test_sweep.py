@@ -88,6 +88,7 @@ def test_interrupted_sweep_resumes_to_the_same_table(spec, tmp_path):
     assert len({r["sample"] for r in rest.rows}) == len(rest.rows)   # no duplicates
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_table(spec, tmp_path):
     pytest.importorskip("dask.distributed")
     run_sweep(spec, tmp_path / "local")
@@ -95,6 +96,7 @@ def test_dask_cluster_gives_the_same_table(spec, tmp_path):
     assert _table(tmp_path / "dask") == _table(tmp_path / "local")
 
 
+@pytest.mark.slow
 def test_killed_dask_worker_is_survived(spec, tmp_path):
     dd = pytest.importorskip("dask.distributed")
     cluster = dd.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
