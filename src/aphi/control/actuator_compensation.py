@@ -36,6 +36,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from aphi.model.rotors import Saturation
+
 __all__ = [
     "FDI_WIDTH",
     "INVERSE_MODEL",
@@ -63,7 +65,7 @@ NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK = 0, 1, 2
 METHODS = {"none": NONE, "inverse_model": INVERSE_MODEL,
            "rotor_speed_feedback": ROTOR_SPEED_FEEDBACK}
 SOURCE_MODEL, SOURCE_TELEMETRY = 0, 1
-SAT_COMP = 8
+SAT_COMP = int(Saturation.COMPENSATION)
 """Saturation flag bit: the allocation cut the compensated command."""
 
 

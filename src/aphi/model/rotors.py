@@ -22,18 +22,36 @@ constants for spinning up and down.
 from __future__ import annotations
 
 import math
+from enum import IntFlag
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 __all__ = [
-    "SAT_RP", "SAT_THRUST", "SAT_YAW", "Rotors", "Telemetry", "allocate", "allocation_matrix",
-    "motor_derivative", "rotor_wrench", "rotors_at", "rotors_record", "telemetry_at",
-    "telemetry_record",
+    "SAT_RP", "SAT_THRUST", "SAT_YAW", "Rotors", "Saturation", "Telemetry", "allocate",
+    "allocation_matrix", "motor_derivative", "rotor_wrench", "rotors_at", "rotors_record",
+    "telemetry_at", "telemetry_record",
 ]
 
-SAT_YAW, SAT_RP, SAT_THRUST = 1, 2, 4
+
+class Saturation(IntFlag):
+    """Bits of the logged ``saturation`` (what the allocation's priority saturation cut in a
+    control step; the kernels set plain ints, the ``SAT_*`` constants)."""
+
+    YAW = 1
+    """The yaw torque was cut."""
+    ROLL_PITCH = 2
+    """The roll and pitch torques were scaled."""
+    THRUST = 4
+    """The thrust was clipped."""
+    COMPENSATION = 8
+    """The actuator compensation's command was cut
+    (:data:`aphi.control.actuator_compensation.SAT_COMP`)."""
+
+
+SAT_YAW, SAT_RP, SAT_THRUST = int(Saturation.YAW), int(Saturation.ROLL_PITCH), \
+    int(Saturation.THRUST)
 
 
 def allocation_matrix(layout: str, arm_m: float, c_f: float, c_t: float,

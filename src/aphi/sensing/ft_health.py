@@ -18,17 +18,45 @@ wrench instead of the F/T pipeline's, and every transition is counted and logged
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-__all__ = ["FTF_WIDTH", "FTH_WIDTH", "FT_FAULT_KINDS", "H_FALLBACK", "H_FAULT", "H_HEALTHY",
-           "H_LAST", "H_OK", "H_TRANS", "FtHealth", "ft_fallback_step", "ft_health_at",
-           "ft_health_record", "ft_health_sample", "ft_inject"]
+__all__ = [
+    "FTF_WIDTH",
+    "FTH_WIDTH",
+    "FT_FAULT_KINDS",
+    "H_FALLBACK",
+    "H_FAULT",
+    "H_HEALTHY",
+    "H_LAST",
+    "H_OK",
+    "H_TRANS",
+    "FtFaultKind",
+    "FtHealth",
+    "ft_fallback_step",
+    "ft_health_at",
+    "ft_health_record",
+    "ft_health_sample",
+    "ft_inject",
+]
 
-FT_FAULT_KINDS = {"stuck": 1, "nan": 2, "dropout": 3, "saturation": 4, "bias_jump": 5}
-K_STUCK, K_NAN, K_DROPOUT, K_SAT, K_BIAS = 1, 2, 3, 4, 5
+
+class FtFaultKind(IntEnum):
+    """Kinds of injected F/T sensor fault (``sensing.ft_faults[].kind``, by its lower-case
+    name; the kernels compare plain ints, the ``K_*`` constants)."""
+
+    STUCK = 1
+    NAN = 2
+    DROPOUT = 3
+    SATURATION = 4
+    BIAS_JUMP = 5
+
+
+FT_FAULT_KINDS = {k.name.lower(): int(k) for k in FtFaultKind}
+K_STUCK, K_NAN, K_DROPOUT, K_SAT, K_BIAS = (int(k) for k in FtFaultKind)
 FTF_WIDTH = 11
 """Fault row: ``[kind, t0, t1, level_N, level_Nm, bias (6)]``."""
 

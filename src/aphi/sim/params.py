@@ -11,6 +11,7 @@ views, with its scalars as length-1 arrays.
 
 from __future__ import annotations
 
+from enum import IntEnum
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -33,20 +34,57 @@ from aphi.sim.contact import Contact, contact_at
 from aphi.sim.disturbances import Schedule, schedule_at
 from aphi.sim.reference import Waypoints, waypoints_at
 
-__all__ = ["NXS", "STATUS_ESTIMATOR", "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR",
-           "WRENCH_SOURCES", "LoopParams", "SimParams", "SimState", "VehicleParams",
-           "VehicleState", "loop_at", "state_at", "vehicle_at"]
+__all__ = [
+    "NXS",
+    "STATUS_ESTIMATOR",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_SINGULAR",
+    "WRENCH_SOURCES",
+    "LoopParams",
+    "SimParams",
+    "SimState",
+    "Status",
+    "VehicleParams",
+    "VehicleState",
+    "WrenchSource",
+    "loop_at",
+    "state_at",
+    "vehicle_at",
+]
 
 NXS = 20
 """Integrated state: plant (12), energy supplied, dissipated, |supplied| (J), rotor speeds (4,
 rad/s; constant when the actuator model is off), energy through the actuator port (J: what the
 rotors' deviation from the IDA-PBC input adds to ``H_d``; 0 without the actuator model)."""
 
-STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = 0, 1, 2, 3
 
-WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = 0, 1, 2, 3
-WRENCH_SOURCES = {"true": WS_TRUE, "ft_sensor": WS_FT, "observer": WS_OBSERVER,
-                  "momentum_observer": WS_MOMENTUM}
+class Status(IntEnum):
+    """How a vehicle's run stands (``SimState.status``; the kernels compare plain ints, the
+    ``STATUS_*`` constants)."""
+
+    OK = 0
+    SINGULAR = 1
+    """The attitude reached the Euler singularity."""
+    NONFINITE = 2
+    """A state or input became non-finite."""
+    ESTIMATOR = 3
+    """The state estimate diverged."""
+
+
+class WrenchSource(IntEnum):
+    """What feeds the controller's wrench (``sensing.wrench_source``, by its lower-case
+    name)."""
+
+    TRUE = 0
+    FT_SENSOR = 1
+    OBSERVER = 2
+    MOMENTUM_OBSERVER = 3
+
+
+STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = (int(s) for s in Status)
+WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = (int(s) for s in WrenchSource)
+WRENCH_SOURCES = {s.name.lower(): int(s) for s in WrenchSource}
 
 
 class LoopParams(NamedTuple):
