@@ -38,6 +38,7 @@ from aphi.config.loader import apply_overrides, config_from_dict
 from aphi.config.models import AphiConfig
 from aphi.experiments.ceiling_cross_check import cross_check, diverged_metrics
 from aphi.experiments.ceiling_scenario import (
+    CONTACT_METRICS,
     SETTINGS,
     case_configs,
     ceiling_metrics,
@@ -53,6 +54,7 @@ from aphi.sim.log import SimLog
 from aphi.sim.simulator import check_run_size, simulate_batch, simulate_batches
 
 __all__ = [
+    "CONTACT_METRICS",
     "SETTINGS",
     "case_configs",
     "ceiling_metrics",
