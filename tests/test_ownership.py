@@ -647,6 +647,8 @@ def test_distinct_seeds_give_distinct_streams():
     ("experiments.hover_push.authority_rotor_range_radps=[500,100]",
      ["authority_rotor_range_radps", "must be below the maximum"]),
     ("experiments.hover_push.N_tolerance=0", ["N_tolerance", "greater than 0"]),
+    ("experiments.hover_push.mismatch_claim_error=1", ["mismatch_claim_error", "less than 1"]),
+    ("experiments.hover_push.asymmetric_up_s=0", ["asymmetric_up_s", "greater than 0"]),
     ("sensing.mocap.latency_s=5", ["sensing.mocap.latency_s", "less than or equal to 1"]),
     ("vehicle.rotors.telemetry.delay_s=5", ["telemetry.delay_s", "less than or equal to 1"]),
 ])

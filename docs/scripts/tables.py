@@ -530,8 +530,8 @@ def hover_push_mismatch_scan(runs: Path) -> str:
     """Identified ``N`` error (pitch / roll) with the controller's motor model off, and with an
     asymmetric plant (hover-push on the realistic stack)."""
     m = _load(runs, "hover-push-realistic")
-    out = ["| method | rotor speeds from | model tau_hat / tau | plant spin-down (ms) | model "
-           "spin-down | small: N error pitch / roll | big: N error pitch / roll |",
+    out = ["| method | rotor speeds from | model tau_hat / tau | plant spin-up / spin-down (ms) "
+           "| model spin-down | small: N error pitch / roll | big: N error pitch / roll |",
            "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in m.get("mismatch_scan") or []:
         cells = []
@@ -543,7 +543,8 @@ def hover_push_mismatch_scan(runs: Path) -> str:
         model_down = ("matched" if r.get("matched_down") else
                       ("symmetric" if r["plant_tau_down_s"] is not None else "—"))
         out.append(f"| {r['method']} | {r['rotor_speed_source']} | {_f(r['tau_hat_ratio'], 'g')} "
-                   f"| {_f(_scaled(r['plant_tau_down_s'], 1e3), '.0f')} | {model_down} | "
+                   f"| {_f(_scaled(r.get('plant_tau_up_s'), 1e3), '.0f')} / "
+                   f"{_f(_scaled(r['plant_tau_down_s'], 1e3), '.0f')} | {model_down} | "
                    + " | ".join(cells) + " |")
     return "\n".join(out)
 

@@ -976,12 +976,19 @@ class HoverPushConfig(StrictModel):
         default_factory=lambda: list(COMPENSATION_METHODS), min_length=1)
     """Actuator compensations compared when the rotor model is on."""
     tau_mismatch_scan: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
+        default_factory=lambda: [0.5, 0.7, 1.0, 1.3, 1.5], min_length=1)
     """Ratios ``tau_hat / tau`` of the controller's motor model to the plant's scanned when
     the rotor model is on."""
-    asymmetric_down_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 2.0
+    asymmetric_down_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.5
     """The model-mismatch scan also flies a plant that spins down this many times slower
-    than up, under a controller with a symmetric model (the spin-up constant)."""
+    than up, under a controller with a symmetric model (the spin-up constant) and under one
+    that knows the asymmetry."""
+    asymmetric_up_s: PositiveFloat | None = 0.04
+    """Spin-up time constant (s) of that asymmetric plant (None: ``vehicle.rotors.tau_motor_s``);
+    with the default factor a 40 ms up / 60 ms down motor."""
+    mismatch_claim_error: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] = 0.3
+    """The model-mismatch claim covers the scan's ratios ``tau_hat / tau`` within
+    ``1 +- this`` (the motor constant known to about 30 %)."""
     N_tolerance: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] = 0.03
     """Relative error of the identified ``N`` (roll and pitch) within which a case holds the
     commanded inertia on the rotor model (the lag scan's ``holds_up_to_tau_s``, the

@@ -115,7 +115,7 @@ def preflight(cfg: AphiConfig) -> None:
     n_scan = len(hp.damping_scan)
     if cfg.vehicle.rotors.enabled:
         n = len(hp.compensation_scan)
-        n_scan = max(n_scan, n * len(hp.motor_lag_scan_s), n * len(hp.tau_mismatch_scan) + n,
+        n_scan = max(n_scan, n * len(hp.motor_lag_scan_s), n * len(hp.tau_mismatch_scan) + 2 * n,
                      n + 1, len(hp.inertia_scan))
         from aphi.sim.simulator import hover_rotor_speed
 
@@ -303,25 +303,30 @@ def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
         if point["rotor_speed_source"] == "telemetry":
             set_path(c, "vehicle.rotors.telemetry.enabled", True)
             set_path(c, "actuator_compensation.rotor_speed_source", "telemetry")
-        down = point["plant_tau_down_s"]
-        set_path(c, "vehicle.rotors.tau_motor_down_s", None if down == tau else down)
-        set_path(c, "actuator_compensation.tau_up_s", point["tau_hat_ratio"] * tau)
+        up, down = point["plant_tau_up_s"], point["plant_tau_down_s"]
+        set_path(c, "vehicle.rotors.tau_motor_s", up)
+        set_path(c, "vehicle.rotors.tau_motor_down_s", None if down == up else down)
+        set_path(c, "actuator_compensation.tau_up_s", point["tau_hat_ratio"] * up)
         set_path(c, "actuator_compensation.tau_down_s",
-                 down if point.get("matched_down") else point["tau_hat_ratio"] * tau)
+                 down if point.get("matched_down") else point["tau_hat_ratio"] * up)
 
     variants = [(m, "model") for m in _compensations(cfg) if m != "none"]
     if "rotor_speed_feedback" in _compensations(cfg):
         # the same feedback on measured rotor speeds (ESC telemetry) absorbs the model error
         variants.append(("rotor_speed_feedback", "telemetry"))
     points: list[dict[str, Any]] = [
-        {"method": m, "rotor_speed_source": src, "tau_hat_ratio": r, "plant_tau_down_s": tau}
-        for m, src in variants for r in hp.tau_mismatch_scan]
+        {"method": m, "rotor_speed_source": src, "tau_hat_ratio": r, "plant_tau_up_s": tau,
+         "plant_tau_down_s": tau}
+        for m, src in [("none", "model"), *variants]
+        for r in (hp.tau_mismatch_scan if m != "none" else [1.0])]
+    up = tau if hp.asymmetric_up_s is None else hp.asymmetric_up_s
+    down = hp.asymmetric_down_factor * up
     points += [{"method": m, "rotor_speed_source": src, "tau_hat_ratio": 1.0,
-                "plant_tau_down_s": hp.asymmetric_down_factor * tau}
+                "plant_tau_up_s": up, "plant_tau_down_s": down}
                for m, src in [("none", "model"), *variants]]
     # the same asymmetric plant under a controller whose model is asymmetric too (matched)
     points += [{"method": m, "rotor_speed_source": "model", "tau_hat_ratio": 1.0,
-                "plant_tau_down_s": hp.asymmetric_down_factor * tau, "matched_down": True}
+                "plant_tau_up_s": up, "plant_tau_down_s": down, "matched_down": True}
                for m, _ in variants if _ == "model"]
     return _scan(cfg, points, mismatch)
 
@@ -839,6 +844,17 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
     out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): {txt}; "
                      f"{len(flagged)} of {len(scan)} flagged unstable",
                      ok_stable if stable else None))
+    out.append(_mismatch_claim(cfg, metrics["mismatch_scan"]))
+    matched = [r for r in metrics["mismatch_scan"] if r.get("matched_down")
+               and r["method"] == method and r["rotor_speed_source"] == "model"]
+    if matched:
+        r = matched[0]
+        st = (f"[rotors, compensation {method}] on a plant that spins up in "
+              f"{1e3 * r['plant_tau_up_s']:g} ms and down in {1e3 * r['plant_tau_down_s']:g} ms, "
+              "with a model that knows it, the commanded N is held on both axes, both cases")
+        ok = all(r[f"{c}_status"] == "ok" and _holds_n(r, c, tol) for c in ("small", "big"))
+        out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): "
+                         + ", ".join(_err_text(r, c) for c in ("small", "big")), ok))
     hv = metrics["heavy_vehicle"]
     st = (f"[rotors, compensation {method}] a vehicle {hp.heavy_vehicle_factor:g}x heavier "
           "(mass, inertia, m_d) holds the commanded N on both axes, both cases")
@@ -849,3 +865,53 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
                      + ", ".join(_err_text(hv, c) for c in ("small", "big"))
                      + f"; predicted {pred}", ok))
     return out
+
+
+def _mismatch_claim(cfg: AphiConfig, rows: list[dict[str, Any]]) -> Claim:
+    """Every compensated row of the mismatch scan within ``1 +- mismatch_claim_error`` of the
+    true motor constant: not diverged, and its identified-N error (the larger of roll and
+    pitch, per case) not above ``none``'s on the same plant."""
+    hp = cfg.experiments.hover_push
+    err = hp.mismatch_claim_error
+    st = (f"[rotors] with the controller's motor model off by up to {100 * err:.0f} %, and "
+          "on a plant that spins down slower than up, no compensation is worse than none on "
+          "the same motors or diverges")
+    paper = "Sec. 2.3 on real rotors (not in the paper: issue 21's robustness)"
+    none = {(r["plant_tau_up_s"], r["plant_tau_down_s"]): r for r in rows
+            if r["method"] == "none"}
+    bad, n = [], 0
+    for r in rows:
+        if r["method"] == "none" or abs(r["tau_hat_ratio"] - 1.0) > err + 1e-9:
+            continue
+        ref = none.get((r["plant_tau_up_s"], r["plant_tau_down_s"]))
+        label = (f"{r['method']} ({r['rotor_speed_source']}) x{r['tau_hat_ratio']:g} on "
+                 f"{1e3 * r['plant_tau_up_s']:g}/{1e3 * r['plant_tau_down_s']:g} ms")
+        for c in ("small", "big"):
+            n += 1
+            errs = _n_errors(r, c)
+            if r[f"{c}_status"] != "ok" or errs is None:
+                bad.append(f"{label} {c}: diverged")
+                continue
+            if ref is None or ref[f"{c}_status"] != "ok":
+                continue                  # none diverged there: the compensation is better
+            ref_errs = _n_errors(ref, c)
+            if ref_errs is not None and max(errs) > max(ref_errs):
+                bad.append(f"{label} {c}: {100 * max(errs):.1f} % vs none "
+                           f"{100 * max(ref_errs):.1f} %")
+    if n == 0:
+        return Claim(st, paper, "not tested: no compensated row of the scan within "
+                     f"{100 * err:.0f} % of the true motor constant", None)
+    worst = max((max(e) for r in rows if r["method"] != "none"
+                 and abs(r["tau_hat_ratio"] - 1.0) <= err + 1e-9
+                 for c in ("small", "big") if (e := _n_errors(r, c)) is not None),
+                default=None)
+    txt = (f"{n} case rows checked; largest N error (roll or pitch) "
+           f"{percent_text(worst)}; none on the same motors: "
+           + ", ".join(f"{1e3 * k[0]:g}/{1e3 * k[1]:g} ms "
+                       + "/".join("diverged" if v[f"{c}_status"] != "ok" else
+                                  f"{100 * max(_n_errors(v, c) or [0.0]):.1f} %"
+                                  for c in ("small", "big"))
+                       for k, v in none.items()))
+    if bad:
+        return Claim(st, paper, txt + "; worse or diverged: " + "; ".join(bad), False)
+    return Claim(st, paper, txt, True)
