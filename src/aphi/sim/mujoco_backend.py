@@ -33,10 +33,11 @@ penetration, a MuJoCo contact's is one constant: with ``contact.mujoco_damping =
 (the default) it is rewritten before every physics step from the tip's depth
 (:func:`depth_damping_solref`), with ``"reference_depth"`` it is the constant matched at the
 depth of the reference normal force (``c = lambda f_ref``). What cannot be matched: MuJoCo's
-friction is a soft constraint inside an elliptic cone
-(viscous below the cone, slope set through ``solreffriction``, matched to the built-in
-``mu f_ref / v_eps``; the built-in slope scales with ``f_n``), and the inertance ``1 / R``
-(about ``d`` of the effective mass) has no counterpart.
+friction is a soft constraint inside an elliptic cone (viscous below the cone, slope set
+through ``solreffriction``, matched to the built-in ``mu f_ref / v_eps``; the built-in slope
+scales with ``f_n``), whose creep under a sustained tangential force the no-slip solver
+removes (``contact.mujoco_noslip_iterations``), and the inertance ``1 / R`` (about ``d`` of
+the effective mass) has no counterpart.
 
 Frames: MuJoCo's world is z-up, ``W_mj = diag(1, -1, -1) W_ned`` (a rotation by pi about x);
 the body frame is the same forward-right-down frame in both. MuJoCo's force sensor reports
@@ -351,7 +352,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, scenario))
     mc = _set_contact(model, cfg)
     model.opt.noslip_iterations = int(cfg.contact.mujoco_noslip_iterations)
-    # damping per metre of depth (direct form), for contact.mujoco_damping = "depth"
+    # contact.mujoco_damping = "depth": the damping rewritten from the depth before every step
     depth_damping = mc is not None and cfg.contact.mujoco_damping == "depth"
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
