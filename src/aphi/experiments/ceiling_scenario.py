@@ -9,10 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
 from aphi.experiments.metrics import corner_jump_ratio, stack_metrics
-from aphi.experiments.settings import ExperimentSettings, ModelSetting
+from aphi.experiments.settings import ExperimentSettings, ModelSetting, inertia_cases
 from aphi.model.frames import rotations_zyx
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import Scenario
@@ -36,13 +35,7 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
     experiment's settings (:data:`SETTINGS`: physics rate, wrench source, tracker integral
     action; a user's explicit model setting wins)."""
     base = SETTINGS.resolve(cfg)
-    e = base.experiments.ceiling
-    out = {}
-    for name, N in (("small", e.N_small), ("big", e.N_big)):
-        c = base.model_copy(deep=True)
-        set_path(c, "idapbc.N", np.array(N))
-        out[name] = c
-    return out
+    return inertia_cases(base, base.experiments.ceiling.N_small, base.experiments.ceiling.N_big)
 
 
 def phases(cfg: AphiConfig) -> dict[str, float]:

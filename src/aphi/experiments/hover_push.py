@@ -35,7 +35,7 @@ from aphi.experiments.metrics import (
     stack_metrics,
 )
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
-from aphi.experiments.settings import ExperimentSettings, Requirement
+from aphi.experiments.settings import ExperimentSettings, Requirement, inertia_cases
 from aphi.report.animation3d import render_or_note
 from aphi.sim.log import SimLog
 from aphi.sim.simulator import (
@@ -75,12 +75,7 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
     """The two cases of Fig. 7: everything equal but ``N``."""
     base = SETTINGS.resolve(cfg)
     hp = base.experiments.hover_push
-    out = {}
-    for name, N in (("small", hp.N_small), ("big", hp.N_big)):
-        c = base.model_copy(deep=True)
-        set_path(c, "idapbc.N", np.array(N))
-        out[name] = c
-    return out
+    return inertia_cases(base, hp.N_small, hp.N_big)
 
 
 def scenario(cfg: AphiConfig) -> Scenario:

@@ -29,7 +29,7 @@ from aphi.config.explicit import get_path, is_explicit, set_path
 from aphi.config.loader import ConfigError
 from aphi.config.models import AphiConfig
 
-__all__ = ["ExperimentSettings", "ModelSetting", "Requirement"]
+__all__ = ["ExperimentSettings", "ModelSetting", "Requirement", "inertia_cases"]
 
 
 @dataclass(frozen=True)
@@ -109,3 +109,22 @@ class ExperimentSettings:
             if not is_explicit(cfg, s.path):
                 set_path(out, s.path, get_path(cfg, f"experiments.{self.section}.{s.field}"))
         return out
+
+
+def inertia_cases(base: AphiConfig, N_small: Any, N_big: Any) -> dict[str, AphiConfig]:
+    """The two cases of the paper's comparisons (Fig. 7, Fig. 8): ``base`` with
+    ``idapbc.N`` set to ``N_small`` and to ``N_big``, everything else equal.
+
+    Parameters
+    ----------
+    base : AphiConfig
+        The model with the experiment's settings applied (copied, not changed).
+    N_small, N_big : array_like
+        ``N`` of the two cases (kg m^2, 3x3).
+    """
+    out = {}
+    for name, N in (("small", N_small), ("big", N_big)):
+        c = base.model_copy(deep=True)
+        set_path(c, "idapbc.N", np.array(N))
+        out[name] = c
+    return out
