@@ -266,6 +266,13 @@ def load_config(source: str | Path = "paper", overrides: list[str] | None = None
     (a relative path is relative to the file); its own entries override the base's. The
     entries of the file and of ``overrides`` are the user's explicit settings
     (:func:`aphi.config.explicit.explicit_paths`).
+
+    Parameters
+    ----------
+    source : str or Path
+        A preset's name (``aphi config presets``) or the path of a TOML file.
+    overrides : list of str or None
+        ``key=value`` entries (dotted paths, TOML values), applied after the file.
     """
     data, explicit = read_layers(source)
     data = apply_overrides(data, list(overrides or []), explicit)

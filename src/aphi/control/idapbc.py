@@ -223,7 +223,22 @@ def idapbc_plant_input(
 @dataclass(frozen=True)
 class IdaPbcComponents:
     """The pieces of (29), each ``[thrust (N), Euler-coordinate torque (3)]``, and the physical
-    plant input ``u = [u_t, u_r body]``. Item access (``parts["u_es"]``) works too."""
+    plant input ``u = [u_t, u_r body]``. Item access (``parts["u_es"]``) works too.
+
+    Attributes
+    ----------
+    u_es : ndarray
+        Energy shaping (4).
+    u_di : ndarray
+        Damping injection (4).
+    u_w : ndarray
+        External-wrench compensation (4).
+    u_o : ndarray
+        The outer (tracker's) input (4).
+    u_i : ndarray
+        Their sum, the IDA-PBC input of (29) (4).
+    u : ndarray
+        The physical plant input after the pre-compensation (8), ``[u_t (N), u_r body (N m)]``."""
 
     u_es: np.ndarray
     u_di: np.ndarray
@@ -251,6 +266,13 @@ class IdaPbc:
 
     Arguments: ``q = [x, y, z, phi, theta, psi]`` (NED m, rad), ``q_dot`` its derivative,
     ``w_ext = [f world N, tau body N m]``, ``eta_star`` (3,) rad, ``u_o`` (4,).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle as the controller models it (mass, inertia, gravity).
+    gains : IdaPbcConfig
+        The target's gains (``m_d``, ``N``, ``K_p``, ``K_bar_R``, ``k_d``, ``k_bar_T``).
     """
 
     def __init__(self, vehicle: VehicleConfig, gains: IdaPbcConfig) -> None:
@@ -285,7 +307,21 @@ class IdaPbc:
         eta_star: np.ndarray,
         u_o: np.ndarray | None = None,
     ) -> IdaPbcComponents:
-        """All pieces of (29) and the physical input."""
+        """All pieces of (29) and the physical input.
+
+        Parameters
+        ----------
+        q : ndarray
+            Configuration ``[x, y, z, phi, theta, psi]`` (6, NED m and ZYX rad).
+        q_dot : ndarray
+            Its time derivative (6, m/s and rad/s).
+        w_ext : ndarray
+            The external wrench the controller compensates, ``[f world (N), tau body (N m)]``.
+        eta_star : ndarray
+            The attitude set point (3, rad).
+        u_o : ndarray or None
+            The outer input ``[u_o,t (N), u_o,r (3)]`` of (29) (the tracker's); None: zero.
+        """
         if u_o is None:
             u_o = np.zeros(4)
         args = self._args(q, q_dot, w_ext, eta_star, u_o)
@@ -311,7 +347,21 @@ class IdaPbc:
         eta_star: np.ndarray,
         u_o: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Physical plant input ``[u_t (N), u_r (body, N m)]`` (4,)."""
+        """Physical plant input ``[u_t (N), u_r (body, N m)]`` (4,).
+
+        Parameters
+        ----------
+        q : ndarray
+            Configuration ``[x, y, z, phi, theta, psi]`` (6, NED m and ZYX rad).
+        q_dot : ndarray
+            Its time derivative (6, m/s and rad/s).
+        w_ext : ndarray
+            The external wrench the controller compensates, ``[f world (N), tau body (N m)]``.
+        eta_star : ndarray
+            The attitude set point (3, rad).
+        u_o : ndarray or None
+            The outer input ``[u_o,t (N), u_o,r (3)]`` of (29) (the tracker's); None: zero.
+        """
         return self.components(q, q_dot, w_ext, eta_star, u_o).u
 
 

@@ -124,7 +124,15 @@ def position_tracker(
 
 
 class PositionTracker:
-    """Validated wrapper of :func:`position_tracker` (Sec. 4.3)."""
+    """Validated wrapper of :func:`position_tracker` (Sec. 4.3).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle (mass, gravity, the tool's lever arm).
+    cfg : TrackerConfig
+        The tracker's gains and limits.
+    """
 
     def __init__(self, vehicle: VehicleConfig, cfg: TrackerConfig) -> None:
         self.m = float(vehicle.m)
@@ -143,7 +151,24 @@ class PositionTracker:
         a_ff: np.ndarray | None = None,
         f_press: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(eta_star (3,), u_o (4,))`` for the state ``q, q_dot`` and the reference."""
+        """``(eta_star (3,), u_o (4,))`` for the state ``q, q_dot`` and the reference.
+
+        Parameters
+        ----------
+        q : ndarray
+            Configuration ``[x, y, z, phi, theta, psi]`` (6, NED m and ZYX rad).
+        q_dot : ndarray
+            Its time derivative (6).
+        p_d : ndarray
+            Position reference (3, NED m).
+        v_d : ndarray or None
+            Velocity reference (3, m/s); None: zero.
+        a_ff : ndarray or None
+            Feed-forward acceleration (3, m/s^2; the integral action's output in the loop);
+            None: zero.
+        f_press : float
+            Upward force the vehicle should exert (N; 0 in free flight).
+        """
         q = as_vector("q", q, 6)
         q_dot = as_vector("q_dot", q_dot, 6)
         p_d = as_vector("p_d", p_d, 3)

@@ -198,6 +198,15 @@ class FtPipeline:
 
     >>> p = FtPipeline(cfg.sensing.ft_pipeline, cfg.vehicle.tool, rate_hz=1000.0)  # doctest: +SKIP
     >>> out = p.update(w_meas, eta)        # -> FtPipelineOutput                    # doctest: +SKIP
+
+    Parameters
+    ----------
+    cfg : FtPipelineConfig
+        The pipeline's settings (low-pass, bias estimation, contact detection).
+    tool : ToolConfig
+        The sensor's mounting and the tool's lever arm (sensor-to-body rotation, offsets).
+    rate_hz : float
+        Rate at which :meth:`update` is called (Hz, > 0): the filters' sample rate.
     """
 
     def __init__(self, cfg: FtPipelineConfig, tool: ToolConfig, rate_hz: float) -> None:
@@ -217,7 +226,21 @@ class FtPipeline:
         """Process one reading ``w_meas`` (6, sensor frame, N and N m) at attitude ``eta``
         (rad, ZYX). A reading that is not finite, or ``saturated``, is a bad sample: it is
         held (the last good one is used) and counted, never passed on. ``eta`` must be 3
-        finite angles away from the singularity (ValueError otherwise)."""
+        finite angles away from the singularity (ValueError otherwise).
+
+        Parameters
+        ----------
+        w_meas : ndarray
+            The reading ``[f, tau]`` in the sensor frame (6, N and N m); a non-finite
+            reading is a bad sample.
+        eta : ndarray
+            The vehicle's attitude (3, rad, ZYX roll, pitch, yaw), for the tool's weight.
+        saturated : bool
+            The sensor flagged this reading as saturated (held, counted).
+        contact : bool or None
+            Whether the tool touches something, for ``contact_detection = "flag"`` (then
+            required); None lets the pipeline detect contact from the signal.
+        """
         raw = as_vector("w_meas", w_meas, 6, finite=False)
         R = np.empty((3, 3))
         rotation_zyx(as_attitude("eta", eta), R)

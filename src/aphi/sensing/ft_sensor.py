@@ -115,6 +115,17 @@ class FtSensor:
 
     >>> s = FtSensor(cfg.sensing.ft_sensor, cfg.vehicle.tool, g=9.81, seed=0)  # doctest: +SKIP
     >>> w_meas, saturated = s.measure(eta, w_tip_world)                        # doctest: +SKIP
+
+    Parameters
+    ----------
+    cfg : FtSensorConfig
+        The sensor's imperfections (noise, drifting offset, range).
+    tool : ToolConfig
+        The sensor's mounting and the tool (its mass loads the sensor).
+    g : float
+        Gravity (m/s^2).
+    seed : int
+        Seed of the sensor's noise stream (the same seed gives the same readings).
     """
 
     def __init__(self, cfg: FtSensorConfig, tool: ToolConfig, g: float = 9.81,
@@ -143,7 +154,21 @@ class FtSensor:
         ``eta`` (rad, ZYX), ``w_tip_world`` the tool-tip wrench ``[f, tau]`` (world frame, N,
         N m); the optional CoM acceleration (world, m/s^2), body rate (rad/s) and body
         angular acceleration (rad/s^2) load the tool's mass. Every argument is checked
-        (shape, finite numbers; ValueError naming it)."""
+        (shape, finite numbers; ValueError naming it).
+
+        Parameters
+        ----------
+        eta : ndarray
+            The vehicle's attitude (3, rad, ZYX).
+        w_tip_world : ndarray
+            The wrench ``[f, tau]`` on the tool tip (6, world frame, N and N m).
+        p_dd_world : ndarray or None
+            The CoM acceleration (3, world, m/s^2); None: zero.
+        omega_body : ndarray or None
+            The body rate (3, rad/s); None: zero.
+        omega_dot_body : ndarray or None
+            The body angular acceleration (3, rad/s^2); None: zero.
+        """
         R = np.empty((3, 3))
         rotation_zyx(as_attitude("eta", eta), R)
         z3 = np.zeros(3)

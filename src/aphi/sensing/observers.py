@@ -252,6 +252,21 @@ class WrenchObserver(_ObserverBase):
     The first call only stores the state (no step to integrate yet) and returns the initial
     estimate (``w_hat0``, default 0). ``mass_error``/``inertia_error`` set the observer's own
     model ``m_hat = (1 + mass_error) m``, ``M_qr_hat = (1 + inertia_error) M_qr``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle the observer models.
+    c_o : float or ndarray
+        Observer gain (1/s, > 0; a scalar or one per wrench component).
+    dt : float
+        Time between calls of :meth:`update` (s).
+    mass_error : float
+        Relative error of the observer's mass (``m_hat = (1 + mass_error) m``).
+    inertia_error : float
+        Relative error of its inertia (``M_qr_hat = (1 + inertia_error) M_qr``).
+    w_hat0 : ndarray or None
+        Initial estimate ``[f world, tau body]`` (6); None: zero.
     """
 
     def __init__(self, vehicle: VehicleConfig, c_o: float | np.ndarray = 10.0,
@@ -273,7 +288,17 @@ class WrenchObserver(_ObserverBase):
         """The estimate ``[f world (N), tau body (N m)]`` after the step to ``(q, q_dot)``
         under the input ``u`` applied over it. Inputs are checked (shapes, finite numbers,
         the Euler singularity); a step whose result would not be finite raises
-        FloatingPointError and leaves the observer as it was."""
+        FloatingPointError and leaves the observer as it was.
+
+        Parameters
+        ----------
+        q : ndarray
+            Configuration at the end of the step (6, NED m and ZYX rad).
+        q_dot : ndarray
+            Its time derivative (6).
+        u : ndarray
+            The plant input applied over the step, ``[u_t (N), u_r body (N m)]`` (4).
+        """
         q, q_dot, u = self._args(q, q_dot, u)
         w_q, w_hat = self.w_q.copy(), self.w_hat.copy()
         if self._prev is None:
@@ -291,7 +316,21 @@ class WrenchObserver(_ObserverBase):
 
 class MomentumObserver(_ObserverBase):
     """Generalized-momentum observer (Ruggiero et al. 2014; Tomic and Haddadin 2014),
-    the baseline, with the interface of :class:`WrenchObserver`; gains ``K`` in 1/s."""
+    the baseline, with the interface of :class:`WrenchObserver`; gains ``K`` in 1/s.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle the observer models.
+    gain : float or ndarray
+        Gains ``K`` (1/s, > 0; a scalar or one per wrench component).
+    dt : float
+        Time between calls of :meth:`update` (s).
+    mass_error : float
+        Relative error of the observer's mass.
+    inertia_error : float
+        Relative error of its inertia.
+    """
 
     def __init__(self, vehicle: VehicleConfig, gain: float | np.ndarray = 10.0,
                  dt: float = 1e-3, mass_error: float = 0.0, inertia_error: float = 0.0) -> None:
@@ -304,7 +343,17 @@ class MomentumObserver(_ObserverBase):
         return cls(vehicle, cfg.gains("momentum_gain"), dt, cfg.mass_error, cfg.inertia_error)
 
     def update(self, q: np.ndarray, q_dot: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """As :meth:`WrenchObserver.update`."""
+        """As :meth:`WrenchObserver.update`.
+
+        Parameters
+        ----------
+        q : ndarray
+            Configuration at the end of the step (6, NED m and ZYX rad).
+        q_dot : ndarray
+            Its time derivative (6).
+        u : ndarray
+            The plant input applied over the step, ``[u_t (N), u_r body (N m)]`` (4).
+        """
         q, q_dot, u = self._args(q, q_dot, u)
         w_hat = self.w_hat.copy()
         if self._prev is not None:

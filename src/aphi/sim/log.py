@@ -19,6 +19,15 @@ class SimLog:
     """Signals of one run; ``log["eta"]`` is ``(n, 3)``, ``log["H_d"]`` is ``(n,)``.
 
     Names, widths and units: :data:`aphi.sim.loop.LOG_FIELDS`.
+
+    Parameters
+    ----------
+    data : ndarray
+        The logged rows ``(n, LOG_WIDTH)``.
+    status : str
+        ``"ok"``, or why the run stopped.
+    warnings : list of str or None
+        Messages of the run (MuJoCo's warnings, for example).
     """
 
     def __init__(self, data: np.ndarray, status: str = "ok",
@@ -72,7 +81,13 @@ class SimLog:
     def to_arrow(self, metadata: dict[str, str] | None = None) -> Any:
         """The log as a ``pyarrow.Table``: one float64 column per component, each with its
         field metadata (``unit``, ``frame``, ``description``, ``signal``, ``component``;
-        :mod:`aphi.sim.log_schema`), and ``status`` (plus ``metadata``) on the schema."""
+        :mod:`aphi.sim.log_schema`), and ``status`` (plus ``metadata``) on the schema.
+
+        Parameters
+        ----------
+        metadata : dict of str to str, or None
+            More key-value pairs for the schema's metadata.
+        """
         import pyarrow as pa
 
         from aphi.sim.log_schema import column_fields
@@ -103,7 +118,15 @@ class SimLog:
 
     def to_parquet(self, path: str | Path, metadata: dict[str, str] | None = None) -> Path:
         """Write the log (:meth:`to_arrow`) atomically, with the provenance
-        (:func:`aphi.provenance.provenance`) and ``metadata`` on the schema."""
+        (:func:`aphi.provenance.provenance`) and ``metadata`` on the schema.
+
+        Parameters
+        ----------
+        path : str or Path
+            Where to write (replaced atomically).
+        metadata : dict of str to str, or None
+            More key-value pairs for the schema's metadata.
+        """
         import io
 
         import pyarrow.parquet as pq

@@ -69,28 +69,54 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class Scenario:
-    """What a run does: a reference, scheduled wrenches, a duration and an initial state."""
+    """What a run does: a reference, scheduled wrenches, a duration and an initial state.
+
+    Parameters
+    ----------
+    reference : ndarray
+        Waypoints ``(n, 4)``: ``[t_s, x, y, z]`` world NED (m), or ``(n, 5)`` with a pressing
+        force (N, upward) as the last column.
+    duration_s : float
+        Length of the run (s).
+    wrenches : sequence of WrenchProfileConfig
+        Scheduled external wrenches (pushes; at the CoM or the tool tip).
+    x0 : ndarray or None
+        Initial plant state (12,); None: at rest at the first waypoint, level, yaw psi*.
+    ceiling : ndarray or None
+        Ceiling profile ``(n, 2)`` ``[x, z_c]`` for tool-tip contact (None: no contact).
+    log_every : int
+        Log one control step in this many (sweeps log at a lower rate to save memory).
+    sensing : {"auto", "all"}
+        ``auto``: run only what the configured wrench source needs; ``all``: also run the F/T
+        sensor and both observers (to compare them), whatever feeds the controller.
+    """
 
     reference: np.ndarray
-    """Waypoints ``(n, 4)``: ``[t_s, x, y, z]`` world NED (m), or ``(n, 5)`` with a pressing
-    force (N, upward) as the last column."""
     duration_s: float
     wrenches: Sequence[WrenchProfileConfig] = field(default_factory=list)
     x0: np.ndarray | None = None
-    """Initial plant state (12,); default: at rest at the first waypoint, level, yaw psi*."""
     ceiling: np.ndarray | None = None
-    """Ceiling profile ``(n, 2)`` ``[x, z_c]`` for tool-tip contact (None: no contact)."""
     log_every: int = 1
-    """Log one control step in this many (sweeps log at a lower rate to save memory)."""
     sensing: Literal["auto", "all"] = "auto"
-    """``auto``: run only what the configured wrench source needs; ``all``: also run the F/T
-    sensor and both observers (to compare them), whatever feeds the controller."""
 
     @classmethod
     def hover(
         cls, cfg: AphiConfig, duration_s: float, position_world_m: np.ndarray | None = None,
         wrenches: Sequence[WrenchProfileConfig] = (),
     ) -> Scenario:
+        """Hold a position for ``duration_s`` (a constant reference), with ``wrenches``.
+
+        Parameters
+        ----------
+        cfg : AphiConfig
+            The configuration (its hover-push experiment's position is the default).
+        duration_s : float
+            Length of the run (s).
+        position_world_m : ndarray or None
+            Where to hover (3, NED world, m); None: ``experiments.hover_push.hover_position_world_m``.
+        wrenches : sequence of WrenchProfileConfig
+            Scheduled external wrenches.
+        """
         pos = (cfg.experiments.hover_push.hover_position_world_m
                if position_world_m is None else position_world_m)
         return cls(hover_reference(pos), duration_s, list(wrenches))
@@ -219,7 +245,15 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
 
 
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
-    """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``."""
+    """Batched :class:`SimParams` for vehicles ``cfgs[i]`` running ``scenarios[i]``.
+
+    Parameters
+    ----------
+    cfgs : sequence of AphiConfig
+        One configuration per vehicle.
+    scenarios : sequence of Scenario
+        One scenario per vehicle (the same length as ``cfgs``).
+    """
     if len(cfgs) != len(scenarios) or not cfgs:
         raise ValueError("build_params needs one scenario per config (at least one)")
     for c, s in zip(cfgs, scenarios, strict=True):
@@ -423,6 +457,20 @@ def simulate_batch(
 
     The loop runs in chunks of ``chunk_s`` simulated seconds so that ``progress(fraction)`` can
     be reported; chunking does not change the result (the loop state carries over exactly).
+
+    Parameters
+    ----------
+    cfgs : sequence of AphiConfig
+        One configuration per vehicle.
+    scenarios : sequence of Scenario
+        One scenario per vehicle (the same length as ``cfgs``).
+    progress : callable or None
+        ``progress(fraction)``, called between chunks; None: silent.
+    chunk_s : float
+        Simulated seconds between progress reports (does not change the result).
+    raise_on_failure : bool
+        Raise :class:`SimulationError` when a vehicle fails (diverges); False: its log stops
+        there and carries the status.
     """
     check_run_size(cfgs, scenarios)
     P = build_params(cfgs, scenarios)
@@ -467,7 +515,18 @@ def simulate_batches(
     of vehicles whose logs take at most ``log_budget_bytes`` together (and at least as many
     vehicles as threads, or one): a scan that reduces each log to a few numbers holds one
     group's logs at a time instead of all of them. The results are those of one batch (the
-    vehicles are independent)."""
+    vehicles are independent).
+
+    Parameters
+    ----------
+    cfgs : sequence of AphiConfig
+        One configuration per vehicle.
+    scenarios : sequence of Scenario
+        One scenario per vehicle.
+    raise_on_failure : bool
+        As in :func:`simulate_batch`.
+    log_budget_bytes : int
+        The most memory the logs of one group may take (bytes)."""
     check_run_size(cfgs, scenarios)
     per = [((n_steps(c, s) - 1) // max(1, int(s.log_every)) + 1) * LOG_WIDTH * 8
            for c, s in zip(cfgs, scenarios, strict=True)]
@@ -493,5 +552,17 @@ def simulate(
     cfg: AphiConfig, scenario: Scenario, progress: ProgressFn | None = None,
     chunk_s: float = 0.5,
 ) -> SimLog:
-    """Run one vehicle (a batch of one)."""
+    """Run one vehicle (a batch of one).
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        The vehicle's configuration.
+    scenario : Scenario
+        What it does.
+    progress : callable or None
+        ``progress(fraction)``, called between chunks; None: silent.
+    chunk_s : float
+        Simulated seconds between progress reports (does not change the result).
+    """
     return simulate_batch([cfg], [scenario], progress=progress, chunk_s=chunk_s)[0]
