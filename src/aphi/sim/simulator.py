@@ -113,7 +113,8 @@ class Scenario:
         duration_s : float
             Length of the run (s).
         position_world_m : ndarray or None
-            Where to hover (3, NED world, m); None: ``experiments.hover_push.hover_position_world_m``.
+            Where to hover (3, NED world, m); None:
+            ``experiments.hover_push.hover_position_world_m``.
         wrenches : sequence of WrenchProfileConfig
             Scheduled external wrenches.
         """
