@@ -13,7 +13,7 @@ from aphi.config import models
 from aphi.model.rotors import Saturation
 from aphi.sensing.ft_health import FtFaultKind
 from aphi.sim import Scenario, simulate
-from aphi.sim.params import WRENCH_SOURCES, Status, WrenchSource
+from aphi.sim.params import Status, WrenchSource
 from aphi.sim.simulator import STATUS_TEXT
 
 
@@ -25,7 +25,6 @@ def _literal(alias: object) -> set[str]:
 
 def test_the_enums_name_the_configurations_options():
     assert {s.name.lower() for s in WrenchSource} == _literal(models.WrenchSource)
-    assert set(WRENCH_SOURCES) == _literal(models.WrenchSource)
     assert {k.name.lower() for k in FtFaultKind} == _literal(models.FtFaultKind)
     # every failure status has its text; distinct bits
     assert set(STATUS_TEXT) == {int(s) for s in Status if s is not Status.OK}

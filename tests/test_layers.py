@@ -21,21 +21,50 @@ def _modules() -> dict[str, Path]:
     return out
 
 
+def _resolve(name: str, mods: dict[str, Path]) -> str | None:
+    """The module that ``name`` (a dotted path inside aphi) names or lives in."""
+    while name not in mods and "." in name:
+        name = name.rsplit(".", 1)[0]
+    return name if name in mods else None
+
+
 def _graph() -> dict[str, set[str]]:
+    """Module -> the aphi modules it imports: ``import aphi.x``, ``from aphi.x import y``
+    (an edge to ``aphi.x.y`` where that is a module, else to ``aphi.x``) and ``from aphi
+    import x``, at module level or inside a function; a package's ``__init__`` counts as the
+    module named by the package."""
     mods = _modules()
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for m, f in mods.items():
         for node in ast.walk(ast.parse(f.read_text())):
-            if not (isinstance(node, ast.ImportFrom) and node.module
-                    and node.module.startswith("aphi")):
-                continue
-            tgt = node.module
-            while tgt not in mods and "." in tgt:
-                tgt = tgt.rsplit(".", 1)[0]
-            # the package root re-exports; a package's own __init__ is not an edge
-            if tgt in mods and tgt not in (m, "aphi") and not m.startswith(tgt + "."):
-                graph[m].add(tgt)
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names if a.name.startswith("aphi")]
+            elif (isinstance(node, ast.ImportFrom) and node.module
+                  and node.module.split(".")[0] == "aphi"):
+                for a in node.names:
+                    sub = f"{node.module}.{a.name}"
+                    targets.append(sub if sub in mods else node.module)
+            for t in targets:
+                tgt = _resolve(t, mods)
+                if tgt is not None and tgt != m:
+                    graph[m].add(tgt)
     return graph
+
+
+ALLOWED_CYCLES = [
+    # the registry imports the experiments package lazily, inside prepare_experiment, so that
+    # the built-in experiments register themselves; every experiment imports the registry
+    "aphi.experiments.registry -> aphi.experiments",
+]
+
+
+def _without_allowed(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    out = {m: set(t) for m, t in graph.items()}
+    for edge in ALLOWED_CYCLES:
+        a, b = edge.split(" -> ")
+        out[a].discard(b)
+    return out
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -84,11 +113,36 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def test_no_import_cycle_between_modules():
-    assert _cycles(_graph()) == []
+    graph = _graph()
+    for edge in ALLOWED_CYCLES:                 # each allowed edge exists (and is the only one)
+        a, b = edge.split(" -> ")
+        assert b in graph[a], edge
+    assert _cycles(_without_allowed(graph)) == []
 
 
 def test_the_cycle_finder_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_the_graph_sees_every_kind_of_import(tmp_path, monkeypatch):
+    """``import aphi.x``, ``from aphi.x import submodule``, ``from aphi import x`` and imports
+    inside functions are edges (a cycle or an upward import written any of these ways is
+    seen)."""
+    pkg = tmp_path / "aphi"
+    (pkg / "sim").mkdir(parents=True)
+    (pkg / "experiments").mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sim" / "__init__.py").write_text("")
+    (pkg / "experiments" / "__init__.py").write_text("")
+    (pkg / "sim" / "a.py").write_text("def f():\n    from aphi import experiments\n")
+    (pkg / "sim" / "b.py").write_text("import aphi.experiments.c\n")
+    (pkg / "experiments" / "c.py").write_text("from aphi.sim import b\n")
+    monkeypatch.setattr(__import__(__name__), "SRC", tmp_path)
+    g = _graph()
+    assert g["aphi.sim.a"] == {"aphi.experiments"}
+    assert g["aphi.sim.b"] == {"aphi.experiments.c"}
+    assert g["aphi.experiments.c"] == {"aphi.sim.b"}
+    assert _cycles(g) == [["aphi.experiments.c", "aphi.sim.b"]]
 
 
 def test_the_physics_layers_do_not_import_the_layers_built_on_them():

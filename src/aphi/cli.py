@@ -47,7 +47,8 @@ StackOpt = Annotated[str, typer.Option(
     "realistic (rotor model + UKF state estimate).")]
 NoStabilityOpt = Annotated[bool, typer.Option(
     "--no-stability-check", help="Fly cases whose loop is unstable about hover (by default "
-    "each case's loop is linearized first and an unstable one refused, exit 2).")]
+    "each case's loop is linearized first, on the true state and with healthy rotors, and an "
+    "unstable one refused, exit 2).")]
 
 _VERBOSITY = {"level": 0}
 """-1 quiet (errors and results only), 0 normal (progress, warnings), 1 verbose (also the

@@ -1095,10 +1095,12 @@ class ContactConfig(StrictModel):
     ``d / ((1 - d) A_hat)`` (kg) at the contact point to the spring-damper; small ``d``
     makes that mass negligible."""
     mujoco_noslip_iterations: Annotated[int, Field(ge=0, le=100)] = 10
-    """Iterations of MuJoCo's no-slip solver (``opt.noslip_iterations``) after each step: it
-    removes the slip that MuJoCo's soft friction lets a sustained tangential force make below
-    the cone (a tool that creeps where the built-in Coulomb law holds it: the big-N tip crept
-    about a centimetre through the ceiling's press without it); 0: off."""
+    """Iterations of MuJoCo's no-slip solver (``opt.noslip_iterations``) after each step. Without
+    it MuJoCo's soft friction is viscous below the cone with the slope of
+    ``mujoco_stiction_velocity_mps``, ten times the built-in ``v_eps``: a sustained tangential
+    force creeps the tip about ten times faster than the built-in regularized law does (the
+    big-N tip crept about a centimetre through the ceiling's press). With it MuJoCo's stiction
+    is effectively rigid, stickier than the built-in law; 0: off."""
     mujoco_damping: Literal["depth", "reference_depth"] = "depth"
     """How MuJoCo's contact damping is set: ``depth``, the Hunt-Crossley damping
     ``k lambda delta`` at the tip's current depth, written into the contact's ``solref``

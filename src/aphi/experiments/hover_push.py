@@ -110,8 +110,8 @@ def preflight(cfg: AphiConfig) -> None:
     n_scan = len(hp.damping_scan)
     if cfg.vehicle.rotors.enabled:
         n = len(hp.compensation_scan)
-        n_scan = max(n_scan, n * len(hp.motor_lag_scan_s), n * len(hp.tau_mismatch_scan) + 2 * n,
-                     n + 1, len(hp.inertia_scan))
+        n_scan = max(n_scan, n * len(hp.motor_lag_scan_s),
+                     n * len(hp.tau_mismatch_scan) + 2 * n + 2, n + 1, len(hp.inertia_scan))
         from aphi.sim.simulator import hover_rotor_speed
 
         rot = cfg.vehicle.rotors
@@ -815,7 +815,16 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
     rows = metrics["authority_scan"]
     st = ("[rotors] where the lag scan misses the commanded N with the compensation on, the "
           "rotors' speed range is the limit: with a wider range the same points hold it")
-    if not rows:
+    # a compensated miss (or divergence) the rotors' range did not cut is not explained by it
+    uncut = [f"{r['method']} {1e3 * r['tau_motor_s']:g} ms {c}"
+             for r in metrics.get("motor_lag_scan") or [] if r["method"] != "none"
+             for c in ("small", "big")
+             if (r[f"{c}_status"] != "ok" or not _holds_n(r, c, tol))
+             and not (r.get(f"{c}_compensation_cut_fraction") or 0.0) > 0.0]
+    if uncut:
+        out.append(Claim(st, paper, "missed without a cut command (not the rotors' range): "
+                         + ", ".join(uncut), False))
+    elif not rows:
         out.append(Claim(st, paper, "not tested: no compensated point of the lag scan misses "
                          f"{100 * tol:g} % while its command is cut", None))
     else:
@@ -828,8 +837,9 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
                          f"{100 * tol:g} %): {txt}", ok))
     scan = metrics["inertia_scan"]
     st = (f"[rotors, {tau * 1e3:g} ms motors, compensation {method}] every N of the inertia "
-          "scan that the loop's eigenvalues about hover call stable holds the commanded N; the "
-          "others are flagged before they fly")
+          "scan that the loop's eigenvalues about hover call stable holds the commanded N (the "
+          "points called unstable are reported, not judged: a slow mode need not show in one "
+          "run)")
     stable = [r for r in scan if r["small_predicted_stable"]]
     flagged = [r for r in scan if not r["small_predicted_stable"]]
     ok_stable = all(r["small_status"] == "ok" and _holds_n(r, "small", tol) for r in stable)

@@ -33,11 +33,13 @@ penetration, a MuJoCo contact's is one constant: with ``contact.mujoco_damping =
 (the default) it is rewritten before every physics step from the tip's depth
 (:func:`depth_damping_solref`), with ``"reference_depth"`` it is the constant matched at the
 depth of the reference normal force (``c = lambda f_ref``). What cannot be matched: MuJoCo's
-friction is a soft constraint inside an elliptic cone (viscous below the cone, slope set
-through ``solreffriction``, matched to the built-in ``mu f_ref / v_eps``; the built-in slope
-scales with ``f_n``), whose creep under a sustained tangential force the no-slip solver
-removes (``contact.mujoco_noslip_iterations``), and the inertance ``1 / R`` (about ``d`` of
-the effective mass) has no counterpart.
+friction is a soft constraint inside an elliptic cone (viscous below the cone, slope
+``mu f_ref / v_s`` set through ``solreffriction`` with ``v_s`` =
+``contact.mujoco_stiction_velocity_mps``, not the built-in ``v_eps``, whose slope also scales
+with ``f_n``); MuJoCo's no-slip solver (``contact.mujoco_noslip_iterations``, on by default)
+makes its stiction effectively rigid, stickier than the built-in regularized law, instead of
+creeping faster than it; and the inertance ``1 / R`` (about ``d`` of the effective mass) has
+no counterpart.
 
 Frames: MuJoCo's world is z-up, ``W_mj = diag(1, -1, -1) W_ned`` (a rotation by pi about x);
 the body frame is the same forward-right-down frame in both. MuJoCo's force sensor reports
