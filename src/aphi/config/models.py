@@ -1072,7 +1072,8 @@ class ContactConfig(StrictModel):
     """Normal stiffness ``k`` of the surface (N/m)."""
     hunt_crossley_s_per_m: NonNegFloat = 10.0
     """``lambda`` of ``f_n = k delta (1 + lambda delta_dot)``: restitution about
-    ``1 - (2/3) lambda v`` at impact speed ``v``."""
+    ``1 - (2/3) lambda v`` at impact speed ``v`` while ``lambda v`` is small (a first-order
+    result; at ``lambda v`` near 1 the rebound is larger than it says)."""
     friction_mu: NonNegFloat = 0.2
     """Coulomb friction coefficient of the tool tip on the surface."""
     stiction_velocity_mps: PositiveFloat = 0.005
