@@ -274,14 +274,17 @@ def motor_lag_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
     """With the rotor model on: both cases for each motor time constant of the scan and each
     actuator compensation (the controller's model follows the plant's lag)."""
 
-    def lag(c: AphiConfig, point: dict[str, Any]) -> None:
-        set_path(c, "vehicle.rotors.tau_motor_s", point["tau_motor_s"])
-        set_path(c, "vehicle.rotors.tau_motor_down_s", None)
-        set_path(c, "actuator_compensation.method", point["method"])
-
     return _scan(cfg, [{"tau_motor_s": tau, "method": m}
                        for m in _compensations(cfg)
-                       for tau in cfg.experiments.hover_push.motor_lag_scan_s], lag)
+                       for tau in cfg.experiments.hover_push.motor_lag_scan_s], _set_motor_lag)
+
+
+def _set_motor_lag(c: AphiConfig, point: dict[str, Any]) -> None:
+    """A lag-scan point on ``c``: symmetric motors of ``tau_motor_s`` (the controller's model
+    follows them) and the compensation ``method``."""
+    set_path(c, "vehicle.rotors.tau_motor_s", point["tau_motor_s"])
+    set_path(c, "vehicle.rotors.tau_motor_down_s", None)
+    set_path(c, "actuator_compensation.method", point["method"])
 
 
 def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
@@ -329,12 +332,13 @@ def mismatch_scan(cfg: AphiConfig) -> list[dict[str, Any]]:
 def _n_errors(row: dict[str, Any], case: str) -> list[float] | None:
     """A scan row's identified-N errors of ``case`` (pitch, roll); None if it did not run."""
     got = [row.get(f"{case}_identified_N{ax}_relative_error") for ax in ("", "_roll")]
-    return None if None in got else [float(e) for e in got if e is not None]
+    return [float(e) for e in got if e is not None] if None not in got else None
 
 
 def _holds_n(row: dict[str, Any], case: str, tol: float) -> bool:
+    """``case`` of a scan row ran and identified N within ``tol`` on pitch and roll."""
     errs = _n_errors(row, case)
-    return errs is not None and max(errs) < tol
+    return row.get(f"{case}_status") == "ok" and errs is not None and max(errs) < tol
 
 
 def authority_scan(cfg: AphiConfig, lag_scan: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -355,9 +359,7 @@ def authority_scan(cfg: AphiConfig, lag_scan: list[dict[str, Any]]) -> list[dict
         return []
 
     def widen(c: AphiConfig, point: dict[str, Any]) -> None:
-        set_path(c, "vehicle.rotors.tau_motor_s", point["tau_motor_s"])
-        set_path(c, "vehicle.rotors.tau_motor_down_s", None)
-        set_path(c, "actuator_compensation.method", point["method"])
+        _set_motor_lag(c, point)
         set_path(c, "vehicle.rotors.omega_min_radps", point["omega_min_radps"])
         set_path(c, "vehicle.rotors.omega_max_radps", point["omega_max_radps"])
 
@@ -437,11 +439,8 @@ def where_methods_hold(lag_scan: list[dict[str, Any]], ideal_big_settle: float |
         rows = sorted((r for r in lag_scan if r["method"] == m), key=lambda r: r["tau_motor_s"])
         best = None
         for r in rows:
-            got = [r.get(f"{c}_identified_N{ax}_relative_error") for c in ("small", "big")
-                   for ax in ("", "_roll")]
-            errs = [float(e) for e in got if e is not None]
             b = r["big_settling_time_s"]
-            ok = (len(errs) == len(got) and max(errs) < n_tolerance and b is not None
+            ok = (all(_holds_n(r, c, n_tolerance) for c in ("small", "big")) and b is not None
                   and ideal_big_settle is not None
                   and abs(b - ideal_big_settle) <= settle_tolerance * ideal_big_settle)
             if not ok:
@@ -819,7 +818,7 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
     uncut = [f"{r['method']} {1e3 * r['tau_motor_s']:g} ms {c}"
              for r in metrics.get("motor_lag_scan") or [] if r["method"] != "none"
              for c in ("small", "big")
-             if (r[f"{c}_status"] != "ok" or not _holds_n(r, c, tol))
+             if not _holds_n(r, c, tol)
              and not (r.get(f"{c}_compensation_cut_fraction") or 0.0) > 0.0]
     if uncut:
         out.append(Claim(st, paper, "missed without a cut command (not the rotors' range): "
@@ -828,8 +827,7 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
         out.append(Claim(st, paper, "not tested: no compensated point of the lag scan misses "
                          f"{100 * tol:g} % while its command is cut", None))
     else:
-        ok = all(r[f"{c}_status"] == "ok" and _holds_n(r, c, tol)
-                 for r in rows for c in ("small", "big"))
+        ok = all(_holds_n(r, c, tol) for r in rows for c in ("small", "big"))
         txt = "; ".join(f"{r['method']} {1e3 * r['tau_motor_s']:g} ms: "
                         + ", ".join(_err_text(r, c) for c in ("small", "big"))
                         for r in rows)
@@ -842,7 +840,7 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
           "run)")
     stable = [r for r in scan if r["small_predicted_stable"]]
     flagged = [r for r in scan if not r["small_predicted_stable"]]
-    ok_stable = all(r["small_status"] == "ok" and _holds_n(r, "small", tol) for r in stable)
+    ok_stable = all(_holds_n(r, "small", tol) for r in stable)
     txt = ", ".join(f"N {r['N_roll_pitch']:g}: {_err_text(r, 'small')} (predicted "
                     f"{'stable' if r['small_predicted_stable'] else 'unstable'}, "
                     f"{_fmt_rate(r['small_least_stable_rate_per_s'])})" for r in scan)
@@ -857,13 +855,13 @@ def _robustness_claims(cfg: AphiConfig, metrics: dict[str, Any]) -> list[Claim]:
         st = (f"[rotors, compensation {method}] on a plant that spins up in "
               f"{1e3 * r['plant_tau_up_s']:g} ms and down in {1e3 * r['plant_tau_down_s']:g} ms, "
               "with a model that knows it, the commanded N is held on both axes, both cases")
-        ok = all(r[f"{c}_status"] == "ok" and _holds_n(r, c, tol) for c in ("small", "big"))
+        ok = all(_holds_n(r, c, tol) for c in ("small", "big"))
         out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): "
                          + ", ".join(_err_text(r, c) for c in ("small", "big")), ok))
     hv = metrics["heavy_vehicle"]
     st = (f"[rotors, compensation {method}] a vehicle {hp.heavy_vehicle_factor:g}x heavier "
           "(mass, inertia, m_d) holds the commanded N on both axes, both cases")
-    ok = all(hv[f"{c}_status"] == "ok" and _holds_n(hv, c, tol) for c in ("small", "big"))
+    ok = all(_holds_n(hv, c, tol) for c in ("small", "big"))
     pred = "stable" if hv["small_predicted_stable"] and hv["big_predicted_stable"] else \
         "unstable"
     out.append(Claim(st, paper, f"pitch / roll error (target < {100 * tol:g} %): "
@@ -884,7 +882,8 @@ def _mismatch_claim(cfg: AphiConfig, rows: list[dict[str, Any]]) -> Claim:
     paper = "Sec. 2.3 on real rotors (not in the paper: issue 21's robustness)"
     none = {(r["plant_tau_up_s"], r["plant_tau_down_s"]): r for r in rows
             if r["method"] == "none"}
-    bad, n = [], 0
+    bad: list[str] = []
+    n, worst = 0, None
     for r in rows:
         if r["method"] == "none" or abs(r["tau_hat_ratio"] - 1.0) > err + 1e-9:
             continue
@@ -897,6 +896,7 @@ def _mismatch_claim(cfg: AphiConfig, rows: list[dict[str, Any]]) -> Claim:
             if r[f"{c}_status"] != "ok" or errs is None:
                 bad.append(f"{label} {c}: diverged")
                 continue
+            worst = max(errs) if worst is None else max(worst, *errs)
             if ref is None or ref[f"{c}_status"] != "ok":
                 continue                  # none diverged there: the compensation is better
             ref_errs = _n_errors(ref, c)
@@ -906,10 +906,6 @@ def _mismatch_claim(cfg: AphiConfig, rows: list[dict[str, Any]]) -> Claim:
     if n == 0:
         return Claim(st, paper, "not tested: no compensated row of the scan within "
                      f"{100 * err:.0f} % of the true motor constant", None)
-    worst = max((max(e) for r in rows if r["method"] != "none"
-                 and abs(r["tau_hat_ratio"] - 1.0) <= err + 1e-9
-                 for c in ("small", "big") if (e := _n_errors(r, c)) is not None),
-                default=None)
     txt = (f"{n} case rows checked; largest N error (roll or pitch) "
            f"{percent_text(worst)}; none on the same motors: "
            + ", ".join(f"{1e3 * k[0]:g}/{1e3 * k[1]:g} ms "
