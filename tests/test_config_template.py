@@ -210,7 +210,11 @@ def test_version_and_flag_help():
     res = runner.invoke(app, ["run", "--help"])
     from aphi.experiments import REGISTRY
 
-    assert all(name in res.output for name in REGISTRY)
+    import re
+
+    # (the help is wrapped to the terminal: a name may break after its hyphen)
+    text = re.sub(r"-\s+", "-", res.output)
+    assert all(name in text for name in REGISTRY)
     assert "runs/EXPERIMENT" in res.output
 
 

@@ -15,21 +15,28 @@ import warnings
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import (
-    AfterValidator,
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Field,
-    PlainSerializer,
-    ValidationInfo,
-    field_validator,
-    model_validator,
+from pydantic import BeforeValidator, Field, PlainSerializer, field_validator, model_validator
+
+from aphi.config.control import ControlConfig, ControllerComparisonConfig
+from aphi.config.types import (
+    FiniteFloat,
+    Matrix3,
+    NonNegFloat,
+    PositiveFloat,
+    SpdMatrix3,
+    StateSource,
+    StrictModel,
+    Vector3,
+    WrenchSource,
+    _as_vector,
+    _to_list,
+    require_rotation,
 )
 
 __all__ = [
     "ActuatorCompensationConfig",
     "AphiConfig",
+    "ControlConfig",
     "FtPipelineConfig",
     "FtSensorConfig",
     "HoverPushConfig",
@@ -47,97 +54,6 @@ __all__ = [
 
 class Remark1Warning(UserWarning):
     """Remark 1 of the paper does not hold: ``K_R = N^-1 (K_bar_R - k_d N) N^-1`` is not PD."""
-
-
-def _as_matrix3(value: object) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape == (3,):
-        arr = np.diag(arr)
-    if arr.shape != (3, 3):
-        raise ValueError(f"expected 3 numbers (a diagonal) or a 3x3 matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("contains a non-finite number")
-    return arr
-
-
-def _as_vector(value: object, n: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:                       # a single number: the same on every axis
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(f"expected {n} numbers, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("contains a non-finite number")
-    return arr
-
-
-def _to_list(a: np.ndarray) -> list:
-    return np.asarray(a).tolist()
-
-
-Matrix3 = Annotated[
-    np.ndarray, BeforeValidator(_as_matrix3), PlainSerializer(_to_list, return_type=list)
-]
-
-
-def _spd_field(v: np.ndarray, info: ValidationInfo) -> np.ndarray:
-    return require_spd(info.field_name or "matrix", v)
-
-
-SpdMatrix3 = Annotated[
-    np.ndarray,
-    BeforeValidator(_as_matrix3),
-    AfterValidator(_spd_field),
-    PlainSerializer(_to_list, return_type=list),
-]
-"""A symmetric positive-definite 3x3 matrix (3 numbers: its diagonal)."""
-Vector3 = Annotated[
-    np.ndarray,
-    BeforeValidator(lambda v: _as_vector(v, 3)),
-    PlainSerializer(_to_list, return_type=list),
-]
-def _true_name(v: object) -> object:
-    """The option named ``"true"`` (the true wrench or state) also from a TOML boolean:
-    ``--set sensing.state_source=true`` reads ``true`` as a boolean."""
-    return "true" if v is True else v
-
-
-WrenchSource = Annotated[Literal["true", "ft_sensor", "observer", "momentum_observer"],
-                         BeforeValidator(_true_name)]
-StateSource = Annotated[Literal["true", "estimated"], BeforeValidator(_true_name)]
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-
-
-def require_spd(name: str, a: np.ndarray) -> np.ndarray:
-    """Raise ValueError unless ``a`` is symmetric positive definite."""
-    scale = max(1.0, float(np.max(np.abs(a))))
-    if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * scale):
-        raise ValueError(f"{name} must be symmetric (got {a.tolist()})")
-    eig = np.linalg.eigvalsh(0.5 * (a + a.T))
-    if eig[0] <= 0.0:
-        raise ValueError(f"{name} must be positive definite (eigenvalues {eig.tolist()})")
-    return a
-
-
-def require_rotation(name: str, a: np.ndarray) -> np.ndarray:
-    """Raise ValueError unless ``a`` is a proper rotation matrix (orthonormal, det +1)."""
-    if not np.allclose(a @ a.T, np.eye(3), atol=1e-6) or np.linalg.det(a) < 0.0:
-        raise ValueError(
-            f"{name} must be a rotation matrix (orthonormal with determinant +1), "
-            f"got det={np.linalg.det(a):.6g}, |R R^T - I|={np.abs(a @ a.T - np.eye(3)).max():.3g}"
-        )
-    return a
-
-
-class StrictModel(BaseModel):
-    """Base: unknown keys are errors, values are validated on assignment too; each field's
-    docstring is its description (the template of ``aphi config init`` is made from it)."""
-
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False,
-                              arbitrary_types_allowed=True, allow_inf_nan=False,
-                              use_attribute_docstrings=True)
 
 
 class ToolConfig(StrictModel):
@@ -1334,6 +1250,8 @@ class ExperimentsConfig(StrictModel):
     """Experiment ``variable-impedance``."""
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
     """Experiment ``faults``."""
+    controllers: ControllerComparisonConfig = Field(default_factory=ControllerComparisonConfig)
+    """Experiment ``controllers`` (IDA-PBC and INDI compared)."""
 
 
 class AphiConfig(StrictModel):
@@ -1341,8 +1259,11 @@ class AphiConfig(StrictModel):
 
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     """The vehicle: rigid body, tool and rotors."""
+    control: ControlConfig = Field(default_factory=ControlConfig)
+    """Which attitude controller flies: IDA-PBC (the paper's) or INDI, both toward the target
+    impedance of ``idapbc``."""
     idapbc: IdaPbcConfig = Field(default_factory=IdaPbcConfig)
-    """The IDA-PBC controller's gains."""
+    """The IDA-PBC controller's gains, and the target impedance every controller is given."""
     tracker: TrackerConfig = Field(default_factory=TrackerConfig)
     """The position tracker."""
     rates: RatesConfig = Field(default_factory=RatesConfig)
@@ -1374,6 +1295,7 @@ class AphiConfig(StrictModel):
         on this configuration (checked before a run: the flight stack may switch the rotor
         model on after loading)."""
         rot, comp = self.vehicle.rotors, self.actuator_compensation
+        self.check_controller()
         if comp.effectiveness_estimation and not rot.enabled:
             raise ValueError("actuator_compensation.effectiveness_estimation needs the rotor "
                              "model: set vehicle.rotors.enabled = true (or --stack realistic)")
@@ -1399,6 +1321,37 @@ class AphiConfig(StrictModel):
                 raise ValueError(f"vehicle.rotors.telemetry.rate_hz ({rot.telemetry.rate_hz:g}) "
                                  f"must divide rates.control_hz ({self.rates.control_hz:g}) by "
                                  "an integer")
+
+    def check_controller(self) -> None:
+        """Raise ValueError unless the chosen controller (``control.law``) can fly this
+        configuration: INDI has no energy tank, variable impedance, motor-lag compensation or
+        rotor-effectiveness estimation (each is built on IDA-PBC's energy or its input), and
+        its filter must lie below the control rate's Nyquist frequency."""
+        if self.control.law != "indi":
+            return
+        ind, rot = self.control.indi, self.vehicle.rotors
+        law = "with control.law = 'indi'"
+        if self.idapbc.schedule.mode != "fixed":
+            raise ValueError(f"idapbc.schedule.mode must be 'fixed' {law}: the variable "
+                             "impedance switches IDA-PBC's gains and meters IDA-PBC's energy")
+        if self.idapbc.tank.enabled:
+            raise ValueError(f"idapbc.tank.enabled must be false {law}: the tank pays for "
+                             "IDA-PBC's energy shaping")
+        if self.actuator_compensation.method != "none":
+            raise ValueError(f"actuator_compensation.method must be 'none' {law}: INDI feeds "
+                             "the delivered torque back itself (control.indi."
+                             "rotor_speed_source)")
+        if self.actuator_compensation.effectiveness_estimation:
+            raise ValueError("actuator_compensation.effectiveness_estimation must be false "
+                             f"{law}: it separates the observer's residual from IDA-PBC's "
+                             "input")
+        if rot.enabled and ind.rotor_speed_source == "telemetry" and not rot.telemetry.enabled:
+            raise ValueError("control.indi.rotor_speed_source = 'telemetry' needs "
+                             "vehicle.rotors.telemetry.enabled = true")
+        nyq = 0.5 * self.rates.control_hz
+        if ind.filter_cutoff_hz >= nyq:
+            raise ValueError(f"control.indi.filter_cutoff_hz ({ind.filter_cutoff_hz:g}) must be "
+                             f"below the control rate's Nyquist frequency ({nyq:g} Hz)")
 
     def check_ft_rates(self) -> None:
         """Raise ValueError unless the F/T sensor rate fits the physics rate (and Nyquist)."""

@@ -9,7 +9,9 @@
   set ``actuator_compensation.method``, the motor lag compensated by ``rotor_speed_feedback``
   on the controller's motor model: in the hover-push scans it holds the commanded inertia
   closest of the methods, with the smallest energy residual, also with the model's time
-  constant off, and it needs no telemetry (docs: actuator compensation).
+  constant off, and it needs no telemetry (docs: actuator compensation). With
+  ``control.law = "indi"`` no compensation is set: INDI feeds the delivered torque back
+  itself.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
                 raise ValueError(f"the realistic stack sets {path} = {value!r}, but you set it "
                                  f"to {get_path(cfg, path)!r}; drop one of the two")
         out.vehicle.rotors.enabled = True
-        if not is_explicit(cfg, "actuator_compensation.method"):
+        if not is_explicit(cfg, "actuator_compensation.method") and cfg.control.law == "idapbc":
+            # (INDI feeds the delivered torque back itself: no compensation of its input)
             out.actuator_compensation.method = "rotor_speed_feedback"
         try:
             out.sensing.state_source = "estimated"

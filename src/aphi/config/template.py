@@ -30,7 +30,8 @@ from pydantic import BaseModel
 
 from aphi.config.explicit import explicit_paths, item_model_class, model_class
 from aphi.config.loader import ConfigError, list_presets, load_config
-from aphi.config.models import AphiConfig, _as_matrix3
+from aphi.config.models import AphiConfig
+from aphi.config.types import _as_matrix3
 
 __all__ = ["config_template", "config_toml", "preset_comments"]
 

@@ -2,6 +2,7 @@
 
 from aphi.experiments import (  # noqa: F401  (register themselves)
     ceiling,
+    controllers,
     estimation,
     faults,
     hover_push,

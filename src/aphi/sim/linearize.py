@@ -15,8 +15,10 @@ the rotor speeds; the controller's motor model ``omega_hat``; the tracker's inte
 feed-forward's low-passed torque; the previous wrench and its filtered slope; the telemetry's
 delay line and latest reading; the Lyapunov and momentum observers' estimates and the state
 they saw last; the rotor-effectiveness estimate with its motor model and filters (its
-allocation matrix follows from the estimate). The energy integrals (integrators without
-feedback, eigenvalue 1 by construction) and the counters are not. The estimated-state stack
+allocation matrix follows from the estimate); the input held over the period (the observers
+read it, and INDI's delivered torque is it on ideal actuators); INDI's filters. The energy
+integrals (integrators without feedback, eigenvalue 1 by construction) and the counters are
+not. The estimated-state stack
 (UKF) is not linearized here: run it with ``sensing.state_source = "true"``.
 """
 
@@ -33,7 +35,7 @@ __all__ = ["closed_loop_eigenvalues", "loop_jacobian", "spectral_radius"]
 _PLANT = list(range(12))
 _ROTORS = list(range(15, 19))
 _FIELDS = ("omega_hat", "trk_int", "trk_ff", "w_prev", "w_rate", "telem_buf", "telem_meas",
-           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas", "fdi")
+           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas", "fdi", "u", "indi")
 
 
 def _index(S: Any, rotors: bool) -> list[tuple[str, tuple[int, ...]]]:

@@ -13,8 +13,10 @@ Per control period ``dt_control`` (zero-order hold, the paper's 1 kHz):
 5. the wrench the controller uses, from the configured source: the true wrench (scheduled
    wrenches and the tool-tip contact, + noise (51)), the F/T pipeline, the Lyapunov observer
    or the momentum observer,
-6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u``; a singular attitude or a
-   non-finite input stops that vehicle with a status code (nothing non-finite is applied);
+6. IDA-PBC (29) + pre-compensation (8) -> plant input ``u`` (with ``control.law = "indi"``
+   the attitude torque is INDI's instead, :mod:`aphi.control.indi`, toward the same
+   target); a singular attitude or a non-finite input stops that vehicle with a status
+   code (nothing non-finite is applied);
    with the actuator model, ``u`` is allocated to rotor speeds (with saturation), the
    optional compensation of the motor lag leads them (:mod:`aphi.control.actuator_compensation`,
    on the ESC telemetry or the controller's motor model), and the motors' first-order
@@ -65,6 +67,16 @@ from aphi.control.impedance import (
     impedance_step,
     tank_actuator_port,
 )
+from aphi.control.indi import (
+    I_ALPHA,
+    I_OMEGA_PREV,
+    I_TAU,
+    I_TAU_HELD,
+    LAW_INDI,
+    indi_target_acceleration,
+    indi_torque,
+    lowpass2_step,
+)
 from aphi.control.tracker import (
     Tracker,
     contact_torque_feedforward,
@@ -74,6 +86,7 @@ from aphi.control.tracker import (
 from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
+    euler_rate_matrix_inv,
     quat_exp,
     quat_from_euler,
     quat_mul,
@@ -480,6 +493,53 @@ def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
 
 
 @njit(cache=True, _nrt=False)
+def _indi_input(V: VehicleParams, st: VehicleState, k: int, sc: LoopScratch) -> bool:
+    """INDI's body torque (:mod:`aphi.control.indi`) into ``st.u[1:4]`` (the thrust stays
+    IDA-PBC's): the angular acceleration and the delivered torque of the last period through
+    the synchronized low-pass, the target impedance's acceleration, the increment. False if
+    not finite."""
+    z, ind, ctrl = st.indi, V.indi, V.ctrl
+    qm, qdm, tmp = sc.qm, sc.qdm, sc.otmp
+    alpha, tau_del, eta_dd = tmp[19, 0:3], tmp[19, 3:6], tmp[18, 0:3]
+    Ti = tmp[10:13, 0:3]
+    dt = V.loop.dt
+    euler_rate_matrix_inv(qm[3:6], Ti)
+    held = z[I_TAU_HELD:I_TAU_HELD + 3]
+    w_prev = z[I_OMEGA_PREV:I_OMEGA_PREV + 3]
+    for j in range(3):
+        w = Ti[j, 0] * qdm[3] + Ti[j, 1] * qdm[4] + Ti[j, 2] * qdm[5]
+        alpha[j] = (w - w_prev[j]) / dt if k > 0 else 0.0
+        w_prev[j] = w
+    if V.rotors.enabled != 0:
+        # the rotors' torque A Omega^2 of the telemetry's or the motor model's speeds, the
+        # mean of the period's two ends
+        fb = st.telem_meas if ind.telemetry != 0 else st.omega_hat
+        A = st.alloc[0]
+        for j in range(3):
+            acc = 0.0
+            for c in range(4):
+                acc += A[1 + j, c] * fb[c] * fb[c]
+            tau_del[j] = 0.5 * (acc + held[j]) if k > 0 else acc
+            held[j] = acc
+    else:
+        copy_into(tau_del, held)              # ideal actuators: the command held
+    lowpass2_step(ind.Ad, ind.Bd, z[I_ALPHA:I_ALPHA + 3], z[I_ALPHA + 3:I_ALPHA + 6], alpha)
+    lowpass2_step(ind.Ad, ind.Bd, z[I_TAU:I_TAU + 3], z[I_TAU + 3:I_TAU + 6], tau_del)
+    indi_target_acceleration(qm[3:6], qdm[3:6], sc.eta_star, sc.w_ctrl[3:6], sc.u_o[1:4],
+                             ctrl.N_inv, ctrl.K_p, ctrl.K_bar_R, eta_dd)
+    u = st.u
+    indi_torque(ctrl.J, qm[3:6], qdm[3:6], eta_dd, z[I_ALPHA:I_ALPHA + 3], z[I_TAU:I_TAU + 3],
+                u[1:4], tmp[10:18, 0:3])
+    for j in range(3):
+        if not np.isfinite(u[1 + j]):
+            return False
+    if V.rotors.enabled == 0:
+        for j in range(3):
+            held[j] = u[1 + j]
+    return True
+
+
+@njit(cache=True, _nrt=False)
 def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
@@ -627,15 +687,17 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
         if impedance_step(imp, st.imp, sc.w_ctrl[0:3], qdm[3:6], sc.q_dot[3:6], p_diss, dt_c):
             blend_gains(imp, st.imp[I_S], ctrl.N, ctrl.N_inv, ctrl.K_bar_R, ctrl.K_R,
                         sc.otmp[0:3, 0:3])
-    # 6. IDA-PBC + pre-compensation on the measured state
+    rot = V.rotors
+    if rot.enabled != 0 and V.telem.enabled != 0:
+        _telemetry_sample(V, st, k)
+    # 6. IDA-PBC + pre-compensation on the measured state (with INDI: its attitude torque)
     if not idapbc_plant_input(qm, qdm, sc.w_ctrl, sc.eta_star, sc.u_o, ctrl.m, ctrl.g, ctrl.J,
                               ctrl.J_inv, ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d,
                               ctrl.k_T, ctrl.K_R, st.comps, st.u, sc.ctmp):
         return STATUS_NONFINITE
-    rot = V.rotors
+    if V.indi.law == LAW_INDI and not _indi_input(V, st, k, sc):
+        return STATUS_NONFINITE
     if rot.enabled != 0:
-        if V.telem.enabled != 0:
-            _telemetry_sample(V, st, k)
         A, A_inv = st.alloc[0], st.alloc[1]
         s0 = sc.comp[COMP_ROWS - 2, 0:4]       # the motor model's s = Omega^2 now
         if V.imp.act != 0:
@@ -666,6 +728,9 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                 return STATUS_NONFINITE
         if V.comp.fdi != 0:
             hold_command(st.fdi, st.omega_cmd)
+        if V.indi.law == LAW_INDI:
+            # INDI's delivered torque at the next step, from the motor model
+            model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down, dt_c)
         if V.imp.act != 0:
             # the actuator port over the coming period, metered from the motor model, into
             # the tank (the compensation advanced the model already)

@@ -20,6 +20,7 @@ from numba import njit
 from aphi.control.actuator_compensation import Compensation, compensation_at
 from aphi.control.idapbc import Controller, controller_at
 from aphi.control.impedance import Impedance, impedance_at
+from aphi.control.indi import Indi, indi_at
 from aphi.control.tracker import Tracker, tracker_at
 from aphi.model.plant import Body, body_at
 from aphi.model.rotors import Rotors, Telemetry, rotors_at, telemetry_at
@@ -124,6 +125,7 @@ class SimParams(NamedTuple):
     ukf: UkfParams
     imp: Impedance          # variable impedance and energy tank
     fth: FtHealth           # injected F/T faults and the sensor's health monitor
+    indi: Indi              # the controller switch (control.law) and INDI's filter
 
 
 class VehicleParams(NamedTuple):
@@ -148,6 +150,7 @@ class VehicleParams(NamedTuple):
     ukf: UkfParams
     imp: Impedance
     fth: FtHealth
+    indi: Indi
 
 
 @njit(cache=True)
@@ -159,7 +162,7 @@ def vehicle_at(P: SimParams, i: int) -> VehicleParams:
         rotors_at(P.rotors, i), telemetry_at(P.telem, i), compensation_at(P.comp, i),
         noise_at(P.noise, i), ft_sensor_at(P.ft, i), ft_pipeline_at(P.ftp, i),
         observer_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i),
-        impedance_at(P.imp, i), ft_health_at(P.fth, i))
+        impedance_at(P.imp, i), ft_health_at(P.fth, i), indi_at(P.indi, i))
 
 
 class SimState(NamedTuple):
@@ -207,6 +210,7 @@ class SimState(NamedTuple):
     fth: np.ndarray        # (n, FTH_WIDTH) F/T health monitor
     fdi: np.ndarray        # (n, FDI_WIDTH) rotor effectiveness estimate
     alloc: np.ndarray      # (n, 2, 4, 4) the controller's A diag(e_hat) and its inverse
+    indi: np.ndarray       # (n, INDI_WIDTH) INDI's filters and held torque
 
 
 class VehicleState(NamedTuple):
@@ -256,6 +260,7 @@ class VehicleState(NamedTuple):
     fth: np.ndarray
     fdi: np.ndarray
     alloc: np.ndarray
+    indi: np.ndarray
 
 
 @njit(cache=True)
@@ -270,4 +275,4 @@ def state_at(S: SimState, i: int) -> VehicleState:
         S.ukf_P[i], S.ukf_imu[i], S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j],
         S.omega_des[i], S.omega_hat[i], S.telem_buf[i], S.telem_meas[i], S.w_prev[i],
         S.w_rate[i], S.rotor_fb[i], S.imp[i], S.fth[i],
-        S.fdi[i], S.alloc[i])
+        S.fdi[i], S.alloc[i], S.indi[i])

@@ -24,6 +24,7 @@ from aphi.config.models import AphiConfig, WrenchProfileConfig
 from aphi.control.actuator_compensation import compensation_record, new_effectiveness_state
 from aphi.control.idapbc import controller_record
 from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
+from aphi.control.indi import INDI_WIDTH, indi_record
 from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.plant import body_record
@@ -242,6 +243,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
         ukf,
         impedance_record(c.idapbc, c.vehicle.rotors.enabled),
         ft_health_record(sens),
+        indi_record(c),
     )
 
 
@@ -328,6 +330,7 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
         fdi=np.stack([new_effectiveness_state(P.rotors.A_ctrl[i], omega[i])
                       for i in range(n)]),
         alloc=np.stack([P.rotors.A_ctrl, P.rotors.A_ctrl_inv], axis=1).copy(),
+        indi=np.zeros((n, INDI_WIDTH)),
     )
 
 
