@@ -21,6 +21,7 @@ nav:
       - robustness and sweeps: robustness.md
       - variable impedance: variable-impedance.md
       - faults: faults.md
+      - "controllers: IDA-PBC and INDI": controllers.md
   - Flight stack:
       - Realistic stack: realistic-stack.md
       - Actuator compensation: actuator_compensation.md

@@ -208,9 +208,9 @@ def test_version_and_flag_help():
         res = runner.invoke(app, [*cmd, "--help"])
         assert res.exit_code == 0 and "<bool>" not in res.output, cmd
     res = runner.invoke(app, ["run", "--help"])
-    from aphi.experiments import REGISTRY
-
     import re
+
+    from aphi.experiments import REGISTRY
 
     # (the help is wrapped to the terminal: a name may break after its hyphen)
     text = re.sub(r"-\s+", "-", res.output)

@@ -126,3 +126,15 @@ def test_the_realistic_stack_sets_no_lag_compensation_under_indi(tmp_path):
                                    "actuator_compensation.method=inverse_model", "--out",
                                    str(tmp_path / "out")])
     assert res.exit_code == 2 and "actuator_compensation.method" in res.output
+
+
+def test_an_experiment_whose_cases_indi_cannot_fly_is_refused_naming_the_field(tmp_path):
+    """The variable-impedance experiment sets the switching schedule in its cases: under INDI
+    it is refused before any work with the field's name, not as an unstable loop."""
+    from aphi.experiments.registry import UnstableLoopError, prepare_experiment
+
+    cfg = load_config("paper", ["control.law=indi"])
+    with pytest.raises(ValueError, match=r"idapbc\.schedule\.mode") as err:
+        prepare_experiment("variable-impedance", cfg, tmp_path / "out")
+    assert not isinstance(err.value, UnstableLoopError)
+    assert not (tmp_path / "out").exists()

@@ -279,7 +279,12 @@ def stack_comparison(runs: Path) -> str:
     for exp, rows in data.items():
         by_metric: dict[str, dict[str, dict[str, Any]]] = {}
         for r in rows:
-            by_metric.setdefault(r["metric"], {})[r["case"]] = r
+            case, metric = r["case"], r["metric"]
+            if case not in ("small", "big"):
+                # rows per controller (experiment controllers): the case is the metric's prefix
+                size, _, rest = metric.partition("_")
+                case, metric = size, f"{rest} ({_law_name(r['case'])})"
+            by_metric.setdefault(metric, {})[case] = r
         for metric, cases in by_metric.items():
             cells = []
             for h in head:
@@ -605,7 +610,7 @@ def hover_push_inertia_scan(runs: Path) -> str:
 
 PAGES = {"hover-push": "hover-push.md", "estimation": "estimation.md", "ceiling": "ceiling.md",
          "robustness": "robustness.md", "variable-impedance": "variable-impedance.md",
-         "faults": "faults.md"}
+         "faults": "faults.md", "controllers": "controllers.md"}
 """The docs page of each experiment (README links)."""
 
 
@@ -656,7 +661,106 @@ def readme_claims(runs: Path) -> str:
     return "\n".join(rows)
 
 
+def _law_name(label: str) -> str:
+    return {"idapbc": "IDA-PBC", "idapbc_none": "IDA-PBC, no lag compensation",
+            "indi": "INDI"}.get(label, label)
+
+
+def _law_cell(row: dict[str, Any], case: str) -> str:
+    return "diverged" if row.get(f"{case}_status", "ok") != "ok" else _pitch_roll(row, case)
+
+
+def controllers_hover(runs: Path) -> str:
+    """Experiment ``controllers``: each controller on the hover-push cases, both stacks."""
+    out = ["| stack | controller | N error small (pitch / roll) | N error big | "
+           "settling small (s) | settling big (s) | energy residual small / big |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    for folder, stack in (("controllers", "ideal"), ("controllers-realistic", "realistic")):
+        m = _load(runs, folder)
+        for label in ("idapbc", "idapbc_none", "indi"):
+            r = m.get(label)
+            if r is None:
+                continue
+            out.append(f"| {stack} | {_law_name(label)} | {_law_cell(r, 'small')} | "
+                       f"{_law_cell(r, 'big')} | {_f(r.get('small_settling_time_s'), '.3f')} | "
+                       f"{_f(r.get('big_settling_time_s'), '.3f')} | "
+                       f"{_f(r.get('small_energy_balance_residual'), '.2e')} / "
+                       f"{_f(r.get('big_energy_balance_residual'), '.2e')} |")
+    return "\n".join(out)
+
+
+def controllers_cutoff(runs: Path) -> str:
+    """INDI's filter cut-off against the identified-N error (hover-push), both stacks."""
+    ideal = _load(runs, "controllers")["cutoff_scan"]
+    real = _load(runs, "controllers-realistic")["cutoff_scan"]
+    out = ["| cut-off (Hz) | ideal: small (pitch / roll) | ideal: big | realistic: small | "
+           "realistic: big |",
+           "| --- | --- | --- | --- | --- |"]
+    for a, b in zip(ideal, real, strict=True):
+        out.append(f"| {a['cutoff_hz']:g} | {_law_cell(a, 'small')} | {_law_cell(a, 'big')} | "
+                   f"{_law_cell(b, 'small')} | {_law_cell(b, 'big')} |")
+    return "\n".join(out)
+
+
+def controllers_lag_scan(runs: Path) -> str:
+    """Identified-N error (pitch / roll) against the motor time constant, per controller
+    (realistic stack)."""
+    scan = _load(runs, "controllers-realistic")["lag_scan"]
+    taus = sorted({r["tau_motor_s"] for r in scan})
+    labels = list(dict.fromkeys(("indi" if r["law"] == "indi" else "idapbc" if r["method"] is None
+                                 else f"idapbc_{r['method']}") for r in scan))
+    out = ["| controller | case | " + " | ".join(f"{1e3 * t:g} ms" for t in taus) + " |",
+           "| --- | --- |" + " --- |" * len(taus)]
+    for label in labels:
+        for case in ("small", "big"):
+            cells = []
+            for t in taus:
+                r = next((x for x in scan if x["tau_motor_s"] == t and (
+                    "indi" if x["law"] == "indi" else "idapbc" if x["method"] is None
+                    else f"idapbc_{x['method']}") == label), None)
+                cells.append("—" if r is None else _law_cell(r, case))
+            out.append(f"| {_law_name(label)} | {case} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def controllers_ceiling(runs: Path) -> str:
+    """Each controller on the ceiling slide's cases, both stacks (built-in physics)."""
+    out = ["| stack | controller | case | contact loss | lift-offs | normal force mean (N) | "
+           "normal force std (N) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for folder, stack in (("controllers", "ideal"), ("controllers-realistic", "realistic")):
+        c = _load(runs, folder).get("ceiling") or {}
+        for label, cases in c.items():
+            for case, r in cases.items():
+                if r["status"] != "ok":
+                    out.append(f"| {stack} | {_law_name(label)} | {case} | diverged | — | — | — |")
+                    continue
+                out.append(f"| {stack} | {_law_name(label)} | {case} | "
+                           f"{_pct(r['contact_loss_fraction'])} | {r['n_contact_losses']} | "
+                           f"{_f(r['normal_force_mean_N'], '.2f')} | "
+                           f"{_f(r['normal_force_std_N'], '.2f')} |")
+    return "\n".join(out)
+
+
+def controllers_claims(runs: Path) -> str:
+    """Experiment ``controllers``: every claim with its status on each stack."""
+    ideal = {c["statement"]: c for c in _claims(runs, "controllers")}
+    real = {c["statement"]: c for c in _claims(runs, "controllers-realistic")}
+    if not ideal or not real:
+        raise KeyError(f"{runs}/controllers[-realistic]/metrics.json is missing")
+    rows = ["| claim | ideal stack | realistic stack |", "| --- | --- | --- |"]
+    for statement in [*ideal, *(x for x in real if x not in ideal)]:
+        i, r = ideal.get(statement), real.get(statement)
+        rows.append(f"| {_cell_text(statement)} | {_claim_cell(i) if i else '—'} | "
+                    f"{_claim_cell(r) if r else '—'} |")
+    return "\n".join(rows)
+
+
 TABLES: dict[str, Callable[[Path], str]] = {
+    "controllers-claims": controllers_claims,
+    "controllers-hover": controllers_hover,
+    "controllers-cutoff": controllers_cutoff,
+    "controllers-lag-scan": controllers_lag_scan,
+    "controllers-ceiling": controllers_ceiling,
     "readme-claims": readme_claims,
     "lag-closed-form": lag_closed_form,
     "lag-modes": lag_modes,

@@ -311,6 +311,8 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path,
     exp = REGISTRY[name]
     notes = exp.settings.check(cfg) if exp.settings is not None else []
     cfg.check_actuators()
+    for c in exp.case_configs(cfg).values():
+        c.check_actuators()         # (a case may set what the controller cannot fly)
     exp.preflight(cfg)
     if check_stability:
         check_case_stability(name, cfg)
