@@ -40,7 +40,7 @@ def test_reproduce_writes_index(tmp_path):
     assert "Ideal versus realistic flight stack" in page
     assert "hover-push-realistic/pitch_response.png" in page
     comparison = json.loads((tmp_path / "stack_comparison.json").read_text())
-    assert set(comparison) == {"hover-push", "ceiling"}
+    assert set(comparison) == {"hover-push", "ceiling", "controllers"}
     row = next(r for r in comparison["hover-push"]
                if r["case"] == "big" and r["metric"] == "identified_N")
     assert isinstance(row["ideal"], float) and isinstance(row["realistic"], float)

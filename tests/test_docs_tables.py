@@ -107,6 +107,22 @@ def _runs(tmp_path: Path) -> Path:
     _write(runs, "hover-push-realistic", {"small": _case(0.1), "big": _case(0.2),
                                           "motor_lag_scan": lag, "authority_scan": [wide],
                                           "inertia_scan": inertia, "heavy_vehicle": heavy})
+    row = {f"{c}_{k}": v for c in ("small", "big") for k, v in (
+        ("status", "ok"), ("identified_N_relative_error", 0.05),
+        ("identified_N_roll_relative_error", 0.06), ("settling_time_s", 3.0),
+        ("energy_balance_residual", 0.001))}
+    ceil = {"small": {"status": "ok", "contact_loss_fraction": 0.78, "n_contact_losses": 282,
+                      "normal_force_mean_N": 2.0, "normal_force_std_N": 5.2},
+            "big": {"status": "attitude reached the Euler singularity"}}
+    for folder, labels in (("controllers", ("idapbc", "indi")),
+                           ("controllers-realistic", ("idapbc", "idapbc_none", "indi"))):
+        points = [{"law": "indi" if lb == "indi" else "idapbc",
+                   "method": "none" if lb == "idapbc_none" else None} for lb in labels]
+        _write(runs, folder, {**{lb: {**row, **p} for lb, p in zip(labels, points, strict=True)},
+                              "cutoff_scan": [{**row, "cutoff_hz": f} for f in (15.0, 30.0)],
+                              "lag_scan": [{**row, **p, "tau_motor_s": t} for p in points
+                                           for t in (0.005, 0.02)],
+                              "ceiling": {lb: ceil for lb in labels}})
     return runs
 
 

@@ -666,6 +666,13 @@ def _law_name(label: str) -> str:
             "indi": "INDI"}.get(label, label)
 
 
+def _scan_label(row: dict[str, Any]) -> str:
+    """The controller of a ``controllers`` scan row (its ``law`` and IDA-PBC's ``method``)."""
+    if row["law"] == "indi":
+        return "indi"
+    return "idapbc" if row["method"] is None else f"idapbc_{row['method']}"
+
+
 def _law_cell(row: dict[str, Any], case: str) -> str:
     return "diverged" if row.get(f"{case}_status", "ok") != "ok" else _pitch_roll(row, case)
 
@@ -697,7 +704,7 @@ def controllers_cutoff(runs: Path) -> str:
            "realistic: big |",
            "| --- | --- | --- | --- | --- |"]
     for a, b in zip(ideal, real, strict=True):
-        out.append(f"| {a['cutoff_hz']:g} | {_law_cell(a, 'small')} | {_law_cell(a, 'big')} | "
+        out.append(f"| {_f(a['cutoff_hz'], 'g')} | {_law_cell(a, 'small')} | {_law_cell(a, 'big')} | "
                    f"{_law_cell(b, 'small')} | {_law_cell(b, 'big')} |")
     return "\n".join(out)
 
@@ -706,18 +713,16 @@ def controllers_lag_scan(runs: Path) -> str:
     """Identified-N error (pitch / roll) against the motor time constant, per controller
     (realistic stack)."""
     scan = _load(runs, "controllers-realistic")["lag_scan"]
-    taus = sorted({r["tau_motor_s"] for r in scan})
-    labels = list(dict.fromkeys(("indi" if r["law"] == "indi" else "idapbc" if r["method"] is None
-                                 else f"idapbc_{r['method']}") for r in scan))
+    taus = sorted({r["tau_motor_s"] for r in scan if r["tau_motor_s"] is not None})
+    labels = list(dict.fromkeys(_scan_label(r) for r in scan))
     out = ["| controller | case | " + " | ".join(f"{1e3 * t:g} ms" for t in taus) + " |",
            "| --- | --- |" + " --- |" * len(taus)]
     for label in labels:
         for case in ("small", "big"):
             cells = []
             for t in taus:
-                r = next((x for x in scan if x["tau_motor_s"] == t and (
-                    "indi" if x["law"] == "indi" else "idapbc" if x["method"] is None
-                    else f"idapbc_{x['method']}") == label), None)
+                r = next((x for x in scan if x["tau_motor_s"] == t
+                          and _scan_label(x) == label), None)
                 cells.append("—" if r is None else _law_cell(r, case))
             out.append(f"| {_law_name(label)} | {case} | " + " | ".join(cells) + " |")
     return "\n".join(out)
@@ -735,7 +740,7 @@ def controllers_ceiling(runs: Path) -> str:
                     out.append(f"| {stack} | {_law_name(label)} | {case} | diverged | — | — | — |")
                     continue
                 out.append(f"| {stack} | {_law_name(label)} | {case} | "
-                           f"{_pct(r['contact_loss_fraction'])} | {r['n_contact_losses']} | "
+                           f"{_pct(r['contact_loss_fraction'])} | {_f(r['n_contact_losses'])} | "
                            f"{_f(r['normal_force_mean_N'], '.2f')} | "
                            f"{_f(r['normal_force_std_N'], '.2f')} |")
     return "\n".join(out)

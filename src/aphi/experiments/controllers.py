@@ -242,7 +242,7 @@ def _lag_claims(rows: list[dict[str, Any]], tol: float) -> list[Claim]:
 
 
 @register("controllers", "IDA-PBC and INDI toward one target impedance",
-          "beyond the paper (Sec. 4.4-4.5 cases)", KEY_METRICS, cases=case_configs,
+          "beyond the paper (Sec. 4.4-4.5 cases)", KEY_METRICS, hp.SETTINGS, cases=case_configs,
           preflight=hp.preflight)
 def run_controllers(cfg: AphiConfig, out_dir: Path, progress: Progress) -> ExperimentResult:
     cc = cfg.experiments.controllers
