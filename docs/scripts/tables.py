@@ -704,8 +704,8 @@ def controllers_cutoff(runs: Path) -> str:
            "realistic: big |",
            "| --- | --- | --- | --- | --- |"]
     for a, b in zip(ideal, real, strict=True):
-        out.append(f"| {_f(a['cutoff_hz'], 'g')} | {_law_cell(a, 'small')} | {_law_cell(a, 'big')} | "
-                   f"{_law_cell(b, 'small')} | {_law_cell(b, 'big')} |")
+        out.append(f"| {_f(a['cutoff_hz'], 'g')} | {_law_cell(a, 'small')} | "
+                   f"{_law_cell(a, 'big')} | {_law_cell(b, 'small')} | {_law_cell(b, 'big')} |")
     return "\n".join(out)
 
 
