@@ -21,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from aphi.experiments.controllers import controller_label
 from aphi.report.html import claim_status
 
 DOCS = Path(__file__).resolve().parents[1]
@@ -666,13 +667,6 @@ def _law_name(label: str) -> str:
             "indi": "INDI"}.get(label, label)
 
 
-def _scan_label(row: dict[str, Any]) -> str:
-    """The controller of a ``controllers`` scan row (its ``law`` and IDA-PBC's ``method``)."""
-    if row["law"] == "indi":
-        return "indi"
-    return "idapbc" if row["method"] is None else f"idapbc_{row['method']}"
-
-
 def _law_cell(row: dict[str, Any], case: str) -> str:
     return "diverged" if row.get(f"{case}_status", "ok") != "ok" else _pitch_roll(row, case)
 
@@ -714,7 +708,7 @@ def controllers_lag_scan(runs: Path) -> str:
     (realistic stack)."""
     scan = _load(runs, "controllers-realistic")["lag_scan"]
     taus = sorted({r["tau_motor_s"] for r in scan if r["tau_motor_s"] is not None})
-    labels = list(dict.fromkeys(_scan_label(r) for r in scan))
+    labels = list(dict.fromkeys(controller_label(r) for r in scan))
     out = ["| controller | case | " + " | ".join(f"{1e3 * t:g} ms" for t in taus) + " |",
            "| --- | --- |" + " --- |" * len(taus)]
     for label in labels:
@@ -722,7 +716,7 @@ def controllers_lag_scan(runs: Path) -> str:
             cells = []
             for t in taus:
                 r = next((x for x in scan if x["tau_motor_s"] == t
-                          and _scan_label(x) == label), None)
+                          and controller_label(x) == label), None)
                 cells.append("—" if r is None else _law_cell(r, case))
             out.append(f"| {_law_name(label)} | {case} | " + " | ".join(cells) + " |")
     return "\n".join(out)

@@ -46,7 +46,7 @@ from numba import njit
 from scipy.linalg import expm
 
 from aphi.config.models import AphiConfig
-from aphi.model.frames import euler_rate_matrix_dot, euler_rate_matrix_inv
+from aphi.model.frames import euler_rate_matrix_dot, euler_rate_matrix_inv, matvec3
 
 __all__ = [
     "INDI_WIDTH",
@@ -166,12 +166,13 @@ def indi_torque(J: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray, eta_dd_des:
     w, a = tmp[6], tmp[7]
     euler_rate_matrix_inv(eta, Ti)
     euler_rate_matrix_dot(eta, eta_dot, Td)
+    matvec3(Ti, eta_dot, w)                 # omega
+    matvec3(Td, w, a)
     for j in range(3):
-        w[j] = Ti[j, 0] * eta_dot[0] + Ti[j, 1] * eta_dot[1] + Ti[j, 2] * eta_dot[2]
+        a[j] = eta_dd_des[j] - a[j]
+    matvec3(Ti, a, w)                       # omega_dot_des (omega is no longer needed)
     for j in range(3):
-        a[j] = eta_dd_des[j] - (Td[j, 0] * w[0] + Td[j, 1] * w[1] + Td[j, 2] * w[2])
+        w[j] -= omega_dot_f[j]
+    matvec3(J, w, a)
     for j in range(3):
-        # omega_dot_des - omega_dot_f, written into w (omega is no longer needed)
-        w[j] = Ti[j, 0] * a[0] + Ti[j, 1] * a[1] + Ti[j, 2] * a[2] - omega_dot_f[j]
-    for j in range(3):
-        out[j] = tau_f[j] + J[j, 0] * w[0] + J[j, 1] * w[1] + J[j, 2] * w[2]
+        out[j] = tau_f[j] + a[j]

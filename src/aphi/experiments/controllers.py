@@ -23,8 +23,8 @@ from aphi.experiments import hover_push as hp
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.sim.simulator import simulate_batches
 
-__all__ = ["case_configs", "ceiling_comparison", "hover_comparison", "run_controllers",
-           "with_law"]
+__all__ = ["case_configs", "ceiling_comparison", "controller_label", "hover_comparison",
+           "run_controllers", "with_law"]
 
 HOVER_LABELS = ("idapbc", "idapbc_none", "indi")
 """The controllers of the hover-push comparison (each a top-level entry of the metrics: a row
@@ -55,6 +55,12 @@ def with_law(cfg: AphiConfig, law: str, method: str | None = None,
         INDI's ``control.indi.filter_cutoff_hz``.
     """
     c = cfg.model_copy(deep=True)
+    _set_law(c, law, method, cutoff_hz)
+    return c
+
+
+def _set_law(c: AphiConfig, law: str, method: str | None, cutoff_hz: float | None) -> None:
+    """:func:`with_law` on ``c`` itself."""
     set_path(c, "control.law", law)
     if law == "indi":
         set_path(c, "actuator_compensation.method", "none")
@@ -62,7 +68,6 @@ def with_law(cfg: AphiConfig, law: str, method: str | None = None,
             set_path(c, "control.indi.filter_cutoff_hz", cutoff_hz)
     elif method is not None:
         set_path(c, "actuator_compensation.method", method)
-    return c
 
 
 def _variants(cfg: AphiConfig) -> list[dict[str, Any]]:
@@ -75,7 +80,15 @@ def _variants(cfg: AphiConfig) -> list[dict[str, Any]]:
     return out
 
 
-def _label(point: dict[str, Any]) -> str:
+def controller_label(point: dict[str, Any]) -> str:
+    """The name of a compared controller (``idapbc``, ``idapbc_<method>``, ``indi``) from a
+    point or scan row with its ``law`` and IDA-PBC's ``method`` (None: as configured).
+
+    Parameters
+    ----------
+    point : dict
+        A scan point or row (``law``, ``method``).
+    """
     if point["law"] == "indi":
         return "indi"
     return "idapbc" if point["method"] is None else f"idapbc_{point['method']}"
@@ -91,9 +104,7 @@ def _fly(c: AphiConfig, point: dict[str, Any]) -> None:
                  point["tau_ratio"] * c.vehicle.rotors.tau_motor_s)
         set_path(c, "actuator_compensation.tau_down_s",
                  point["tau_ratio"] * c.vehicle.rotors.tau_down_s)
-    v = with_law(c, point["law"], point.get("method"), point.get("cutoff_hz"))
-    for name in ("control", "actuator_compensation"):
-        setattr(c, name, getattr(v, name))
+    _set_law(c, point["law"], point.get("method"), point.get("cutoff_hz"))
 
 
 def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
@@ -103,7 +114,7 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
     for point in _variants(cfg):
         for name, c in hp.case_configs(cfg).items():
             _fly(c, point)
-            out[f"{_label(point)}-{name}"] = c
+            out[f"{controller_label(point)}-{name}"] = c
     return out
 
 
@@ -112,7 +123,7 @@ def hover_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
     identified ``N`` errors, settling times, energy residual, status)."""
     points = _variants(cfg)
     rows = hp._scan(cfg, points, _fly, predict=True)
-    return {_label(p): r for p, r in zip(points, rows, strict=True)}
+    return {controller_label(p): r for p, r in zip(points, rows, strict=True)}
 
 
 def _n_error(row: dict[str, Any]) -> float | None:
@@ -136,7 +147,7 @@ def ceiling_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
         for name, c in cs.case_configs(cfg).items():
             _fly(c, point)
             cfgs.append(c)
-            keys.append((_label(point), name))
+            keys.append((controller_label(point), name))
     logs = simulate_batches(cfgs, [cs.ceiling_scenario(c) for c in cfgs])
     out: dict[str, dict[str, Any]] = {}
     for (label, name), c, log in zip(keys, cfgs, logs, strict=True):
@@ -186,11 +197,11 @@ def _claims(cfg: AphiConfig, m: dict[str, Any]) -> list[Claim]:
     if "ceiling" in m:
         c = m["ceiling"]
         rows = []
-        fine = True
+        fine: bool | None = True
         for case in ("small", "big"):
             a, b = c["idapbc"][case], c["indi"][case]
             if a["status"] != "ok" or b["status"] != "ok":
-                fine = None  # type: ignore[assignment]
+                fine = None
                 rows.append(f"{case}: IDA-PBC {a['status']}, INDI {b['status']}")
                 continue
             la, lb = a["contact_loss_fraction"], b["contact_loss_fraction"]
@@ -208,7 +219,7 @@ def _claims(cfg: AphiConfig, m: dict[str, Any]) -> list[Claim]:
 def _lag_claims(rows: list[dict[str, Any]], tol: float) -> list[Claim]:
     by: dict[str, dict[float, float | None]] = {}
     for r in rows:
-        by.setdefault(_label(r), {})[r["tau_motor_s"]] = _n_error(r)
+        by.setdefault(controller_label(r), {})[r["tau_motor_s"]] = _n_error(r)
     taus = sorted({r["tau_motor_s"] for r in rows})
     indi, none = by.get("indi", {}), by.get("idapbc_none", {})
     comp = next((v for k, v in by.items() if k not in ("indi", "idapbc_none")), {})
@@ -301,7 +312,8 @@ def _figure(cfg: AphiConfig, m: dict[str, Any], out_dir: Path) -> str:
         for r in m["lag_scan"]:
             err = _n_error(r)
             if err is not None:
-                series.setdefault(_label(r), []).append((1e3 * r["tau_motor_s"], 100 * err))
+                series.setdefault(controller_label(r), []).append(
+                    (1e3 * r["tau_motor_s"], 100 * err))
         for label, pts in series.items():
             ax.plot(*zip(*pts, strict=True), "o-", label=label)
         ax.axhline(100 * cfg.experiments.hover_push.N_tolerance, color="grey", ls=":")

@@ -18,8 +18,8 @@ they saw last; the rotor-effectiveness estimate with its motor model and filters
 allocation matrix follows from the estimate); the input held over the period (the observers
 read it, and INDI's delivered torque is it on ideal actuators); INDI's filters. The energy
 integrals (integrators without feedback, eigenvalue 1 by construction) and the counters are
-not. The estimated-state stack
-(UKF) is not linearized here: run it with ``sensing.state_source = "true"``.
+not. The estimated-state stack (UKF) is not linearized here: run it with
+``sensing.state_source = "true"``.
 """
 
 from __future__ import annotations

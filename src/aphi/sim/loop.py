@@ -87,6 +87,7 @@ from aphi.model.frames import (
     attitude_is_regular,
     euler_rate_matrix,
     euler_rate_matrix_inv,
+    matvec3,
     quat_exp,
     quat_from_euler,
     quat_mul,
@@ -99,7 +100,7 @@ from aphi.model.port_hamiltonian import (
     desired_hamiltonian,
     desired_potential,
 )
-from aphi.model.rotors import allocate, faulted_rotor_wrench
+from aphi.model.rotors import allocate, faulted_rotor_wrench, rotor_wrench
 from aphi.sensing.ft_health import (
     H_FALLBACK,
     H_FAULT,
@@ -501,26 +502,23 @@ def _indi_input(V: VehicleParams, st: VehicleState, k: int, sc: LoopScratch) -> 
     z, ind, ctrl = st.indi, V.indi, V.ctrl
     qm, qdm, tmp = sc.qm, sc.qdm, sc.otmp
     alpha, tau_del, eta_dd = tmp[19, 0:3], tmp[19, 3:6], tmp[18, 0:3]
+    omega, ua = tmp[18, 3:6], tmp[9, 0:4]
     Ti = tmp[10:13, 0:3]
     dt = V.loop.dt
     euler_rate_matrix_inv(qm[3:6], Ti)
+    matvec3(Ti, qdm[3:6], omega)
     held = z[I_TAU_HELD:I_TAU_HELD + 3]
     w_prev = z[I_OMEGA_PREV:I_OMEGA_PREV + 3]
     for j in range(3):
-        w = Ti[j, 0] * qdm[3] + Ti[j, 1] * qdm[4] + Ti[j, 2] * qdm[5]
-        alpha[j] = (w - w_prev[j]) / dt if k > 0 else 0.0
-        w_prev[j] = w
+        alpha[j] = (omega[j] - w_prev[j]) / dt if k > 0 else 0.0
+        w_prev[j] = omega[j]
     if V.rotors.enabled != 0:
         # the rotors' torque A Omega^2 of the telemetry's or the motor model's speeds, the
         # mean of the period's two ends
-        fb = st.telem_meas if ind.telemetry != 0 else st.omega_hat
-        A = st.alloc[0]
+        rotor_wrench(st.alloc[0], st.telem_meas if ind.telemetry != 0 else st.omega_hat, ua)
         for j in range(3):
-            acc = 0.0
-            for c in range(4):
-                acc += A[1 + j, c] * fb[c] * fb[c]
-            tau_del[j] = 0.5 * (acc + held[j]) if k > 0 else acc
-            held[j] = acc
+            tau_del[j] = 0.5 * (ua[1 + j] + held[j]) if k > 0 else ua[1 + j]
+            held[j] = ua[1 + j]
     else:
         copy_into(tau_del, held)              # ideal actuators: the command held
     lowpass2_step(ind.Ad, ind.Bd, z[I_ALPHA:I_ALPHA + 3], z[I_ALPHA + 3:I_ALPHA + 6], alpha)
@@ -728,15 +726,13 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
                 return STATUS_NONFINITE
         if V.comp.fdi != 0:
             hold_command(st.fdi, st.omega_cmd)
-        if V.indi.law == LAW_INDI:
-            # INDI's delivered torque at the next step, from the motor model
+        if V.comp.method == NONE and (V.imp.act != 0 or V.indi.law == LAW_INDI):
+            # the motor model under the command (the compensation advances it itself): the
+            # tank's metered port and INDI's delivered torque at the next step use it
             model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down, dt_c)
         if V.imp.act != 0:
             # the actuator port over the coming period, metered from the motor model, into
-            # the tank (the compensation advanced the model already)
-            if V.comp.method == NONE:
-                model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down,
-                                  dt_c)
+            # the tank
             _metered_port(V, st, sc, A, s0, dt_c)
     if k > 0:
         # H_d jumps when the set point moves: book that work (gravity terms cancel)
