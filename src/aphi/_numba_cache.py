@@ -18,12 +18,13 @@ _STAMP = "aphi-kernels.sha256"
 
 
 def sources_digest() -> str:
-    """Hash of the modules that define compiled kernels (and of what they import at compile
-    time: module-level constants live in those same modules)."""
+    """Hash of the modules that define compiled kernels and of those that say (by the
+    comment ``aphi-kernel-constants``) that kernels read their module-level constants or
+    record classes at compile time."""
     h = hashlib.sha256()
     for path in sorted(_ROOT.rglob("*.py")):
         text = path.read_bytes()
-        if b"@njit" not in text:
+        if b"@njit" not in text and b"aphi-kernel-constants" not in text:
             continue
         h.update(str(path.relative_to(_ROOT)).encode())
         h.update(text)

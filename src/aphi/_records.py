@@ -2,20 +2,27 @@
 kernels (``Body`` in :mod:`aphi.model.plant`, ``Rotors`` in :mod:`aphi.model.rotors`, ...).
 
 A component's record for one vehicle holds numbers and small arrays; the batch of a run holds
-the same record with a leading vehicle axis on every field (:func:`stack`), and each
-component's ``*_at(batch, i)`` kernel takes vehicle ``i``'s record out of it (views, made once
-per call of the loop, not per step). Adding a parameter touches its config model, its record
-and the record's builder only.
+the same record with a leading vehicle axis on every field (:func:`stack`). The same class
+serves both: the kernels that take vehicle ``i``'s record out of a batch (views, made once
+per call of the loop, not per step) are generated from the field lists into
+:mod:`aphi.sim.views` (``python -m aphi._codegen``; a test fails when it is stale), so each
+field list is written once, in its class. Adding a parameter touches its config model, its
+record and the record's builder only.
+
+Arrays whose shape and dtype the loop allocates (the state, the step's scratch) say so in
+their annotation, ``Annotated[np.ndarray, Field(shape, dtype)]``: :func:`allocate` builds a
+batch of them from that one declaration.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any, TypeVar
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar, get_args, get_type_hints
 
 import numpy as np
 
-__all__ = ["stack"]
+__all__ = ["Field", "allocate", "array_fields", "stack"]
 
 T = TypeVar("T")
 
@@ -40,3 +47,74 @@ def stack(records: Sequence[T]) -> T:
     cls = type(records[0])
     fields = cls._fields  # type: ignore[attr-defined]
     return cls(*[_stack_field([getattr(r, f) for r in records]) for f in fields])
+
+
+@dataclass(frozen=True)
+class Field:
+    """Shape and dtype of one vehicle's array in a record the loop allocates.
+
+    Parameters
+    ----------
+    shape : tuple of int or str
+        The vehicle's shape; ``()`` is a scalar, held as an ``(n,)`` array in the batch and as
+        a ``(1,)`` view for one vehicle (so kernels can write it). A string names a size the
+        batch decides (for example ``"B"``, the estimator's delay line).
+    dtype : str
+        numpy dtype.
+    """
+
+    shape: tuple[int | str, ...] = ()
+    dtype: str = "f8"
+
+    @property
+    def scalar(self) -> bool:
+        """Whether one vehicle holds a single number (a ``(1,)`` view)."""
+        return self.shape == ()
+
+
+def array_fields(cls: type) -> dict[str, Field]:
+    """Each field of the named tuple ``cls`` and its :class:`Field` (every field must have
+    one)."""
+    hints = get_type_hints(cls, include_extras=True)
+    out: dict[str, Field] = {}
+    for name in cls._fields:  # type: ignore[attr-defined]
+        meta = [a for a in get_args(hints[name])[1:] if isinstance(a, Field)]
+        if len(meta) != 1:
+            raise TypeError(f"{cls.__name__}.{name} needs an Annotated[..., Field(...)] type")
+        out[name] = meta[0]
+    return out
+
+
+def allocate(cls: type[T], n: int, sizes: Mapping[str, int] | None = None,
+             **given: np.ndarray) -> T:
+    """A batch of ``n`` vehicles of the record ``cls``: the arrays in ``given`` (checked
+    against their declared shape and dtype) and zeros for every other field.
+
+    Parameters
+    ----------
+    cls : type
+        A named tuple whose fields are annotated with :class:`Field`.
+    n : int
+        Number of vehicles.
+    sizes : mapping of str to int, optional
+        The sizes the fields name by a string.
+    **given : ndarray
+        Initial values of fields that do not start at zero.
+    """
+    sizes = dict(sizes or {})
+    spec = array_fields(cls)
+    unknown = set(given) - set(spec)
+    if unknown:
+        raise TypeError(f"{cls.__name__} has no field {sorted(unknown)}")
+    values = []
+    for name, f in spec.items():
+        shape = (n, *[sizes[d] if isinstance(d, str) else d for d in f.shape])
+        if name in given:
+            a = np.ascontiguousarray(given[name])
+            if a.shape != shape or a.dtype != np.dtype(f.dtype):
+                raise ValueError(f"{cls.__name__}.{name}: {a.dtype}{a.shape}, declared "
+                                 f"{np.dtype(f.dtype)}{shape}")
+        else:
+            a = np.zeros(shape, dtype=f.dtype)
+        values.append(a)
+    return cls(*values)

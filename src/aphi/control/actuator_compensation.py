@@ -48,7 +48,6 @@ __all__ = [
     "SOURCE_MODEL",
     "SOURCE_TELEMETRY",
     "Compensation",
-    "compensation_at",
     "compensation_record",
     "effective_allocation",
     "effectiveness_start",
@@ -165,11 +164,6 @@ def wrench_slope_time_constant(cfg: Any) -> float:
         return float(c.wrench_derivative_time_constant_s)
     return 1.0 / (2.0 * math.pi * float(cfg.sensing.ft_pipeline.lowpass_cutoff_hz))
 
-
-@njit(cache=True)
-def compensation_at(b: Any, i: int) -> Compensation:
-    return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i],
-                        b.source[i], b.fdi[i], b.tau_e[i], b.e_min[i], b.tau_g[i], b.gate[i])
 
 
 FDI_E, FDI_OMEGA, FDI_CMD, FDI_U, FDI_W, FDI_UF, FDI_WF, FDI_G, FDI_GATE = (

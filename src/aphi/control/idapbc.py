@@ -44,7 +44,7 @@ from aphi.model.port_hamiltonian import (
 
 __all__ = [
     "CONTROLLER_TMP_ROWS", "ROW_U_DI", "ROW_U_ES", "ROW_U_I", "ROW_U_O", "ROW_U_W",
-    "Controller", "IdaPbc", "IdaPbcComponents", "controller_at", "controller_record",
+    "Controller", "IdaPbc", "IdaPbcComponents", "controller_record",
     "damping_injection_input", "energy_shaping_input", "idapbc_components",
     "idapbc_plant_input", "port_power", "wrench_compensation_input",
 ]
@@ -393,8 +393,3 @@ def controller_record(vehicle: VehicleConfig, gains: IdaPbcConfig) -> Controller
                       np.asarray(gains.K_bar_R, dtype=float), np.asarray(gains.K_R, dtype=float),
                       float(gains.k_d), float(gains.k_T(vehicle.m)), float(gains.k_bar_T))
 
-
-@njit(cache=True)
-def controller_at(b: Any, i: int) -> Controller:
-    return Controller(b.m[i], b.g[i], b.J[i], b.J_inv[i], b.m_d[i], b.N[i], b.N_inv[i],
-                      b.K_p[i], b.K_bar_R[i], b.K_R[i], b.k_d[i], b.k_T[i], b.k_bar_T[i])

@@ -49,7 +49,7 @@ from aphi._kernels import inv3
 
 __all__ = ["IMP_WIDTH", "I_ACT_PAID", "I_ACT_REFUND", "I_ACT_UNPAID", "I_CONTACT", "I_HARVEST",
            "I_PAID", "I_REFUND", "I_S", "I_SPILL", "I_TANK", "I_WSWITCH", "Impedance",
-           "blend_gains", "impedance_at", "impedance_record", "impedance_step",
+           "blend_gains", "impedance_record", "impedance_step",
            "tank_actuator_port"]
 
 # state of one vehicle: blend, contact flag, tank level, paid, refunded, spilled,
@@ -95,12 +95,6 @@ def impedance_record(gains: Any, rotors_enabled: bool = False) -> Impedance:
                      float(tk.min_level_J), float(tk.harvest_fraction), float(tk.initial_J),
                      int(tk.enabled and tk.actuator_port and rotors_enabled))
 
-
-@njit(cache=True)
-def impedance_at(b: Any, i: int) -> Impedance:
-    return Impedance(b.mode[i], b.N0[i], b.N1[i], b.Kb0[i], b.Kb1[i], b.k_d[i], b.on[i],
-                     b.off[i], b.rate[i], b.tank[i], b.cap[i], b.t_min[i], b.beta[i], b.t0[i],
-                     b.act[i])
 
 
 @njit(cache=True, _nrt=False)

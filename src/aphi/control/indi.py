@@ -57,7 +57,6 @@ __all__ = [
     "LAW_IDAPBC",
     "LAW_INDI",
     "Indi",
-    "indi_at",
     "indi_record",
     "indi_target_acceleration",
     "indi_torque",
@@ -120,10 +119,6 @@ def indi_record(cfg: AphiConfig) -> Indi:
     law = LAW_INDI if cfg.control.law == "indi" else LAW_IDAPBC
     return Indi(law, Ad, Bd, int(ind.rotor_speed_source == "telemetry"))
 
-
-@njit(cache=True)
-def indi_at(b: Any, i: int) -> Indi:
-    return Indi(b.law[i], b.Ad[i], b.Bd[i], b.telemetry[i])
 
 
 @njit(cache=True, _nrt=False)

@@ -41,7 +41,6 @@ __all__ = [
     "contact_torque_feedforward",
     "position_tracker",
     "soft_saturation",
-    "tracker_at",
     "tracker_integral",
     "tracker_record",
 ]
@@ -207,11 +206,6 @@ def tracker_record(cfg: TrackerConfig) -> Tracker:
                    int(cfg.contact_torque_feedforward),
                    np.asarray(cfg.contact_torque_feedforward_time_constant_s, dtype=float))
 
-
-@njit(cache=True)
-def tracker_at(b: Any, i: int) -> Tracker:
-    return Tracker(b.K_p[i], b.K_d[i], b.K_i[i], b.i_max[i], b.s_max[i], b.psi[i], b.ff[i],
-                   b.ff_T[i])
 
 
 @njit(cache=True, _nrt=False)

@@ -20,7 +20,7 @@ from numba import njit
 from aphi.model.frames import euler_rate_matrix, euler_rate_matrix_dot, euler_rate_matrix_inv
 
 __all__ = [
-    "NX", "Body", "add_point_wrench", "apply_wrench_at_point", "body_at", "body_record",
+    "NX", "Body", "add_point_wrench", "apply_wrench_at_point", "body_record",
     "plant_acceleration", "plant_derivative",
 ]
 
@@ -143,7 +143,3 @@ def body_record(vehicle: Any) -> Body:
     J = np.asarray(vehicle.M_qr, dtype=float)
     return Body(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J))
 
-
-@njit(cache=True)
-def body_at(b: Any, i: int) -> Body:
-    return Body(b.m[i], b.g[i], b.J[i], b.J_inv[i])

@@ -30,8 +30,7 @@ from numba import njit
 
 __all__ = [
     "SAT_RP", "SAT_THRUST", "SAT_YAW", "Rotors", "Saturation", "Telemetry", "allocate",
-    "allocation_matrix", "motor_derivative", "rotor_wrench", "rotors_at", "rotors_record",
-    "telemetry_at", "telemetry_record",
+    "allocation_matrix", "motor_derivative", "rotor_wrench", "rotors_record", "telemetry_record",
 ]
 
 
@@ -256,12 +255,3 @@ def telemetry_record(rotors: Any, control_hz: float) -> Telemetry:
                      round(t.delay_s * control_hz))
 
 
-@njit(cache=True)
-def rotors_at(b: Any, i: int) -> Rotors:
-    return Rotors(b.enabled[i], b.A[i], b.A_ctrl[i], b.A_ctrl_inv[i], b.w2_min[i],
-                  b.w2_max[i], b.tau_up[i], b.tau_down[i], b.faults[i], b.n_faults[i])
-
-
-@njit(cache=True)
-def telemetry_at(b: Any, i: int) -> Telemetry:
-    return Telemetry(b.enabled[i], b.div[i], b.noise[i], b.delay[i])

@@ -37,7 +37,6 @@ __all__ = [
     "FtFaultKind",
     "FtHealth",
     "ft_fallback_step",
-    "ft_health_at",
     "ft_health_record",
     "ft_health_sample",
     "ft_inject",
@@ -97,11 +96,6 @@ def ft_health_record(sensing: Any) -> FtHealth:
                     float(fb.disagreement_N),
                     float(fb.disagreement_s), float(fb.recover_s))
 
-
-@njit(cache=True)
-def ft_health_at(b: Any, i: int) -> FtHealth:
-    return FtHealth(b.faults[i], b.n_faults[i], b.enabled[i], b.bad_n[i], b.stuck_n[i],
-                    b.timeout[i], b.dis_N[i], b.dis_s[i], b.recover_s[i])
 
 
 @njit(cache=True, _nrt=False)

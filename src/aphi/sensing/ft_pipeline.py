@@ -38,7 +38,6 @@ __all__ = [
     "FtPipelineOutput",
     "FtPipelineParams",
     "butterworth_sos",
-    "ft_pipeline_at",
     "ft_pipeline_record",
     "ft_pipeline_step",
     "pipeline_delay_s",
@@ -297,8 +296,3 @@ def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float) -> FtPipelineParam
                             float(cfg.contact_torque_Nm), float(cfg.contact_hold_s),
                             int(cfg.contact_detection == "flag"))
 
-
-@njit(cache=True)
-def ft_pipeline_at(b: Any, i: int) -> FtPipelineParams:
-    return FtPipelineParams(b.sos[i], b.zi[i], b.bias_tau[i], b.t_initial[i], b.f_thr[i],
-                            b.tau_thr[i], b.hold[i], b.use_flag[i])

@@ -27,7 +27,7 @@ from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
 from aphi.sensing.noise import STREAM_FT, gaussian, seed_streams
 
 __all__ = [
-    "FtSensor", "FtSensorParams", "ft_sensor_at", "ft_sensor_imperfections",
+    "FtSensor", "FtSensorParams", "ft_sensor_imperfections",
     "ft_sensor_measure", "ft_sensor_record",
 ]
 
@@ -219,8 +219,3 @@ def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool
                           R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float), R_SB,
                           np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
 
-
-@njit(cache=True)
-def ft_sensor_at(b: Any, i: int) -> FtSensorParams:
-    return FtSensorParams(b.enabled[i], b.div[i], b.dt[i], b.noise[i], b.drift[i], b.range[i],
-                          b.tool_mass[i], b.r_c[i], b.R_SB[i], b.d_s[i], b.d_l[i])

@@ -32,8 +32,8 @@ from aphi.model.frames import euler_from_quat, quat_exp, quat_from_euler, quat_m
 from aphi.sensing.noise import STREAM_IMU, STREAM_MOCAP, gaussian, seed_streams, uniform01
 
 __all__ = [
-    "Imu", "ImuModel", "Mocap", "MocapModel", "MocapSample", "imu_at", "imu_measure",
-    "imu_record", "mocap_at", "mocap_dropped", "mocap_measure", "mocap_record",
+    "Imu", "ImuModel", "Mocap", "MocapModel", "MocapSample", "imu_measure",
+    "imu_record", "mocap_dropped", "mocap_measure", "mocap_record",
 ]
 
 
@@ -229,12 +229,3 @@ def mocap_record(cfg: Any, latency_steps: int) -> Mocap:
                  len(cfg.dropout_windows_s))
 
 
-@njit(cache=True)
-def imu_at(b: Any, i: int) -> Imu:
-    return Imu(b.acc_std[i], b.gyro_std[i], b.acc_walk[i], b.gyro_walk[i])
-
-
-@njit(cache=True)
-def mocap_at(b: Any, i: int) -> Mocap:
-    return Mocap(b.period[i], b.pos_std[i], b.att_std[i], b.p_drop[i], b.latency[i],
-                 b.windows[i], b.n_windows[i])

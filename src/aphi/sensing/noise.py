@@ -18,7 +18,7 @@ from numba import njit
 
 __all__ = [
     "N_STREAMS", "STREAM_FT", "STREAM_IMU", "STREAM_MOCAP", "STREAM_STATE", "STREAM_TELEMETRY",
-    "STREAM_WRENCH", "Noise", "add_noise", "gaussian", "noise_at", "noise_record",
+    "STREAM_WRENCH", "Noise", "add_noise", "gaussian", "noise_record",
     "seed_streams", "uniform01",
 ]
 
@@ -113,7 +113,3 @@ def noise_record(cfg: Any) -> Noise:
                  np.asarray(cfg.wrench, dtype=float), np.asarray(cfg.attitude_bias_rad,
                                                                   dtype=float))
 
-
-@njit(cache=True)
-def noise_at(b: Any, i: int) -> Noise:
-    return Noise(b.kind[i], b.state[i], b.wrench[i], b.att_bias[i])

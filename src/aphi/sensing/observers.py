@@ -58,7 +58,7 @@ from aphi.model.port_hamiltonian import thrust_axis
 
 __all__ = [
     "MomentumObserver", "ObserverParams", "WrenchObserver", "lyapunov_observer_update",
-    "momentum_observer_update", "observer_at", "observer_dynamics_terms", "observer_record",
+    "momentum_observer_update", "observer_dynamics_terms", "observer_record",
 ]
 
 
@@ -383,7 +383,3 @@ def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: Observer
                           float(vehicle.m) * (1.0 + cfg.mass_error),
                           np.asarray(vehicle.M_qr, dtype=float) * (1.0 + cfg.inertia_error))
 
-
-@njit(cache=True)
-def observer_at(b: Any, i: int) -> ObserverParams:
-    return ObserverParams(b.lyap[i], b.c_o[i], b.mom[i], b.K[i], b.m[i], b.J[i])

@@ -58,7 +58,7 @@ from aphi.model.frames import (
 __all__ = [
     "UKF_NE", "UKF_NX", "UKF_WS_ROWS", "X_BA", "X_BG", "X_P", "X_Q", "X_V", "UkfParams",
     "cholesky_lower", "estimate_to_state", "imu_propagate", "state_difference", "state_retract",
-    "ukf_at", "ukf_nees", "ukf_predict", "ukf_step", "ukf_update_pose", "ukf_weights",
+    "ukf_nees", "ukf_predict", "ukf_step", "ukf_update_pose", "ukf_weights",
 ]
 
 X_P, X_V, X_Q, X_BA, X_BG = 0, 3, 6, 10, 13
@@ -433,7 +433,3 @@ class UkfParams(NamedTuple):
     r: Any          # (6,) pose noise std
     w: Any          # (4,) unscented weights
 
-
-@njit(cache=True)
-def ukf_at(b: Any, i: int) -> UkfParams:
-    return UkfParams(b.Q[i], b.r[i], b.w[i])

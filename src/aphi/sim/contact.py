@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ["Contact", "ceiling_contact_geometry", "ceiling_height", "contact_at", "contact_record",
+__all__ = ["Contact", "ceiling_contact_geometry", "ceiling_height", "contact_record",
            "tip_contact_force"]
 
 
@@ -132,8 +132,3 @@ def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> C
                    0 if ceiling is None else int(prof.shape[0]), np.asarray(r_tip, dtype=float),
                    math.inf if cfg.removed_at_s is None else float(cfg.removed_at_s))
 
-
-@njit(cache=True)
-def contact_at(b: Any, i: int) -> Contact:
-    return Contact(b.enabled[i], b.k[i], b.lam[i], b.mu[i], b.v_eps[i], b.profile[i], b.n[i],
-                   b.r_tip[i], b.t_off[i])

@@ -24,7 +24,7 @@ from aphi.model.plant import add_point_wrench
 
 __all__ = [
     "HALF_SINE", "PULSE", "RAMP", "STEP", "TABLE", "Schedule", "encode_schedule",
-    "profile_scale", "schedule_at", "schedule_record", "scheduled_wrench",
+    "profile_scale", "schedule_record", "scheduled_wrench",
 ]
 
 NONE, STEP, PULSE, HALF_SINE, RAMP, TABLE = 0, 1, 2, 3, 4, 5
@@ -155,7 +155,3 @@ class Schedule(NamedTuple):
 def schedule_record(profiles: Sequence[WrenchProfileConfig], tool: ToolConfig) -> Schedule:
     return Schedule(*encode_schedule(profiles, tool))
 
-
-@njit(cache=True)
-def schedule_at(b: Any, i: int) -> Schedule:
-    return Schedule(b.rows[i], b.table[i])

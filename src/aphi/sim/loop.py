@@ -31,7 +31,6 @@ its step counter up to ``k_end``.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -50,7 +49,7 @@ from aphi.control.actuator_compensation import (
     model_rotor_speed,
     squared_speed_command,
 )
-from aphi.control.idapbc import CONTROLLER_TMP_ROWS, Controller, idapbc_plant_input
+from aphi.control.idapbc import Controller, idapbc_plant_input
 from aphi.control.impedance import (
     I_ACT_PAID,
     I_ACT_REFUND,
@@ -130,9 +129,9 @@ from aphi.sensing.noise import (
     gaussian,
 )
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
-from aphi.sensing.ukf import UKF_NE, UKF_WS_ROWS, X_Q, estimate_to_state, ukf_nees, ukf_step
+from aphi.sensing.ukf import UKF_NE, X_Q, estimate_to_state, ukf_nees, ukf_step
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import WORK_ROWS, actuator_port_power, closed_loop_derivative, rk4_step
+from aphi.sim.integrator import actuator_port_power, closed_loop_derivative, rk4_step
 from aphi.sim.params import (
     NXS,
     STATUS_ESTIMATOR,
@@ -144,16 +143,14 @@ from aphi.sim.params import (
     WS_TRUE,
     SimParams,
     SimState,
-    VehicleParams,
-    VehicleState,
-    state_at,
-    vehicle_at,
 )
 from aphi.sim.reference import reference_at, reference_state_at
+from aphi.sim.scratch import COMP_ROWS, LoopScratch
+from aphi.sim.views import new_scratch, state_at, vehicle_at
 
-__all__ = ["LOG_FIELDS", "LOG_WIDTH", "LoopScratch", "accumulate_body_rate", "advance",
+__all__ = ["LOG_FIELDS", "LOG_WIDTH", "accumulate_body_rate", "advance",
            "control_input", "ft_process_sample",
-           "log_control_row", "log_slices", "measure_state", "new_scratch"]
+           "log_control_row", "log_slices", "measure_state"]
 
 LOG_FIELDS: tuple[tuple[str, int], ...] = (
     ("t", 1), ("p", 3), ("v", 3), ("eta", 3), ("eta_dot", 3), ("omega", 3),
@@ -232,7 +229,7 @@ def log_slices() -> dict[str, slice]:
 
 
 @njit(cache=True, _nrt=False)
-def _ft_sample(V: VehicleParams, st: VehicleState, t: float, x: np.ndarray, R: np.ndarray,
+def _ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
                R_meas: np.ndarray, work: np.ndarray) -> None:
     """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
     deriv = work[0]
@@ -256,7 +253,7 @@ def _ft_sample(V: VehicleParams, st: VehicleState, t: float, x: np.ndarray, R: n
 
 
 @njit(cache=True, _nrt=False)
-def ft_process_sample(V: VehicleParams, st: VehicleState, t: float, saturated: bool,
+def ft_process_sample(V: SimParams, st: SimState, t: float, saturated: bool,
                       in_contact: bool, R_meas: np.ndarray) -> None:
     """One raw F/T sample ``st.ft_meas`` of any physics backend: the injected faults
     (:mod:`aphi.sensing.ft_health`), the pipeline (unless the sample dropped out) and the
@@ -271,57 +268,12 @@ def ft_process_sample(V: VehicleParams, st: VehicleState, t: float, saturated: b
     ft_health_sample(V.fth, st.fth, st.ft_meas, sat, delivered, ft.dt)
 
 
-class LoopScratch(NamedTuple):
-    """Work arrays of one vehicle's control step, allocated once per :func:`advance` call
-    (:func:`new_scratch`); the fields the log reads are named."""
-
-    work: np.ndarray       # (WORK_ROWS, NXS) RK4 and derivative scratch
-    ftwork: np.ndarray     # (WORK_ROWS, NXS) F/T sampling scratch
-    ctmp: np.ndarray       # controller scratch
-    otmp: np.ndarray       # observer scratch
-    ukf_ws: np.ndarray     # filter scratch
-    deriv: np.ndarray      # (NXS,) a derivative
-    w_tmp: np.ndarray      # (6,)
-    T: np.ndarray          # (3, 3) T(eta) of the true state
-    T_est: np.ndarray      # (3, 3) T of the estimate
-    R: np.ndarray          # (3, 3) true rotation
-    R_meas: np.ndarray     # (3, 3) rotation of the state the controller sees
-    q: np.ndarray          # (6,) true [p, eta]
-    q_dot: np.ndarray      # (6,) true [v, eta_dot]
-    qm: np.ndarray         # (6,) the controller's [p, eta]
-    qdm: np.ndarray        # (6,) the controller's [v, eta_dot]
-    omega_hat: np.ndarray  # (3,) the estimate's angular velocity
-    x_true: np.ndarray     # (16,) true state in the filter's layout (for the NEES)
-    p_d: np.ndarray        # (3,) reference
-    v_d: np.ndarray        # (3,)
-    a_ff: np.ndarray       # (3,) tracker feed-forward (integral action)
-    f_press: np.ndarray    # (1,) pressing force of the reference (N)
-    eta_star: np.ndarray   # (3,)
-    u_o: np.ndarray        # (4,)
-    w_ctrl: np.ndarray     # (6,) the wrench the controller uses
-    w_tip: np.ndarray      # (6,)
-    comp: np.ndarray       # (COMP_ROWS, 6) actuator-compensation scratch
-    w_before: np.ndarray   # (3,) body rate before a physics step (the IMU's integral)
-
-
-@njit(cache=True, inline="always")
-def new_scratch() -> LoopScratch:
-    return LoopScratch(
-        np.empty((WORK_ROWS, NXS)), np.empty((WORK_ROWS, NXS)),
-        np.empty((CONTROLLER_TMP_ROWS, 6)), np.empty((20, 6)), np.empty((UKF_WS_ROWS, 16)),
-        np.empty(NXS), np.empty(6), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),
-        np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.zeros(3),
-        np.empty(16), np.empty(3), np.empty(3), np.zeros(3), np.zeros(1), np.empty(3),
-        np.empty(4), np.empty(6), np.empty(6), np.empty((COMP_ROWS, 6)), np.empty(3))
-
-
-COMP_ROWS = 34
 COMP_STEP_S = 1e-5
 """Step of the central difference of the control law along the predicted motion (s)."""
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
+def accumulate_body_rate(st: SimState, omega_before: np.ndarray,
                          omega_after: np.ndarray, h: float) -> None:
     """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
     current sample period (trapezoid); every physics backend calls it after each step."""
@@ -330,7 +282,7 @@ def accumulate_body_rate(st: VehicleState, omega_before: np.ndarray,
 
 
 @njit(cache=True, _nrt=False)
-def _metered_port(V: VehicleParams, st: VehicleState, sc: LoopScratch, A: np.ndarray,
+def _metered_port(V: SimParams, st: SimState, sc: LoopScratch, A: np.ndarray,
                   s0: np.ndarray, dt: float) -> None:
     """Book in the tank the actuator port of the coming period as the controller meters it:
     the delivered input ``A diag(e_hat) s`` with ``s`` the motor model's mean over the period
@@ -353,7 +305,7 @@ def _metered_port(V: VehicleParams, st: VehicleState, sc: LoopScratch, A: np.nda
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _imu_sample(V: VehicleParams, st: VehicleState, k: int, x: np.ndarray,
+def _imu_sample(V: SimParams, st: SimState, k: int, x: np.ndarray,
                 sc: LoopScratch) -> None:
     """The IMU reading at control step ``k``: the mean body rate and the mean specific force
     over the sample period that ends now (an anti-aliased IMU; a point sample of a stiff
@@ -385,7 +337,7 @@ def _imu_sample(V: VehicleParams, st: VehicleState, k: int, x: np.ndarray,
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _estimate_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
+def _estimate_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch) -> int:
     """IMU sample of the true motion, motion-capture capture and one UKF step at control
     step ``k``; writes the controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and
@@ -424,7 +376,7 @@ def _estimate_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
+def measure_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
                   sc: LoopScratch) -> int:
     """Step 1 of a control step, for any physics backend: from the true plant state ``x``
     (``[p, v, eta, omega]``, ... rotor speeds at 15:19) the true ``q``, ``q_dot`` and the
@@ -461,7 +413,7 @@ def measure_state(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.nd
 
 
 @njit(cache=True, _nrt=False)
-def _telemetry_sample(V: VehicleParams, st: VehicleState, k: int) -> None:
+def _telemetry_sample(V: SimParams, st: SimState, k: int) -> None:
     """ESC telemetry: remember the true rotor speeds of this control step; when a sample is
     due, read the ones of ``delay`` steps ago with white noise (held until the next)."""
     tp = V.telem
@@ -494,7 +446,7 @@ def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
 
 
 @njit(cache=True, _nrt=False)
-def _indi_input(V: VehicleParams, st: VehicleState, k: int, sc: LoopScratch) -> bool:
+def _indi_input(V: SimParams, st: SimState, k: int, sc: LoopScratch) -> bool:
     """INDI's body torque (:mod:`aphi.control.indi`) into ``st.u[1:4]`` (the thrust stays
     IDA-PBC's): the angular acceleration and the delivered torque of the last period through
     the synchronized low-pass, the target impedance's acceleration, the increment. False if
@@ -538,7 +490,7 @@ def _indi_input(V: VehicleParams, st: VehicleState, k: int, sc: LoopScratch) -> 
 
 
 @njit(cache=True, _nrt=False)
-def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopScratch
+def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
     ``st.omega_cmd`` from the allocation ``st.omega_des``; False if something is not
@@ -627,7 +579,7 @@ def _compensate(V: VehicleParams, st: VehicleState, k: int, t: float, sc: LoopSc
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
+def control_input(V: SimParams, st: SimState, k: int, t: float,
                   sc: LoopScratch) -> int:
     """Steps 3-6 of a control step, for any physics backend, after :func:`measure_state` and
     the F/T sample: observers, reference and tracker, the controller's wrench (for the
@@ -745,7 +697,7 @@ def control_input(V: VehicleParams, st: VehicleState, k: int, t: float,
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.ndarray,
+def log_control_row(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch, row: np.ndarray) -> None:
     """The log columns every backend shares: state, inputs, controller, sensing, rotors and
     the estimator (the physics-specific wrench, contact and energy columns are the
@@ -845,7 +797,7 @@ def log_control_row(V: VehicleParams, st: VehicleState, k: int, t: float, x: np.
 
 
 @njit(cache=True, _nrt=False)
-def _advance_vehicle(V: VehicleParams, st: VehicleState, k_end: int, log: np.ndarray,
+def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
                      sc: LoopScratch) -> None:
     """Vehicle ``V`` from its step counter to ``k_end`` (``log``: its rows; ``sc``: its work
     arrays). It and every kernel it calls are compiled without numba's reference counting

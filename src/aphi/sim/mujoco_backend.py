@@ -72,9 +72,7 @@ from aphi.sim.loop import (
     log_control_row,
     log_slices,
     measure_state,
-    new_scratch,
 )
-from aphi.sim.params import state_at, vehicle_at
 from aphi.sim.simulator import (
     STATUS_TEXT,
     Scenario,
@@ -84,6 +82,7 @@ from aphi.sim.simulator import (
     check_run_size,
     initial_state,
 )
+from aphi.sim.views import new_scratch, state_at, vehicle_at
 
 __all__ = ["MujocoContact", "build_mjcf", "check_mujoco_config", "depth_damping_solref",
            "mujoco_contact_parameters", "place_ceiling", "simulate_mujoco"]

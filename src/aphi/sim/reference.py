@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ["Waypoints", "hover_reference", "reference_at", "reference_state_at", "waypoints_at",
+__all__ = ["Waypoints", "hover_reference", "reference_at", "reference_state_at",
            "waypoints_record"]
 
 
@@ -111,7 +111,3 @@ def waypoints_record(points: np.ndarray, blend: float = 0.0) -> Waypoints:
     pts = np.asarray(points, dtype=float)
     return Waypoints(pts, int(pts.shape[0]), float(blend))
 
-
-@njit(cache=True)
-def waypoints_at(b: Any, i: int) -> Waypoints:
-    return Waypoints(b.points[i], b.n[i], b.blend[i])

@@ -19,12 +19,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from aphi._records import stack
+from aphi._records import allocate, stack
 from aphi.config.models import AphiConfig, WrenchProfileConfig
 from aphi.control.actuator_compensation import compensation_record, new_effectiveness_state
 from aphi.control.idapbc import controller_record
 from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
-from aphi.control.indi import INDI_WIDTH, indi_record
+from aphi.control.indi import indi_record
 from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.plant import body_record
@@ -211,39 +211,40 @@ def _ukf_process_noise(cfg: AphiConfig) -> np.ndarray:
                       wg * wg * dt], 3)
 
 
-def _vehicle_records(c: AphiConfig, s: Scenario) -> tuple[Any, ...]:
-    """One vehicle's records, in the order of :class:`SimParams`."""
+def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
+    """One vehicle's records."""
     sens, tool = c.sensing, c.vehicle.tool
     ukf = UkfParams(_ukf_process_noise(c),
                     sens.ukf.mocap_noise_scale
                     * np.repeat([sens.mocap.position_std_m, sens.mocap.attitude_std_rad], 3),
                     ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa))
-    return (
-        LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
-                   WRENCH_SOURCES[sens.wrench_source], int(sens.state_source == "estimated")),
-        body_record(c.vehicle),
-        controller_record(c.vehicle, c.idapbc),
-        tracker_record(c.tracker),
-        waypoints_record(s.reference, c.tracker.reference_blend_s),
-        schedule_record(s.wrenches, tool),
-        contact_record(c.contact, s.ceiling, tool.tip_body_m),
-        rotors_record(c.vehicle, c.actuator_compensation),
-        telemetry_record(c.vehicle.rotors, c.rates.control_hz),
-        compensation_record(c),
-        noise_record(sens.noise),
-        ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
-        ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz),
-        observer_record(_uses(c, s, WS_OBSERVER) or (sens.ft_fallback.enabled
-                                                      and _uses(c, s, WS_FT)),
-                        _uses(c, s, WS_MOMENTUM)
-                        or c.actuator_compensation.effectiveness_estimation,
-                        c.vehicle, sens.observer),
-        imu_record(sens.imu),
-        mocap_record(sens.mocap, mocap_latency_steps(c)),
-        ukf,
-        impedance_record(c.idapbc, c.vehicle.rotors.enabled),
-        ft_health_record(sens),
-        indi_record(c),
+    return SimParams(
+        loop=LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
+                        WRENCH_SOURCES[sens.wrench_source],
+                        int(sens.state_source == "estimated")),
+        body=body_record(c.vehicle),
+        ctrl=controller_record(c.vehicle, c.idapbc),
+        trk=tracker_record(c.tracker),
+        ref=waypoints_record(s.reference, c.tracker.reference_blend_s),
+        sched=schedule_record(s.wrenches, tool),
+        contact=contact_record(c.contact, s.ceiling, tool.tip_body_m),
+        rotors=rotors_record(c.vehicle, c.actuator_compensation),
+        telem=telemetry_record(c.vehicle.rotors, c.rates.control_hz),
+        comp=compensation_record(c),
+        noise=noise_record(sens.noise),
+        ft=ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
+        ftp=ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz),
+        obs=observer_record(_uses(c, s, WS_OBSERVER) or (sens.ft_fallback.enabled
+                                                          and _uses(c, s, WS_FT)),
+                            _uses(c, s, WS_MOMENTUM)
+                            or c.actuator_compensation.effectiveness_estimation,
+                            c.vehicle, sens.observer),
+        imu=imu_record(sens.imu),
+        mocap=mocap_record(sens.mocap, mocap_latency_steps(c)),
+        ukf=ukf,
+        imp=impedance_record(c.idapbc, c.vehicle.rotors.enabled),
+        fth=ft_health_record(sens),
+        indi=indi_record(c),
     )
 
 
@@ -303,34 +304,23 @@ def build_state(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
     for i, (c, e) in enumerate(zip(cfgs, est, strict=True)):
         if e:
             ukf_x[i, 0], ukf_P[i, 0] = initial_estimate(c, x[i, :12])
-    return SimState(
-        x=x, u=np.zeros((n, 4)), comps=np.zeros((n, 5, 4)), eta_star=np.zeros((n, 3)),
-        u_o=np.zeros((n, 4)), w_ref=np.zeros(n), k=np.zeros(n, np.int64),
-        status=np.zeros(n, np.int64), trk_int=np.zeros((n, 3)),
-        trk_ff=np.zeros((n, 3)), omega_cmd=omega,
-        sat=np.zeros(n, np.int64),
+    # every other field of the state starts at zero (its shape and dtype: SimState)
+    return allocate(
+        SimState, n, {"B": B, "L": L, "S": P.ftp.sos.shape[1]},
+        x=x, omega_cmd=omega,
         rng=np.stack([seed_streams(c.seed) for c in cfgs]).reshape(n, N_STREAMS),
-        q_meas=np.zeros((n, 6)), qd_meas=np.zeros((n, 6)),
         ft_bias=np.stack([np.asarray(c.sensing.ft_sensor.offset, dtype=float) for c in cfgs]),
-        ft_meas=np.zeros((n, 6)), ftp=ftp,
-        ft_z=np.zeros((n, P.ftp.sos.shape[1], 2, 6)),
-        obs_wq=np.zeros((n, 6)), obs_w=np.zeros((n, 6)), mom_w=np.zeros((n, 6)),
+        ftp=ftp,
         imu_bias=np.stack([np.r_[c.sensing.imu.acc_bias_mps2, c.sensing.imu.gyro_bias_radps]
                            for c in cfgs]),
-        imu=np.zeros((n, 6)), imu_v_prev=x[:, 3:6].copy(), imu_w_int=np.zeros((n, 3)),
-        mocap_next=np.zeros(n),
-        ukf_x=ukf_x, ukf_P=ukf_P, ukf_imu=np.zeros((n, B, 6)),
-        ukf_meas=np.zeros((n, B, MEAS_WIDTH)), est_nis=np.full(n, np.nan),
-        est_fused_t=np.full(n, -np.inf),
+        imu_v_prev=x[:, 3:6].copy(),
+        ukf_x=ukf_x, ukf_P=ukf_P, est_nis=np.full(n, np.nan), est_fused_t=np.full(n, -np.inf),
         omega_des=omega.copy(), omega_hat=omega.copy(),
         telem_buf=np.repeat(omega[:, None, :], L, axis=1), telem_meas=omega.copy(),
-        w_prev=np.zeros((n, 6)), w_rate=np.zeros((n, 6)), rotor_fb=omega.copy(),
-        imp=_impedance_state(cfgs),
-        fth=_ft_health_state(cfgs),
+        rotor_fb=omega.copy(), imp=_impedance_state(cfgs), fth=_ft_health_state(cfgs),
         fdi=np.stack([new_effectiveness_state(P.rotors.A_ctrl[i], omega[i])
                       for i in range(n)]),
         alloc=np.stack([P.rotors.A_ctrl, P.rotors.A_ctrl_inv], axis=1).copy(),
-        indi=np.zeros((n, INDI_WIDTH)),
     )
 
 

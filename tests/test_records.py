@@ -1,0 +1,131 @@
+"""The loop's records: one field list per record, the generated views current, the state's
+declared shapes what the loop gets, one class for one vehicle and for a batch."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import Annotated, NamedTuple
+
+import numpy as np
+import pytest
+
+from aphi import _codegen
+from aphi._numba_cache import sources_digest
+from aphi._records import Field, allocate, array_fields
+from aphi.config import load_config
+from aphi.sim.params import SimParams, SimState
+from aphi.sim.reference import hover_reference
+from aphi.sim.scratch import LoopScratch
+from aphi.sim.simulator import Scenario, build_params, build_state, delay_lines
+from aphi.sim.views import state_at, vehicle_at
+
+
+def test_the_generated_views_are_current():
+    assert _codegen.TARGET.read_text() == _codegen.render(), (
+        "src/aphi/sim/views.py is stale: run python -m aphi._codegen")
+
+
+def test_the_generator_check_mode_sees_a_stale_module(tmp_path, monkeypatch):
+    stale = tmp_path / "views.py"
+    stale.write_text(_codegen.render().replace("def state_at", "def old_state_at"))
+    monkeypatch.setattr(_codegen, "TARGET", stale)
+    assert _codegen.main(["--check"]) == 1
+    assert _codegen.main([]) == 0                   # writes it
+    assert _codegen.main(["--check"]) == 0
+    assert stale.read_text() == _codegen.render()
+
+
+def test_the_generator_runs_as_a_module():
+    out = subprocess.run([sys.executable, "-m", "aphi._codegen", "--check"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+
+
+def test_every_state_and_scratch_field_declares_its_shape():
+    for cls in (SimState, LoopScratch):
+        spec = array_fields(cls)
+        assert list(spec) == list(cls._fields)
+        assert all(isinstance(f, Field) for f in spec.values())
+
+
+def test_a_field_without_a_declaration_is_refused():
+    class Bad(NamedTuple):
+        a: Annotated[np.ndarray, Field((3,))]
+        b: np.ndarray
+
+    with pytest.raises(TypeError, match=r"Bad\.b"):
+        array_fields(Bad)
+
+
+def test_allocate_checks_what_it_is_given():
+    with pytest.raises(TypeError, match="no field"):
+        allocate(SimState, 2, {"B": 1, "L": 1, "S": 1}, nonsense=np.zeros(2))
+    with pytest.raises(ValueError, match=r"SimState\.x"):
+        allocate(SimState, 2, {"B": 1, "L": 1, "S": 1}, x=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"SimState\.k"):
+        allocate(SimState, 2, {"B": 1, "L": 1, "S": 1}, k=np.zeros(2))   # float, not int64
+
+
+@pytest.fixture(scope="module")
+def batch():
+    cfgs = [load_config("paper", [f"seed={s}"]) for s in (1, 2)]
+    cfgs.append(load_config("paper", ["seed=3", "sensing.state_source=estimated",
+                                      "vehicle.rotors.enabled=true"]))
+    scen = [Scenario(hover_reference(np.array([0.0, 0.0, -1.0])), 1.0)] * 3
+    P = build_params(cfgs, scen)
+    return cfgs, P, build_state(cfgs, scen, P)
+
+
+def test_the_built_state_has_the_declared_shapes_and_dtypes(batch):
+    cfgs, P, S = batch
+    B, L = delay_lines(cfgs)
+    sizes = {"B": B, "L": L, "S": P.ftp.sos.shape[1]}
+    assert B > 1 and L >= 1                        # the estimated vehicle's delay line
+    for name, f in array_fields(SimState).items():
+        a = getattr(S, name)
+        want = (3, *[sizes[d] if isinstance(d, str) else d for d in f.shape])
+        assert a.shape == want, name
+        assert a.dtype == np.dtype(f.dtype), name
+        assert a.flags.c_contiguous, name
+
+
+def test_one_vehicle_is_the_same_class_holding_views(batch):
+    _, P, S = batch
+    S = type(S)(*[a.copy() for a in S])
+    st = state_at(S, 1)
+    assert type(st) is SimState
+    for name, f in array_fields(SimState).items():
+        view, whole = getattr(st, name), getattr(S, name)
+        assert view.shape == ((1,) if f.scalar else whole.shape[1:]), name
+        assert np.shares_memory(view, whole), name
+    st.x[2] = 7.5                                  # writes through to vehicle 1 only
+    st.k[0] = 11
+    assert S.x[1, 2] == 7.5 and S.x[0, 2] != 7.5 and S.x[2, 2] != 7.5
+    assert list(S.k) == [0, 11, 0]
+    V = vehicle_at(P, 2)
+    assert type(V) is SimParams
+    for comp in SimParams._fields:
+        one, whole = getattr(V, comp), getattr(P, comp)
+        assert type(one) is type(whole), comp
+        for field in type(whole)._fields:
+            np.testing.assert_array_equal(np.asarray(getattr(one, field)),
+                                          np.asarray(getattr(whole, field))[2],
+                                          err_msg=f"{comp}.{field}")
+
+
+def test_the_kernel_cache_digest_sees_the_records_modules(tmp_path, monkeypatch):
+    """The loop reads constants and record classes of modules without kernels (params,
+    scratch): a change there must drop the compiled kernels too."""
+    import aphi._numba_cache as nc
+
+    root = tmp_path / "pkg"
+    root.mkdir()
+    (root / "records.py").write_text("# aphi-kernel-constants\nN = 3\n")
+    (root / "other.py").write_text("N = 3\n")
+    monkeypatch.setattr(nc, "_ROOT", root)
+    before = sources_digest()
+    (root / "other.py").write_text("N = 4\n")
+    assert sources_digest() == before              # not read by kernels
+    (root / "records.py").write_text("# aphi-kernel-constants\nN = 4\n")
+    assert sources_digest() != before
