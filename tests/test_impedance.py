@@ -154,3 +154,25 @@ def test_with_the_unpaid_work_booked_the_extended_balance_closes_on_the_rotor_mo
     assert starved["tank"]["actuator_unpaid_J"] > 0.1
     assert starved["extended_residual_relative"] > 0.05
     assert starved["extended_residual_with_unpaid_relative"] < 0.01
+
+
+def test_the_schedule_writes_the_state_not_the_parameters():
+    """The blended gains live in the state (SimState.gains): after a run that switched them
+    up and back, every parameter array is bitwise what was built, and the state's gains are
+    the free-flight ones again (the blend came back to 0)."""
+    from aphi.sim.loop import LOG_WIDTH, advance
+    from aphi.sim.simulator import build_params, build_state
+
+    cfg = _switched()
+    scen = Scenario.hover(cfg, 3.0, wrenches=cfg.experiments.hover_push.push)
+    P = build_params([cfg], [scen])
+    before = [np.array(a, copy=True) for rec in P for a in rec]
+    S = build_state([cfg], [scen], P)
+    n = round(3.0 * cfg.rates.control_hz)
+    log = np.zeros((1, n, LOG_WIDTH))
+    advance(P, S, round(1.2 * cfg.rates.control_hz), log)      # mid-push: switched up
+    assert S.gains[0, 0, 1, 1] == pytest.approx(0.03, rel=1e-12)
+    advance(P, S, n, log)
+    for a, b in zip(before, [a for rec in P for a in rec], strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(S.gains[0, 0], P.ctrl.N[0])

@@ -149,3 +149,14 @@ def test_the_physics_layers_do_not_import_the_layers_built_on_them():
     bad = [(m, t) for m, targets in _graph().items() if m.startswith(PHYSICS)
            for t in targets if t.startswith(ABOVE)]
     assert bad == []
+
+
+MAX_MODULE_LINES = 500
+
+
+def test_no_module_is_over_500_lines():
+    """A module is one component or one stage of the work: past 500 lines it has become
+    several (split it into a package, as hover_push, ceiling and the command line are)."""
+    long = {str(f.relative_to(SRC)): n for f in (SRC / "aphi").rglob("*.py")
+            if (n := len(f.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert long == {}

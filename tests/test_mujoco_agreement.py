@@ -115,7 +115,7 @@ def test_ceiling_plane_gives_the_builtin_penetration_along_the_profile():
 def test_free_flight_hover_push_agrees_with_the_builtin_plant():
     """Same controller, same push (at the tool tip, through the F/T sensor in MuJoCo), 5 s at
     matched steps: position within 1 mm, attitude within 1 mrad; and the push is felt."""
-    from aphi.experiments.ceiling_cross_check import free_flight
+    from aphi.experiments.ceiling.cross_check import free_flight
 
     r = free_flight(load_config("paper"))
     assert r["position_max_diff_m"] <= 1e-3
@@ -128,7 +128,7 @@ def test_flat_slide_agrees_between_engines():
     normal-force mean within 5 % and std within 30 %, and the normal force is the pressing
     force (statics) in both."""
     from aphi.experiments.ceiling import case_configs, ceiling_metrics, ceiling_scenario
-    from aphi.experiments.ceiling_cross_check import _mujoco, _run, flat_config
+    from aphi.experiments.ceiling.cross_check import _mujoco, _run, flat_config
 
     flat = flat_config(case_configs(load_config("paper"))["big"])
     mb = ceiling_metrics(flat, _run(flat, ceiling_scenario(flat)))

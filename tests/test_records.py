@@ -14,7 +14,7 @@ from aphi import _codegen
 from aphi._numba_cache import sources_digest
 from aphi._records import Field, allocate, array_fields
 from aphi.config import load_config
-from aphi.sim.params import SimParams, SimState
+from aphi.sim.params import SCHEDULED, SimParams, SimState
 from aphi.sim.reference import hover_reference
 from aphi.sim.scratch import LoopScratch
 from aphi.sim.simulator import Scenario, build_params, build_state, delay_lines
@@ -103,12 +103,15 @@ def test_one_vehicle_is_the_same_class_holding_views(batch):
     st.k[0] = 11
     assert S.x[1, 2] == 7.5 and S.x[0, 2] != 7.5 and S.x[2, 2] != 7.5
     assert list(S.k) == [0, 11, 0]
-    V = vehicle_at(P, 2)
+    V = vehicle_at(P, S, 2)
     assert type(V) is SimParams
     for comp in SimParams._fields:
         one, whole = getattr(V, comp), getattr(P, comp)
         assert type(one) is type(whole), comp
         for field in type(whole)._fields:
+            if comp == SCHEDULED[0] and field in SCHEDULED[1]:
+                slot = SCHEDULED[1].index(field)
+                assert np.shares_memory(getattr(one, field), S.gains[2, slot]), field
             np.testing.assert_array_equal(np.asarray(getattr(one, field)),
                                           np.asarray(getattr(whole, field))[2],
                                           err_msg=f"{comp}.{field}")
@@ -129,3 +132,22 @@ def test_the_kernel_cache_digest_sees_the_records_modules(tmp_path, monkeypatch)
     assert sources_digest() == before              # not read by kernels
     (root / "records.py").write_text("# aphi-kernel-constants\nN = 4\n")
     assert sources_digest() != before
+
+
+def test_the_control_step_runs_its_stages_in_the_listed_order():
+    """control_input calls each stage of CONTROL_STAGES once, in that order, and nothing
+    else (numba cannot loop over a tuple of kernels, so the calls are written out)."""
+    import ast
+    import inspect
+    import textwrap
+
+    from aphi.sim.stages import CONTROL_STAGES, control_input
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(control_input.py_func)))
+    calls = sorted((n for n in ast.walk(tree) if isinstance(n, ast.Call)),
+                   key=lambda n: (n.lineno, n.col_offset))
+    called = [n.func.id if isinstance(n.func, ast.Name) else ast.unparse(n.func)
+              for n in calls]
+    assert called == [s.__name__ for s in CONTROL_STAGES]
+    sig = [list(inspect.signature(s.py_func).parameters) for s in CONTROL_STAGES]
+    assert all(p == ["V", "st", "k", "t", "sc"] for p in sig)

@@ -56,7 +56,7 @@ def test_the_contact_torque_feed_forward_keeps_a_press_static():
     feed-forward eta* - K_p^-1 tau the attitude stays level and the tip stays within 1 cm."""
     from aphi import load_config
     from aphi.experiments.ceiling import case_configs, phases
-    from aphi.experiments.ceiling_cross_check import flat_config, static_press_scenario
+    from aphi.experiments.ceiling.cross_check import flat_config, static_press_scenario
     from aphi.sim.simulator import simulate_batch
 
     out = {}
@@ -86,7 +86,7 @@ def test_the_feed_forward_keeps_the_slide_on_its_line():
         phases,
         press_and_slide_geometry,
     )
-    from aphi.experiments.ceiling_cross_check import flat_config
+    from aphi.experiments.ceiling.cross_check import flat_config
     from aphi.sim.simulator import simulate_batch
 
     out = {}

@@ -72,13 +72,34 @@ def render() -> str:
     out += [f"from {m} import {', '.join(sorted(imports[m]))}" for m in sorted(imports)]
     names = [f"{f}_at" for f in components] + ["new_scratch", "state_at", "vehicle_at"]
     out += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted(names)] + ["]"]
+    held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(SimState).items()
+            if f.holds is not None}
+    calls = []
     for field, cls in components.items():
-        out += ["", "", "@njit(cache=True)", f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
-                f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
-        out += _call(f"return {cls.__name__}", [f"b.{f}[i]" for f in cls._fields], "    ")
-    out += ["", "", "@njit(cache=True)", "def vehicle_at(P: SimParams, i: int) -> SimParams:",
-            '    """Vehicle ``i``\'s records (views into the batch)."""']
-    out += _call("return SimParams", [f"{f}_at(P.{f}, i)" for f in components], "    ")
+        if field not in held:
+            out += ["", "", "@njit(cache=True)",
+                    f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
+                    f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
+            out += _call(f"return {cls.__name__}", [f"b.{f}[i]" for f in cls._fields], "    ")
+            calls.append(f"{field}_at(P.{field}, i)")
+            continue
+        # the fields the loop changes live in the state (Field.holds), not the parameters
+        state_field, fields = held[field]
+        if set(fields) - set(cls._fields):
+            raise TypeError(f"SimState.{state_field} holds fields {cls.__name__} lacks")
+        out += ["", "", "@njit(cache=True)",
+                f"def {field}_at(b: Any, i: int, s: np.ndarray) -> {cls.__name__}:",
+                f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`, with '
+                f'{", ".join(fields)}', f'    the rows of the state\'s ``s`` '
+                f'(``SimState.{state_field}``)."""']
+        out += _call(f"return {cls.__name__}", [f"s[{fields.index(f)}]" if f in fields
+                                                 else f"b.{f}[i]" for f in cls._fields], "    ")
+        calls.append(f"{field}_at(P.{field}, i, S.{state_field}[i])")
+    out += ["", "", "@njit(cache=True)",
+            "def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:",
+            '    """Vehicle ``i``\'s records (views into the batch; the scheduled gains views into',
+            '    the state ``S``)."""']
+    out += _call("return SimParams", calls, "    ")
     out += ["", "", "@njit(cache=True)", "def state_at(S: SimState, i: int) -> SimState:",
             '    """Vehicle ``i``\'s state (views; write through them; a scalar as a (1,) '
             'view)."""', "    j = slice(i, i + 1)"]

@@ -61,10 +61,17 @@ class Field:
         batch decides (for example ``"B"``, the estimator's delay line).
     dtype : str
         numpy dtype.
+    holds : tuple of (str, tuple of str), optional
+        For a state that holds parameters the loop changes (the scheduled gains): the
+        parameter record (a field of :class:`~aphi.sim.params.SimParams`) and its fields,
+        one per leading row of ``shape``. One vehicle's record then views these rows instead
+        of the parameters (so nothing in the loop writes a parameter), and the state starts
+        at the parameters' values.
     """
 
     shape: tuple[int | str, ...] = ()
     dtype: str = "f8"
+    holds: tuple[str, tuple[str, ...]] | None = None
 
     @property
     def scalar(self) -> bool:

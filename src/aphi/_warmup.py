@@ -28,7 +28,7 @@ def compile_part(part: str) -> None:
     """Compile (or load) the kernels of ``part`` by running a few steps of each stack."""
     from aphi.config import load_config, with_stack
     from aphi.config.explicit import set_path
-    from aphi.experiments.ceiling_scenario import case_configs, ceiling_scenario
+    from aphi.experiments.ceiling.scenario import case_configs, ceiling_scenario
 
     cfg = load_config("paper")
     for stack in ("ideal", "realistic"):

@@ -1,4 +1,7 @@
-"""Which controller flies the vehicle (``[control]``), and the settings of the second one.
+"""The controllers' configuration: which controller flies the vehicle (``[control]``) and the
+settings of the second one (INDI), IDA-PBC's gains and target impedance (``[idapbc]``, with
+the variable-impedance schedule and the energy tank), the position tracker (``[tracker]``)
+and the compensation of the motor lag (``[actuator_compensation]``).
 
 Both controllers are given one target, the impedance of ``[idapbc]`` (the paper's names):
 apparent rotational inertia ``N``, stiffness ``K_p``, damping ``K_bar_R`` about the tracker's
@@ -14,14 +17,43 @@ deliver.
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+import warnings
+from typing import Annotated, Literal
 
-from pydantic import Field
+import numpy as np
+from pydantic import (
+    Field,
+    field_validator,
+    model_validator,
+)
 
-from aphi.config.types import PositiveFloat, StrictModel
+from aphi.config.types import (
+    FiniteFloat,
+    Matrix3,
+    NonNegFloat,
+    PositiveFloat,
+    SpdMatrix3,
+    StrictModel,
+    Vector3,
+    nonnegative_vector,
+)
 
-__all__ = ["CONTROL_LAWS", "ControlConfig", "ControlLawName", "ControllerComparisonConfig",
-           "IndiConfig"]
+__all__ = [
+    "COMPENSATION_METHODS",
+    "CONTROL_LAWS",
+    "ActuatorCompensationConfig",
+    "CompensationMethod",
+    "ControlConfig",
+    "ControlLawName",
+    "EnergyTankConfig",
+    "IdaPbcConfig",
+    "ImpedanceScheduleConfig",
+    "IndiConfig",
+    "Remark1Warning",
+    "TrackerConfig",
+]
+
 
 ControlLawName = Literal["idapbc", "indi"]
 CONTROL_LAWS: tuple[ControlLawName, ...] = ("idapbc", "indi")
@@ -60,18 +92,258 @@ class ControlConfig(StrictModel):
     """INDI's own settings (used with ``law = "indi"``)."""
 
 
-class ControllerComparisonConfig(StrictModel):
-    """Experiment ``controllers``: IDA-PBC and INDI flown toward the same target impedance
-    (beyond the paper): the hover-push cases, INDI's filter, the ceiling slide and, on the rotor
-    model, the motor lag and the controller's motor-model error. The commanded-inertia
-    tolerance is ``experiments.hover_push.N_tolerance``."""
+class Remark1Warning(UserWarning):
+    """Remark 1 of the paper does not hold: ``K_R = N^-1 (K_bar_R - k_d N) N^-1`` is not PD."""
 
-    indi_cutoff_scan_hz: list[PositiveFloat] = Field(
-        default_factory=lambda: [15.0, 30.0, 60.0, 120.0], min_length=2)
-    """INDI filter cut-offs (Hz) flown on the hover-push cases."""
-    motor_lag_scan_s: list[PositiveFloat] = Field(
-        default_factory=lambda: [0.005, 0.02, 0.04, 0.06], min_length=1)
-    """Motor time constants (s) flown on the rotor model by both controllers (IDA-PBC with its
-    configured lag compensation and with none; the controllers' motor model follows)."""
-    ceiling: bool = True
-    """Also fly the ceiling slide's two cases with both controllers (built-in physics)."""
+
+class ImpedanceScheduleConfig(StrictModel):
+    """Variable impedance (:mod:`aphi.control.impedance`): ``N`` and ``K_bar_R`` blended from
+    the free-flight gains of ``idapbc`` to contact gains when contact is detected from the
+    wrench the controller uses (hysteresis), and back when it is released."""
+
+    mode: Literal["fixed", "contact"] = "fixed"
+    """``fixed``: the gains of ``idapbc`` throughout; ``contact``: switched on contact."""
+    N_contact: SpdMatrix3 | None = None
+    """``N`` in contact (kg m^2; required with ``mode = "contact"``)."""
+    K_bar_R_contact: SpdMatrix3 | None = None
+    """``K_bar_R`` in contact (N m s/rad; unset: the free-flight ``K_bar_R``)."""
+    contact_on_N: PositiveFloat = 1.0
+    """Contact is detected when the controller's force exceeds this (N)."""
+    contact_off_N: NonNegFloat = 0.3
+    """... and released when it falls below this (N; below ``contact_on_N``)."""
+    ramp_s: NonNegFloat = 0.05
+    """Time of a full blend (s; 0 switches at once)."""
+
+    @model_validator(mode="after")
+    def _check(self) -> ImpedanceScheduleConfig:
+        if self.contact_off_N >= self.contact_on_N:
+            raise ValueError(f"contact_off_N ({self.contact_off_N:g}) must be below "
+                             f"contact_on_N ({self.contact_on_N:g}): the hysteresis band")
+        if self.mode == "contact" and self.N_contact is None:
+            raise ValueError("mode = 'contact' needs N_contact, the desired inertia in contact")
+        return self
+
+
+class EnergyTankConfig(StrictModel):
+    """Energy tank around the variable impedance (:mod:`aphi.control.impedance`): it
+    harvests ``harvest_fraction`` of the energy the controller dissipates and pays for the
+    energy that switching ``N`` injects; below ``min_level_J`` the switching slows down."""
+
+    enabled: bool = False
+    """Use the tank: switching ``N`` is paid from it, and slows down when it runs low."""
+    capacity_J: PositiveFloat = 0.5
+    """Largest energy the tank holds (J); harvest beyond it is dropped."""
+    initial_J: NonNegFloat = 0.1
+    """Energy in the tank at the start (J), between ``min_level_J`` and ``capacity_J``."""
+    min_level_J: PositiveFloat = 0.001
+    """Level below which the tank pays nothing more (J): switching then slows down so that it never
+    empties."""
+    harvest_fraction: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 1.0
+    """Fraction (0-1) of the energy the controller's damping dissipates that the tank
+    stores."""
+    actuator_port: bool = True
+    """On the rotor model, also meter the actuator port (the rotors' deviation from the
+    IDA-PBC input, from the controller's motor model) and pay it from the tank; what the tank
+    cannot pay is logged as unpaid (``tank_actuator_unpaid_J``). No effect without rotors."""
+
+    @model_validator(mode="after")
+    def _check(self) -> EnergyTankConfig:
+        if not self.min_level_J < self.capacity_J:
+            raise ValueError(f"min_level_J ({self.min_level_J:g}) must be below capacity_J "
+                             f"({self.capacity_J:g})")
+        if not self.min_level_J <= self.initial_J <= self.capacity_J:
+            raise ValueError(f"initial_J ({self.initial_J:g}) must lie between min_level_J "
+                             f"({self.min_level_J:g}) and capacity_J ({self.capacity_J:g})")
+        return self
+
+
+class IdaPbcConfig(StrictModel):
+    """IDA-PBC gains (paper eqs. (16)-(29), Remark 1).
+
+    The closed loop (derivations, eq. (28)) is
+    ``N eta_dd = -K_p (eta - eta*) - K_bar_R eta_d + tau_ext``
+    and ``m_d p_dd = m_d g e3 - k_bar_T P p_d + P f + (m_d/m)(I - P) f - (m_d/m) R e3 u_o,t``.
+    """
+
+    m_d: PositiveFloat = 1.49
+    """Desired (apparent) mass along the thrust axis (kg). It does not follow
+    ``vehicle.m``: set both for your vehicle (at ``m_d = m`` a wrench-measurement error does
+    not reach the translation, Sec. 2.4; ``aphi config check`` says when they differ)."""
+    N: SpdMatrix3 = Field(default_factory=lambda: np.diag([0.008, 0.008, 0.0274]))
+    """Desired rotational inertia in Euler coordinates (kg m^2)."""
+    K_p: SpdMatrix3 = Field(default_factory=lambda: np.diag([2.0, 2.0, 1.0]))
+    """Rotational stiffness of ``bar V_d = 1/2 eta_e^T K_p eta_e`` (N m / rad)."""
+    K_bar_R: Matrix3 = Field(default_factory=lambda: np.diag([0.15, 0.15, 0.2]))
+    """Desired rotational damping (N m s / rad)."""
+    k_d: PositiveFloat = 1.0
+    """Pre-compensation damping of (8)-(9) (1/s)."""
+    k_bar_T: NonNegFloat = 0.5
+    """Desired translational damping along the thrust axis (N s / m); 0 injects none."""
+    schedule: ImpedanceScheduleConfig = Field(default_factory=ImpedanceScheduleConfig)
+    """Variable impedance: ``N``, ``K_bar_R`` switched on contact."""
+    tank: EnergyTankConfig = Field(default_factory=EnergyTankConfig)
+    """Energy tank that pays for the switching."""
+
+
+    @field_validator("K_bar_R")
+    @classmethod
+    def _pd(cls, v: np.ndarray) -> np.ndarray:
+        eig = np.linalg.eigvals(0.5 * (v + v.T))
+        if np.min(eig.real) <= 0.0:
+            raise ValueError(f"K_bar_R must be positive definite (eigenvalues {eig.real.tolist()})")
+        return v
+
+    @model_validator(mode="after")
+    def _contact_gains(self) -> IdaPbcConfig:
+        sch = self.schedule
+        if sch.K_bar_R_contact is not None:
+            self._pd(sch.K_bar_R_contact)
+        if sch.mode == "contact" and sch.N_contact is not None:
+            kb = self.K_bar_R if sch.K_bar_R_contact is None else sch.K_bar_R_contact
+            m = kb - self.k_d * sch.N_contact
+            if np.linalg.eigvalsh(0.5 * (m + m.T))[0] <= 0.0:
+                raise ValueError(
+                    "schedule: Remark 1 fails at the contact gains (K_bar_R_contact - k_d "
+                    "N_contact is not positive definite), so K_R would be indefinite along the "
+                    "blend; lower k_d or raise K_bar_R_contact")
+        return self
+
+    @model_validator(mode="after")
+    def _remark1(self) -> IdaPbcConfig:
+        if not self.remark1_holds:
+            warnings.warn(
+                "Remark 1 does not hold: K_bar_R - k_d N is not positive definite, so "
+                "K_R = N^-1 (K_bar_R - k_d N) N^-1 is indefinite (eigenvalues "
+                f"{np.linalg.eigvalsh(self.K_R).tolist()}). The closed loop still has damping "
+                "K_bar_R, but the injected damping u_di is not dissipative by itself; lower k_d "
+                "below min eig(N^-1 K_bar_R).",
+                Remark1Warning,
+                stacklevel=2,
+            )
+        return self
+
+    @property
+    def K_R(self) -> np.ndarray:
+        """Remark 1, eq. (26): ``K_R = N^-1 (K_bar_R - k_d N) N^-1``."""
+        n_inv = np.linalg.inv(self.N)
+        return np.asarray(n_inv @ (self.K_bar_R - self.k_d * self.N) @ n_inv)
+
+    def k_T(self, m: float) -> float:
+        """Remark 1, eq. (26): ``k_T = (m / m_d)^2 k_bar_T``."""
+        return (m / self.m_d) ** 2 * self.k_bar_T
+
+    @property
+    def remark1_holds(self) -> bool:
+        s = self.K_bar_R - self.k_d * self.N
+        return bool(np.linalg.eigvalsh(0.5 * (s + s.T))[0] > 0.0)
+
+
+class TrackerConfig(StrictModel):
+    """High-level position tracker (paper Sec. 4.3, eqs. (73)-(76) as corrected in the notes)."""
+
+    K_p_pos: Vector3 = Field(default_factory=lambda: np.array([2.0, 2.0, 9.0]))
+    """Position gains per world axis (1/s^2)."""
+    K_d_pos: Vector3 = Field(default_factory=lambda: np.array([2.4, 2.4, 6.0]))
+    """Velocity gains per world axis (1/s)."""
+    K_i_pos: Vector3 = Field(default_factory=lambda: np.zeros(3))
+    """Integral gains per world axis (1/s^3). 0 is the paper's PD tracker; the contact
+    experiments use it in place of the pilot who corrected the drift by joystick."""
+    integral_limit_mps2: PositiveFloat = 3.0
+    """Anti-windup: bound on ``|K_i int(p_d - p) dt|`` per axis (m/s^2)."""
+    tilt_limit_rad: Annotated[float, Field(gt=0.0, lt=math.pi / 2)] = 0.52326
+    """``r_l`` of Sec. 4.3: the soft saturation bounds sin(phi*), sin(theta*) by sin(r_l)."""
+    psi_star_rad: FiniteFloat = 0.0
+    """Desired yaw (rad)."""
+    contact_torque_feedforward: bool = False
+    """Shift the attitude set point (roll, pitch and yaw) by ``-K_p^-1 tau`` of the
+    controller's measured torque (:func:`aphi.control.tracker.contact_torque_feedforward`): in
+    steady contact the vehicle then holds the attitude the tracker asks for instead of turning
+    by the target's compliance, so a press at the tool's lever arm does not push it sideways
+    and the tip's friction does not yaw it. Off: the paper's tracker."""
+    contact_torque_feedforward_time_constant_s: Vector3 = Field(
+        default_factory=lambda: np.zeros(3))
+    """Time constants (s; roll, pitch, yaw; each in [0, 10]) of first-order low-passes through
+    which the feed-forward sees the measured torque. Unfiltered (0, the default), the shift
+    cancels the measured torque ``tau_m`` in the closed loop at every frequency, ``N eta_ddot =
+    -K_p (eta - eta*) - K_bar_R eta_dot + N T(eta) J^-1 (tau - tau_m)``: the press is static,
+    and the shaped inertia ``N`` no longer meets the measured contact torque on that axis. The
+    shifted set point is not bounded by ``tilt_limit_rad``.
+    Low-passed, ``N`` meets the torques faster than ``1/T``, but in contact the lag closes a
+    loop (attitude -> tool-tip force -> torque -> set point); on the ceiling it measured worse
+    (docs: ceiling, the feed-forward table)."""
+    reference_blend_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.0
+    """Duration (s) of a parabolic blend at each corner of a waypoint reference (at most each
+    adjacent segment's), so that its velocity is continuous and the control law has no step
+    there; 0: sharp corners (the paper's piecewise-linear reference)."""
+
+    @field_validator("K_p_pos", "K_d_pos", "K_i_pos",
+                     "contact_torque_feedforward_time_constant_s")
+    @classmethod
+    def _nonneg(cls, v: np.ndarray, info: object) -> np.ndarray:
+        name = getattr(info, "field_name", "gain")
+        v = nonnegative_vector(name, v)
+        if name.endswith("_s") and np.any(v > 10.0):
+            raise ValueError(f"{name} must be at most 10 s per axis, got {v.tolist()}")
+        return v
+
+
+CompensationMethod = Literal["none", "inverse_model", "rotor_speed_feedback"]
+COMPENSATION_METHODS: tuple[CompensationMethod, ...] = ("none", "inverse_model",
+                                                        "rotor_speed_feedback")
+
+
+class ActuatorCompensationConfig(StrictModel):
+    """Compensation of the motor lag in the control step
+    (:mod:`aphi.control.actuator_compensation`), with the controller's own model of the
+    actuators (``None``: the plant's value, so plant and controller differ only where set
+    here).
+
+    ``method``: ``none`` (the IDA-PBC input is allocated and commanded as is); ``inverse_model``
+    and ``rotor_speed_feedback`` work in ``s = Omega^2`` (the rotors' wrench is ``A s``):
+    ``Omega_cmd = Omega_hat + tau_hat (ds_des/dt - k (s_hat - s_des)) / (2 Omega_hat)``, with
+    ``ds_des/dt`` the derivative of the clipped allocation of the whole control law along the
+    vehicle's predicted actual motion, ``k = 1 / tau_hat`` and the controller's motor model for
+    ``inverse_model``, ``k = feedback_gain_per_s`` and the speeds of ``rotor_speed_source``
+    (the model or the ESC telemetry) for ``rotor_speed_feedback``. Needs
+    ``vehicle.rotors.enabled``. The realistic stack uses ``rotor_speed_feedback`` on the model
+    unless you set ``method`` (:func:`aphi.config.with_stack`)."""
+
+    method: CompensationMethod = "none"
+    """Compensation of the motor lag: ``none``, ``inverse_model`` or ``rotor_speed_feedback`` (see
+    above)."""
+    tau_up_s: PositiveFloat | None = None
+    """The controller's spin-up time constant (s); None: ``vehicle.rotors.tau_motor_s``."""
+    tau_down_s: PositiveFloat | None = None
+    """The controller's spin-down time constant (s); None: the plant's spin-down one."""
+    c_f: PositiveFloat | None = None
+    """The controller's thrust coefficient (N s^2); None: ``vehicle.rotors.c_f``."""
+    c_t: PositiveFloat | None = None
+    """The controller's drag-torque coefficient (N m s^2); None: ``vehicle.rotors.c_t``."""
+    rotor_speed_source: Literal["model", "telemetry"] = "model"
+    """What ``rotor_speed_feedback`` feeds back: the controller's own first-order motor model
+    driven by its commands, or ``vehicle.rotors.telemetry`` (must be enabled)."""
+    feedback_gain_per_s: PositiveFloat = 100.0
+    """``k`` of ``rotor_speed_feedback`` (1/s): the rotor-speed error decays as ``exp(-k t)``."""
+    effectiveness_estimation: bool = False
+    """Estimate each rotor's effectiveness from the momentum observer's residual (what the
+    observer sees beyond the controller's wrench, in rotor-speed-squared coordinates) and
+    allocate with it: a rotor that lost thrust is commanded faster
+    (:func:`aphi.control.actuator_compensation.effectiveness_update`). Needs the rotor model
+    and a wrench source other than the observers."""
+    effectiveness_time_constant_s: PositiveFloat = 0.2
+    """Low-pass of the effectiveness estimate (s)."""
+    effectiveness_min: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.3
+    """Lowest effectiveness the estimate may reach."""
+    effectiveness_gate: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.01
+    """The estimate holds while the misalignment of the controller's wrench and the
+    observer's, expressed as an effectiveness error (the wrench's slope times the wrench
+    path's delay, through the allocation), exceeds this: the 1 % default keeps a touch, a
+    bounce or a stiff edge from moving it, and lets it follow a steady contact and free
+    flight."""
+    wrench_derivative_time_constant_s: NonNegFloat | None = None
+    """Low-pass (s) on the slope of the controller's wrench that the compensation's derivative
+    follows. None: ``1 / (2 pi sensing.ft_pipeline.lowpass_cutoff_hz)``, the bandwidth in
+    which the measured wrench is resolved (a faster slope, such as the jump of a stiff
+    contact, would only ask for a lead the motors cannot deliver; a much slower one costs the
+    lead of the wrench feed-through on smooth pushes); 0: the raw slope of the source's output
+    over one control period."""

@@ -20,7 +20,8 @@ from pydantic import (
 
 __all__ = [
     "FiniteFloat", "Matrix3", "NonNegFloat", "PositiveFloat", "SpdMatrix3", "StateSource",
-    "StrictModel", "Vector3", "WrenchSource", "require_rotation", "require_spd",
+    "StrictModel", "Vector3", "Vector6", "WrenchSource", "nonnegative_vector",
+    "require_rotation", "require_spd",
 ]
 
 
@@ -71,6 +72,11 @@ Vector3 = Annotated[
     BeforeValidator(lambda v: _as_vector(v, 3)),
     PlainSerializer(_to_list, return_type=list),
 ]
+Vector6 = Annotated[
+    np.ndarray,
+    BeforeValidator(lambda v: _as_vector(v, 6)),
+    PlainSerializer(_to_list, return_type=list),
+]
 def _true_name(v: object) -> object:
     """The option named ``"true"`` (the true wrench or state) also from a TOML boolean:
     ``--set sensing.state_source=true`` reads ``true`` as a boolean."""
@@ -94,6 +100,13 @@ def require_spd(name: str, a: np.ndarray) -> np.ndarray:
     if eig[0] <= 0.0:
         raise ValueError(f"{name} must be positive definite (eigenvalues {eig.tolist()})")
     return a
+
+
+def nonnegative_vector(name: str, v: np.ndarray) -> np.ndarray:
+    """Raise ValueError unless every entry of ``v`` is ``>= 0``."""
+    if np.any(v < 0.0):
+        raise ValueError(f"{name} must be >= 0, got {v.tolist()}")
+    return v
 
 
 def require_rotation(name: str, a: np.ndarray) -> np.ndarray:

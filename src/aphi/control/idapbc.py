@@ -382,6 +382,8 @@ class Controller(NamedTuple):
     k_d: Any        # 1/s
     k_T: Any        # Remark 1
     k_bar_T: Any    # N s/m
+    # N, N_inv, K_bar_R and K_R are scheduled by the variable impedance: the loop reads them
+    # from the state (SimState.gains declares it), these are their values at the start
 
 
 def controller_record(vehicle: VehicleConfig, gains: IdaPbcConfig) -> Controller:

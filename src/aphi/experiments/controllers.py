@@ -18,8 +18,8 @@ from typing import Any
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
-from aphi.experiments import ceiling_scenario as cs
 from aphi.experiments import hover_push as hp
+from aphi.experiments.ceiling import scenario as cs
 from aphi.experiments.registry import Claim, ExperimentResult, Progress, register
 from aphi.sim.simulator import simulate_batches
 
@@ -28,7 +28,7 @@ __all__ = ["case_configs", "ceiling_comparison", "controller_label", "hover_comp
 
 HOVER_LABELS = ("idapbc", "idapbc_none", "indi")
 """The controllers of the hover-push comparison (each a top-level entry of the metrics: a row
-of :func:`hover_push._scan`); ``idapbc_none`` only on the rotor model with a compensation."""
+of :func:`hover_push.scan_cases`); ``idapbc_none`` only on the rotor model with a compensation."""
 KEY_METRICS = tuple(f"{case}_{k}" for case in ("small", "big") for k in (
     "identified_N_relative_error", "identified_N_roll_relative_error", "settling_time_s",
     "energy_balance_residual"))
@@ -97,7 +97,7 @@ def controller_label(point: dict[str, Any]) -> str:
 def _fly(c: AphiConfig, point: dict[str, Any]) -> None:
     """A scan point on ``c`` (in place): its controller, and its motor lag where given."""
     if "tau_motor_s" in point:
-        hp._set_motor_lag(c, {"tau_motor_s": point["tau_motor_s"],
+        hp.set_motor_lag(c, {"tau_motor_s": point["tau_motor_s"],
                               "method": c.actuator_compensation.method})
     if "tau_ratio" in point:
         set_path(c, "actuator_compensation.tau_up_s",
@@ -119,10 +119,10 @@ def case_configs(cfg: AphiConfig) -> dict[str, AphiConfig]:
 
 
 def hover_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
-    """Each controller on the hover-push cases: a row of :func:`hover_push._scan` each (the
+    """Each controller on the hover-push cases: a row of :func:`hover_push.scan_cases` each (the
     identified ``N`` errors, settling times, energy residual, status)."""
     points = _variants(cfg)
-    rows = hp._scan(cfg, points, _fly, predict=True)
+    rows = hp.scan_cases(cfg, points, _fly, predict=True)
     return {controller_label(p): r for p, r in zip(points, rows, strict=True)}
 
 
@@ -141,7 +141,7 @@ def _n_error(row: dict[str, Any]) -> float | None:
 
 def ceiling_comparison(cfg: AphiConfig) -> dict[str, dict[str, Any]]:
     """Each controller on the ceiling slide's two cases (built-in physics): the contact
-    metrics of :func:`aphi.experiments.ceiling_scenario.ceiling_metrics` or the status."""
+    metrics of :func:`aphi.experiments.ceiling.scenario.ceiling_metrics` or the status."""
     cfgs, keys = [], []
     for point in _variants(cfg):
         for name, c in cs.case_configs(cfg).items():
@@ -261,15 +261,15 @@ def run_controllers(cfg: AphiConfig, out_dir: Path, progress: Progress) -> Exper
     metrics: dict[str, Any] = dict(hover_comparison(cfg))
     progress("INDI filter scan", 0.2)
     pts = [{"law": "indi", "method": None, "cutoff_hz": f} for f in cc.indi_cutoff_scan_hz]
-    metrics["cutoff_scan"] = hp._scan(cfg, pts, _fly)
+    metrics["cutoff_scan"] = hp.scan_cases(cfg, pts, _fly)
     if cfg.vehicle.rotors.enabled:
         progress("motor lag scan", 0.4)
         pts = [{**v, "tau_motor_s": t} for t in cc.motor_lag_scan_s for v in _variants(cfg)]
-        metrics["lag_scan"] = hp._scan(cfg, pts, _fly)
+        metrics["lag_scan"] = hp.scan_cases(cfg, pts, _fly)
         progress("motor model mismatch", 0.6)
         pts = [{"law": "indi", "method": None, "tau_ratio": r}
                for r in cfg.experiments.hover_push.tau_mismatch_scan]
-        metrics["mismatch_scan"] = hp._scan(cfg, pts, _fly)
+        metrics["mismatch_scan"] = hp.scan_cases(cfg, pts, _fly)
     if cc.ceiling:
         progress("ceiling slide", 0.8)
         metrics["ceiling"] = ceiling_comparison(cfg)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from aphi.sim.loop import LOG_FIELDS, log_slices
+from aphi.sim.log_row import LOG_FIELDS, log_slices
 
 __all__ = ["SimLog"]
 
@@ -18,7 +18,7 @@ _SLICES = log_slices()
 class SimLog:
     """Signals of one run; ``log["eta"]`` is ``(n, 3)``, ``log["H_d"]`` is ``(n,)``.
 
-    Names, widths and units: :data:`aphi.sim.loop.LOG_FIELDS`.
+    Names, widths and units: :data:`aphi.sim.log_row.LOG_FIELDS`.
 
     Parameters
     ----------

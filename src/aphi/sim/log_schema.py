@@ -1,6 +1,6 @@
 """What every logged signal is: its unit, frame, meaning and the names of its components.
 
-:data:`SIGNALS` describes each entry of :data:`aphi.sim.loop.LOG_FIELDS` (a test fails on a
+:data:`SIGNALS` describes each entry of :data:`aphi.sim.log_row.LOG_FIELDS` (a test fails on a
 signal without a description, or with the wrong number of components). The Parquet logs carry
 it as field metadata (``unit``, ``frame``, ``description``, ``component``) on every column,
 and the docs' log schema page is generated from it (``docs/scripts/log_schema.py``).
@@ -163,7 +163,7 @@ SIGNALS: dict[str, Signal] = {
     "tank_actuator_unpaid_J": Signal("Actuator-port work the tank could not pay, "
                                      "cumulative", "J"),
 }
-"""Every logged signal, by name (the order of :data:`aphi.sim.loop.LOG_FIELDS`)."""
+"""Every logged signal, by name (the order of :data:`aphi.sim.log_row.LOG_FIELDS`)."""
 
 
 def column_fields(name: str, width: int) -> list[tuple[str, dict[str, str]]]:

@@ -64,15 +64,8 @@ from aphi.sensing.ft_sensor import ft_sensor_imperfections
 from aphi.sim.contact import ceiling_contact_geometry
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.log import SimLog
-from aphi.sim.loop import (
-    LOG_WIDTH,
-    accumulate_body_rate,
-    control_input,
-    ft_process_sample,
-    log_control_row,
-    log_slices,
-    measure_state,
-)
+from aphi.sim.log_row import LOG_WIDTH, log_control_row, log_slices
+from aphi.sim.measure import accumulate_body_rate, ft_process_sample, measure_state
 from aphi.sim.simulator import (
     STATUS_TEXT,
     Scenario,
@@ -82,6 +75,7 @@ from aphi.sim.simulator import (
     check_run_size,
     initial_state,
 )
+from aphi.sim.stages import control_input
 from aphi.sim.views import new_scratch, state_at, vehicle_at
 
 __all__ = ["MujocoContact", "build_mjcf", "check_mujoco_config", "depth_damping_solref",
@@ -372,7 +366,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
 
     P = build_params([cfg], [scenario])
     S = build_state([cfg], [scenario], P)
-    V, st = vehicle_at(P, 0), state_at(S, 0)
+    V, st = vehicle_at(P, S, 0), state_at(S, 0)
     sc = new_scratch()
     x = st.x
     ft, rot = V.ft, V.rotors

@@ -123,11 +123,16 @@ class SimParams(NamedTuple):
     indi: Indi              # the controller switch (control.law) and INDI's filter
 
 
+SCHEDULED = ("ctrl", ("N", "N_inv", "K_bar_R", "K_R"))
+"""The controller's gains the variable impedance schedules (:mod:`aphi.control.impedance`):
+held in the state (``SimState.gains``), so nothing in the loop writes a parameter."""
+
+
 class SimState(NamedTuple):
     """The loop's state: for a batch each field has a leading vehicle axis before the shape
     its :class:`~aphi._records.Field` declares; for one vehicle
     (:func:`~aphi.sim.views.state_at`) views, a scalar as a ``(1,)`` view. Zero at the start
-    unless :func:`~aphi.sim.simulator.build_state` says otherwise."""
+    unless :func:`~aphi.sim.build.build_state` says otherwise."""
 
     x: Annotated[np.ndarray, Field((NXS,))]             # plant state + energy integrals
     u: Annotated[np.ndarray, Field((4,))]               # held plant input [u_t, u_r body]
@@ -174,3 +179,4 @@ class SimState(NamedTuple):
     fdi: Annotated[np.ndarray, Field((FDI_WIDTH,))]     # rotor effectiveness estimate
     alloc: Annotated[np.ndarray, Field((2, 4, 4))]      # A diag(e_hat) and its inverse
     indi: Annotated[np.ndarray, Field((INDI_WIDTH,))]   # INDI's filters and held torque
+    gains: Annotated[np.ndarray, Field((4, 3, 3), holds=SCHEDULED)]  # the scheduled gains

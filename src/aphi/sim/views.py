@@ -74,10 +74,11 @@ def body_at(b: Any, i: int) -> Body:
 
 
 @njit(cache=True)
-def ctrl_at(b: Any, i: int) -> Controller:
-    """Vehicle ``i``'s :class:`~aphi.control.idapbc.Controller`."""
-    return Controller(b.m[i], b.g[i], b.J[i], b.J_inv[i], b.m_d[i], b.N[i], b.N_inv[i], b.K_p[i],
-                      b.K_bar_R[i], b.K_R[i], b.k_d[i], b.k_T[i], b.k_bar_T[i])
+def ctrl_at(b: Any, i: int, s: np.ndarray) -> Controller:
+    """Vehicle ``i``'s :class:`~aphi.control.idapbc.Controller`, with N, N_inv, K_bar_R, K_R
+    the rows of the state's ``s`` (``SimState.gains``)."""
+    return Controller(b.m[i], b.g[i], b.J[i], b.J_inv[i], b.m_d[i], s[0], s[1], b.K_p[i], s[2],
+                      s[3], b.k_d[i], b.k_T[i], b.k_bar_T[i])
 
 
 @njit(cache=True)
@@ -192,14 +193,15 @@ def indi_at(b: Any, i: int) -> Indi:
 
 
 @njit(cache=True)
-def vehicle_at(P: SimParams, i: int) -> SimParams:
-    """Vehicle ``i``'s records (views into the batch)."""
-    return SimParams(loop_at(P.loop, i), body_at(P.body, i), ctrl_at(P.ctrl, i), trk_at(P.trk, i),
-                     ref_at(P.ref, i), sched_at(P.sched, i), contact_at(P.contact, i),
-                     rotors_at(P.rotors, i), telem_at(P.telem, i), comp_at(P.comp, i),
-                     noise_at(P.noise, i), ft_at(P.ft, i), ftp_at(P.ftp, i), obs_at(P.obs, i),
-                     imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i), imp_at(P.imp, i),
-                     fth_at(P.fth, i), indi_at(P.indi, i))
+def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
+    """Vehicle ``i``'s records (views into the batch; the scheduled gains views into
+    the state ``S``)."""
+    return SimParams(loop_at(P.loop, i), body_at(P.body, i), ctrl_at(P.ctrl, i, S.gains[i]),
+                     trk_at(P.trk, i), ref_at(P.ref, i), sched_at(P.sched, i),
+                     contact_at(P.contact, i), rotors_at(P.rotors, i), telem_at(P.telem, i),
+                     comp_at(P.comp, i), noise_at(P.noise, i), ft_at(P.ft, i), ftp_at(P.ftp, i),
+                     obs_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i),
+                     imp_at(P.imp, i), fth_at(P.fth, i), indi_at(P.indi, i))
 
 
 @njit(cache=True)
@@ -213,7 +215,7 @@ def state_at(S: SimState, i: int) -> SimState:
                     S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i], S.ukf_P[i], S.ukf_imu[i],
                     S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j], S.omega_des[i], S.omega_hat[i],
                     S.telem_buf[i], S.telem_meas[i], S.w_prev[i], S.w_rate[i], S.rotor_fb[i],
-                    S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.indi[i])
+                    S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.indi[i], S.gains[i])
 
 
 @njit(cache=True, inline="always")

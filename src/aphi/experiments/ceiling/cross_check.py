@@ -28,7 +28,7 @@ import numpy as np
 
 from aphi.config.explicit import set_path
 from aphi.config.models import AphiConfig
-from aphi.experiments.ceiling_scenario import (
+from aphi.experiments.ceiling.scenario import (
     case_configs,
     ceiling_metrics,
     ceiling_scenario,

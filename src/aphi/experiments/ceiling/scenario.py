@@ -1,6 +1,6 @@
 """The ceiling experiment's model: its settings, its two cases, the scenario (approach, press,
 slide, release) and the metrics of a run (:mod:`aphi.experiments.ceiling` runs it and judges
-the claims; :mod:`aphi.experiments.ceiling_cross_check` flies the same cases in MuJoCo).
+the claims; :mod:`aphi.experiments.ceiling.cross_check` flies the same cases in MuJoCo).
 Both import from here, so neither imports the other."""
 
 from __future__ import annotations

@@ -1,0 +1,207 @@
+"""Stages 1-2 of a control step: what the controller sees.
+
+The state the controller sees (:func:`measure_state`: the true state with the measurement
+noise and attitude bias, or the UKF's estimate from an IMU sample and the motion-capture
+poses due), the F/T sensor's samples and pipeline (:func:`ft_process_sample`, also between
+control instants), and the IMU's integral of the body rate over a period
+(:func:`accumulate_body_rate`, called after each physics step by every backend)."""
+
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from aphi._kernels import copy_into
+from aphi.model.frames import (
+    attitude_is_regular,
+    euler_rate_matrix,
+    quat_exp,
+    quat_from_euler,
+    quat_mul,
+    quat_rotation,
+    rotation_zyx,
+)
+from aphi.sensing.ft_health import (
+    ft_health_sample,
+    ft_inject,
+)
+from aphi.sensing.ft_pipeline import (
+    ft_pipeline_step,
+)
+from aphi.sensing.ft_sensor import ft_sensor_measure
+from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
+from aphi.sensing.noise import (
+    STREAM_STATE,
+    add_noise,
+)
+from aphi.sensing.ukf import X_Q, estimate_to_state, ukf_step
+from aphi.sim.integrator import closed_loop_derivative
+from aphi.sim.params import (
+    STATUS_ESTIMATOR,
+    STATUS_SINGULAR,
+    SimParams,
+    SimState,
+)
+from aphi.sim.scratch import LoopScratch
+
+__all__ = ["accumulate_body_rate", "ft_process_sample", "ft_sample", "measure_state"]
+
+@njit(cache=True, _nrt=False)
+def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
+               R_meas: np.ndarray, work: np.ndarray) -> None:
+    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
+    deriv = work[0]
+    wt = work[5, :6]
+    tmp = work[6:16, :6]
+    # true wrench at the tip (and, for a tool with mass, the accelerations)
+    closed_loop_derivative(V.body, V.ctrl, V.sched, V.contact, V.rotors, t, x, st.u, st.u_o, wt,
+                           deriv, R, tmp, st.omega_cmd)
+    w_tip = work[3, :6]
+    for j in range(6):
+        w_tip[j] = tmp[6, j]
+    ft = V.ft
+    sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], V.body.g, ft.R_SB,
+                            ft.d_s, ft.d_l, ft.tool_mass, ft.r_c, ft.noise, ft.drift, ft.range,
+                            ft.dt, st.ft_bias, st.rng, st.ft_meas, work[4, :6])
+    in_contact = False
+    for j in range(6):
+        if w_tip[j] != 0.0:
+            in_contact = True
+    ft_process_sample(V, st, t, sat, in_contact, R_meas)
+
+
+@njit(cache=True, _nrt=False)
+def ft_process_sample(V: SimParams, st: SimState, t: float, saturated: bool,
+                      in_contact: bool, R_meas: np.ndarray) -> None:
+    """One raw F/T sample ``st.ft_meas`` of any physics backend: the injected faults
+    (:mod:`aphi.sensing.ft_health`), the pipeline (unless the sample dropped out) and the
+    health monitor's streaks."""
+    ft, f = V.ft, V.ftp
+    delivered, sat_fault = ft_inject(V.fth, t, st.ft_meas, st.fth)
+    sat = saturated or sat_fault
+    if delivered:
+        ft_pipeline_step(st.ft_meas, sat, in_contact, R_meas, ft.R_SB, ft.d_s, ft.d_l, f.sos,
+                         f.zi, st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial, f.f_thr,
+                         f.tau_thr, f.hold, f.use_flag != 0)
+    ft_health_sample(V.fth, st.fth, st.ft_meas, sat, delivered, ft.dt)
+
+
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def accumulate_body_rate(st: SimState, omega_before: np.ndarray,
+                         omega_after: np.ndarray, h: float) -> None:
+    """Add one physics step (``h`` s) of the body rate to the IMU's integral over the
+    current sample period (trapezoid); every physics backend calls it after each step."""
+    for j in range(3):
+        st.imu_w_int[j] += 0.5 * h * (omega_before[j] + omega_after[j])
+
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _imu_sample(V: SimParams, st: SimState, k: int, x: np.ndarray,
+                sc: LoopScratch) -> None:
+    """The IMU reading at control step ``k``: the mean body rate and the mean specific force
+    over the sample period that ends now (an anti-aliased IMU; a point sample of a stiff
+    contact aliases), ``a = (v_k - v_(k-1)) / dt`` rotated with the mid-period attitude.
+    At ``k = 0`` (no period yet) the instantaneous rate and a zero acceleration."""
+    dt = V.loop.dt
+    w_avg = sc.w_tmp[0:3]
+    a_avg = sc.w_tmp[3:6]
+    for j in range(3):
+        if k > 0:
+            w_avg[j] = st.imu_w_int[j] / dt
+            a_avg[j] = (x[3 + j] - st.imu_v_prev[j]) / dt
+        else:
+            w_avg[j] = x[9 + j]
+            a_avg[j] = 0.0
+        st.imu_w_int[j] = 0.0
+        st.imu_v_prev[j] = x[3 + j]
+    # mid-period attitude: q_k Exp(-w_avg dt / 2)
+    q4 = sc.x_true
+    quat_from_euler(x[6:9], q4[0:4])
+    for j in range(3):
+        q4[8 + j] = -0.5 * dt * w_avg[j]
+    quat_exp(q4[8:11], q4[4:8])
+    quat_mul(q4[0:4], q4[4:8], q4[12:16])
+    quat_rotation(q4[12:16], sc.T_est)
+    nz = V.imu
+    imu_measure(sc.T_est, a_avg, w_avg, V.body.g, nz.acc_std, nz.gyro_std, nz.acc_walk,
+                nz.gyro_walk, dt, st.imu_bias, st.rng, st.imu)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _estimate_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
+                    sc: LoopScratch) -> int:
+    """IMU sample of the true motion, motion-capture capture and one UKF step at control
+    step ``k``; writes the controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and
+    ``omega_hat`` from the estimate. Returns a STATUS_* code."""
+    dt = V.loop.dt
+    imu = st.imu
+    _imu_sample(V, st, k, x, sc)
+    B = st.ukf_x.shape[0]
+    slot = st.ukf_meas[k % B]
+    slot[7] = 0.0
+    mc = V.mocap
+    if t + 1e-9 >= st.mocap_next[0]:
+        st.mocap_next[0] += mc.period
+        if not mocap_dropped(t, mc.windows, mc.n_windows, mc.p_drop, st.rng):
+            q_true = sc.x_true[X_Q:X_Q + 4]
+            quat_from_euler(x[6:9], q_true)
+            mocap_measure(x[0:3], q_true, mc.pos_std, mc.att_std, st.rng, sc.ftwork[0, :7],
+                          slot)
+            slot[7] = 1.0
+    lat = mc.latency
+    uk = V.ukf
+    nis = ukf_step(st.ukf_x, st.ukf_P, st.ukf_imu, st.ukf_meas, k, lat, imu, V.body.g, dt,
+                   uk.Q, uk.r, uk.w, sc.ukf_ws)
+    st.est_nis[0] = nis
+    if nis < 0.0:
+        return STATUS_ESTIMATOR
+    if np.isfinite(nis):
+        st.est_fused_t[0] = (k - lat) * dt
+    if not estimate_to_state(st.ukf_x[k % B], imu[3:6], sc.T_est, sc.qm, sc.qdm,
+                             sc.omega_hat):
+        return STATUS_SINGULAR
+    for j in range(6):
+        if not (np.isfinite(sc.qm[j]) and np.isfinite(sc.qdm[j])):
+            return STATUS_ESTIMATOR
+    return 0
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def measure_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
+                  sc: LoopScratch) -> int:
+    """Step 1 of a control step, for any physics backend: from the true plant state ``x``
+    (``[p, v, eta, omega]``, ... rotor speeds at 15:19) the true ``q``, ``q_dot`` and the
+    state the controller sees ``qm``, ``qdm``, ``R_meas`` (with the estimator, from the IMU
+    over the period just ended: the backend must have called :func:`accumulate_body_rate`
+    at each physics step). Returns a STATUS_* code."""
+    if not attitude_is_regular(x[6:9]):
+        return STATUS_SINGULAR
+    T, q, q_dot = sc.T, sc.q, sc.q_dot       # (bound once: each field access is a reference)
+    euler_rate_matrix(x[6:9], T)
+    rotation_zyx(x[6:9], sc.R)
+    for j in range(3):
+        q[j] = x[j]
+        q[3 + j] = x[6 + j]
+        q_dot[j] = x[3 + j]
+        q_dot[3 + j] = T[j, 0] * x[9] + T[j, 1] * x[10] + T[j, 2] * x[11]
+    if V.loop.est != 0:
+        code = _estimate_state(V, st, k, t, x, sc)
+        if code != 0:
+            return code
+    else:
+        qm, qdm = sc.qm, sc.qdm
+        copy_into(qm, q)
+        copy_into(qdm, q_dot)
+        nz = V.noise
+        add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[0:6], qm)
+        add_noise(st.rng, STREAM_STATE, nz.kind, nz.state[6:12], qdm)
+        for j in range(3):
+            qm[3 + j] += nz.att_bias[j]
+    if not attitude_is_regular(sc.qm[3:6]):
+        return STATUS_SINGULAR
+    rotation_zyx(sc.qm[3:6], sc.R_meas)
+    return 0
