@@ -26,8 +26,8 @@ from aphi import (
     WrenchObserver,
     load_config,
 )
-from aphi import cli as cli_module
 from aphi.cli import app
+from aphi.cli import common as cli_module
 from aphi.control.robustness import (
     closed_loop_torque_noise,
     damping_injection_disturbance,

@@ -9,11 +9,13 @@ import typing
 import numpy as np
 
 from aphi import load_config
-from aphi.config import models
+from aphi.config import sensing as sensing_config
+from aphi.config import types as config_types
+from aphi.config.control import CONTROL_LAWS
 from aphi.model.rotors import Saturation
 from aphi.sensing.ft_health import FtFaultKind
 from aphi.sim import Scenario, simulate
-from aphi.sim.params import Status, WrenchSource
+from aphi.sim.params import ControlLaw, Status, WrenchSource
 from aphi.sim.simulator import STATUS_TEXT
 
 
@@ -24,8 +26,9 @@ def _literal(alias: object) -> set[str]:
 
 
 def test_the_enums_name_the_configurations_options():
-    assert {s.name.lower() for s in WrenchSource} == _literal(models.WrenchSource)
-    assert {k.name.lower() for k in FtFaultKind} == _literal(models.FtFaultKind)
+    assert {s.name.lower() for s in WrenchSource} == _literal(config_types.WrenchSource)
+    assert {k.name.lower() for k in FtFaultKind} == _literal(sensing_config.FtFaultKind)
+    assert [c.name.lower() for c in ControlLaw] == list(CONTROL_LAWS)
     # every failure status has its text; distinct bits
     assert set(STATUS_TEXT) == {int(s) for s in Status if s is not Status.OK}
     bits = [int(b) for b in Saturation]

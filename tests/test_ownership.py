@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from aphi import cli as cli_module
 from aphi.cli import app
+from aphi.cli import common as cli_module
 from aphi.report.outputs import MANIFEST, FolderLock, verify_manifest
 
 runner = CliRunner()

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 # the commands register themselves on the app when their modules are imported
 from aphi.cli import commands, config_commands  # noqa: F401
-from aphi.cli.app import app
+from aphi.cli.common import app
 
 __all__ = ["app", "main"]
 

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from aphi.cli.app import (
+from aphi.cli.common import (
     SetOpt,
     StackOpt,
     _fail,

@@ -10,7 +10,7 @@ from typing import Any
 
 from rich.markup import escape
 
-from aphi.cli.app import (
+from aphi.cli.common import (
     _VERBOSITY,
     _experiment_errors,
     _fail,

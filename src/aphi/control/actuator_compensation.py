@@ -115,17 +115,17 @@ class Compensation(NamedTuple):
     """The controller's motor model and compensation (one vehicle; a batch has a leading
     vehicle axis)."""
 
-    method: Any     # int: NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK
-    tau_up: Any     # s, the controller's model
-    tau_down: Any   # s
-    k: Any          # 1/s, feedback gain
-    tau_w: Any      # s, low-pass of the wrench slope (0: none)
-    source: Any     # int: SOURCE_MODEL or SOURCE_TELEMETRY
-    fdi: Any        # int: rotor effectiveness estimation on
-    tau_e: Any      # s: its low-pass
-    e_min: Any      # lowest effectiveness
-    tau_g: Any      # s: the controller's wrench's lag behind the true wrench
-    gate: Any       # misalignment (in effectiveness) above which the estimate holds
+    method: int     # int: NONE, INVERSE_MODEL, ROTOR_SPEED_FEEDBACK
+    tau_up: float   # s, the controller's model
+    tau_down: float  # s
+    k: float        # 1/s, feedback gain
+    tau_w: float    # s, low-pass of the wrench slope (0: none)
+    source: int     # int: SOURCE_MODEL or SOURCE_TELEMETRY
+    fdi: int        # int: rotor effectiveness estimation on
+    tau_e: float    # s: its low-pass
+    e_min: float    # lowest effectiveness
+    tau_g: float    # s: the controller's wrench's lag behind the true wrench
+    gate: float     # misalignment (in effectiveness) above which the estimate holds
 
 
 def compensation_record(cfg: Any) -> Compensation:

@@ -20,7 +20,7 @@ Applied to the plant (6)-(7), the closed loop is exactly (derivations, eq. 28):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -29,6 +29,7 @@ from aphi._kernels import copy_into
 from aphi._validation import as_vector
 from aphi.config.models import IdaPbcConfig, VehicleConfig
 from aphi.control.precompensation import precompensation
+from aphi.control.tracker import SetPoint
 from aphi.model.frames import attitude_is_regular, check_attitude
 from aphi.model.port_hamiltonian import (
     desired_hamiltonian_grad_q,
@@ -56,103 +57,84 @@ CONTROLLER_TMP_ROWS = 6 + 12
 """Rows of the (rows, 6) scratch of :func:`idapbc_plant_input`."""
 
 
+class Controller(NamedTuple):
+    """IDA-PBC with the controller's own model of the vehicle (one vehicle; a batch has a
+    leading vehicle axis): what the control step and the energy monitor use."""
+
+    m: float        # the controller's mass (kg)
+    g: float        # m/s^2
+    J: np.ndarray   # (3, 3) the controller's M_qr
+    J_inv: np.ndarray  # (3, 3)
+    m_d: float      # kg
+    N: np.ndarray   # (3, 3)
+    N_inv: np.ndarray  # (3, 3)
+    K_p: np.ndarray  # (3, 3)
+    K_bar_R: np.ndarray  # (3, 3)
+    K_R: np.ndarray  # (3, 3) Remark 1
+    k_d: float      # 1/s
+    k_T: float      # Remark 1
+    k_bar_T: float  # N s/m
+    # N, N_inv, K_bar_R and K_R are scheduled by the variable impedance: the loop reads them
+    # from the state (SimState.gains declares it), these are their values at the start
+
+
 @njit(cache=True, _nrt=False)
-def energy_shaping_input(
-    q: np.ndarray,
-    b: np.ndarray,
-    eta_star: np.ndarray,
-    m: float,
-    g: float,
-    m_d: float,
-    N_inv: np.ndarray,
-    K_p: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
+def energy_shaping_input(c: Controller, q: np.ndarray, b: np.ndarray, eta_star: np.ndarray,
+                         out: np.ndarray, tmp: np.ndarray) -> None:
     """(20): ``u_es = G+ (dH/dq - M M_d^-1 dH_d/dq)``; ``b = R e3``. ``tmp``: >= (4, 6)."""
     gH, gHd, a6, c6 = tmp[0], tmp[1], tmp[2], tmp[3]
-    hamiltonian_grad_q(m, g, gH)
-    desired_hamiltonian_grad_q(q, eta_star, m_d, g, K_p, gHd)
-    desired_inertia_inv_apply(m_d, N_inv, gHd, a6)
-    inertia_apply(m, a6, c6)
+    hamiltonian_grad_q(c.m, c.g, gH)
+    desired_hamiltonian_grad_q(q, eta_star, c.m_d, c.g, c.K_p, gHd)
+    desired_inertia_inv_apply(c.m_d, c.N_inv, gHd, a6)
+    inertia_apply(c.m, a6, c6)
     for i in range(6):
         a6[i] = gH[i] - c6[i]
     input_map_pinv(b, a6, out)
 
 
 @njit(cache=True, _nrt=False)
-def damping_injection_input(
-    q_dot: np.ndarray,
-    b: np.ndarray,
-    m: float,
-    m_d: float,
-    N: np.ndarray,
-    k_T: float,
-    K_R: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
+def damping_injection_input(c: Controller, q_dot: np.ndarray, b: np.ndarray, out: np.ndarray,
+                            tmp: np.ndarray) -> None:
     """(24): ``u_di = -K_v G^T M^-T M_d^T q_dot`` (``M``, ``M_d`` symmetric). ``tmp``: >= (3, 6).
     """
     a6, c6, r4 = tmp[0], tmp[1], tmp[2, :4]
-    desired_inertia_apply(m_d, N, q_dot, a6)
-    inertia_inv_apply(m, a6, c6)
+    K_R = c.K_R
+    desired_inertia_apply(c.m_d, c.N, q_dot, a6)
+    inertia_inv_apply(c.m, a6, c6)
     input_map_transpose(b, c6, r4)
-    out[0] = -k_T * r4[0]
+    out[0] = -c.k_T * r4[0]
     for i in range(3):
         out[1 + i] = -(K_R[i, 0] * r4[1] + K_R[i, 1] * r4[2] + K_R[i, 2] * r4[3])
 
 
 @njit(cache=True, _nrt=False)
-def wrench_compensation_input(
-    w_ext: np.ndarray,
-    b: np.ndarray,
-    m: float,
-    m_d: float,
-    N: np.ndarray,
-    N_inv: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
+def wrench_compensation_input(c: Controller, w_ext: np.ndarray, b: np.ndarray, out: np.ndarray,
+                              tmp: np.ndarray) -> None:
     """(27): ``u_w = G+ M M_d^-1 (I - M_d M^-1) w_ext``. ``tmp``: scratch, >= (2, 6)."""
     a6 = tmp[0]
     c6 = tmp[1]
-    inertia_inv_apply(m, w_ext, a6)
-    desired_inertia_apply(m_d, N, a6, c6)
+    inertia_inv_apply(c.m, w_ext, a6)
+    desired_inertia_apply(c.m_d, c.N, a6, c6)
     for i in range(6):
         c6[i] = w_ext[i] - c6[i]
-    desired_inertia_inv_apply(m_d, N_inv, c6, a6)
-    inertia_apply(m, a6, c6)
+    desired_inertia_inv_apply(c.m_d, c.N_inv, c6, a6)
+    inertia_apply(c.m, a6, c6)
     input_map_pinv(b, c6, out)
 
 
 @njit(cache=True, _nrt=False)
-def idapbc_components(
-    q: np.ndarray,
-    q_dot: np.ndarray,
-    w_ext: np.ndarray,
-    eta_star: np.ndarray,
-    u_o: np.ndarray,
-    m: float,
-    g: float,
-    m_d: float,
-    N: np.ndarray,
-    N_inv: np.ndarray,
-    K_p: np.ndarray,
-    k_T: float,
-    K_R: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
+def idapbc_components(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: np.ndarray,
+                      sp: SetPoint, out: np.ndarray, tmp: np.ndarray) -> None:
     """Write the rows ``u_es, u_di, u_w, u_o, u_i`` (each ``[thrust N, torque-like 3]``) of (29)
-    into ``out`` (5, 4). ``w_ext = [f world, tau body]`` is the wrench the controller uses.
+    into ``out`` (5, 4), for the controller ``c`` at the measured ``q``, ``q_dot`` (6,) and the
+    set point ``sp``. ``w_ext = [f world, tau body]`` is the wrench the controller uses.
     ``tmp``: scratch >= (5, 6)."""
     b = tmp[4, :3]
     thrust_axis(q[3:6], b)
-    energy_shaping_input(q, b, eta_star, m, g, m_d, N_inv, K_p, out[0], tmp)
-    damping_injection_input(q_dot, b, m, m_d, N, k_T, K_R, out[1], tmp)
-    wrench_compensation_input(w_ext, b, m, m_d, N, N_inv, out[2], tmp)
-    copy_into(out[3], u_o)
+    energy_shaping_input(c, q, b, sp.eta_star, out[0], tmp)
+    damping_injection_input(c, q_dot, b, out[1], tmp)
+    wrench_compensation_input(c, w_ext, b, out[2], tmp)
+    copy_into(out[3], sp.u_o)
     for j in range(4):
         out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
 
@@ -178,28 +160,12 @@ def port_power(q_dot: np.ndarray, b: np.ndarray, w_ext: np.ndarray, u_o: np.ndar
 
 
 @njit(cache=True, _nrt=False)
-def idapbc_plant_input(
-    q: np.ndarray,
-    q_dot: np.ndarray,
-    w_ext: np.ndarray,
-    eta_star: np.ndarray,
-    u_o: np.ndarray,
-    m: float,
-    g: float,
-    J: np.ndarray,
-    J_inv: np.ndarray,
-    m_d: float,
-    N: np.ndarray,
-    N_inv: np.ndarray,
-    K_p: np.ndarray,
-    k_d: float,
-    k_T: float,
-    K_R: np.ndarray,
-    comps: np.ndarray,
-    u: np.ndarray,
-    tmp: np.ndarray,
-) -> bool:
-    """IDA-PBC (29) then pre-compensation (8): physical input ``u = [u_t, u_r body]``.
+def idapbc_plant_input(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: np.ndarray,
+                       sp: SetPoint, comps: np.ndarray, u: np.ndarray, tmp: np.ndarray) -> bool:
+    """IDA-PBC (29) then pre-compensation (8): physical input ``u = [u_t, u_r body]`` (4,) of
+    the controller ``c`` (:func:`controller_record`) at the measured ``q``, ``q_dot`` (6,),
+    the wrench it uses ``w_ext`` (6,) and the set point ``sp``; ``comps`` (5, 4) receives the
+    rows of (29) (:func:`idapbc_components`).
 
     Returns False (and writes nothing sensible) when the attitude is singular or a result is
     not finite; the caller must then not apply ``u``. ``tmp``: scratch
@@ -208,10 +174,10 @@ def idapbc_plant_input(
     eta = q[3:6]
     if not attitude_is_regular(eta):
         return False
-    idapbc_components(q, q_dot, w_ext, eta_star, u_o, m, g, m_d, N, N_inv, K_p, k_T, K_R, comps,
-                      tmp)
+    idapbc_components(c, q, q_dot, w_ext, sp, comps, tmp)
     ur = tmp[5, :3]
-    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], k_d, J, J_inv, ur, tmp[6:])
+    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], c.k_d, c.J, c.J_inv, ur,
+                    tmp[6:])
     u[0] = comps[4, 0]
     u[1], u[2], u[3] = ur[0], ur[1], ur[2]
     for i in range(4):
@@ -278,17 +244,8 @@ class IdaPbc:
     def __init__(self, vehicle: VehicleConfig, gains: IdaPbcConfig) -> None:
         self.vehicle = vehicle
         self.gains = gains
-        self.m = float(vehicle.m)
-        self.g = float(vehicle.g)
-        self.J = np.ascontiguousarray(vehicle.M_qr, dtype=np.float64)
-        self.J_inv = np.linalg.inv(self.J)
-        self.m_d = float(gains.m_d)
-        self.N = np.ascontiguousarray(gains.N, dtype=np.float64)
-        self.N_inv = np.linalg.inv(self.N)
-        self.K_p = np.ascontiguousarray(gains.K_p, dtype=np.float64)
-        self.k_d = float(gains.k_d)
-        self.k_T = float(gains.k_T(self.m))
-        self.K_R = np.ascontiguousarray(gains.K_R, dtype=np.float64)
+        self.record = controller_record(vehicle, gains)
+        """The compiled kernels' record of this controller (:class:`Controller`)."""
 
     def _args(self, q, q_dot, w_ext, eta_star, u_o):  # type: ignore[no-untyped-def]
         q = as_vector("q", q, 6)
@@ -324,14 +281,11 @@ class IdaPbc:
         """
         if u_o is None:
             u_o = np.zeros(4)
-        args = self._args(q, q_dot, w_ext, eta_star, u_o)
+        q, q_dot, w_ext, eta_star, u_o = self._args(q, q_dot, w_ext, eta_star, u_o)
         comps = np.empty((5, 4))
         u = np.empty(4)
-        ok = idapbc_plant_input(
-            *args, self.m, self.g, self.J, self.J_inv, self.m_d, self.N, self.N_inv,
-            self.K_p, self.k_d, self.k_T, self.K_R, comps, u,
-            np.empty((CONTROLLER_TMP_ROWS, 6)),
-        )
+        ok = idapbc_plant_input(self.record, q, q_dot, w_ext, SetPoint(eta_star, u_o), comps, u,
+                                np.empty((CONTROLLER_TMP_ROWS, 6)))
         if not ok:
             raise FloatingPointError("IDA-PBC produced a non-finite input; refusing to return it")
         return IdaPbcComponents(
@@ -365,33 +319,13 @@ class IdaPbc:
         return self.components(q, q_dot, w_ext, eta_star, u_o).u
 
 
-class Controller(NamedTuple):
-    """IDA-PBC with the controller's own model of the vehicle (one vehicle; a batch has a
-    leading vehicle axis): what the control step and the energy monitor use."""
-
-    m: Any          # the controller's mass (kg)
-    g: Any          # m/s^2
-    J: Any          # (3, 3) the controller's M_qr
-    J_inv: Any      # (3, 3)
-    m_d: Any        # kg
-    N: Any          # (3, 3)
-    N_inv: Any      # (3, 3)
-    K_p: Any        # (3, 3)
-    K_bar_R: Any    # (3, 3)
-    K_R: Any        # (3, 3) Remark 1
-    k_d: Any        # 1/s
-    k_T: Any        # Remark 1
-    k_bar_T: Any    # N s/m
-    # N, N_inv, K_bar_R and K_R are scheduled by the variable impedance: the loop reads them
-    # from the state (SimState.gains declares it), these are their values at the start
-
-
 def controller_record(vehicle: VehicleConfig, gains: IdaPbcConfig) -> Controller:
     """The record of a vehicle (the controller's model) and its IDA-PBC gains."""
-    J = np.asarray(vehicle.M_qr, dtype=float)
-    N = np.asarray(gains.N, dtype=float)
+    J = np.ascontiguousarray(vehicle.M_qr, dtype=float)
+    N = np.ascontiguousarray(gains.N, dtype=float)
     return Controller(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J), float(gains.m_d),
-                      N, np.linalg.inv(N), np.asarray(gains.K_p, dtype=float),
-                      np.asarray(gains.K_bar_R, dtype=float), np.asarray(gains.K_R, dtype=float),
+                      N, np.linalg.inv(N), np.ascontiguousarray(gains.K_p, dtype=float),
+                      np.ascontiguousarray(gains.K_bar_R, dtype=float),
+                      np.ascontiguousarray(gains.K_R, dtype=float),
                       float(gains.k_d), float(gains.k_T(vehicle.m)), float(gains.k_bar_T))
 

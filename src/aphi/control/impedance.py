@@ -61,21 +61,21 @@ __all__ = ["IMP_WIDTH", "I_ACT_PAID", "I_ACT_REFUND", "I_ACT_UNPAID", "I_CONTACT
 class Impedance(NamedTuple):
     """Gain schedule and tank of one vehicle (a batch has a leading vehicle axis)."""
 
-    mode: Any       # int: 0 fixed gains, 1 switched on contact
-    N0: Any         # (3, 3) free-flight N (kg m^2)
-    N1: Any         # (3, 3) contact N
-    Kb0: Any        # (3, 3) free-flight K_bar_R (N m s/rad)
-    Kb1: Any        # (3, 3) contact K_bar_R
-    k_d: Any        # 1/s (Remark 1)
-    on: Any         # N: contact detected above
-    off: Any        # N: released below
-    rate: Any       # 1/s: blend rate (inf: immediate)
-    tank: Any       # int: the tank is on
-    cap: Any        # J
-    t_min: Any      # J
-    beta: Any       # harvested fraction of the dissipated power
-    t0: Any         # J: initial level
-    act: Any        # int: the tank meters the actuator port
+    mode: int       # int: 0 fixed gains, 1 switched on contact
+    N0: np.ndarray  # (3, 3) free-flight N (kg m^2)
+    N1: np.ndarray  # (3, 3) contact N
+    Kb0: np.ndarray  # (3, 3) free-flight K_bar_R (N m s/rad)
+    Kb1: np.ndarray  # (3, 3) contact K_bar_R
+    k_d: float      # 1/s (Remark 1)
+    on: float       # N: contact detected above
+    off: float      # N: released below
+    rate: float     # 1/s: blend rate (inf: immediate)
+    tank: int       # int: the tank is on
+    cap: float      # J
+    t_min: float    # J
+    beta: float     # harvested fraction of the dissipated power
+    t0: float       # J: initial level
+    act: int        # int: the tank meters the actuator port
 
 
 def impedance_record(gains: Any, rotors_enabled: bool = False) -> Impedance:

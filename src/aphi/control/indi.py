@@ -39,13 +39,15 @@ the motor-lag compensation and the rotor-effectiveness estimation are IDA-PBC's 
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 from scipy.linalg import expm
 
 from aphi.config.models import AphiConfig
+from aphi.control.idapbc import Controller
+from aphi.control.tracker import SetPoint
 from aphi.model.frames import euler_rate_matrix_dot, euler_rate_matrix_inv, matvec3
 
 __all__ = [
@@ -54,8 +56,6 @@ __all__ = [
     "I_OMEGA_PREV",
     "I_TAU",
     "I_TAU_HELD",
-    "LAW_IDAPBC",
-    "LAW_INDI",
     "Indi",
     "indi_record",
     "indi_target_acceleration",
@@ -63,9 +63,6 @@ __all__ = [
     "lowpass2_matrices",
     "lowpass2_step",
 ]
-
-LAW_IDAPBC, LAW_INDI = 0, 1
-"""``Indi.law``: the controller of the loop (``control.law``)."""
 
 I_ALPHA, I_TAU, I_TAU_HELD, I_OMEGA_PREV = 0, 6, 12, 15
 """Slots of a vehicle's INDI state (``SimState.indi``): the filter of the angular acceleration
@@ -77,13 +74,12 @@ INDI_WIDTH = 18
 
 
 class Indi(NamedTuple):
-    """The controller switch and INDI's filter (one vehicle; a batch has a leading vehicle
-    axis)."""
+    """INDI's filter (one vehicle; a batch has a leading vehicle axis). Whether INDI flies is
+    the loop's choice (``LoopParams.law``)."""
 
-    law: Any        # int: LAW_IDAPBC or LAW_INDI
-    Ad: Any         # (2, 2) the low-pass's state transition over one control period
-    Bd: Any         # (2,) its input vector
-    telemetry: Any  # int: the delivered torque from the ESC telemetry (else the motor model)
+    Ad: np.ndarray  # (2, 2) the low-pass's state transition over one control period
+    Bd: np.ndarray  # (2,) its input vector
+    telemetry: int  # int: the delivered torque from the ESC telemetry (else the motor model)
 
 
 def lowpass2_matrices(cutoff_hz: float, damping: float, dt: float
@@ -116,8 +112,7 @@ def indi_record(cfg: AphiConfig) -> Indi:
     ind = cfg.control.indi
     Ad, Bd = lowpass2_matrices(ind.filter_cutoff_hz, ind.filter_damping,
                                1.0 / cfg.rates.control_hz)
-    law = LAW_INDI if cfg.control.law == "indi" else LAW_IDAPBC
-    return Indi(law, Ad, Bd, int(ind.rotor_speed_source == "telemetry"))
+    return Indi(Ad, Bd, int(ind.rotor_speed_source == "telemetry"))
 
 
 
@@ -134,11 +129,13 @@ def lowpass2_step(Ad: np.ndarray, Bd: np.ndarray, y: np.ndarray, y_dot: np.ndarr
 
 
 @njit(cache=True, _nrt=False)
-def indi_target_acceleration(eta: np.ndarray, eta_dot: np.ndarray, eta_star: np.ndarray,
-                             tau_ext: np.ndarray, u_o_r: np.ndarray, N_inv: np.ndarray,
-                             K_p: np.ndarray, K_bar_R: np.ndarray, out: np.ndarray) -> None:
+def indi_target_acceleration(c: Controller, eta: np.ndarray, eta_dot: np.ndarray,
+                             tau_ext: np.ndarray, sp: SetPoint, out: np.ndarray) -> None:
     """``out = N^-1 (-K_p (eta - eta*) - K_bar_R eta_dot + tau_ext) + u_o,r``: the Euler
-    acceleration of the target impedance (rad/s^2)."""
+    acceleration of the target impedance of ``c`` (IDA-PBC's ``N``, ``K_p``, ``K_bar_R``)
+    about the set point ``sp`` (rad/s^2)."""
+    eta_star, u_o_r = sp.eta_star, sp.u_o[1:4]
+    N_inv, K_p, K_bar_R = c.N_inv, c.K_p, c.K_bar_R
     e0, e1, e2 = eta[0] - eta_star[0], eta[1] - eta_star[1], eta[2] - eta_star[2]
     f0 = tau_ext[0] - (K_p[0, 0] * e0 + K_p[0, 1] * e1 + K_p[0, 2] * e2) - (
         K_bar_R[0, 0] * eta_dot[0] + K_bar_R[0, 1] * eta_dot[1] + K_bar_R[0, 2] * eta_dot[2])

@@ -26,7 +26,7 @@ commanded free fall cannot divide by zero; ``u_o,t`` itself is not floored.
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -37,6 +37,8 @@ from aphi.config.models import TrackerConfig, VehicleConfig
 
 __all__ = [
     "PositionTracker",
+    "Reference",
+    "SetPoint",
     "Tracker",
     "contact_torque_feedforward",
     "position_tracker",
@@ -73,28 +75,60 @@ def tracker_integral(
         a_ff[j] = min(max(a, -limit), limit)
 
 
-@njit(cache=True, _nrt=False)
-def position_tracker(
-    p: np.ndarray,
-    v: np.ndarray,
-    eta: np.ndarray,
-    p_d: np.ndarray,
-    v_d: np.ndarray,
-    a_ff: np.ndarray,
-    m: float,
-    g: float,
-    K_p_pos: np.ndarray,
-    K_d_pos: np.ndarray,
-    s_max: float,
-    psi_star: float,
-    f_press: float,
-    eta_star: np.ndarray,
-    u_o: np.ndarray,
-) -> bool:
-    """Write ``eta*`` (3,) and ``u_o`` (4,); return False if the attitude makes (73) singular.
+class Tracker(NamedTuple):
+    """Gains of the position tracker (one vehicle; a batch has a leading vehicle axis)."""
 
-    ``f_press`` (N) is an upward force to exert on the environment (e.g. pressing a tool
+    K_p: np.ndarray  # (3,) 1/s^2
+    K_d: np.ndarray  # (3,) 1/s
+    K_i: np.ndarray  # (3,) 1/s^3
+    i_max: float    # anti-windup bound (m/s^2)
+    s_max: float    # sin of the tilt limit
+    psi: float      # desired yaw (rad)
+    ff: int         # int: contact-torque feed-forward on the attitude set point
+    ff_T: np.ndarray  # (3,) its low-pass time constants per axis (s; 0: the torque as it is)
+
+
+def tracker_record(cfg: TrackerConfig) -> Tracker:
+    """The record of a :class:`~aphi.config.models.TrackerConfig`."""
+    return Tracker(np.ascontiguousarray(cfg.K_p_pos, dtype=float),
+                   np.ascontiguousarray(cfg.K_d_pos, dtype=float),
+                   np.ascontiguousarray(cfg.K_i_pos, dtype=float), float(cfg.integral_limit_mps2),
+                   math.sin(cfg.tilt_limit_rad), float(cfg.psi_star_rad),
+                   int(cfg.contact_torque_feedforward),
+                   np.asarray(cfg.contact_torque_feedforward_time_constant_s, dtype=float))
+
+
+class SetPoint(NamedTuple):
+    """What the position tracker hands the attitude controller: the attitude set point and the
+    outer input of (29)."""
+
+    eta_star: np.ndarray  # (3,) rad, ZYX
+    u_o: np.ndarray       # (4,) [u_o,t (N), u_o,r (3)]
+
+
+class Reference(NamedTuple):
+    """The tracker's reference at one instant."""
+
+    p_d: np.ndarray   # (3,) position, world NED (m)
+    v_d: np.ndarray   # (3,) velocity (m/s)
+    a_ff: np.ndarray  # (3,) feed-forward acceleration (m/s^2; the integral action's)
+    f_press: float    # upward force to exert on the environment (N; 0 in free flight)
+
+
+@njit(cache=True, _nrt=False)
+def position_tracker(trk: Tracker, m: float, g: float, q: np.ndarray, q_dot: np.ndarray,
+                     ref: Reference, out: SetPoint) -> bool:
+    """Write ``out.eta_star`` (3,) and ``out.u_o`` (4,) for the tracker ``trk``
+    (:func:`tracker_record`), a vehicle of mass ``m`` (kg) under gravity ``g`` at ``q``,
+    ``q_dot`` (6,) and the reference ``ref``; return False if the attitude makes (73)
+    singular.
+
+    ``ref.f_press`` (N) is an upward force to exert on the environment (e.g. pressing a tool
     against a ceiling): it is added to the vertical thrust demand, ``m (g - a_d,z) + f_press``."""
+    p, v, eta = q[0:3], q_dot[0:3], q[3:6]
+    p_d, v_d, a_ff = ref.p_d, ref.v_d, ref.a_ff
+    K_p_pos, K_d_pos, s_max = trk.K_p, trk.K_d, trk.s_max
+    eta_star, u_o = out.eta_star, out.u_o
     a0 = a_ff[0] + K_d_pos[0] * (v_d[0] - v[0]) + K_p_pos[0] * (p_d[0] - p[0])
     a1 = a_ff[1] + K_d_pos[1] * (v_d[1] - v[1]) + K_p_pos[1] * (p_d[1] - p[1])
     a2 = a_ff[2] + K_d_pos[2] * (v_d[2] - v[2]) + K_p_pos[2] * (p_d[2] - p[2])
@@ -104,7 +138,7 @@ def position_tracker(
     cc = cf * ct
     if cc < 1e-3 or not math.isfinite(cc):
         return False
-    ut = (m * (g - a2) + f_press) / cc
+    ut = (m * (g - a2) + ref.f_press) / cc
     ut_inv = max(ut, 0.05 * m * g)
     # W^-1 with det W = -c_phi
     det = -cf
@@ -114,7 +148,7 @@ def position_tracker(
     s_phi = -(m / ut_inv) * (i10 * a0 + i11 * a1)
     eta_star[0] = math.asin(soft_saturation(s_phi, s_max))
     eta_star[1] = math.asin(soft_saturation(s_theta, s_max))
-    eta_star[2] = psi_star
+    eta_star[2] = trk.psi
     u_o[0] = ut
     u_o[1] = 0.0
     u_o[2] = 0.0
@@ -136,10 +170,8 @@ class PositionTracker:
     def __init__(self, vehicle: VehicleConfig, cfg: TrackerConfig) -> None:
         self.m = float(vehicle.m)
         self.g = float(vehicle.g)
-        self.K_p_pos = np.ascontiguousarray(cfg.K_p_pos, dtype=np.float64)
-        self.K_d_pos = np.ascontiguousarray(cfg.K_d_pos, dtype=np.float64)
-        self.s_max = math.sin(cfg.tilt_limit_rad)
-        self.psi_star = float(cfg.psi_star_rad)
+        self.record = tracker_record(cfg)
+        """The compiled kernels' record of this tracker (:class:`Tracker`)."""
 
     def command(
         self,
@@ -176,36 +208,12 @@ class PositionTracker:
         f_press = as_finite("f_press", f_press)
         eta_star = np.empty(3)
         u_o = np.empty(4)
-        ok = position_tracker(
-            q[:3], q_dot[:3], q[3:6], p_d, v_d, a_ff, self.m, self.g, self.K_p_pos,
-            self.K_d_pos, self.s_max, self.psi_star, f_press, eta_star, u_o,
-        )
+        ok = position_tracker(self.record, self.m, self.g, q, q_dot,
+                              Reference(p_d, v_d, a_ff, f_press), SetPoint(eta_star, u_o))
         if not ok:
             raise ValueError("tracker: c_phi c_theta is (nearly) zero; eq. (73) is singular")
         require_finite("PositionTracker.command", np.r_[eta_star, u_o])
         return eta_star, u_o
-
-
-class Tracker(NamedTuple):
-    """Gains of the position tracker (one vehicle; a batch has a leading vehicle axis)."""
-
-    K_p: Any        # (3,) 1/s^2
-    K_d: Any        # (3,) 1/s
-    K_i: Any        # (3,) 1/s^3
-    i_max: Any      # anti-windup bound (m/s^2)
-    s_max: Any      # sin of the tilt limit
-    psi: Any        # desired yaw (rad)
-    ff: Any         # int: contact-torque feed-forward on the attitude set point
-    ff_T: Any       # (3,) its low-pass time constants per axis (s; 0: the torque as it is)
-
-
-def tracker_record(cfg: TrackerConfig) -> Tracker:
-    return Tracker(np.asarray(cfg.K_p_pos, dtype=float), np.asarray(cfg.K_d_pos, dtype=float),
-                   np.asarray(cfg.K_i_pos, dtype=float), float(cfg.integral_limit_mps2),
-                   math.sin(cfg.tilt_limit_rad), float(cfg.psi_star_rad),
-                   int(cfg.contact_torque_feedforward),
-                   np.asarray(cfg.contact_torque_feedforward_time_constant_s, dtype=float))
-
 
 
 @njit(cache=True, _nrt=False)

@@ -132,10 +132,10 @@ def apply_wrench_at_point(
 class Body(NamedTuple):
     """The plant's rigid body (one vehicle; a batch has a leading vehicle axis)."""
 
-    m: Any          # kg
-    g: Any          # m/s^2, along +z (NED)
-    J: Any          # (3, 3) M_qr, kg m^2, body
-    J_inv: Any      # (3, 3)
+    m: float        # kg
+    g: float        # m/s^2, along +z (NED)
+    J: np.ndarray   # (3, 3) M_qr, kg m^2, body
+    J_inv: np.ndarray  # (3, 3)
 
 
 def body_record(vehicle: Any) -> Body:

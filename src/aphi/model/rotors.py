@@ -210,25 +210,25 @@ class Rotors(NamedTuple):
     """Rotors, motors and the controller's allocation (one vehicle; a batch has a leading
     vehicle axis)."""
 
-    enabled: Any    # int: the rotor model is on
-    A: Any          # (4, 4) the plant's [u_t, u_r] = A Omega^2
-    A_ctrl: Any     # (4, 4) the controller's A
-    A_ctrl_inv: Any  # (4, 4)
-    w2_min: Any     # Omega_min^2
-    w2_max: Any     # Omega_max^2
-    tau_up: Any     # s
-    tau_down: Any   # s
-    faults: Any     # (F, 5) [rotor, t0, t1, effectiveness, stuck]
-    n_faults: Any   # int
+    enabled: int    # int: the rotor model is on
+    A: np.ndarray   # (4, 4) the plant's [u_t, u_r] = A Omega^2
+    A_ctrl: np.ndarray  # (4, 4) the controller's A
+    A_ctrl_inv: np.ndarray  # (4, 4)
+    w2_min: float   # Omega_min^2
+    w2_max: float   # Omega_max^2
+    tau_up: float   # s
+    tau_down: float  # s
+    faults: np.ndarray  # (F, 5) [rotor, t0, t1, effectiveness, stuck]
+    n_faults: int   # int
 
 
 class Telemetry(NamedTuple):
     """ESC telemetry of the rotor speeds (one vehicle; a batch has a leading vehicle axis)."""
 
-    enabled: Any    # int
-    div: Any        # int: control steps per sample
-    noise: Any      # rad/s
-    delay: Any      # int: control steps
+    enabled: int    # int
+    div: int        # int: control steps per sample
+    noise: float    # rad/s
+    delay: int      # int: control steps
 
 
 def rotors_record(vehicle: Any, comp: Any) -> Rotors:

@@ -70,15 +70,15 @@ class FtHealth(NamedTuple):
     """Injected F/T faults and the monitor's settings (one vehicle; a batch has a leading
     vehicle axis)."""
 
-    faults: Any         # (F, FTF_WIDTH)
-    n_faults: Any       # int
-    enabled: Any        # int: the fallback is on
-    bad_n: Any          # int
-    stuck_n: Any        # int
-    timeout: Any        # s
-    dis_N: Any          # N
-    dis_s: Any          # s
-    recover_s: Any      # s
+    faults: np.ndarray  # (F, FTF_WIDTH)
+    n_faults: int       # int
+    enabled: int        # int: the fallback is on
+    bad_n: int          # int
+    stuck_n: int        # int
+    timeout: float      # s
+    dis_N: float        # N
+    dis_s: float        # s
+    recover_s: float    # s
 
 
 def ft_health_record(sensing: Any) -> FtHealth:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -273,14 +273,14 @@ class FtPipelineParams(NamedTuple):
     """The F/T pipeline's low-pass and bias learning (one vehicle; a batch has a leading
     vehicle axis)."""
 
-    sos: Any        # (MAX_SECTIONS, 6)
-    zi: Any         # (MAX_SECTIONS, 2)
-    bias_tau: Any   # s
-    t_initial: Any  # s, tare window
-    f_thr: Any      # N, contact threshold
-    tau_thr: Any    # N m
-    hold: Any       # s
-    use_flag: Any   # int: contact from the simulator's flag
+    sos: np.ndarray  # (MAX_SECTIONS, 6)
+    zi: np.ndarray  # (MAX_SECTIONS, 2)
+    bias_tau: float  # s
+    t_initial: float  # s, tare window
+    f_thr: float    # N, contact threshold
+    tau_thr: float  # N m
+    hold: float     # s
+    use_flag: int   # int: contact from the simulator's flag
 
 
 def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float) -> FtPipelineParams:

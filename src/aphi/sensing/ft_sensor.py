@@ -15,7 +15,7 @@ saturation at the measurement range (flagged).
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -196,17 +196,17 @@ class FtSensorParams(NamedTuple):
     """The onboard F/T sensor and the tool geometry (one vehicle; a batch has a leading
     vehicle axis)."""
 
-    enabled: Any    # int: sampled in this run
-    div: Any        # int: physics steps per sample
-    dt: Any         # s, sample period
-    noise: Any      # (6,)
-    drift: Any      # (6,)
-    range: Any      # (6,)
-    tool_mass: Any  # kg
-    r_c: Any        # (3,) tool CoM from P_S, body-aligned
-    R_SB: Any       # (3, 3)
-    d_s: Any        # (3,)
-    d_l: Any        # (3,) body-aligned
+    enabled: int    # int: sampled in this run
+    div: int        # int: physics steps per sample
+    dt: float       # s, sample period
+    noise: np.ndarray  # (6,)
+    drift: np.ndarray  # (6,)
+    range: np.ndarray  # (6,)
+    tool_mass: float  # kg
+    r_c: np.ndarray  # (3,) tool CoM from P_S, body-aligned
+    R_SB: np.ndarray  # (3, 3)
+    d_s: np.ndarray  # (3,)
+    d_l: np.ndarray  # (3,) body-aligned
 
 
 def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool: ToolConfig

@@ -199,22 +199,22 @@ class MocapModel:
 class Imu(NamedTuple):
     """IMU noise (one vehicle; a batch has a leading vehicle axis)."""
 
-    acc_std: Any
-    gyro_std: Any
-    acc_walk: Any
-    gyro_walk: Any
+    acc_std: float
+    gyro_std: float
+    acc_walk: float
+    gyro_walk: float
 
 
 class Mocap(NamedTuple):
     """Motion capture (one vehicle; a batch has a leading vehicle axis, windows padded)."""
 
-    period: Any     # s
-    pos_std: Any    # m
-    att_std: Any    # rad
-    p_drop: Any
-    latency: Any    # int: control steps
-    windows: Any    # (W, 2) dropout windows [t0, t1) s
-    n_windows: Any  # int
+    period: float   # s
+    pos_std: float  # m
+    att_std: float  # rad
+    p_drop: float
+    latency: int    # int: control steps
+    windows: np.ndarray  # (W, 2) dropout windows [t0, t1) s
+    n_windows: int  # int
 
 
 def imu_record(cfg: Any) -> Imu:

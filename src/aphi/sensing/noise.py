@@ -100,10 +100,10 @@ class Noise(NamedTuple):
     """Measurement noise (34), (51) of the state and the wrench (one vehicle; a batch has a
     leading vehicle axis)."""
 
-    kind: Any       # int: GAUSSIAN or UNIFORM
-    state: Any      # (12,) [position, attitude, velocity, Euler rate] levels
-    wrench: Any     # (6,) levels of the true wrench source
-    att_bias: Any   # (3,) constant attitude-estimate error (rad)
+    kind: int       # int: GAUSSIAN or UNIFORM
+    state: np.ndarray  # (12,) [position, attitude, velocity, Euler rate] levels
+    wrench: np.ndarray  # (6,) levels of the true wrench source
+    att_bias: np.ndarray  # (3,) constant attitude-estimate error (rad)
 
 
 def noise_record(cfg: Any) -> Noise:

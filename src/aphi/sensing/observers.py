@@ -37,7 +37,7 @@ differ from the plant's: ``ObserverConfig.mass_error``, ``inertia_error``).
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -369,12 +369,12 @@ class ObserverParams(NamedTuple):
     """Both wrench observers with their own model of the vehicle (one vehicle; a batch has a
     leading vehicle axis)."""
 
-    lyap: Any       # int: the Lyapunov observer runs
-    c_o: Any        # (6,)
-    mom: Any        # int: the momentum observer runs
-    K: Any          # (6,) 1/s
-    m: Any          # kg, the observers' mass
-    J: Any          # (3, 3), their inertia
+    lyap: int       # int: the Lyapunov observer runs
+    c_o: np.ndarray  # (6,)
+    mom: int        # int: the momentum observer runs
+    K: np.ndarray   # (6,) 1/s
+    m: float        # kg, the observers' mass
+    J: np.ndarray   # (3, 3), their inertia
 
 
 def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: ObserverConfig

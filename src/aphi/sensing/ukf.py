@@ -39,7 +39,7 @@ Numerical kernels on float64 arrays; nothing allocates per step (``ws`` is the s
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -429,7 +429,7 @@ def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarra
 class UkfParams(NamedTuple):
     """The filter's assumptions (one vehicle; a batch has a leading vehicle axis)."""
 
-    Q: Any          # (15,) process noise per step
-    r: Any          # (6,) pose noise std
-    w: Any          # (4,) unscented weights
+    Q: np.ndarray   # (15,) process noise per step
+    r: np.ndarray   # (6,) pose noise std
+    w: np.ndarray   # (4,) unscented weights
 

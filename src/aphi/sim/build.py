@@ -30,6 +30,7 @@ from aphi.sensing.ukf import UKF_NE, UKF_NX, UkfParams, ukf_weights
 from aphi.sim.contact import contact_record
 from aphi.sim.disturbances import schedule_record
 from aphi.sim.params import (
+    CONTROL_LAWS,
     NXS,
     WRENCH_SOURCES,
     WS_FT,
@@ -88,7 +89,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
     return SimParams(
         loop=LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
                         WRENCH_SOURCES[sens.wrench_source],
-                        int(sens.state_source == "estimated")),
+                        int(sens.state_source == "estimated"), CONTROL_LAWS[c.control.law]),
         body=body_record(c.vehicle),
         ctrl=controller_record(c.vehicle, c.idapbc),
         trk=tracker_record(c.tracker),

@@ -111,15 +111,15 @@ class Contact(NamedTuple):
     """Tool-tip contact with a ceiling profile (one vehicle; a batch has a leading vehicle
     axis, profiles zero-padded)."""
 
-    enabled: Any    # int
-    k: Any          # N/m
-    lam: Any        # Hunt-Crossley lambda (s/m)
-    mu: Any         # friction coefficient
-    v_eps: Any      # stiction velocity (m/s)
-    profile: Any    # (P, 2) [x, z_c]
-    n: Any          # int: rows of the profile
-    r_tip: Any      # (3,) tool tip from the CoM, body (m)
-    t_off: Any      # s: the ceiling vanishes at this time (inf: never)
+    enabled: int    # int
+    k: float        # N/m
+    lam: float      # Hunt-Crossley lambda (s/m)
+    mu: float       # friction coefficient
+    v_eps: float    # stiction velocity (m/s)
+    profile: np.ndarray  # (P, 2) [x, z_c]
+    n: int          # int: rows of the profile
+    r_tip: np.ndarray  # (3,) tool tip from the CoM, body (m)
+    t_off: float    # s: the ceiling vanishes at this time (inf: never)
 
 
 def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> Contact:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -148,8 +148,8 @@ class Schedule(NamedTuple):
     """The scheduled wrenches of a run (one vehicle; a batch has a leading vehicle axis and
     zero rows, kind ``NONE``, as padding)."""
 
-    rows: Any       # (S, SCHEDULE_WIDTH)
-    table: Any      # (W, 7)
+    rows: np.ndarray  # (S, SCHEDULE_WIDTH)
+    table: np.ndarray  # (W, 7)
 
 
 def schedule_record(profiles: Sequence[WrenchProfileConfig], tool: ToolConfig) -> Schedule:

@@ -16,7 +16,7 @@ declarations (:mod:`aphi._codegen`).
 from __future__ import annotations
 
 from enum import IntEnum
-from typing import Annotated, Any, NamedTuple
+from typing import Annotated, NamedTuple
 
 import numpy as np
 
@@ -40,12 +40,16 @@ from aphi.sim.disturbances import Schedule
 from aphi.sim.reference import Waypoints
 
 __all__ = [
+    "CONTROL_LAWS",
+    "LAW_IDAPBC",
+    "LAW_INDI",
     "NXS",
     "STATUS_ESTIMATOR",
     "STATUS_NONFINITE",
     "STATUS_OK",
     "STATUS_SINGULAR",
     "WRENCH_SOURCES",
+    "ControlLaw",
     "LoopParams",
     "SimParams",
     "SimState",
@@ -72,6 +76,16 @@ class Status(IntEnum):
     """The state estimate diverged."""
 
 
+class ControlLaw(IntEnum):
+    """The controller of the loop (``control.law``, by its lower-case name): chosen here, once,
+    and read by the stage ``control_law`` only (the kernels compare plain ints, ``LAW_*``)."""
+
+    IDAPBC = 0
+    """The paper's IDA-PBC (29) with the pre-compensation (8)."""
+    INDI = 1
+    """The attitude by incremental nonlinear dynamic inversion (:mod:`aphi.control.indi`)."""
+
+
 class WrenchSource(IntEnum):
     """What feeds the controller's wrench (``sensing.wrench_source``, by its lower-case
     name)."""
@@ -85,16 +99,19 @@ class WrenchSource(IntEnum):
 STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = (int(s) for s in Status)
 WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = (int(s) for s in WrenchSource)
 WRENCH_SOURCES = {s.name.lower(): int(s) for s in WrenchSource}
+LAW_IDAPBC, LAW_INDI = (int(s) for s in ControlLaw)
+CONTROL_LAWS = {s.name.lower(): int(s) for s in ControlLaw}
 
 
 class LoopParams(NamedTuple):
     """Timing and switches of the loop (one vehicle; a batch has a leading vehicle axis)."""
 
-    dt: Any             # control period (s)
-    n_sub: Any          # int: physics steps per control period
-    log_every: Any      # int: log one control step in this many
-    wrench_source: Any  # int: WS_*
-    est: Any            # int: the state is the UKF's estimate
+    dt: float           # control period (s)
+    n_sub: int          # int: physics steps per control period
+    log_every: int      # int: log one control step in this many
+    wrench_source: int  # int: WS_*
+    est: int            # int: the state is the UKF's estimate
+    law: int            # int: the controller, LAW_* (ControlLaw)
 
 
 class SimParams(NamedTuple):
@@ -120,7 +137,7 @@ class SimParams(NamedTuple):
     ukf: UkfParams
     imp: Impedance          # variable impedance and energy tank
     fth: FtHealth           # injected F/T faults and the sensor's health monitor
-    indi: Indi              # the controller switch (control.law) and INDI's filter
+    indi: Indi              # INDI's filter
 
 
 SCHEDULED = ("ctrl", ("N", "N_inv", "K_bar_R", "K_R"))

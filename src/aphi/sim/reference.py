@@ -7,7 +7,7 @@ that the control law, and the compensation's derivative of it, have no step at a
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -102,9 +102,9 @@ class Waypoints(NamedTuple):
     """Waypoints of the position reference (one vehicle; a batch has a leading vehicle axis,
     zero-padded to the longest)."""
 
-    points: Any     # (R, 5) [t_s, x, y, z, f_press_N]
-    n: Any          # int: how many rows are waypoints
-    blend: Any      # s: parabolic blend of each corner (0: sharp corners)
+    points: np.ndarray  # (R, 5) [t_s, x, y, z, f_press_N]
+    n: int          # int: how many rows are waypoints
+    blend: float    # s: parabolic blend of each corner (0: sharp corners)
 
 
 def waypoints_record(points: np.ndarray, blend: float = 0.0) -> Waypoints:

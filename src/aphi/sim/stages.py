@@ -24,7 +24,7 @@ from aphi.control.actuator_compensation import (
     model_rotor_speed,
     squared_speed_command,
 )
-from aphi.control.idapbc import Controller, idapbc_plant_input
+from aphi.control.idapbc import idapbc_plant_input
 from aphi.control.impedance import (
     I_S,
     blend_gains,
@@ -36,13 +36,13 @@ from aphi.control.indi import (
     I_OMEGA_PREV,
     I_TAU,
     I_TAU_HELD,
-    LAW_INDI,
     indi_target_acceleration,
     indi_torque,
     lowpass2_step,
 )
 from aphi.control.tracker import (
-    Tracker,
+    Reference,
+    SetPoint,
     contact_torque_feedforward,
     position_tracker,
     tracker_integral,
@@ -74,6 +74,7 @@ from aphi.sensing.noise import (
 from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
 from aphi.sim.integrator import actuator_port_power
 from aphi.sim.params import (
+    LAW_INDI,
     STATUS_NONFINITE,
     STATUS_SINGULAR,
     WS_FT,
@@ -134,21 +135,19 @@ def _telemetry_sample(V: SimParams, st: SimState, k: int) -> None:
 
 
 @njit(cache=True, _nrt=False)
-def _control_law(ctrl: Controller, trk: Tracker, q: np.ndarray, qd: np.ndarray,
-                 w: np.ndarray, a_ff: np.ndarray, tau_ff: np.ndarray, cs: np.ndarray,
-                 u: np.ndarray, ctmp: np.ndarray) -> bool:
-    """The tracker and IDA-PBC + pre-compensation input at ``(q, qd, w)`` with the reference
-    ``cs[9] = [p_d, v_d]``, its pressing force ``cs[13, 4]``, the tracker's integral held
-    (``a_ff``) and the feed-forward's torque ``tau_ff``, without touching the loop state."""
-    p_d, v_d, eta_star, u_o = cs[9, 0:3], cs[9, 3:6], cs[10, 0:3], cs[11, 0:4]
-    if not position_tracker(q[:3], qd[:3], q[3:6], p_d, v_d, a_ff, ctrl.m, ctrl.g, trk.K_p,
-                            trk.K_d, trk.s_max, trk.psi, cs[13, 4], eta_star, u_o):
+def _control_law(V: SimParams, sc: LoopScratch, q: np.ndarray, qd: np.ndarray, w: np.ndarray,
+                 ref: Reference, tau_ff: np.ndarray, u: np.ndarray) -> bool:
+    """The tracker and IDA-PBC + pre-compensation input ``u`` at ``(q, qd, w)`` with the
+    reference ``ref`` and the feed-forward's torque ``tau_ff``, without touching the loop
+    state (the set point and the components in the compensation's scratch rows 10-11 and
+    14-18)."""
+    cs, ctmp, ctrl, trk = sc.comp, sc.ctmp, V.ctrl, V.trk
+    sp = SetPoint(cs[10, 0:3], cs[11, 0:4])
+    if not position_tracker(trk, ctrl.m, ctrl.g, q, qd, ref, sp):
         return False
     if trk.ff != 0:
-        contact_torque_feedforward(eta_star, tau_ff, ctrl.K_p, ctmp[0:3, 0:3])
-    return idapbc_plant_input(q, qd, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
-                              ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T,
-                              ctrl.K_R, cs[14:19, 0:4], u, ctmp)
+        contact_torque_feedforward(sp.eta_star, tau_ff, ctrl.K_p, ctmp[0:3, 0:3])
+    return idapbc_plant_input(ctrl, q, qd, w, sp, cs[14:19, 0:4], u, ctmp)
 
 
 @njit(cache=True, _nrt=False)
@@ -181,8 +180,8 @@ def _indi_input(V: SimParams, st: SimState, k: int, sc: LoopScratch) -> bool:
         copy_into(tau_del, held)              # ideal actuators: the command held
     lowpass2_step(ind.Ad, ind.Bd, z[I_ALPHA:I_ALPHA + 3], z[I_ALPHA + 3:I_ALPHA + 6], alpha)
     lowpass2_step(ind.Ad, ind.Bd, z[I_TAU:I_TAU + 3], z[I_TAU + 3:I_TAU + 6], tau_del)
-    indi_target_acceleration(qm[3:6], qdm[3:6], sc.eta_star, sc.w_ctrl[3:6], sc.u_o[1:4],
-                             ctrl.N_inv, ctrl.K_p, ctrl.K_bar_R, eta_dd)
+    indi_target_acceleration(ctrl, qm[3:6], qdm[3:6], sc.w_ctrl[3:6],
+                             SetPoint(sc.eta_star, sc.u_o), eta_dd)
     u = st.u
     indi_torque(ctrl.J, qm[3:6], qdm[3:6], eta_dd, z[I_ALPHA:I_ALPHA + 3], z[I_TAU:I_TAU + 3],
                 u[1:4], tmp[10:18, 0:3])
@@ -255,7 +254,8 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
         cs[13, 4] = f0 + sgn * h * f_rate
         if not attitude_is_regular(q[3:6]):
             return False
-        if not _control_law(ctrl, V.trk, q, qd, ws, sc.a_ff, tau_ff, cs, u_pm, sc.ctmp):
+        ref = Reference(cs[9, 0:3], cs[9, 3:6], sc.a_ff, cs[13, 4])
+        if not _control_law(V, sc, q, qd, ws, ref, tau_ff, u_pm):
             return False
         allocate(A_inv, u_pm, rot.w2_min, rot.w2_max, om_p if sgn > 0.0 else om_m,
                  sc.ctmp[0:3, 0:4])
@@ -316,9 +316,9 @@ def track(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
     ref = V.ref.points[: V.ref.n]
     sc.f_press[0] = reference_at(t, ref, sc.p_d, sc.v_d, sc.w_tmp[0:3], V.ref.blend)
     tracker_integral(sc.p_d, qm[:3], trk.K_i, trk.i_max, V.loop.dt, st.trk_int, sc.a_ff)
-    if not position_tracker(qm[:3], qdm[:3], qm[3:6], sc.p_d, sc.v_d, sc.a_ff, ctrl.m,
-                            ctrl.g, trk.K_p, trk.K_d, trk.s_max, trk.psi, sc.f_press[0],
-                            sc.eta_star, sc.u_o):
+    if not position_tracker(trk, ctrl.m, ctrl.g, qm, qdm,
+                            Reference(sc.p_d, sc.v_d, sc.a_ff, sc.f_press[0]),
+                            SetPoint(sc.eta_star, sc.u_o)):
         return STATUS_SINGULAR
     return 0
 
@@ -383,11 +383,10 @@ def control_law(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -
     pre-compensation (8) on the measured state into ``st.u``; with INDI its attitude torque
     replaces IDA-PBC's (the thrust stays IDA-PBC's)."""
     ctrl = V.ctrl
-    if not idapbc_plant_input(sc.qm, sc.qdm, sc.w_ctrl, sc.eta_star, sc.u_o, ctrl.m, ctrl.g,
-                              ctrl.J, ctrl.J_inv, ctrl.m_d, ctrl.N, ctrl.N_inv, ctrl.K_p,
-                              ctrl.k_d, ctrl.k_T, ctrl.K_R, st.comps, st.u, sc.ctmp):
+    if not idapbc_plant_input(ctrl, sc.qm, sc.qdm, sc.w_ctrl, SetPoint(sc.eta_star, sc.u_o),
+                              st.comps, st.u, sc.ctmp):
         return STATUS_NONFINITE
-    if V.indi.law == LAW_INDI and not _indi_input(V, st, k, sc):
+    if V.loop.law == LAW_INDI and not _indi_input(V, st, k, sc):
         return STATUS_NONFINITE
     return 0
 
@@ -431,7 +430,7 @@ def rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
             return STATUS_NONFINITE
     if V.comp.fdi != 0:
         hold_command(st.fdi, st.omega_cmd)
-    if V.comp.method == NONE and (V.imp.act != 0 or V.indi.law == LAW_INDI):
+    if V.comp.method == NONE and (V.imp.act != 0 or V.loop.law == LAW_INDI):
         # the motor model under the command (the compensation advances it itself): the
         # tank's metered port and INDI's delivered torque at the next step use it
         model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down, dt_c)

@@ -64,7 +64,7 @@ __all__ = [
 @njit(cache=True)
 def loop_at(b: Any, i: int) -> LoopParams:
     """Vehicle ``i``'s :class:`~aphi.sim.params.LoopParams`."""
-    return LoopParams(b.dt[i], b.n_sub[i], b.log_every[i], b.wrench_source[i], b.est[i])
+    return LoopParams(b.dt[i], b.n_sub[i], b.log_every[i], b.wrench_source[i], b.est[i], b.law[i])
 
 
 @njit(cache=True)
@@ -189,7 +189,7 @@ def fth_at(b: Any, i: int) -> FtHealth:
 @njit(cache=True)
 def indi_at(b: Any, i: int) -> Indi:
     """Vehicle ``i``'s :class:`~aphi.control.indi.Indi`."""
-    return Indi(b.law[i], b.Ad[i], b.Bd[i], b.telemetry[i])
+    return Indi(b.Ad[i], b.Bd[i], b.telemetry[i])
 
 
 @njit(cache=True)
