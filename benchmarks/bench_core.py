@@ -27,62 +27,81 @@ from numba import njit
 from aphi import IdaPbc, load_config
 from aphi.config import with_stack
 from aphi.control.idapbc import CONTROLLER_TMP_ROWS, idapbc_plant_input
+from aphi.control.tracker import SetPoint
 from aphi.experiments.hover_push import case_configs, scenario
-from aphi.sensing.ft_pipeline import FTP_WIDTH, butterworth_sos, ft_pipeline_step
-from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
-from aphi.sensing.ukf import UKF_WS_ROWS, ukf_predict, ukf_step, ukf_update_pose, ukf_weights
+from aphi.sensing.ft_pipeline import (
+    FTP_WIDTH,
+    FtPipelineParams,
+    butterworth_sos,
+    ft_pipeline_step,
+)
+from aphi.sensing.observers import (
+    Measured,
+    ObserverParams,
+    lyapunov_observer_update,
+    momentum_observer_update,
+)
+from aphi.sensing.ukf import (
+    UKF_WS_ROWS,
+    Estimate,
+    UkfBuffers,
+    UkfParams,
+    ukf_predict,
+    ukf_step,
+    ukf_update_pose,
+    ukf_weights,
+)
 from aphi.sim import simulate, simulate_batch
 
 
 @njit  # no cache: numba does not invalidate it when the package kernels it calls change
-def _pipeline_loop(n, raw, R, R_SB, d_s, d_l, sos, zi, z, st):
+def _pipeline_loop(n, f, raw, R, z, st):
     for k in range(n):
         raw[0] = 1e-3 * (k % 7)
-        ft_pipeline_step(raw, False, False, R, R_SB, d_s, d_l, sos, zi, z, st, 1e-3, 0.5, 0.5,
-                         0.5, 0.05, 0.3, False)
+        ft_pipeline_step(f, raw, False, False, R, z, st)
     return st[30]
 
 
 @njit  # no cache: numba does not invalidate it when the package kernels it calls change
-def _observer_loop(n, which, q0, qd0, q1, qd1, u, m, g, J, c, wq, w, tmp):
+def _observer_loop(n, which, obs, q0, qd0, q1, qd1, u, wq, w, tmp):
     for k in range(n):
         q1[3] = 1e-6 * (k % 5)
         if which == 0:
-            lyapunov_observer_update(q0, qd0, q1, qd1, u, 1e-3, m, g, J, c, wq, w, tmp)
+            lyapunov_observer_update(obs, Measured(q0, qd0), Measured(q1, qd1), u, 1e-3, wq, w,
+                                     tmp)
         else:
-            momentum_observer_update(q0, qd0, q1, qd1, u, 1e-3, m, g, J, c, w, tmp)
+            momentum_observer_update(obs, Measured(q0, qd0), Measured(q1, qd1), u, 1e-3, w, tmp)
     return w[0]
 
 
 @njit  # no cache: numba does not invalidate it when the package kernels it calls change
-def _controller_loop(n, q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
-                     k_T, K_R):
+def _controller_loop(n, c, q, q_dot, w, sp):
     comps = np.empty((5, 4))
     u = np.empty(4)
     tmp = np.empty((CONTROLLER_TMP_ROWS, 6))
     acc = 0.0
     for k in range(n):
         q[3] = 1e-6 * (k % 100)
-        idapbc_plant_input(q, q_dot, w, eta_star, u_o, m, g, J, J_inv, m_d, N, N_inv, K_p, k_d,
-                           k_T, K_R, comps, u, tmp)
+        idapbc_plant_input(c, q, q_dot, w, sp, comps, u, tmp)
         acc += u[1]
     return acc
 
 
 @njit  # no cache: numba does not invalidate it when the package kernels it calls change
-def _ukf_loop(n, which, latency, bx, bP, bimu, bmeas, imu, Q, r, w, ws):
+def _ukf_loop(n, which, latency, uk, buf, imu, ws):
+    bx, bP, bmeas = buf.x, buf.P, buf.meas
     B = bx.shape[0]
     acc = 0.0
     for k in range(n):
         if which == 0:
-            ukf_predict(bx[0], bP[0], imu, 9.81, 1e-3, Q, w, ws, bx[1], bP[1])
+            ukf_predict(uk, Estimate(bx[0], bP[0]), imu, ws, Estimate(bx[1], bP[1]))
         elif which == 1:
             bx[1] = bx[0]
             bP[1] = bP[0]
-            acc += ukf_update_pose(bx[1], bP[1], bmeas[0], r, w, ws)
+            acc += ukf_update_pose(bx[1], bP[1], bmeas[0], uk.r, uk.w, ws)
         else:
             bmeas[k % B, 7] = 1.0 if k % 8 == 0 else 0.0      # 125 Hz poses
-            acc += ukf_step(bx, bP, bimu, bmeas, k, latency, imu, 9.81, 1e-3, Q, r, w, ws)
+            acc += ukf_step(uk, buf, k, latency, imu, ws)
     return acc
 
 
@@ -94,9 +113,9 @@ def _ukf_args(latency):
     bmeas = np.zeros((B, 8))
     bmeas[:, 2], bmeas[:, 3] = -1.0, 1.0
     Q = np.repeat([1e-18, 2.5e-9, 9e-12, 1e-9, 1e-11], 3)
-    return (bx, bP, np.zeros((B, 6)), bmeas, np.array([0.0, 0, -9.81, 0, 0, 0]), Q,
-            np.repeat([5e-4, 2e-3], 3), ukf_weights(1.0, 2.0, 0.0),
-            np.zeros((UKF_WS_ROWS, 16)))
+    uk = UkfParams(Q, np.repeat([5e-4, 2e-3], 3), ukf_weights(1.0, 2.0, 0.0), 9.81, 1e-3)
+    return (uk, UkfBuffers(bx, bP, np.zeros((B, 6)), bmeas),
+            np.array([0.0, 0, -9.81, 0, 0, 0]), np.zeros((UKF_WS_ROWS, 16)))
 
 
 def _best(fn, repeats=5):
@@ -117,8 +136,7 @@ def main() -> None:
     w = np.r_[0.5, -0.2, 1.0, 0.01, 0.02, 0.0]
     eta_star = np.zeros(3)
     u_o = np.r_[cfg.vehicle.m * cfg.vehicle.g, 0, 0, 0]
-    args = (q.copy(), q_dot, w, eta_star, u_o, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv, ctrl.m_d,
-            ctrl.N, ctrl.N_inv, ctrl.K_p, ctrl.k_d, ctrl.k_T, ctrl.K_R)
+    args = (ctrl.record, q.copy(), q_dot, w, SetPoint(eta_star, u_o))
     _controller_loop(10, *args)
     n = 1_000_000
     t_kernel = _best(lambda: _controller_loop(n, *args))
@@ -148,14 +166,17 @@ def main() -> None:
     R = np.eye(3)
     tool = cfg.vehicle.tool
     sos, zi = butterworth_sos(2, 25.0, 1000.0)
-    pargs = (np.zeros(6), R, np.asarray(tool.R_sensor_to_body), np.asarray(tool.d_s_body_m),
-             tool.d_l_body_m, sos, zi, np.zeros((sos.shape[0], 2, 6)), np.zeros(FTP_WIDTH))
+    f = FtPipelineParams(sos, zi, 0.5, 0.5, 0.5, 0.05, 0.3, 0, 1e-3,
+                         np.ascontiguousarray(tool.R_sensor_to_body, dtype=float),
+                         np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+    pargs = (f, np.zeros(6), R, np.zeros((sos.shape[0], 2, 6)), np.zeros(FTP_WIDTH))
     _pipeline_loop(10, *pargs)
     t_p = _best(lambda: _pipeline_loop(n, *pargs))
     rows.append(("F/T pipeline step (filter, bias, frames): ns", f"{1e9 * t_p / n:,.0f}"))
     for which, name in ((0, "Lyapunov observer"), (1, "momentum observer")):
-        oargs = (which, q.copy(), q_dot, q.copy(), q_dot, u_o, cfg.vehicle.m, cfg.vehicle.g,
-                 np.asarray(cfg.vehicle.M_qr), np.full(6, 10.0), np.zeros(6), np.zeros(6),
+        obs = ObserverParams(1, np.full(6, 10.0), 1, np.full(6, 10.0), cfg.vehicle.m,
+                             np.ascontiguousarray(cfg.vehicle.M_qr, dtype=float), cfg.vehicle.g)
+        oargs = (which, obs, q.copy(), q_dot, q.copy(), q_dot, u_o, np.zeros(6), np.zeros(6),
                  np.empty((20, 6)))
         _observer_loop(10, *oargs)
         t_o = _best(lambda oargs=oargs: _observer_loop(n // 4, *oargs))

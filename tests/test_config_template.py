@@ -223,9 +223,10 @@ def _blocks(markdown: str, lang: str) -> list[str]:
 
 
 def test_the_own_robot_guide_runs_as_printed(tmp_path, monkeypatch, capsys):
-    """The guide's shell lines (``aphi ...``) and its Python block, verbatim, in a fresh
+    """The guide's shell lines (``aphi ...``) and its Python blocks, verbatim, in a fresh
     folder: the template is made, checked, loaded, and the controller holds the hover
-    thrust of the vehicle described (``m g``)."""
+    thrust of the vehicle described (``m g``), through the classes and through the kernels on
+    the records (which give the classes' input bit for bit away from hover too)."""
     text = (ROOT / "docs" / "own-robot.md").read_text()
     shell, python = _blocks(text, "bash"), _blocks(text, "python")
     assert shell and python
@@ -238,11 +239,26 @@ def test_the_own_robot_guide_runs_as_printed(tmp_path, monkeypatch, capsys):
             assert res.exit_code == 0, (line, res.output)
     cfg = load_config(tmp_path / "my_robot.toml")
     assert cfg.vehicle.m != load_config("paper").vehicle.m        # the guide's own vehicle
+    assert len(python) == 2                  # the loop with the classes, then with the kernels
     env: dict = {}
     exec(compile(python[0], "own-robot.md", "exec"), env)
     out = capsys.readouterr().out
     thrust = float(re.search(r"thrust ([\d.]+) N", out).group(1))
     assert thrust == pytest.approx(cfg.vehicle.m * cfg.vehicle.g, rel=1e-3)
+    # the real-time path: the kernels on the records give the classes' input, bit for bit
+    exec(compile(python[1], "own-robot.md", "exec"), {})
+    out = capsys.readouterr().out
+    rt = float(re.search(r"real-time thrust ([\d.]+) N", out).group(1))
+    assert rt == pytest.approx(cfg.vehicle.m * cfg.vehicle.g, rel=1e-3)
+    env2: dict = {}
+    exec(compile(python[1], "own-robot.md", "exec"), env2)
+    capsys.readouterr()
+    q = np.array([0.1, -0.2, -1.1, 0.05, -0.04, 0.3])
+    q_dot, w = np.r_[0.1, -0.2, 0.05, 0.02, -0.01, 0.03], np.r_[0.3, 0.1, -0.5, 0.01, 0, 0]
+    p_d, v_d = np.r_[0.0, 0.0, -1.0], np.r_[0.1, 0.0, 0.0]
+    u_cls = env["ctrl"].input(q, q_dot, w, *env["tracker"].command(q, q_dot, p_d, v_d))
+    assert env2["rt_step"](q, q_dot, w, p_d, v_d)
+    np.testing.assert_array_equal(env2["u"], u_cls)
 
 
 def test_config_check_push_speeds_balance_the_push_statically():

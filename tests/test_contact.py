@@ -10,15 +10,16 @@ import pytest
 from aphi import ConfigError, load_config
 from aphi.experiments.ceiling import case_configs, ceiling_metrics, ceiling_scenario
 from aphi.sim import Scenario, simulate, simulate_batch
-from aphi.sim.contact import ceiling_height, tip_contact_force
+from aphi.sim.contact import Contact, ceiling_height, tip_contact_force
 
 FLAT = np.array([[-1.0, -2.0], [2.0, -2.0]])
 
 
 def _force(p, v, k=5e4, lam=10.0, mu=0.3, eps=0.005, prof=FLAT):
     out = np.empty(3)
-    fn, delta = tip_contact_force(np.asarray(p, float), np.asarray(v, float), prof, len(prof),
-                                  k, lam, mu, eps, out)
+    law = Contact(enabled=1, k=k, lam=lam, mu=mu, v_eps=eps, profile=prof, n=len(prof),
+                  r_tip=np.zeros(3), t_off=np.inf)
+    fn, delta = tip_contact_force(law, np.asarray(p, float), np.asarray(v, float), out)
     return out, fn, delta
 
 

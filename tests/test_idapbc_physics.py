@@ -159,7 +159,7 @@ def test_bad_inputs_are_refused(paper):
 def test_port_power_is_the_composed_operators(paper):
     """The closed form of the port power of Proposition 2 (the compiled loop's) equals
     q_dot^T M_d M^-1 (w + G (u_w(w) + u_o)) built from the port-Hamiltonian operators."""
-    from aphi.control.idapbc import port_power, wrench_compensation_input
+    from aphi.control.idapbc import controller_record, port_power, wrench_compensation_input
     from aphi.model.port_hamiltonian import desired_inertia_matrix, inertia_matrix, input_matrix
 
     rng = np.random.default_rng(31)
@@ -171,8 +171,8 @@ def test_port_power_is_the_composed_operators(paper):
         u_o = np.r_[rng.uniform(5, 20), rng.normal(size=3)]
         m = paper.vehicle.m
         uw = np.empty(4)
-        wrench_compensation_input(w, b, m, gains.m_d, np.asarray(gains.N),
-                                  np.linalg.inv(gains.N), uw, np.empty((2, 6)))
+        wrench_compensation_input(controller_record(paper.vehicle, gains), w, b, uw,
+                                  np.empty((2, 6)))
         G = input_matrix(eta)
         ref = q_dot @ desired_inertia_matrix(gains.m_d, gains.N) @ np.linalg.solve(
             inertia_matrix(m), w + G @ (uw + u_o))

@@ -11,7 +11,7 @@ import pytest
 
 from aphi import load_config
 from aphi.config.models import ContactConfig
-from aphi.sim.contact import tip_contact_force
+from aphi.sim.contact import Contact, tip_contact_force
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -23,6 +23,13 @@ from aphi.sim.mujoco_backend import (  # noqa: E402
 )
 
 C = np.diag([1.0, -1.0, -1.0])
+
+
+def _law(prof, k, lam):
+    """The built-in contact law (frictionless) on the ceiling ``prof``."""
+    return Contact(enabled=1, k=float(k), lam=float(lam), mu=0.0, v_eps=1e-3,
+                   profile=np.ascontiguousarray(prof, dtype=float), n=prof.shape[0],
+                   r_tip=np.zeros(3), t_off=np.inf)
 
 
 def _tip_on_floor(ct, m, g):
@@ -83,8 +90,7 @@ def test_ceiling_plane_gives_the_builtin_penetration_along_the_profile():
         assert place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])
         data.mocap_pos[1] = C @ p
         mujoco.mj_forward(model, data)
-        _, delta = tip_contact_force(p, np.zeros(3), prof, prof.shape[0], 1.0, 0.0, 0.0, 1e-3,
-                                     out)
+        _, delta = tip_contact_force(_law(prof, 1.0, 0.0), p, np.zeros(3), out)
         assert data.ncon == 1
         np.testing.assert_allclose(data.contact.dist[0], -delta, atol=1e-9)
         checked += 1
@@ -96,8 +102,7 @@ def test_ceiling_plane_gives_the_builtin_penetration_along_the_profile():
         assert place_ceiling(prof, p, TIP_RADIUS_M, data.mocap_pos[0], data.mocap_quat[0])
         data.mocap_pos[1] = C @ p
         mujoco.mj_forward(model, data)
-        _, delta = tip_contact_force(p, np.zeros(3), prof, prof.shape[0], 1.0, 0.0, 0.0, 1e-3,
-                                     out)
+        _, delta = tip_contact_force(_law(prof, 1.0, 0.0), p, np.zeros(3), out)
         np.testing.assert_allclose(delta, 0.004, rtol=1e-9)
         assert data.ncon == 1
         np.testing.assert_allclose(data.contact.dist[0], -delta, atol=1e-9)
@@ -146,10 +151,10 @@ def _restitution_builtin(ct, m, v0, h=2e-6):
     the rebound speed over the impact speed."""
     prof = np.array([[-1.0, 0.0], [1.0, 0.0]])
     out = np.empty(3)
+    law = _law(prof, ct.stiffness_N_per_m, ct.hunt_crossley_s_per_m)
 
     def acc(z, v):
-        tip_contact_force(np.array([0.0, 0.0, z]), np.array([0.0, 0.0, v]), prof, 2,
-                          ct.stiffness_N_per_m, ct.hunt_crossley_s_per_m, 0.0, 1e-3, out)
+        tip_contact_force(law, np.array([0.0, 0.0, z]), np.array([0.0, 0.0, v]), out)
         return out[2] / m
 
     z, v = 1e-9, -v0

@@ -737,7 +737,7 @@ def test_a_push_through_the_com_is_not_tested_not_failed(tmp_path):
 
 
 def test_claim_rules_for_comparisons_that_cannot_show_the_effect():
-    from aphi.experiments.ceiling import _compensation_claim, _contact_claim
+    from aphi.experiments.ceiling.report import _compensation_claim, _contact_claim
 
     def case(loss, std=0.1, status="ok"):
         return {"contact_loss_fraction": loss, "n_contact_losses": 0, "normal_force_std_N": std,
@@ -755,7 +755,7 @@ def test_claim_rules_for_comparisons_that_cannot_show_the_effect():
 
 
 def test_claim_rules_for_the_press_the_line_and_the_engines():
-    from aphi.experiments.ceiling import (
+    from aphi.experiments.ceiling.report import (
         LATERAL_BOUND_M,
         PRESS_DRIFT_BOUND_M,
         _engines_claim,
@@ -784,7 +784,7 @@ def test_claim_rules_for_the_press_the_line_and_the_engines():
 
 
 def test_a_press_that_breaks_its_bound_is_not_hidden_by_a_diverged_case():
-    from aphi.experiments.ceiling import PRESS_DRIFT_BOUND_M, _geometry_claim
+    from aphi.experiments.ceiling.report import PRESS_DRIFT_BOUND_M, _geometry_claim
 
     far = {"press_tip_drift_m": 10 * PRESS_DRIFT_BOUND_M, "slide_lateral_excursion_m": 0.0,
            "slide_yaw_max_rad": 0.0, "status": "ok"}

@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 
 from aphi.control.precompensation import precompensation
 from aphi.model.frames import euler_rate_matrix
+from aphi.model.plant import Body
 from aphi.model.port_hamiltonian import hamiltonian
 from conftest import newton_euler, random_spd, rot
 
@@ -23,6 +24,7 @@ def test_pre_compensated_plant_is_cyclo_passive_with_the_energy_of_eq_11():
     m, g, k_d = 1.3, 9.81, 1.7
     J = random_spd(rng, 0.01, 0.04)
     J_inv = np.linalg.inv(J)
+    body = Body(m, g, J, J_inv)
     w_ext = np.r_[rng.normal(size=3) * 2.0, rng.normal(size=3) * 0.1]   # world f, body tau
     a, f = rng.normal(size=(4, 3)), rng.uniform(0.5, 3.0, (4, 3))
 
@@ -38,7 +40,7 @@ def test_pre_compensated_plant_is_cyclo_passive_with_the_energy_of_eq_11():
         euler_rate_matrix(eta, T)
         eta_dot = T @ omega
         u_t, u_r_bar = inputs(t)
-        precompensation(eta, eta_dot, u_r_bar, w_ext[3:], k_d, J, J_inv, u_r, tmp)
+        precompensation(body, k_d, eta, eta_dot, u_r_bar, w_ext[3:], u_r, tmp)
         p_dd, w_dot = newton_euler(np.r_[u_t, u_r], w_ext, rot(eta), omega, m, g, J)
         return np.r_[x[3:6], p_dd, eta_dot, w_dot]
 

@@ -144,7 +144,9 @@ def test_the_control_step_runs_its_stages_in_the_listed_order():
     from aphi.sim.stages import CONTROL_STAGES, control_input
 
     tree = ast.parse(textwrap.dedent(inspect.getsource(control_input.py_func)))
-    calls = sorted((n for n in ast.walk(tree) if isinstance(n, ast.Call)),
+    body = tree.body[0]
+    assert isinstance(body, ast.FunctionDef)
+    calls = sorted((n for stmt in body.body for n in ast.walk(stmt) if isinstance(n, ast.Call)),
                    key=lambda n: (n.lineno, n.col_offset))
     called = [n.func.id if isinstance(n.func, ast.Name) else ast.unparse(n.func)
               for n in calls]

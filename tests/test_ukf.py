@@ -20,9 +20,9 @@ from aphi.model.frames import (
     quat_rotation,
     rotation_zyx,
 )
-from aphi.sensing.imu_mocap import imu_measure, mocap_measure
+from aphi.sensing.imu_mocap import Imu, imu_measure, mocap_measure
 from aphi.sensing.noise import seed_streams
-from aphi.sensing.ukf import UKF_WS_ROWS, ukf_step, ukf_weights
+from aphi.sensing.ukf import UKF_WS_ROWS, UkfBuffers, UkfParams, ukf_step, ukf_weights
 from aphi.sim import Scenario, simulate
 from aphi.sim.simulator import simulate_batch
 
@@ -86,7 +86,8 @@ def _static_data(seed, n, bias):
     b = np.array(bias, dtype=float)
     nxt = 0.0
     for k in range(n):
-        imu_measure(R, np.zeros(3), np.zeros(3), G, ACC, GYRO, 0.0, 0.0, DT, b, rng, imu[k])
+        imu_measure(Imu(ACC, GYRO, 0.0, 0.0, G, DT), R, np.zeros(3), np.zeros(3), b, rng,
+                    imu[k])
         if k * DT >= nxt - 1e-12:
             nxt += 1.0 / 120.0
             mocap_measure(p, q, POS, ATT, rng, tmp, meas[k])
@@ -102,7 +103,8 @@ def _run_filter(imu, meas, latency, x0, upto):
     out = []
     for k in range(upto):
         bmeas[k % B] = meas[k]
-        nis = ukf_step(bx, bP, bimu, bmeas, k, latency, imu[k], G, DT, _q_noise(), r, w, ws)
+        nis = ukf_step(UkfParams(_q_noise(), r, w, G, DT), UkfBuffers(bx, bP, bimu, bmeas), k,
+                       latency, imu[k], ws)
         assert nis != -1.0
         out.append((bx[k % B].copy(), bP[k % B].copy()))
     return out

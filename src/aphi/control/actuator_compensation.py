@@ -69,9 +69,8 @@ SAT_COMP = int(Saturation.COMPENSATION)
 
 
 @njit(cache=True, _nrt=False)
-def squared_speed_command(method: int, s_des: np.ndarray, s_rate: np.ndarray,
-                          omega_hat: np.ndarray, omega_floor: float, tau_up: float,
-                          tau_down: float, k: float, out: np.ndarray) -> None:
+def squared_speed_command(cp: Compensation, s_des: np.ndarray, s_rate: np.ndarray,
+                          omega_hat: np.ndarray, omega_floor: float, out: np.ndarray) -> None:
     """``out = Omega_cmd`` (rad/s) per rotor, in the coordinates ``s = Omega^2`` in which the
     rotors' wrench is linear (``u = A s``), from the speeds ``omega_hat`` of the model or the
     telemetry (module docstring):
@@ -83,7 +82,9 @@ def squared_speed_command(method: int, s_des: np.ndarray, s_rate: np.ndarray,
     ``tau_hat = tau`` the error ``e = s - s_des`` obeys ``e_dot = -k e``: a linear, decoupled
     law in the wrench, without a small-signal step. ``tau_hat`` is the spin-up or spin-down
     constant by the sign of the requested ``s_dot``; ``omega_floor`` (the motors' lowest
-    speed) only guards a reading below it."""
+    speed) only guards a reading below it. ``cp``: the compensation (method, motor
+    constants, gain ``k``; :func:`compensation_record`)."""
+    method, tau_up, tau_down, k = cp.method, cp.tau_up, cp.tau_down, cp.k
     for r in range(4):
         w = max(omega_hat[r], omega_floor)
         err = omega_hat[r] * omega_hat[r] - s_des[r]

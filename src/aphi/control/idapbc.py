@@ -31,6 +31,7 @@ from aphi.config.models import IdaPbcConfig, VehicleConfig
 from aphi.control.precompensation import precompensation
 from aphi.control.tracker import SetPoint
 from aphi.model.frames import attitude_is_regular, check_attitude
+from aphi.model.plant import Body
 from aphi.model.port_hamiltonian import (
     desired_hamiltonian_grad_q,
     desired_inertia_apply,
@@ -40,6 +41,7 @@ from aphi.model.port_hamiltonian import (
     inertia_inv_apply,
     input_map_pinv,
     input_map_transpose,
+    port_power,
     thrust_axis,
 )
 
@@ -139,26 +141,6 @@ def idapbc_components(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: np
         out[4, j] = out[0, j] + out[1, j] + out[2, j] + out[3, j]
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def port_power(q_dot: np.ndarray, b: np.ndarray, w_ext: np.ndarray, u_o: np.ndarray,
-               m: float, m_d: float, N: np.ndarray) -> float:
-    """Power supplied through the ports of Proposition 2 (W):
-    ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
-    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (derivations),
-    ``M_d M^-1 G u_o = [-(m_d/m) b u_o,t, N u_o,r]``, ``P = b b^T`` (``b = R e3``, unit), in
-    closed form (the composition of the operators of :mod:`aphi.model.port_hamiltonian` gives
-    the same, ``test_port_power_is_the_composed_operators``)."""
-    bf = b[0] * w_ext[0] + b[1] * w_ext[1] + b[2] * w_ext[2]
-    bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
-    pf = q_dot[0] * w_ext[0] + q_dot[1] * w_ext[1] + q_dot[2] * w_ext[2]
-    r = m_d / m
-    s = bp * bf + r * (pf - bp * bf) - r * bp * u_o[0]
-    for i in range(3):
-        s += q_dot[3 + i] * (w_ext[3 + i] + N[i, 0] * u_o[1] + N[i, 1] * u_o[2]
-                             + N[i, 2] * u_o[3])
-    return s
-
-
 @njit(cache=True, _nrt=False)
 def idapbc_plant_input(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: np.ndarray,
                        sp: SetPoint, comps: np.ndarray, u: np.ndarray, tmp: np.ndarray) -> bool:
@@ -176,8 +158,8 @@ def idapbc_plant_input(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: n
         return False
     idapbc_components(c, q, q_dot, w_ext, sp, comps, tmp)
     ur = tmp[5, :3]
-    precompensation(eta, q_dot[3:6], comps[4, 1:4], w_ext[3:6], c.k_d, c.J, c.J_inv, ur,
-                    tmp[6:])
+    precompensation(Body(c.m, c.g, c.J, c.J_inv), c.k_d, eta, q_dot[3:6], comps[4, 1:4],
+                    w_ext[3:6], ur, tmp[6:])
     u[0] = comps[4, 0]
     u[1], u[2], u[3] = ur[0], ur[1], ur[2]
     for i in range(4):

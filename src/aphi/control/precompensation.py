@@ -20,28 +20,23 @@ from aphi.model.frames import (
     euler_rate_matrix_inv,
     matvec3,
 )
+from aphi.model.plant import Body
 
 __all__ = ["precompensation"]
 
 
 @njit(cache=True, _nrt=False)
-def precompensation(
-    eta: np.ndarray,
-    eta_dot: np.ndarray,
-    u_r_bar: np.ndarray,
-    tau_ext: np.ndarray,
-    k_d: float,
-    J: np.ndarray,
-    J_inv: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
-    """Body torque ``u_r`` (N m) that turns (7) into (9) given the PH input ``u_r_bar``.
+def precompensation(body: Body, k_d: float, eta: np.ndarray, eta_dot: np.ndarray,
+                    u_r_bar: np.ndarray, tau_ext: np.ndarray, out: np.ndarray,
+                    tmp: np.ndarray) -> None:
+    """Body torque ``u_r`` (N m) that turns (7) into (9) given the PH input ``u_r_bar``,
+    for the controller's model of the body (its inertia ``body.J``) and damping ``k_d``.
 
     ``tau_ext`` is the external torque about the CoM in the body frame (N m) that the
     controller believes acts (the measured/estimated one). Caller guarantees a regular attitude.
     ``tmp``: scratch >= (12, 6), nothing is allocated.
     """
+    J, J_inv = body.J, body.J_inv
     T, Ti, Td = tmp[0:3, 0:3], tmp[3:6, 0:3], tmp[6:9, 0:3]
     w, a, b = tmp[9, 0:3], tmp[9, 3:6], tmp[10, 0:3]
     v, Jw, gyro = tmp[10, 3:6], tmp[11, 0:3], tmp[11, 3:6]

@@ -71,15 +71,31 @@ def plant_derivative(
         out[9 + i] = J_inv[i, 0] * r0 + J_inv[i, 1] * r1 + J_inv[i, 2] * r2
 
 
+class Body(NamedTuple):
+    """The plant's rigid body (one vehicle; a batch has a leading vehicle axis)."""
+
+    m: float        # kg
+    g: float        # m/s^2, along +z (NED)
+    J: np.ndarray   # (3, 3) M_qr, kg m^2, body
+    J_inv: np.ndarray  # (3, 3)
+
+
+def body_record(vehicle: Any) -> Body:
+    """The record of a :class:`~aphi.config.models.VehicleConfig`."""
+    J = np.asarray(vehicle.M_qr, dtype=float)
+    return Body(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J))
+
+
 @njit(cache=True, _nrt=False)
-def plant_acceleration(q_dot: np.ndarray, eta: np.ndarray, u: np.ndarray, w_ext: np.ndarray,
-                       m: float, g: float, J: np.ndarray, J_inv: np.ndarray, tmp: np.ndarray,
-                       x: np.ndarray, xd: np.ndarray, out: np.ndarray) -> None:
-    """``out = q_ddot = [p_ddot, eta_ddot]`` of the plant (6)-(7) under the input
+def plant_acceleration(body: Body, q_dot: np.ndarray, eta: np.ndarray, u: np.ndarray,
+                       w_ext: np.ndarray, tmp: np.ndarray, xx: np.ndarray, out: np.ndarray
+                       ) -> None:
+    """``out = q_ddot = [p_ddot, eta_ddot]`` of the plant (6)-(7) of ``body`` under the input
     ``u = [u_t, u_r body]`` and the wrench ``w_ext = [f world, tau body]``, in the
     coordinates ``q = [p, eta]`` (``q_dot = [p_dot, eta_dot]``): :func:`plant_derivative` at
     ``omega = T^-1 eta_dot`` gives ``p_ddot`` and ``omega_dot``, then ``eta_ddot = T
-    omega_dot + T_dot omega``. Scratch: ``tmp`` (9, 3), ``x`` and ``xd`` (>= NX,)."""
+    omega_dot + T_dot omega``. Scratch: ``tmp`` (9, 3), ``xx`` (2, >= NX)."""
+    x, xd = xx[0], xx[1]
     T, T_inv, T_dot = tmp[0:3], tmp[3:6], tmp[6:9]
     euler_rate_matrix(eta, T)
     euler_rate_matrix_inv(eta, T_inv)
@@ -89,7 +105,7 @@ def plant_acceleration(q_dot: np.ndarray, eta: np.ndarray, u: np.ndarray, w_ext:
         x[3 + i] = q_dot[i]
         x[6 + i] = eta[i]
         x[9 + i] = T_inv[i, 0] * q_dot[3] + T_inv[i, 1] * q_dot[4] + T_inv[i, 2] * q_dot[5]
-    plant_derivative(x, u, w_ext, m, g, J, J_inv, xd)
+    plant_derivative(x, u, w_ext, body.m, body.g, body.J, body.J_inv, xd)
     for i in range(3):
         out[i] = xd[3 + i]
         out[3 + i] = (T[i, 0] * xd[9] + T[i, 1] * xd[10] + T[i, 2] * xd[11]
@@ -97,14 +113,15 @@ def plant_acceleration(q_dot: np.ndarray, eta: np.ndarray, u: np.ndarray, w_ext:
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def add_point_wrench(
-    fx: float, fy: float, fz: float, tx: float, ty: float, tz: float,
-    r_body: np.ndarray, R: np.ndarray, out: np.ndarray,
-) -> None:
+def add_point_wrench(f: tuple[float, float, float], tau: tuple[float, float, float],
+                     r_body: np.ndarray, R: np.ndarray, out: np.ndarray) -> None:
     """Accumulate into ``out = [f_ext world, tau_ext body]`` the CoM wrench of a force
     ``f = (fx, fy, fz)`` (world, N) acting at ``r_body`` (m, body frame, from the CoM) plus a
-    pure torque ``(tx, ty, tz)`` (world, N m): ``f_ext += f``, ``tau_ext += r x (R^T f) + R^T tau``.
+    pure torque ``tau = (tx, ty, tz)`` (world, N m): ``f_ext += f``,
+    ``tau_ext += r x (R^T f) + R^T tau``.
     """
+    fx, fy, fz = f
+    tx, ty, tz = tau
     fb0 = R[0, 0] * fx + R[1, 0] * fy + R[2, 0] * fz
     fb1 = R[0, 1] * fx + R[1, 1] * fy + R[2, 1] * fz
     fb2 = R[0, 2] * fx + R[1, 2] * fy + R[2, 2] * fz
@@ -125,21 +142,5 @@ def apply_wrench_at_point(
     out: np.ndarray,
 ) -> None:
     """Array form of :func:`add_point_wrench`."""
-    add_point_wrench(f_world[0], f_world[1], f_world[2], tau_world[0], tau_world[1],
-                     tau_world[2], r_body, R, out)
-
-
-class Body(NamedTuple):
-    """The plant's rigid body (one vehicle; a batch has a leading vehicle axis)."""
-
-    m: float        # kg
-    g: float        # m/s^2, along +z (NED)
-    J: np.ndarray   # (3, 3) M_qr, kg m^2, body
-    J_inv: np.ndarray  # (3, 3)
-
-
-def body_record(vehicle: Any) -> Body:
-    """The record of a :class:`~aphi.config.models.VehicleConfig`."""
-    J = np.asarray(vehicle.M_qr, dtype=float)
-    return Body(float(vehicle.m), float(vehicle.g), J, np.linalg.inv(J))
-
+    add_point_wrench((f_world[0], f_world[1], f_world[2]),
+                     (tau_world[0], tau_world[1], tau_world[2]), r_body, R, out)

@@ -259,3 +259,23 @@ def desired_dissipation_matrix(eta: np.ndarray, k_bar_T: float, K_bar_R: np.ndar
         for j in range(i + 1, 6):
             out[i, j] = out[j, i] = 0.5 * (power(eye[i] + eye[j]) - diag[i] - diag[j])
     return out
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def port_power(q_dot: np.ndarray, b: np.ndarray, w_ext: np.ndarray, u_o: np.ndarray,
+               m: float, m_d: float, N: np.ndarray) -> float:
+    """Power supplied through the ports of Proposition 2 (W):
+    ``dH_d/dp_bar^T (w_bar + M_d M^-1 G u_o)`` with ``dH_d/dp_bar = q_dot`` and the compensated
+    wrench ``w_bar = M_d M^-1 (w_ext + G u_w(w_ext)) = [P f + (m_d/m)(I-P) f, tau]`` (derivations),
+    ``M_d M^-1 G u_o = [-(m_d/m) b u_o,t, N u_o,r]``, ``P = b b^T`` (``b = R e3``, unit), in
+    closed form (the composition of the operators of this module gives
+    the same, ``test_port_power_is_the_composed_operators``)."""
+    bf = b[0] * w_ext[0] + b[1] * w_ext[1] + b[2] * w_ext[2]
+    bp = b[0] * q_dot[0] + b[1] * q_dot[1] + b[2] * q_dot[2]
+    pf = q_dot[0] * w_ext[0] + q_dot[1] * w_ext[1] + q_dot[2] * w_ext[2]
+    r = m_d / m
+    s = bp * bf + r * (pf - bp * bf) - r * bp * u_o[0]
+    for i in range(3):
+        s += q_dot[3 + i] * (w_ext[3 + i] + N[i, 0] * u_o[1] + N[i, 1] * u_o[2]
+                             + N[i, 2] * u_o[3])
+    return s

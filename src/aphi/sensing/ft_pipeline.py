@@ -85,30 +85,55 @@ def _butterworth_design(order: int, cutoff_hz: float, rate_hz: float
     return np.ascontiguousarray(sos), np.ascontiguousarray(sosfilt_zi(sos))
 
 
+class FtPipelineParams(NamedTuple):
+    """The F/T pipeline's low-pass and bias learning (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    sos: np.ndarray  # (MAX_SECTIONS, 6)
+    zi: np.ndarray  # (MAX_SECTIONS, 2)
+    bias_tau: float  # s
+    t_initial: float  # s, tare window
+    f_thr: float    # N, contact threshold
+    tau_thr: float  # N m
+    hold: float     # s
+    use_flag: int   # int: contact from the simulator's flag
+    dt: float       # s, sample period
+    R_SB: np.ndarray  # (3, 3) the mount the pipeline assumes: sensor to body
+    d_s: np.ndarray  # (3,) sensor origin from the CoM, body
+    d_l: np.ndarray  # (3,) tool tip from the sensor origin, body-aligned
+
+
+def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float, tool: ToolConfig
+                       ) -> FtPipelineParams:
+    """The record of a pipeline (``cfg``) sampled at ``rate_hz`` for the sensor mounted on
+    ``tool``; the low-pass padded to ``MAX_SECTIONS`` sections with pass-throughs."""
+    a, b = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
+    sos = np.zeros((MAX_SECTIONS, 6))
+    sos[:, 0] = 1.0
+    sos[:, 3] = 1.0                                        # pass-through sections
+    zi = np.zeros((MAX_SECTIONS, 2))
+    sos[: a.shape[0]] = a
+    zi[: b.shape[0]] = b
+    return FtPipelineParams(sos, zi, float(cfg.bias_time_constant_s),
+                            float(cfg.bias_initial_window_s), float(cfg.contact_force_N),
+                            float(cfg.contact_torque_Nm), float(cfg.contact_hold_s),
+                            int(cfg.contact_detection == "flag"), 1.0 / rate_hz,
+                            np.ascontiguousarray(tool.R_sensor_to_body, dtype=float),
+                            np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+
+
 @njit(cache=True, _nrt=False)
-def ft_pipeline_step(
-    raw: np.ndarray,
-    saturated: bool,
-    contact_flag: bool,
-    R: np.ndarray,
-    R_SB: np.ndarray,
-    d_s: np.ndarray,
-    d_l: np.ndarray,
-    sos: np.ndarray,
-    zi: np.ndarray,
-    z: np.ndarray,
-    st: np.ndarray,
-    dt: float,
-    bias_tau: float,
-    t_initial: float,
-    contact_force: float,
-    contact_torque: float,
-    contact_hold: float,
-    use_flag: bool,
-) -> None:
-    """Process one sample; results in ``st`` (layout ``FTP_*``), filter state in ``z (S, 2, 6)``.
+def ft_pipeline_step(f: FtPipelineParams, raw: np.ndarray, saturated: bool, contact_flag: bool,
+                     R: np.ndarray, z: np.ndarray, st: np.ndarray) -> None:
+    """Process one sample ``raw`` (6, sensor frame) with the pipeline ``f``
+    (:func:`ft_pipeline_record`); results in ``st`` (layout ``FTP_*``), filter state in
+    ``z (S, 2, 6)``. ``saturated``: the sensor flagged the sample; ``contact_flag``: the
+    simulator's contact flag (used with ``f.use_flag``).
 
     ``R`` is the attitude the controller believes (for the CoM and tip transforms)."""
+    R_SB, d_s, d_l, sos, zi, dt = f.R_SB, f.d_s, f.d_l, f.sos, f.zi, f.dt
+    bias_tau, t_initial, contact_hold = f.bias_tau, f.t_initial, f.hold
+    contact_force, contact_torque, use_flag = f.f_thr, f.tau_thr, f.use_flag != 0
     good = not saturated
     for i in range(6):
         if not math.isfinite(raw[i]):
@@ -216,9 +241,14 @@ class FtPipeline:
         self.sos, self.zi = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
         self.z = np.zeros((self.sos.shape[0], 2, 6))
         self.state = new_pipeline_state()
-        self._R_SB = np.ascontiguousarray(tool.R_sensor_to_body, dtype=float)
-        self._d_s = np.asarray(tool.d_s_body_m, dtype=float)
-        self._d_l = tool.d_l_body_m
+        c = cfg
+        self.record = FtPipelineParams(
+            self.sos, self.zi, float(c.bias_time_constant_s), float(c.bias_initial_window_s),
+            float(c.contact_force_N), float(c.contact_torque_Nm), float(c.contact_hold_s),
+            int(c.contact_detection == "flag"), self.dt,
+            np.ascontiguousarray(tool.R_sensor_to_body, dtype=float),
+            np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+        """The compiled kernel's record of this pipeline (its own, unpadded low-pass)."""
 
     def update(self, w_meas: np.ndarray, eta: np.ndarray, saturated: bool = False,
                contact: bool | None = None) -> FtPipelineOutput:
@@ -250,11 +280,8 @@ class FtPipeline:
             raise ValueError("contact_detection = 'flag' needs the contact flag")
         if contact is not None and not isinstance(contact, bool | np.bool_):
             raise ValueError(f"contact must be True, False or None, got {contact!r}")
-        c = self.cfg
-        ft_pipeline_step(raw, bool(saturated), bool(contact), R, self._R_SB, self._d_s,
-                         self._d_l, self.sos, self.zi, self.z, self.state, self.dt,
-                         c.bias_time_constant_s, c.bias_initial_window_s, c.contact_force_N,
-                         c.contact_torque_Nm, c.contact_hold_s, use_flag)
+        ft_pipeline_step(self.record, raw, bool(saturated), bool(contact), R, self.z,
+                         self.state)
         st = self.state
         return FtPipelineOutput(
             raw=st[FTP_RAW:FTP_RAW + 6].copy(), filtered=st[FTP_FILT:FTP_FILT + 6].copy(),
@@ -267,32 +294,3 @@ class FtPipeline:
 MAX_SECTIONS = 4
 """Second-order sections of the low-pass in a run's records (order <= 8); unused ones pass
 the signal through exactly."""
-
-
-class FtPipelineParams(NamedTuple):
-    """The F/T pipeline's low-pass and bias learning (one vehicle; a batch has a leading
-    vehicle axis)."""
-
-    sos: np.ndarray  # (MAX_SECTIONS, 6)
-    zi: np.ndarray  # (MAX_SECTIONS, 2)
-    bias_tau: float  # s
-    t_initial: float  # s, tare window
-    f_thr: float    # N, contact threshold
-    tau_thr: float  # N m
-    hold: float     # s
-    use_flag: int   # int: contact from the simulator's flag
-
-
-def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float) -> FtPipelineParams:
-    a, b = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
-    sos = np.zeros((MAX_SECTIONS, 6))
-    sos[:, 0] = 1.0
-    sos[:, 3] = 1.0                                        # pass-through sections
-    zi = np.zeros((MAX_SECTIONS, 2))
-    sos[: a.shape[0]] = a
-    zi[: b.shape[0]] = b
-    return FtPipelineParams(sos, zi, float(cfg.bias_time_constant_s),
-                            float(cfg.bias_initial_window_s), float(cfg.contact_force_N),
-                            float(cfg.contact_torque_Nm), float(cfg.contact_hold_s),
-                            int(cfg.contact_detection == "flag"))
-

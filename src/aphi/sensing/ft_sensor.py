@@ -27,38 +27,62 @@ from aphi.sensing.ft_frames import body_aligned_to_sensor, tip_to_sensor
 from aphi.sensing.noise import STREAM_FT, gaussian, seed_streams
 
 __all__ = [
-    "FtSensor", "FtSensorParams", "ft_sensor_imperfections",
+    "BodyMotion", "FtSensor", "FtSensorParams", "ft_sensor_imperfections",
     "ft_sensor_measure", "ft_sensor_record",
 ]
 
 
-@njit(cache=True, _nrt=False)
-def ft_sensor_measure(
-    R: np.ndarray,
-    w_tip: np.ndarray,
-    p_dd: np.ndarray,
-    omega: np.ndarray,
-    omega_dot: np.ndarray,
-    g: float,
-    R_SB: np.ndarray,
-    d_s: np.ndarray,
-    d_l: np.ndarray,
-    tool_mass: float,
-    r_c: np.ndarray,
-    noise_std: np.ndarray,
-    drift_std: np.ndarray,
-    sat_range: np.ndarray,
-    dt: float,
-    bias: np.ndarray,
-    rng: np.ndarray,
-    out: np.ndarray,
-    tmp: np.ndarray,
-) -> bool:
-    """One sample ``out`` (6, sensor frame) of the sensor; returns True if it saturated.
+class FtSensorParams(NamedTuple):
+    """The onboard F/T sensor and the tool geometry (one vehicle; a batch has a leading
+    vehicle axis)."""
 
-    ``w_tip``: wrench applied at the tool tip (world frame). ``r_c``: tool CoM from ``P_S``,
-    body-aligned. ``bias`` (6) is the drifting offset, advanced by ``dt`` (s) in place.
-    ``tmp``: scratch >= 6."""
+    enabled: int    # int: sampled in this run
+    div: int        # int: physics steps per sample
+    dt: float       # s, sample period
+    noise: np.ndarray  # (6,)
+    drift: np.ndarray  # (6,)
+    range: np.ndarray  # (6,)
+    tool_mass: float  # kg
+    r_c: np.ndarray  # (3,) tool CoM from P_S, body-aligned
+    R_SB: np.ndarray  # (3, 3)
+    d_s: np.ndarray  # (3,)
+    d_l: np.ndarray  # (3,) body-aligned
+
+
+def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool: ToolConfig
+                     ) -> FtSensorParams:
+    """The record of a sensor (``cfg``) on ``tool``, sampled every ``physics_hz / rate_hz``
+    physics steps where ``enabled``."""
+    R_SB = np.ascontiguousarray(tool.R_sensor_to_body, dtype=float)
+    return FtSensorParams(int(enabled), max(1, round(physics_hz / cfg.rate_hz)),
+                          1.0 / cfg.rate_hz, np.asarray(cfg.noise_std, dtype=float),
+                          np.asarray(cfg.drift_std_per_sqrt_s, dtype=float),
+                          np.asarray(cfg.range, dtype=float), float(cfg.tool_mass_kg),
+                          R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float), R_SB,
+                          np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+
+
+class BodyMotion(NamedTuple):
+    """The vehicle's motion at a sample: what the tool's inertia loads the sensor with."""
+
+    R: np.ndarray          # (3, 3) body to world
+    p_dd: np.ndarray       # (3,) CoM acceleration, world (m/s^2)
+    omega: np.ndarray      # (3,) body rate (rad/s)
+    omega_dot: np.ndarray  # (3,) body angular acceleration (rad/s^2)
+
+
+@njit(cache=True, _nrt=False)
+def ft_sensor_measure(ft: FtSensorParams, motion: BodyMotion, g: float, w_tip: np.ndarray,
+                      bias: np.ndarray, rng: np.ndarray, out: np.ndarray, tmp: np.ndarray
+                      ) -> bool:
+    """One sample ``out`` (6, sensor frame) of the sensor ``ft`` (:func:`ft_sensor_record`)
+    on a vehicle in ``motion`` under gravity ``g``; returns True if it saturated.
+
+    ``w_tip``: wrench applied at the tool tip (world frame). ``ft.r_c``: tool CoM from
+    ``P_S``, body-aligned. ``bias`` (6) is the drifting offset, advanced by ``ft.dt`` (s) in
+    place; ``rng`` the vehicle's noise streams. ``tmp``: scratch >= 6."""
+    R, p_dd, omega, omega_dot = motion.R, motion.p_dd, motion.omega, motion.omega_dot
+    d_s, d_l, r_c, tool_mass = ft.d_s, ft.d_l, ft.r_c, ft.tool_mass
     tip_to_sensor(R, d_l, w_tip, tmp)
     if tool_mass > 0.0:
         r0, r1, r2 = d_s[0] + r_c[0], d_s[1] + r_c[1], d_s[2] + r_c[2]
@@ -80,8 +104,8 @@ def ft_sensor_measure(
         tmp[3] += r_c[1] * fb2 - r_c[2] * fb1
         tmp[4] += r_c[2] * fb0 - r_c[0] * fb2
         tmp[5] += r_c[0] * fb1 - r_c[1] * fb0
-    body_aligned_to_sensor(R_SB, tmp, out)
-    return ft_sensor_imperfections(noise_std, drift_std, sat_range, dt, bias, rng, out)
+    body_aligned_to_sensor(ft.R_SB, tmp, out)
+    return ft_sensor_imperfections(ft.noise, ft.drift, ft.range, ft.dt, bias, rng, out)
 
 
 @njit(cache=True, _nrt=False)
@@ -138,8 +162,8 @@ class FtSensor:
         self.dt = 1.0 / cfg.rate_hz
         self.bias = np.array(cfg.offset, dtype=float)
         self.rng = seed_streams(seed)
-        self._R_SB = np.ascontiguousarray(tool.R_sensor_to_body, dtype=float)
-        self._r_c = self._R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float)
+        self.record = ft_sensor_record(True, cfg.rate_hz, cfg, tool)
+        """The compiled kernels' record of this sensor (:class:`FtSensorParams`)."""
 
     def measure(
         self,
@@ -178,44 +202,8 @@ class FtSensor:
         om_d = z3 if omega_dot_body is None else as_vector("omega_dot_body", omega_dot_body, 3)
         out = np.empty(6)
         bias = self.bias.copy()
-        sat = ft_sensor_measure(
-            R, w_tip, p_dd, om, om_d,
-            self.g, self._R_SB, np.asarray(self.tool.d_s_body_m, dtype=float),
-            self.tool.d_l_body_m, self.cfg.tool_mass_kg, self._r_c,
-            np.asarray(self.cfg.noise_std, dtype=float),
-            np.asarray(self.cfg.drift_std_per_sqrt_s, dtype=float),
-            np.asarray(self.cfg.range, dtype=float), self.dt, bias, self.rng, out,
-            np.empty(6),
-        )
+        sat = ft_sensor_measure(self.record, BodyMotion(R, p_dd, om, om_d), self.g, w_tip,
+                                bias, self.rng, out, np.empty(6))
         require_finite("FtSensor.measure", out)
         self.bias = bias
         return out, bool(sat)
-
-
-class FtSensorParams(NamedTuple):
-    """The onboard F/T sensor and the tool geometry (one vehicle; a batch has a leading
-    vehicle axis)."""
-
-    enabled: int    # int: sampled in this run
-    div: int        # int: physics steps per sample
-    dt: float       # s, sample period
-    noise: np.ndarray  # (6,)
-    drift: np.ndarray  # (6,)
-    range: np.ndarray  # (6,)
-    tool_mass: float  # kg
-    r_c: np.ndarray  # (3,) tool CoM from P_S, body-aligned
-    R_SB: np.ndarray  # (3, 3)
-    d_s: np.ndarray  # (3,)
-    d_l: np.ndarray  # (3,) body-aligned
-
-
-def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool: ToolConfig
-                     ) -> FtSensorParams:
-    R_SB = np.asarray(tool.R_sensor_to_body, dtype=float)
-    return FtSensorParams(int(enabled), max(1, round(physics_hz / cfg.rate_hz)),
-                          1.0 / cfg.rate_hz, np.asarray(cfg.noise_std, dtype=float),
-                          np.asarray(cfg.drift_std_per_sqrt_s, dtype=float),
-                          np.asarray(cfg.range, dtype=float), float(cfg.tool_mass_kg),
-                          R_SB @ np.asarray(cfg.tool_com_sensor_m, dtype=float), R_SB,
-                          np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
-

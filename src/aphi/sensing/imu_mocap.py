@@ -37,15 +37,27 @@ __all__ = [
 ]
 
 
+class Imu(NamedTuple):
+    """The IMU: its noise, gravity and sample period (one vehicle; a batch has a leading
+    vehicle axis)."""
+
+    acc_std: float    # m/s^2, white noise per sample
+    gyro_std: float   # rad/s
+    acc_walk: float   # m/s^2 per sqrt(s), bias random walk
+    gyro_walk: float  # rad/s per sqrt(s)
+    g: float          # m/s^2, the gravity the accelerometer feels
+    dt: float         # s, the sample period (the control period)
+
+
 @njit(cache=True, _nrt=False)
-def imu_measure(
-    R: np.ndarray, p_dd: np.ndarray, omega: np.ndarray, g: float, acc_std: float,
-    gyro_std: float, acc_walk: float, gyro_walk: float, dt: float, bias: np.ndarray,
-    rng: np.ndarray, out: np.ndarray,
-) -> None:
-    """One IMU sample ``out = [a_m (3, m/s^2, body), w_m (3, rad/s, body)]`` of the motion
-    ``R`` (body -> world), ``p_dd`` (world, m/s^2), ``omega`` (body, rad/s); ``bias`` (6)
-    ``[b_a, b_g]`` is advanced by ``dt`` (s) as a random walk in place first."""
+def imu_measure(imu: Imu, R: np.ndarray, p_dd: np.ndarray, omega: np.ndarray, bias: np.ndarray,
+                rng: np.ndarray, out: np.ndarray) -> None:
+    """One sample ``out = [a_m (3, m/s^2, body), w_m (3, rad/s, body)]`` of the IMU ``imu``
+    (:func:`imu_record`) on the motion ``R`` (body -> world), ``p_dd`` (world, m/s^2),
+    ``omega`` (body, rad/s); ``bias`` (6) ``[b_a, b_g]`` is advanced by ``imu.dt`` (s) as a
+    random walk in place first; ``rng``: the vehicle's noise streams."""
+    g, dt, acc_std, gyro_std = imu.g, imu.dt, imu.acc_std, imu.gyro_std
+    acc_walk, gyro_walk = imu.acc_walk, imu.gyro_walk
     sq = math.sqrt(dt)
     for i in range(3):
         bias[i] += acc_walk * sq * gaussian(rng, STREAM_IMU)
@@ -114,9 +126,9 @@ class ImuModel:
         rotation_zyx(as_vector("eta", eta, 3), R)
         out = np.empty(6)
         bias = self.bias.copy()
-        imu_measure(R, as_vector("p_dd_world", p_dd_world, 3),
-                    as_vector("omega_body", omega_body, 3), self.g, self.acc_std,
-                    self.gyro_std, self.acc_walk, self.gyro_walk, self.dt, bias, self.rng, out)
+        imu_measure(Imu(self.acc_std, self.gyro_std, self.acc_walk, self.gyro_walk, self.g,
+                        self.dt), R, as_vector("p_dd_world", p_dd_world, 3),
+                    as_vector("omega_body", omega_body, 3), bias, self.rng, out)
         require_finite("ImuModel.measure", out)
         self.bias = bias
         return out
@@ -196,15 +208,6 @@ class MocapModel:
         return out
 
 
-class Imu(NamedTuple):
-    """IMU noise (one vehicle; a batch has a leading vehicle axis)."""
-
-    acc_std: float
-    gyro_std: float
-    acc_walk: float
-    gyro_walk: float
-
-
 class Mocap(NamedTuple):
     """Motion capture (one vehicle; a batch has a leading vehicle axis, windows padded)."""
 
@@ -217,9 +220,12 @@ class Mocap(NamedTuple):
     n_windows: int  # int
 
 
-def imu_record(cfg: Any) -> Imu:
+def imu_record(cfg: Any, g: float, dt: float) -> Imu:
+    """The record of an IMU (``cfg``: :class:`~aphi.config.models.ImuConfig`) sampled every
+    ``dt`` (s) under gravity ``g`` (m/s^2)."""
     return Imu(float(cfg.acc_noise_std_mps2), float(cfg.gyro_noise_std_radps),
-               float(cfg.acc_bias_walk_mps2_per_sqrt_s), float(cfg.gyro_bias_walk_radps_per_sqrt_s))
+               float(cfg.acc_bias_walk_mps2_per_sqrt_s), float(cfg.gyro_bias_walk_radps_per_sqrt_s),
+               float(g), float(dt))
 
 
 def mocap_record(cfg: Any, latency_steps: int) -> Mocap:

@@ -57,18 +57,47 @@ from aphi.model.frames import (
 from aphi.model.port_hamiltonian import thrust_axis
 
 __all__ = [
-    "MomentumObserver", "ObserverParams", "WrenchObserver", "lyapunov_observer_update",
+    "Measured", "MomentumObserver", "ObserverParams", "WrenchObserver", "lyapunov_observer_update",
     "momentum_observer_update", "observer_dynamics_terms", "observer_record",
 ]
 
 
+class ObserverParams(NamedTuple):
+    """Both wrench observers with their own model of the vehicle (one vehicle; a batch has a
+    leading vehicle axis)."""
+
+    lyap: int       # int: the Lyapunov observer runs
+    c_o: np.ndarray  # (6,)
+    mom: int        # int: the momentum observer runs
+    K: np.ndarray   # (6,) 1/s
+    m: float        # kg, the observers' mass
+    J: np.ndarray   # (3, 3), their inertia
+    g: float        # m/s^2, their gravity
+
+
+def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: ObserverConfig
+                    ) -> ObserverParams:
+    return ObserverParams(int(lyap), cfg.gains("c_o"), int(mom), cfg.gains("momentum_gain"),
+                          float(vehicle.m) * (1.0 + cfg.mass_error),
+                          np.asarray(vehicle.M_qr, dtype=float) * (1.0 + cfg.inertia_error),
+                          float(vehicle.g))
+
+
+class Measured(NamedTuple):
+    """The generalized coordinates and their rates measured at one control instant."""
+
+    q: np.ndarray      # (6,) [p world NED (m), eta ZYX (rad)]
+    q_dot: np.ndarray  # (6,) [v world (m/s), eta_dot (rad/s)]
+
+
 @njit(cache=True, _nrt=False)
-def observer_dynamics_terms(
-    q: np.ndarray, q_dot: np.ndarray, u: np.ndarray, m: float, g: float, J: np.ndarray,
-    B_r: np.ndarray, F: np.ndarray, tmp: np.ndarray,
-) -> None:
+def observer_dynamics_terms(obs: ObserverParams, q: np.ndarray, q_dot: np.ndarray,
+                            u: np.ndarray, B_r: np.ndarray, F: np.ndarray, tmp: np.ndarray
+                            ) -> None:
     """Rotational block ``B_r = T^-T M_qr T^-1`` (3, 3) and ``F = C q_dot + g - G u`` (6,)
-    of (56)-(57) (the corrected forms of the derivations). ``tmp``: scratch >= (12, 3)."""
+    of (56)-(57) (the corrected forms of the derivations) in the observers' model ``obs``.
+    ``tmp``: scratch >= (12, 3)."""
+    m, g, J = obs.m, obs.g, obs.J
     eta = q[3:6]
     eta_dot = q_dot[3:6]
     Ti = tmp[0:3]
@@ -127,14 +156,14 @@ def _exp_gain_apply(
 
 
 @njit(cache=True, _nrt=False)
-def lyapunov_observer_update(
-    q0: np.ndarray, q_dot0: np.ndarray, q1: np.ndarray, q_dot1: np.ndarray, u: np.ndarray,
-    h: float, m: float, g: float, J: np.ndarray, c_o: np.ndarray, w_q: np.ndarray,
-    w_hat: np.ndarray, tmp: np.ndarray,
-) -> bool:
-    """Advance the generalized estimate ``w_q`` (6) over ``[t0, t0 + h]`` (``u`` held) and
-    write ``w_hat = [f world, tau body]`` at ``q1``. Returns False at a singular attitude.
-    ``tmp``: scratch >= (20, 6)."""
+def lyapunov_observer_update(obs: ObserverParams, prev: Measured, now: Measured, u: np.ndarray,
+                             h: float, w_q: np.ndarray, w_hat: np.ndarray, tmp: np.ndarray
+                             ) -> bool:
+    """Advance the generalized estimate ``w_q`` (6) over ``[t0, t0 + h]`` from the sample
+    ``prev`` to ``now`` (``u`` held) and write ``w_hat = [f world, tau body]`` at ``now``.
+    Returns False at a singular attitude. ``tmp``: scratch >= (20, 6)."""
+    q0, q_dot0, q1, q_dot1 = prev.q, prev.q_dot, now.q, now.q_dot
+    m, c_o = obs.m, obs.c_o
     if not (attitude_is_regular(q0[3:6]) and attitude_is_regular(q1[3:6])):
         return False
     qm = tmp[0]
@@ -145,7 +174,7 @@ def lyapunov_observer_update(
         qm[i] = 0.5 * (q0[i] + q1[i])
         qdm[i] = 0.5 * (q_dot0[i] + q_dot1[i])
     B_r = tmp[4:7, 0:3]
-    observer_dynamics_terms(qm, qdm, u, m, g, J, B_r, F, tmp[7:19, 0:3])
+    observer_dynamics_terms(obs, qm, qdm, u, B_r, F, tmp[7:19, 0:3])
     for i in range(3):
         y[i] = m * (q_dot1[i] - q_dot0[i]) / h + F[i]
         s = 0.0
@@ -166,12 +195,12 @@ def lyapunov_observer_update(
 
 
 @njit(cache=True, _nrt=False)
-def momentum_observer_update(
-    q0: np.ndarray, q_dot0: np.ndarray, q1: np.ndarray, q_dot1: np.ndarray, u: np.ndarray,
-    h: float, m: float, g: float, J: np.ndarray, K: np.ndarray, w_hat: np.ndarray,
-    tmp: np.ndarray,
-) -> bool:
-    """Advance the momentum-observer estimate ``w_hat = [f world, tau body]`` over one step."""
+def momentum_observer_update(obs: ObserverParams, prev: Measured, now: Measured, u: np.ndarray,
+                             h: float, w_hat: np.ndarray, tmp: np.ndarray) -> bool:
+    """Advance the momentum-observer estimate ``w_hat = [f world, tau body]`` over one step
+    ``h`` from the sample ``prev`` to ``now`` (``u`` held), in the observers' model ``obs``."""
+    q0, q_dot0, q1, q_dot1 = prev.q, prev.q_dot, now.q, now.q_dot
+    m, g, J, K = obs.m, obs.g, obs.J, obs.K
     if not (attitude_is_regular(q0[3:6]) and attitude_is_regular(q1[3:6])):
         return False
     Ti = tmp[0:3, 0:3]
@@ -274,6 +303,8 @@ class WrenchObserver(_ObserverBase):
                  w_hat0: np.ndarray | None = None) -> None:
         super().__init__(vehicle, dt, mass_error, inertia_error)
         self.c_o = self._gains("c_o", c_o)
+        self.record = ObserverParams(1, self.c_o, 0, np.ones(6), self.m, self.J, self.g)
+        """The compiled kernel's record of this observer (:class:`ObserverParams`)."""
         self.w_q = np.zeros(6)
         if w_hat0 is not None:
             self.w_hat = as_vector("w_hat0", w_hat0, 6).copy()
@@ -306,8 +337,8 @@ class WrenchObserver(_ObserverBase):
             euler_rate_matrix(q[3:6], T)
             w_q[3:] = np.linalg.solve(T.T, w_hat[3:])    # tau = T^T w_q,rot
         else:
-            lyapunov_observer_update(self._prev[0], self._prev[1], q, q_dot, u, self.dt,
-                                     self.m, self.g, self.J, self.c_o, w_q, w_hat, self._tmp)
+            lyapunov_observer_update(self.record, Measured(*self._prev), Measured(q, q_dot), u,
+                                     self.dt, w_q, w_hat, self._tmp)
         require_finite("WrenchObserver.update", np.r_[w_q, w_hat])
         self.w_q, self.w_hat = w_q, w_hat
         self._prev = (q, q_dot)
@@ -336,6 +367,8 @@ class MomentumObserver(_ObserverBase):
                  dt: float = 1e-3, mass_error: float = 0.0, inertia_error: float = 0.0) -> None:
         super().__init__(vehicle, dt, mass_error, inertia_error)
         self.K = self._gains("gain", gain)
+        self.record = ObserverParams(0, np.ones(6), 1, self.K, self.m, self.J, self.g)
+        """The compiled kernel's record of this observer (:class:`ObserverParams`)."""
 
     @classmethod
     def from_config(cls, vehicle: VehicleConfig, cfg: ObserverConfig, dt: float
@@ -357,29 +390,9 @@ class MomentumObserver(_ObserverBase):
         q, q_dot, u = self._args(q, q_dot, u)
         w_hat = self.w_hat.copy()
         if self._prev is not None:
-            momentum_observer_update(self._prev[0], self._prev[1], q, q_dot, u, self.dt,
-                                     self.m, self.g, self.J, self.K, w_hat, self._tmp)
+            momentum_observer_update(self.record, Measured(*self._prev), Measured(q, q_dot), u,
+                                     self.dt, w_hat, self._tmp)
         require_finite("MomentumObserver.update", w_hat)
         self.w_hat = w_hat
         self._prev = (q, q_dot)
         return self.w_hat.copy()
-
-
-class ObserverParams(NamedTuple):
-    """Both wrench observers with their own model of the vehicle (one vehicle; a batch has a
-    leading vehicle axis)."""
-
-    lyap: int       # int: the Lyapunov observer runs
-    c_o: np.ndarray  # (6,)
-    mom: int        # int: the momentum observer runs
-    K: np.ndarray   # (6,) 1/s
-    m: float        # kg, the observers' mass
-    J: np.ndarray   # (3, 3), their inertia
-
-
-def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: ObserverConfig
-                    ) -> ObserverParams:
-    return ObserverParams(int(lyap), cfg.gains("c_o"), int(mom), cfg.gains("momentum_gain"),
-                          float(vehicle.m) * (1.0 + cfg.mass_error),
-                          np.asarray(vehicle.M_qr, dtype=float) * (1.0 + cfg.inertia_error))
-

@@ -56,7 +56,8 @@ from aphi.model.frames import (
 )
 
 __all__ = [
-    "UKF_NE", "UKF_NX", "UKF_WS_ROWS", "X_BA", "X_BG", "X_P", "X_Q", "X_V", "UkfParams",
+    "UKF_NE", "UKF_NX", "UKF_WS_ROWS", "X_BA", "X_BG", "X_P", "X_Q", "X_V", "Estimate",
+    "UkfBuffers", "UkfParams",
     "cholesky_lower", "estimate_to_state", "imu_propagate", "state_difference", "state_retract",
     "ukf_nees", "ukf_predict", "ukf_step", "ukf_update_pose", "ukf_weights",
 ]
@@ -207,13 +208,41 @@ def _sigma(x: np.ndarray, L: np.ndarray, scale: float, j: int, d: np.ndarray,
     state_retract(x, d, q4, out)
 
 
+class UkfParams(NamedTuple):
+    """The filter's assumptions (one vehicle; a batch has a leading vehicle axis)."""
+
+    Q: np.ndarray   # (15,) process noise per step
+    r: np.ndarray   # (6,) pose noise std
+    w: np.ndarray   # (4,) unscented weights
+    g: float        # gravity of the filter's model (m/s^2)
+    dt: float       # IMU sample period = the control period (s)
+
+
+class Estimate(NamedTuple):
+    """A Gaussian estimate on the manifold: the filter's state and its error covariance."""
+
+    x: np.ndarray  # (16,) [p, v, q, b_a, b_g]
+    P: np.ndarray  # (15, 15) covariance of [p, v, theta (body), b_a, b_g]
+
+
+class UkfBuffers(NamedTuple):
+    """The filter's ring buffers over the last ``B`` steps (slot ``k % B``)."""
+
+    x: np.ndarray     # (B, 16) posterior at each step
+    P: np.ndarray     # (B, 15, 15) its covariance
+    imu: np.ndarray   # (B, 6) the IMU sample taken at each step
+    meas: np.ndarray  # (B, 8) the pose captured at each step [p, q, flag]
+
+
 @njit(cache=True, _nrt=False)
-def ukf_predict(x: np.ndarray, P: np.ndarray, imu: np.ndarray, g: float, dt: float,
-                Q: np.ndarray, w: np.ndarray, ws: np.ndarray, x_out: np.ndarray,
-                P_out: np.ndarray) -> bool:
-    """Unscented propagation of ``(x, P)`` over one IMU sample into ``(x_out, P_out)`` (must
-    not alias the inputs). ``Q``: diagonal process noise (15); ``w``: :func:`ukf_weights`.
-    False when ``P`` is not positive definite (nothing is written then)."""
+def ukf_predict(uk: UkfParams, prior: Estimate, imu: np.ndarray, ws: np.ndarray,
+                post: Estimate) -> bool:
+    """Unscented propagation of ``prior`` over one IMU sample ``imu`` (6,) into ``post`` (must
+    not alias it) with the filter ``uk`` (``uk.Q``: diagonal process noise (15); ``uk.w``:
+    :func:`ukf_weights`). False when ``prior.P`` is not positive definite (nothing is written
+    then)."""
+    x, P, x_out, P_out = prior.x, prior.P, post.x, post.P
+    g, dt, Q, w = uk.g, uk.dt, uk.Q, uk.w
     L = ws[_W_L:_W_L + UKF_NE]                    # (whole rows: C-contiguous views)
     if not cholesky_lower(P, UKF_NE, L):
         return False
@@ -349,43 +378,43 @@ def ukf_update_pose(x: np.ndarray, P: np.ndarray, z: np.ndarray, r_std: np.ndarr
 
 
 @njit(cache=True, _nrt=False)
-def ukf_step(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, bmeas: np.ndarray, k: int,
-             latency: int, imu: np.ndarray, g: float, dt: float, Q: np.ndarray,
-             r_std: np.ndarray, w: np.ndarray, ws: np.ndarray) -> float:
-    """Advance the filter's ring buffers to step ``k`` and fuse the pose captured ``latency``
-    steps ago, if any.
+def ukf_step(uk: UkfParams, buf: UkfBuffers, k: int, latency: int, imu: np.ndarray,
+             ws: np.ndarray) -> float:
+    """Advance the filter's ring buffers ``buf`` to step ``k`` with this step's IMU sample
+    ``imu`` (6,) and fuse the pose captured ``latency`` steps ago, if any.
 
-    ``bx (B, 16)``, ``bP (B, 15, 15)``: posterior and covariance at the last ``B`` steps (slot
-    ``k % B``); ``bimu (B, 6)``: the IMU sample taken at each step; ``bmeas (B, 8)``:
-    the pose captured at each step (``[p, q, flag]``, written by the caller before this call).
-    Step 0 holds the initial estimate. Needs ``B >= latency + 2``. Returns the NIS of the fused
-    pose, NaN when none was due, or -1 when a covariance lost positive definiteness.
+    ``buf.x (B, 16)``, ``buf.P (B, 15, 15)``: posterior and covariance at the last ``B`` steps
+    (slot ``k % B``); ``buf.imu (B, 6)``: the IMU sample taken at each step; ``buf.meas (B,
+    8)``: the pose captured at each step (``[p, q, flag]``, written by the caller before this
+    call). Step 0 holds the initial estimate. Needs ``B >= latency + 2``. Returns the NIS of
+    the fused pose, NaN when none was due, or -1 when a covariance lost positive definiteness.
     """
+    bx, bP, bmeas = buf.x, buf.P, buf.meas
     B = bx.shape[0]
-    copy_into(bimu[k % B], imu)
-    if k > 0 and not _propagate_slot(bx, bP, bimu, k, g, dt, Q, w, ws):
+    copy_into(buf.imu[k % B], imu)
+    if k > 0 and not _propagate_slot(uk, buf, k, ws):
         return -1.0
     j = k - latency
     if j < 0 or bmeas[j % B, 7] == 0.0:
         return math.nan
     s = j % B
-    nis = ukf_update_pose(bx[s], bP[s], bmeas[s], r_std, w, ws)
+    nis = ukf_update_pose(bx[s], bP[s], bmeas[s], uk.r, uk.w, ws)
     if nis < 0.0:
         return -1.0
     for m in range(j + 1, k + 1):
-        if not _propagate_slot(bx, bP, bimu, m, g, dt, Q, w, ws):
+        if not _propagate_slot(uk, buf, m, ws):
             return -1.0
     return nis
 
 
 @njit(cache=True, _nrt=False)
-def _propagate_slot(bx: np.ndarray, bP: np.ndarray, bimu: np.ndarray, m: int, g: float,
-                    dt: float, Q: np.ndarray, w: np.ndarray, ws: np.ndarray) -> bool:
+def _propagate_slot(uk: UkfParams, buf: UkfBuffers, m: int, ws: np.ndarray) -> bool:
     """Ring-buffer slot ``m`` from slot ``m - 1`` with the IMU sample of step ``m`` (the mean
     over the period between them)."""
-    B = bx.shape[0]
+    B = buf.x.shape[0]
     a, b = (m - 1) % B, m % B
-    return ukf_predict(bx[a], bP[a], bimu[b], g, dt, Q, w, ws, bx[b], bP[b])
+    return ukf_predict(uk, Estimate(buf.x[a], buf.P[a]), buf.imu[b], ws,
+                       Estimate(buf.x[b], buf.P[b]))
 
 
 @njit(cache=True, _nrt=False)
@@ -424,12 +453,3 @@ def ukf_nees(x_hat: np.ndarray, P: np.ndarray, x_true: np.ndarray, ws: np.ndarra
     for r in range(UKF_NE):
         out += e[r] * y[r]
     return out
-
-
-class UkfParams(NamedTuple):
-    """The filter's assumptions (one vehicle; a batch has a leading vehicle axis)."""
-
-    Q: np.ndarray   # (15,) process noise per step
-    r: np.ndarray   # (6,) pose noise std
-    w: np.ndarray   # (4,) unscented weights
-

@@ -85,7 +85,8 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
     ukf = UkfParams(_ukf_process_noise(c),
                     sens.ukf.mocap_noise_scale
                     * np.repeat([sens.mocap.position_std_m, sens.mocap.attitude_std_rad], 3),
-                    ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa))
+                    ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa),
+                    float(c.vehicle.g), 1.0 / c.rates.control_hz)
     return SimParams(
         loop=LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
                         WRENCH_SOURCES[sens.wrench_source],
@@ -101,13 +102,13 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
         comp=compensation_record(c),
         noise=noise_record(sens.noise),
         ft=ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
-        ftp=ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz),
+        ftp=ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz, tool),
         obs=observer_record(_uses(c, s, WS_OBSERVER) or (sens.ft_fallback.enabled
                                                           and _uses(c, s, WS_FT)),
                             _uses(c, s, WS_MOMENTUM)
                             or c.actuator_compensation.effectiveness_estimation,
                             c.vehicle, sens.observer),
-        imu=imu_record(sens.imu),
+        imu=imu_record(sens.imu, c.vehicle.g, 1.0 / c.rates.control_hz),
         mocap=mocap_record(sens.mocap, mocap_latency_steps(c)),
         ukf=ukf,
         imp=impedance_record(c.idapbc, c.vehicle.rotors.enabled),

@@ -78,13 +78,29 @@ def ceiling_contact_geometry(profile: np.ndarray, n: int, x: float, z: float
     return True, delta, n0, n2
 
 
+class Contact(NamedTuple):
+    """Tool-tip contact with a ceiling profile (one vehicle; a batch has a leading vehicle
+    axis, profiles zero-padded)."""
+
+    enabled: int    # int
+    k: float        # N/m
+    lam: float      # Hunt-Crossley lambda (s/m)
+    mu: float       # friction coefficient
+    v_eps: float    # stiction velocity (m/s)
+    profile: np.ndarray  # (P, 2) [x, z_c]
+    n: int          # int: rows of the profile
+    r_tip: np.ndarray  # (3,) tool tip from the CoM, body (m)
+    t_off: float    # s: the ceiling vanishes at this time (inf: never)
+
+
 @njit(cache=True, _nrt=False)
-def tip_contact_force(
-    p_tip: np.ndarray, v_tip: np.ndarray, profile: np.ndarray, n: int, k: float, lam: float,
-    mu: float, v_eps: float, out: np.ndarray,
-) -> tuple[float, float]:
-    """Contact force on the tip ``out`` (3, world, N); returns ``(f_n (N), delta (m))``,
+def tip_contact_force(contact: Contact, p_tip: np.ndarray, v_tip: np.ndarray, out: np.ndarray
+                      ) -> tuple[float, float]:
+    """Contact force of the law ``contact`` (:func:`contact_record`) on the tip at ``p_tip``
+    moving at ``v_tip`` (world), into ``out`` (3, world, N); returns ``(f_n (N), delta (m))``,
     ``delta <= 0`` meaning no contact (then ``out`` is zero)."""
+    profile, n, k, lam = contact.profile, contact.n, contact.k, contact.lam
+    mu, v_eps = contact.mu, contact.v_eps
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
@@ -105,21 +121,6 @@ def tip_contact_force(
     out[1] = -scale * vt1
     out[2] = fn * n2 - scale * vt2
     return fn, delta
-
-
-class Contact(NamedTuple):
-    """Tool-tip contact with a ceiling profile (one vehicle; a batch has a leading vehicle
-    axis, profiles zero-padded)."""
-
-    enabled: int    # int
-    k: float        # N/m
-    lam: float      # Hunt-Crossley lambda (s/m)
-    mu: float       # friction coefficient
-    v_eps: float    # stiction velocity (m/s)
-    profile: np.ndarray  # (P, 2) [x, z_c]
-    n: int          # int: rows of the profile
-    r_tip: np.ndarray  # (3,) tool tip from the CoM, body (m)
-    t_off: float    # s: the ceiling vanishes at this time (inf: never)
 
 
 def contact_record(cfg: Any, ceiling: np.ndarray | None, r_tip: np.ndarray) -> Contact:

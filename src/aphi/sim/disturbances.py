@@ -94,7 +94,7 @@ def scheduled_wrench(
                 continue
             fx, fy, fz = a * schedule[k, 3], a * schedule[k, 4], a * schedule[k, 5]
             tx, ty, tz = a * schedule[k, 6], a * schedule[k, 7], a * schedule[k, 8]
-        add_point_wrench(fx, fy, fz, tx, ty, tz, schedule[k, 9:12], R, out)
+        add_point_wrench((fx, fy, fz), (tx, ty, tz), schedule[k, 9:12], R, out)
         bx, by, bz = a * schedule[k, 12], a * schedule[k, 13], a * schedule[k, 14]
         out[3] += bx
         out[4] += by

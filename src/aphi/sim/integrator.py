@@ -21,18 +21,16 @@ import math
 import numpy as np
 from numba import njit
 
-from aphi.control.idapbc import Controller, port_power
 from aphi.model.frames import rotation_zyx
 from aphi.model.plant import Body, add_point_wrench, plant_derivative
-from aphi.model.port_hamiltonian import desired_dissipation_power
+from aphi.model.port_hamiltonian import desired_dissipation_power, port_power
 from aphi.model.rotors import (
-    Rotors,
     faulted_motor_derivative,
     faulted_rotor_wrench,
 )
 from aphi.sim.contact import Contact, tip_contact_force
-from aphi.sim.disturbances import Schedule, scheduled_wrench
-from aphi.sim.params import NXS
+from aphi.sim.disturbances import scheduled_wrench
+from aphi.sim.params import NXS, EnergyMonitor, Held, Plant
 
 __all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
 
@@ -52,28 +50,28 @@ def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
         p_tip[j] = x[j] + R[j, 0] * r[0] + R[j, 1] * r[1] + R[j, 2] * r[2]
         v_tip[j] = x[3 + j] + R[j, 0] * w0 + R[j, 1] * w1 + R[j, 2] * w2
     f = tmp[9, 0:3]
-    fn, delta = tip_contact_force(p_tip, v_tip, contact.profile, contact.n, contact.k,
-                                  contact.lam, contact.mu, contact.v_eps, f)
+    fn, delta = tip_contact_force(contact, p_tip, v_tip, f)
     tmp[9, 3] = fn
     tmp[9, 4] = delta
-    add_point_wrench(f[0], f[1], f[2], 0.0, 0.0, 0.0, r, R, w)
+    add_point_wrench((f[0], f[1], f[2]), (0.0, 0.0, 0.0), r, R, w)
     for j in range(3):
         tmp[6, j] += f[j]
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def closed_loop_derivative(
-    body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
-    x: np.ndarray, u: np.ndarray, u_o: np.ndarray, w: np.ndarray, out: np.ndarray,
-    R: np.ndarray, tmp: np.ndarray, omega_cmd: np.ndarray,
-) -> None:
-    """``out = d/dt [x, E_in, E_diss, E_abs, Omega, E_act]``; ``w`` receives the true CoM wrench
-    at ``t``. With the actuator model on, the plant input is ``A Omega^2`` of the rotor-speed
-    states and ``omega_cmd`` drives the motors; otherwise ``u`` is applied directly.
+def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.ndarray,
+                           out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
+    """``out = d/dt [x, E_in, E_diss, E_abs, Omega, E_act]`` of ``plant`` under the inputs
+    ``held``; ``w`` receives the true CoM wrench at ``t``. With the actuator model on, the
+    plant input is ``A Omega^2`` of the rotor-speed states and ``held.omega_cmd`` drives the
+    motors; otherwise ``held.u`` is applied directly.
 
     ``R`` (3, 3) and ``tmp`` (>= (10, 6)) are caller-owned scratch (nothing is allocated).
     On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]`` and,
     with contact, ``tmp[9]`` the contact ``[fx, fy, fz, f_n, delta]``."""
+    body, mon, sched, contact, rotors = plant.body, plant.mon, plant.sched, plant.contact, \
+        plant.rotors
+    u, u_o, omega_cmd = held.u, held.u_o, held.omega_cmd
     rotation_zyx(x[6:9], R)
     scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
     if contact.enabled != 0 and t < contact.t_off:
@@ -96,23 +94,23 @@ def closed_loop_derivative(
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
-    out[19] = (actuator_port_power(body.m, body.J_inv, ctrl.m_d, ctrl.N, x[6:9], u,
-                                   tmp[4, 0:4], q_dot, b) if act else 0.0)
-    p_in = port_power(q_dot, b, w, u_o, body.m, ctrl.m_d, ctrl.N)
+    out[19] = (actuator_port_power(body, mon, x[6:9], u, tmp[4, 0:4], q_dot, b) if act
+               else 0.0)
+    p_in = port_power(q_dot, b, w, u_o, body.m, mon.m_d, mon.N)
     out[12] = p_in
-    out[13] = desired_dissipation_power(b, q_dot, ctrl.k_bar_T, ctrl.K_bar_R)
+    out[13] = desired_dissipation_power(b, q_dot, mon.k_bar_T, mon.K_bar_R)
     out[14] = abs(p_in)
 
 
 @njit(cache=True, _nrt=False)
-def actuator_port_power(m: float, J_inv: np.ndarray, m_d: float, N: np.ndarray,
-                        eta: np.ndarray, u: np.ndarray, ua: np.ndarray, q_dot: np.ndarray,
-                        b: np.ndarray) -> float:
+def actuator_port_power(body: Body, mon: EnergyMonitor, eta: np.ndarray, u: np.ndarray,
+                        ua: np.ndarray, q_dot: np.ndarray, b: np.ndarray) -> float:
     """``P_act`` of the module docstring: what the delivered input ``ua`` instead of ``u``
-    adds to ``dH_d/dt`` (W), for a vehicle of mass ``m`` and inverse inertia ``J_inv`` at
-    attitude ``eta`` moving at ``q_dot`` (``b = R e3``). The plant evaluates it on the true
-    state and the delivered input; the energy tank on the state and motor model the
-    controller has."""
+    adds to ``dH_d/dt`` (W), for the vehicle ``body`` (its mass and inverse inertia) at
+    attitude ``eta`` moving at ``q_dot`` (``b = R e3``), with the target ``mon``. The plant
+    evaluates it on the true state and the delivered input; the energy tank on the state and
+    motor model the controller has."""
+    m, J_inv, m_d, N = body.m, body.J_inv, mon.m_d, mon.N
     dut = ua[0] - u[0]
     # M_qr^-1 du_r, then T of the attitude
     d0, d1, d2 = ua[1] - u[1], ua[2] - u[2], ua[3] - u[3]
@@ -136,30 +134,26 @@ WORK_ROWS = 16
 
 
 @njit(cache=True, _nrt=False)
-def rk4_step(
-    body: Body, ctrl: Controller, sched: Schedule, contact: Contact, rotors: Rotors, t: float,
-    dt: float, x: np.ndarray, u: np.ndarray, u_o: np.ndarray, work: np.ndarray, R: np.ndarray,
-    omega_cmd: np.ndarray,
-) -> None:
-    """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s).
+def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work: np.ndarray,
+             R: np.ndarray) -> None:
+    """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s) of ``plant``
+    under the inputs ``held``.
 
     ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch)
     and ``R`` a (3, 3) scratch; nothing is allocated."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
     tmp = work[6:16, :6]
-    closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, u, u_o, w, k1, R, tmp,
-                           omega_cmd)
-    for j in range(NXS):
-        xs[j] = x[j] + 0.5 * dt * k1[j]
-    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + 0.5 * dt, xs, u, u_o, w, k2,
-                           R, tmp, omega_cmd)
-    for j in range(NXS):
-        xs[j] = x[j] + 0.5 * dt * k2[j]
-    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + 0.5 * dt, xs, u, u_o, w, k3,
-                           R, tmp, omega_cmd)
-    for j in range(NXS):
-        xs[j] = x[j] + dt * k3[j]
-    closed_loop_derivative(body, ctrl, sched, contact, rotors, t + dt, xs, u, u_o, w, k4, R,
-                           tmp, omega_cmd)
+    # one call site for the four stages: the derivative is inlined once, not four times (it
+    # was most of the loop's compile time)
+    for s in range(4):
+        c = 0.0 if s == 0 else (0.5 if s < 3 else 1.0)
+        if s == 0:
+            stage_x = x
+        else:
+            prev = work[s - 1]
+            for j in range(NXS):
+                xs[j] = x[j] + c * dt * prev[j]
+            stage_x = xs
+        closed_loop_derivative(plant, t + c * dt, stage_x, held, w, work[s], R, tmp)
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

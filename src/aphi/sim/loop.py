@@ -63,8 +63,10 @@ from aphi.sim.params import (
     STATUS_NONFINITE,
     STATUS_SINGULAR,
     WS_TRUE,
+    Held,
     SimParams,
     SimState,
+    vehicle_plant,
 )
 from aphi.sim.scratch import LoopScratch
 from aphi.sim.stages import control_input
@@ -83,7 +85,9 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
     kernel calls is compiled the same way, so no kernel of the step may allocate
     (:mod:`aphi._kernels`)."""
     work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
-    body, ctrl, sched, contact, rotors = V.body, V.ctrl, V.sched, V.contact, V.rotors
+    contact = V.contact
+    plant = vehicle_plant(V)                # the physics and its energy monitor
+    held = Held(st.u, u_o, st.omega_cmd)    # views: the step's held inputs as they change
     w_before = sc.w_before
     est = V.loop.est != 0                   # the IMU integrates the body rate
     x = st.x
@@ -109,10 +113,10 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
         # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
         if V.loop.wrench_source == WS_TRUE:
             if contact.enabled != 0:
-                closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, st.u, st.u_o,
-                                       sc.w_ctrl, deriv, R, work[6:16, :6], st.omega_cmd)
+                closed_loop_derivative(plant, t, x, Held(st.u, st.u_o, st.omega_cmd), sc.w_ctrl,
+                                       deriv, R, work[6:16, :6])
             else:                          # R: the true rotation, from measure_state
-                scheduled_wrench(t, sched.rows, sched.table, R, sc.w_ctrl, sc.w_tip)
+                scheduled_wrench(t, V.sched.rows, V.sched.table, R, sc.w_ctrl, sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
         code = control_input(V, st, k, t, sc)
         if code != 0:
@@ -124,8 +128,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(body, ctrl, sched, contact, rotors, t, x, st.u, u_o, w_tmp,
-                                   deriv, R, ltmp, st.omega_cmd)
+            closed_loop_derivative(plant, t, x, held, w_tmp, deriv, R, ltmp)
             log_control_row(V, st, k, t, x, sc, row)
             for j in range(6):
                 row[C_WEXT + j] = w_tmp[j]
@@ -149,8 +152,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
             if est:
                 for j in range(3):
                     w_before[j] = x[9 + j]
-            rk4_step(body, ctrl, sched, contact, rotors, t + s * h, h, x, st.u, u_o, work, R,
-                     st.omega_cmd)
+            rk4_step(plant, t + s * h, h, x, held, work, R)
             if est:
                 accumulate_body_rate(st, w_before, x[9:12], h)
         for j in range(NXS):

@@ -29,23 +29,26 @@ from aphi.sensing.ft_health import (
 from aphi.sensing.ft_pipeline import (
     ft_pipeline_step,
 )
-from aphi.sensing.ft_sensor import ft_sensor_measure
+from aphi.sensing.ft_sensor import BodyMotion, ft_sensor_measure
 from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
 from aphi.sensing.noise import (
     STREAM_STATE,
     add_noise,
 )
-from aphi.sensing.ukf import X_Q, estimate_to_state, ukf_step
+from aphi.sensing.ukf import X_Q, UkfBuffers, estimate_to_state, ukf_step
 from aphi.sim.integrator import closed_loop_derivative
 from aphi.sim.params import (
     STATUS_ESTIMATOR,
     STATUS_SINGULAR,
+    Held,
     SimParams,
     SimState,
+    vehicle_plant,
 )
 from aphi.sim.scratch import LoopScratch
 
 __all__ = ["accumulate_body_rate", "ft_process_sample", "ft_sample", "measure_state"]
+
 
 @njit(cache=True, _nrt=False)
 def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
@@ -55,15 +58,14 @@ def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray
     wt = work[5, :6]
     tmp = work[6:16, :6]
     # true wrench at the tip (and, for a tool with mass, the accelerations)
-    closed_loop_derivative(V.body, V.ctrl, V.sched, V.contact, V.rotors, t, x, st.u, st.u_o, wt,
-                           deriv, R, tmp, st.omega_cmd)
+    closed_loop_derivative(vehicle_plant(V), t, x, Held(st.u, st.u_o, st.omega_cmd), wt, deriv,
+                           R, tmp)
     w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]
     ft = V.ft
-    sat = ft_sensor_measure(R, w_tip, deriv[3:6], x[9:12], deriv[9:12], V.body.g, ft.R_SB,
-                            ft.d_s, ft.d_l, ft.tool_mass, ft.r_c, ft.noise, ft.drift, ft.range,
-                            ft.dt, st.ft_bias, st.rng, st.ft_meas, work[4, :6])
+    sat = ft_sensor_measure(ft, BodyMotion(R, deriv[3:6], x[9:12], deriv[9:12]), V.body.g,
+                            w_tip, st.ft_bias, st.rng, st.ft_meas, work[4, :6])
     in_contact = False
     for j in range(6):
         if w_tip[j] != 0.0:
@@ -81,9 +83,7 @@ def ft_process_sample(V: SimParams, st: SimState, t: float, saturated: bool,
     delivered, sat_fault = ft_inject(V.fth, t, st.ft_meas, st.fth)
     sat = saturated or sat_fault
     if delivered:
-        ft_pipeline_step(st.ft_meas, sat, in_contact, R_meas, ft.R_SB, ft.d_s, ft.d_l, f.sos,
-                         f.zi, st.ft_z, st.ftp, ft.dt, f.bias_tau, f.t_initial, f.f_thr,
-                         f.tau_thr, f.hold, f.use_flag != 0)
+        ft_pipeline_step(f, st.ft_meas, sat, in_contact, R_meas, st.ft_z, st.ftp)
     ft_health_sample(V.fth, st.fth, st.ft_meas, sat, delivered, ft.dt)
 
 
@@ -126,9 +126,7 @@ def _imu_sample(V: SimParams, st: SimState, k: int, x: np.ndarray,
     quat_exp(q4[8:11], q4[4:8])
     quat_mul(q4[0:4], q4[4:8], q4[12:16])
     quat_rotation(q4[12:16], sc.T_est)
-    nz = V.imu
-    imu_measure(sc.T_est, a_avg, w_avg, V.body.g, nz.acc_std, nz.gyro_std, nz.acc_walk,
-                nz.gyro_walk, dt, st.imu_bias, st.rng, st.imu)
+    imu_measure(V.imu, sc.T_est, a_avg, w_avg, st.imu_bias, st.rng, st.imu)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -154,8 +152,8 @@ def _estimate_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
             slot[7] = 1.0
     lat = mc.latency
     uk = V.ukf
-    nis = ukf_step(st.ukf_x, st.ukf_P, st.ukf_imu, st.ukf_meas, k, lat, imu, V.body.g, dt,
-                   uk.Q, uk.r, uk.w, sc.ukf_ws)
+    nis = ukf_step(uk, UkfBuffers(st.ukf_x, st.ukf_P, st.ukf_imu, st.ukf_meas), k, lat, imu,
+                   sc.ukf_ws)
     st.est_nis[0] = nis
     if nis < 0.0:
         return STATUS_ESTIMATOR

@@ -19,6 +19,7 @@ from enum import IntEnum
 from typing import Annotated, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from aphi._records import Field
 from aphi.control.actuator_compensation import FDI_WIDTH, Compensation
@@ -50,11 +51,15 @@ __all__ = [
     "STATUS_SINGULAR",
     "WRENCH_SOURCES",
     "ControlLaw",
+    "EnergyMonitor",
+    "Held",
     "LoopParams",
+    "Plant",
     "SimParams",
     "SimState",
     "Status",
     "WrenchSource",
+    "vehicle_plant",
 ]
 
 NXS = 20
@@ -112,6 +117,37 @@ class LoopParams(NamedTuple):
     wrench_source: int  # int: WS_*
     est: int            # int: the state is the UKF's estimate
     law: int            # int: the controller, LAW_* (ControlLaw)
+
+
+class EnergyMonitor(NamedTuple):
+    """What the energy monitor needs of the target (28) (:mod:`aphi.model.port_hamiltonian`):
+    ``H_d``'s apparent mass and rotational inertia and the damping it dissipates through,
+    evaluated along the true motion. For one vehicle, views of the controller's (scheduled)
+    gains (:func:`vehicle_plant`)."""
+
+    m_d: float            # kg
+    N: np.ndarray         # (3, 3) kg m^2
+    K_bar_R: np.ndarray   # (3, 3) N m s
+    k_bar_T: float        # N s/m
+
+
+class Plant(NamedTuple):
+    """What the physics integrates (:mod:`aphi.sim.integrator`): the rigid body, the scheduled
+    wrenches, the tool-tip contact and the rotors, and the energy monitor along the motion."""
+
+    body: Body
+    mon: EnergyMonitor
+    sched: Schedule
+    contact: Contact
+    rotors: Rotors
+
+
+class Held(NamedTuple):
+    """The inputs held over a control period (zero-order hold)."""
+
+    u: np.ndarray          # (4,) plant input [u_t (N), u_r body (N m)]
+    u_o: np.ndarray        # (4,) high-level input (the port of Proposition 2)
+    omega_cmd: np.ndarray  # (4,) rotor speed commands (rad/s)
 
 
 class SimParams(NamedTuple):
@@ -197,3 +233,12 @@ class SimState(NamedTuple):
     alloc: Annotated[np.ndarray, Field((2, 4, 4))]      # A diag(e_hat) and its inverse
     indi: Annotated[np.ndarray, Field((INDI_WIDTH,))]   # INDI's filters and held torque
     gains: Annotated[np.ndarray, Field((4, 3, 3), holds=SCHEDULED)]  # the scheduled gains
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def vehicle_plant(V: SimParams) -> Plant:
+    """The physics of vehicle ``V`` (:func:`~aphi.sim.views.vehicle_at`): its records, with
+    the energy monitor viewing the controller's target gains (scheduled ones included)."""
+    c = V.ctrl
+    return Plant(V.body, EnergyMonitor(c.m_d, c.N, c.K_bar_R, c.k_bar_T), V.sched, V.contact,
+                 V.rotors)

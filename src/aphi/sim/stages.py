@@ -52,7 +52,7 @@ from aphi.model.frames import (
     euler_rate_matrix_inv,
     matvec3,
 )
-from aphi.model.plant import plant_acceleration
+from aphi.model.plant import Body, plant_acceleration
 from aphi.model.port_hamiltonian import (
     desired_dissipation_power,
     desired_potential,
@@ -71,7 +71,11 @@ from aphi.sensing.noise import (
     add_noise,
     gaussian,
 )
-from aphi.sensing.observers import lyapunov_observer_update, momentum_observer_update
+from aphi.sensing.observers import (
+    Measured,
+    lyapunov_observer_update,
+    momentum_observer_update,
+)
 from aphi.sim.integrator import actuator_port_power
 from aphi.sim.params import (
     LAW_INDI,
@@ -80,6 +84,7 @@ from aphi.sim.params import (
     WS_FT,
     WS_MOMENTUM,
     WS_OBSERVER,
+    EnergyMonitor,
     SimParams,
     SimState,
 )
@@ -113,7 +118,9 @@ def _metered_port(V: SimParams, st: SimState, sc: LoopScratch, A: np.ndarray,
     for j in range(3):
         b[j] = sc.R_meas[j, 2]
     ctrl = V.ctrl
-    p = actuator_port_power(ctrl.m, ctrl.J_inv, ctrl.m_d, ctrl.N, sc.qm[3:6], st.u, ua,
+    p = actuator_port_power(Body(ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv),
+                            EnergyMonitor(ctrl.m_d, ctrl.N, ctrl.K_bar_R, ctrl.k_bar_T),
+                            sc.qm[3:6], st.u, ua,
                             sc.qdm, b)
     tank_actuator_port(V.imp, st.imp, p * dt)
 
@@ -230,8 +237,9 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
             acc += A[r, c] * w2[c]
         ua[r] = acc
     qdd = cs[6]
-    plant_acceleration(qdm, qm[3:6], ua, w, ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv,
-                       cs[20:29, 0:3], sc.work[4], sc.deriv, qdd)
+    # the controller's model of the body
+    plant_acceleration(Body(ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv), qdm, qm[3:6], ua, w,
+                       cs[20:29, 0:3], sc.work[4:6], qdd)
     # the reference at t along the segment (or blend) it goes on with: one-sided at a corner
     p_ref, v_ref, a_ref = cs[12, 0:3], cs[12, 3:6], cs[13, 0:3]
     f0, f_rate = reference_state_at(t, V.ref.points[: V.ref.n], V.ref.blend, p_ref, v_ref,
@@ -263,8 +271,7 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
     for r in range(4):
         s_des[r] = st.omega_des[r] * st.omega_des[r]
         s_rate[r] = (om_p[r] * om_p[r] - om_m[r] * om_m[r]) / (2.0 * h)
-    squared_speed_command(cp.method, s_des, s_rate, fb, math.sqrt(max(rot.w2_min, 1.0)),
-                          cp.tau_up, cp.tau_down, cp.k, cmd)
+    squared_speed_command(cp, s_des, s_rate, fb, math.sqrt(max(rot.w2_min, 1.0)), cmd)
     # through the allocation's priority saturation again, as the wrench A Omega |Omega|
     uc = cs[8, 0:4]
     for r in range(4):
@@ -298,11 +305,11 @@ def observe(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> in
     qm, qdm, obs = sc.qm, sc.qdm, V.obs
     if k > 0:
         if obs.lyap != 0:
-            lyapunov_observer_update(st.q_meas, st.qd_meas, qm, qdm, st.u, V.loop.dt, obs.m,
-                                     V.body.g, obs.J, obs.c_o, st.obs_wq, st.obs_w, sc.otmp)
+            lyapunov_observer_update(obs, Measured(st.q_meas, st.qd_meas), Measured(qm, qdm),
+                                     st.u, V.loop.dt, st.obs_wq, st.obs_w, sc.otmp)
         if obs.mom != 0:
-            momentum_observer_update(st.q_meas, st.qd_meas, qm, qdm, st.u, V.loop.dt, obs.m,
-                                     V.body.g, obs.J, obs.K, st.mom_w, sc.otmp)
+            momentum_observer_update(obs, Measured(st.q_meas, st.qd_meas), Measured(qm, qdm),
+                                     st.u, V.loop.dt, st.mom_w, sc.otmp)
     copy_into(st.q_meas, qm)
     copy_into(st.qd_meas, qdm)
     return 0

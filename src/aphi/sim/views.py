@@ -144,19 +144,20 @@ def ft_at(b: Any, i: int) -> FtSensorParams:
 def ftp_at(b: Any, i: int) -> FtPipelineParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.ft_pipeline.FtPipelineParams`."""
     return FtPipelineParams(b.sos[i], b.zi[i], b.bias_tau[i], b.t_initial[i], b.f_thr[i],
-                            b.tau_thr[i], b.hold[i], b.use_flag[i])
+                            b.tau_thr[i], b.hold[i], b.use_flag[i], b.dt[i], b.R_SB[i], b.d_s[i],
+                            b.d_l[i])
 
 
 @njit(cache=True)
 def obs_at(b: Any, i: int) -> ObserverParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.observers.ObserverParams`."""
-    return ObserverParams(b.lyap[i], b.c_o[i], b.mom[i], b.K[i], b.m[i], b.J[i])
+    return ObserverParams(b.lyap[i], b.c_o[i], b.mom[i], b.K[i], b.m[i], b.J[i], b.g[i])
 
 
 @njit(cache=True)
 def imu_at(b: Any, i: int) -> Imu:
     """Vehicle ``i``'s :class:`~aphi.sensing.imu_mocap.Imu`."""
-    return Imu(b.acc_std[i], b.gyro_std[i], b.acc_walk[i], b.gyro_walk[i])
+    return Imu(b.acc_std[i], b.gyro_std[i], b.acc_walk[i], b.gyro_walk[i], b.g[i], b.dt[i])
 
 
 @njit(cache=True)
@@ -169,7 +170,7 @@ def mocap_at(b: Any, i: int) -> Mocap:
 @njit(cache=True)
 def ukf_at(b: Any, i: int) -> UkfParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.ukf.UkfParams`."""
-    return UkfParams(b.Q[i], b.r[i], b.w[i])
+    return UkfParams(b.Q[i], b.r[i], b.w[i], b.g[i], b.dt[i])
 
 
 @njit(cache=True)
