@@ -222,6 +222,7 @@ def test_the_estimate_holds_while_the_controller_uses_the_observers_wrench():
     (its filters run on). Without the hold the same steps move it."""
     from aphi.control.actuator_compensation import (
         FDI_E,
+        Residual,
         compensation_record,
         effectiveness_start,
         effectiveness_update,
@@ -243,8 +244,8 @@ def test_the_estimate_holds_while_the_controller_uses_the_observers_wrench():
         est = new_effectiveness_state(rot.A_ctrl, omega)
         effectiveness_start(est, u, np.zeros(6))
         for _ in range(50):
-            effectiveness_update(comp, rot.A_ctrl, rot.A_ctrl_inv, K, est, u, w_obs,
-                                 np.zeros(6), b, 1e-3, hold, np.empty((6, 5)))
+            effectiveness_update(comp._replace(dt=1e-3), rot, K, est,
+                                 Residual(u, w_obs, np.zeros(6), b), hold, np.empty((6, 5)))
         moved.append(float(np.abs(est[FDI_E:FDI_E + 4] - 1.0).max()))
     assert moved[0] == 0.0 and moved[1] > 0.01
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 PHYSICS = ("aphi.model", "aphi.control", "aphi.sensing", "aphi.sim")
 ABOVE = ("aphi.sweep", "aphi.experiments", "aphi.report", "aphi.cli", "aphi._warmup")
@@ -160,3 +162,29 @@ def test_no_module_is_over_500_lines():
     long = {str(f.relative_to(SRC)): n for f in (SRC / "aphi").rglob("*.py")
             if (n := len(f.read_text().splitlines())) > MAX_MODULE_LINES}
     assert long == {}
+
+
+MAX_KERNEL_ARGS = 8
+
+
+def test_no_kernel_takes_more_than_8_arguments():
+    """A compiled kernel takes its component's record (and the records of what it reads),
+    not a long positional list in which two same-shaped arrays can be swapped unnoticed."""
+    long = []
+    for f in (SRC / "aphi").rglob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if (isinstance(node, ast.FunctionDef)
+                    and any("njit" in ast.unparse(d) for d in node.decorator_list)
+                    and len(node.args.args) > MAX_KERNEL_ARGS):
+                long.append(f"{f.relative_to(SRC)}:{node.name} ({len(node.args.args)})")
+    assert long == []
+
+
+def test_the_kernel_argument_count_sees_a_long_kernel(tmp_path, monkeypatch):
+    pkg = tmp_path / "aphi"
+    pkg.mkdir()
+    (pkg / "k.py").write_text("from numba import njit\n\n\n@njit(cache=True)\n"
+                              "def f(a, b, c, d, e, f, g, h, i):\n    return a\n")
+    monkeypatch.setattr(__import__(__name__), "SRC", tmp_path)
+    with pytest.raises(AssertionError, match=r"k\.py:f \(9\)"):
+        test_no_kernel_takes_more_than_8_arguments()

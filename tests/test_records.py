@@ -12,8 +12,9 @@ import pytest
 
 from aphi import _codegen
 from aphi._numba_cache import sources_digest
-from aphi._records import Field, allocate, array_fields
+from aphi._records import Field, allocate, array_fields, stack
 from aphi.config import load_config
+from aphi.model.plant import Body
 from aphi.sim.params import SCHEDULED, SimParams, SimState
 from aphi.sim.reference import hover_reference
 from aphi.sim.scratch import LoopScratch
@@ -153,3 +154,59 @@ def test_the_control_step_runs_its_stages_in_the_listed_order():
     assert called == [s.__name__ for s in CONTROL_STAGES]
     sig = [list(inspect.signature(s.py_func).parameters) for s in CONTROL_STAGES]
     assert all(p == ["V", "st", "k", "t", "sc"] for p in sig)
+
+
+class Gyro(NamedTuple):
+    """A toy component's record: a rate gyro with a scale factor and a bias."""
+
+    scale: float
+    bias: np.ndarray
+
+
+class ToyParams(NamedTuple):
+    body: Body
+    gyro: Gyro
+
+
+class ToyState(NamedTuple):
+    x: Annotated[np.ndarray, Field((4,))]
+    n: Annotated[np.ndarray, Field((), "i8")]
+    inertia: Annotated[np.ndarray, Field((2, 3, 3), holds=("body", ("J", "J_inv")))]
+    ring: Annotated[np.ndarray, Field(("B", 2))]
+
+
+class ToyScratch(NamedTuple):
+    a: Annotated[np.ndarray, Field((3,))]
+    k: Annotated[np.ndarray, Field((2,), "i8")]
+
+
+def test_a_toy_component_goes_through_the_documented_path(tmp_path, monkeypatch):
+    """A new component is its record and its state's declaration: the generator writes its
+    views (its record held in part by the state), the batch is allocated from the
+    declaration, and one vehicle's records are views of the batch's, as for the loop's."""
+    import importlib.util
+
+    text = _codegen.render(ToyParams, ToyState, ToyScratch)
+    assert "def gyro_at(b: Any, i: int) -> Gyro:" in text
+    assert "def body_at(b: Any, i: int, s: np.ndarray) -> Body:" in text   # held in the state
+    path = tmp_path / "toy_views.py"
+    path.write_text(text)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    spec = importlib.util.spec_from_file_location("toy_views", path)
+    views = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(views)
+    J = [np.diag([1.0, 2.0, 3.0]), np.diag([4.0, 5.0, 6.0])]
+    P = ToyParams(stack([Body(1.0, 9.81, j, np.linalg.inv(j)) for j in J]),
+                  stack([Gyro(1.01, np.zeros(3)), Gyro(0.99, np.ones(3))]))
+    S = allocate(ToyState, 2, {"B": 5},
+                 inertia=np.stack([np.stack([j, np.linalg.inv(j)]) for j in J]))
+    assert S.ring.shape == (2, 5, 2) and S.n.dtype == np.int64
+    V, st = views.vehicle_at(P, S, 1), views.state_at(S, 1)
+    assert type(V) is ToyParams and type(V.gyro) is Gyro
+    assert V.gyro.scale == 0.99 and np.array_equal(V.gyro.bias, np.ones(3))
+    assert np.shares_memory(V.body.J, S.inertia[1, 0])
+    np.testing.assert_array_equal(V.body.J_inv, np.linalg.inv(J[1]))
+    st.n[0] = 3
+    assert list(S.n) == [0, 3]
+    sc = views.new_scratch()
+    assert sc.a.shape == (3,) and sc.k.dtype == np.int64 and not sc.a.any()

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from aphi.model.rotors import Saturation
+from aphi.model.rotors import Rotors, Saturation
 
 __all__ = [
     "FDI_WIDTH",
@@ -127,6 +127,16 @@ class Compensation(NamedTuple):
     e_min: float    # lowest effectiveness
     tau_g: float    # s: the controller's wrench's lag behind the true wrench
     gate: float     # misalignment (in effectiveness) above which the estimate holds
+    dt: float       # s, the control period
+
+
+class Residual(NamedTuple):
+    """What one control period gives the effectiveness estimate."""
+
+    u: np.ndarray       # (4,) the input held over it [u_t, u_r body]
+    w_obs: np.ndarray   # (6,) the momentum observer's wrench [f world, tau body]
+    w_ctrl: np.ndarray  # (6,) the controller's wrench
+    b: np.ndarray       # (3,) the thrust axis R e3 of the state the controller sees
 
 
 def compensation_record(cfg: Any) -> Compensation:
@@ -139,7 +149,8 @@ def compensation_record(cfg: Any) -> Compensation:
                         SOURCE_TELEMETRY if c.rotor_speed_source == "telemetry" else
                         SOURCE_MODEL, int(c.effectiveness_estimation),
                         float(c.effectiveness_time_constant_s), float(c.effectiveness_min),
-                        wrench_path_delay(cfg), float(c.effectiveness_gate))
+                        wrench_path_delay(cfg), float(c.effectiveness_gate),
+                        1.0 / cfg.rates.control_hz)
 
 
 def wrench_path_delay(cfg: Any) -> float:
@@ -221,10 +232,8 @@ def effectiveness_start(est: np.ndarray, u: np.ndarray, w_ctrl: np.ndarray) -> N
 
 
 @njit(cache=True, _nrt=False)
-def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
-                         K_obs: np.ndarray, est: np.ndarray, u: np.ndarray,
-                         w_obs: np.ndarray, w_ctrl: np.ndarray, b: np.ndarray, dt: float,
-                         hold: bool, F: np.ndarray) -> None:
+def effectiveness_update(comp: Compensation, rot: Rotors, K_obs: np.ndarray, est: np.ndarray,
+                         sig: Residual, hold: bool, F: np.ndarray) -> None:
     """Rotor effectiveness from the momentum observer's residual, compared like-filtered.
 
     The momentum observer low-passes, per channel ``j`` with its gain ``K_j``, what the
@@ -249,7 +258,11 @@ def effectiveness_update(comp: Compensation, A: np.ndarray, A_inv: np.ndarray,
     exceeds ``comp.gate``: a stiff touch or a bouncing contact does not move it, and while
     ``hold`` (the controller's wrench is the Lyapunov observer's, the F/T fallback: it holds
     the rotors' deficit too, which the comparison would cancel); the filters run on.
-    ``F``: (6, 5) scratch."""
+    ``F``: (6, 5) scratch; ``rot``: the controller's allocation (``A_ctrl`` and its inverse);
+    ``K_obs``: the momentum observer's gains; ``sig``: the period's signals; ``comp.dt``: the
+    control period."""
+    A, A_inv, dt = rot.A_ctrl, rot.A_ctrl_inv, comp.dt
+    u, w_obs, w_ctrl, b = sig.u, sig.w_obs, sig.w_ctrl, sig.b
     K_t = b[0] * b[0] * K_obs[0] + b[1] * b[1] * K_obs[1] + b[2] * b[2] * K_obs[2]
     # the delivered squared speeds over the period: the motor model under the held command
     s_avg = F[0, 0:4]

@@ -17,6 +17,7 @@ from aphi.control.actuator_compensation import (
     ROTOR_SPEED_FEEDBACK,
     SAT_COMP,
     SOURCE_TELEMETRY,
+    Residual,
     effective_allocation,
     effectiveness_start,
     effectiveness_update,
@@ -420,8 +421,8 @@ def rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
             for j in range(3):
                 b[j] = sc.R_meas[j, 2]
             on_observer = V.fth.enabled != 0 and st.fth[H_FALLBACK] != 0.0
-            effectiveness_update(V.comp, rot.A_ctrl, rot.A_ctrl_inv, V.obs.K, st.fdi, st.u,
-                                 st.mom_w, sc.w_ctrl, b, dt_c, on_observer,
+            effectiveness_update(V.comp, rot, V.obs.K, st.fdi,
+                                 Residual(st.u, st.mom_w, sc.w_ctrl, b), on_observer,
                                  sc.comp[0:6, 0:5])
             effective_allocation(rot.A_ctrl, rot.A_ctrl_inv, st.fdi, A, A_inv)
         else:

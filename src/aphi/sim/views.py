@@ -124,7 +124,7 @@ def telem_at(b: Any, i: int) -> Telemetry:
 def comp_at(b: Any, i: int) -> Compensation:
     """Vehicle ``i``'s :class:`~aphi.control.actuator_compensation.Compensation`."""
     return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i], b.source[i],
-                        b.fdi[i], b.tau_e[i], b.e_min[i], b.tau_g[i], b.gate[i])
+                        b.fdi[i], b.tau_e[i], b.e_min[i], b.tau_g[i], b.gate[i], b.dt[i])
 
 
 @njit(cache=True)
