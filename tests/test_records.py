@@ -133,6 +133,13 @@ def test_the_kernel_cache_digest_sees_the_records_modules(tmp_path, monkeypatch)
     assert sources_digest() == before              # not read by kernels
     (root / "records.py").write_text("# aphi-kernel-constants\nN = 4\n")
     assert sources_digest() != before
+    # a template that only mentions the decorator (the code generator's) is not a kernel
+    before = sources_digest()
+    (root / "gen.py").write_text('TEMPLATE = ["@njit(cache=True)", "def f(): pass"]\n')
+    assert sources_digest() == before
+    (root / "gen.py").write_text("from numba import njit\n\n\n@njit(cache=True)\ndef f():\n"
+                                 "    return 1\n")
+    assert sources_digest() != before
 
 
 def test_the_control_step_runs_its_stages_in_the_listed_order():

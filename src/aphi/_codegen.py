@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import get_type_hints
 
+import numpy as np
+
 from aphi._records import array_fields
 
 TARGET = Path(__file__).resolve().parent / "sim" / "views.py"
@@ -57,22 +59,38 @@ def _call(head: str, args: list[str], indent: str) -> list[str]:
     return lines
 
 
-def render() -> str:
-    """The text of :mod:`aphi.sim.views`."""
+def render(params: type | None = None, state: type | None = None,
+           scratch: type | None = None) -> str:
+    """The text of :mod:`aphi.sim.views`: the views of the loop's records, or of the records
+    given (a test builds a toy component's views through this same path).
+
+    Parameters
+    ----------
+    params : type or None
+        The named tuple of every component's parameter record (default
+        :class:`~aphi.sim.params.SimParams`).
+    state : type or None
+        The state, each field annotated with a :class:`~aphi._records.Field` (default
+        :class:`~aphi.sim.params.SimState`).
+    scratch : type or None
+        The step's scratch, annotated the same way (default
+        :class:`~aphi.sim.scratch.LoopScratch`).
+    """
     from aphi.sim.params import SimParams, SimState
     from aphi.sim.scratch import LoopScratch
 
-    components = get_type_hints(SimParams)
+    P = params or SimParams
+    S = state or SimState
+    W = scratch or LoopScratch
+    components = get_type_hints(P)
     imports: dict[str, set[str]] = {}
-    for cls in components.values():
+    for cls in (*components.values(), P, S, W):
         imports.setdefault(cls.__module__, set()).add(cls.__name__)
-    imports.setdefault("aphi.sim.params", set()).update({"SimParams", "SimState"})
-    imports.setdefault("aphi.sim.scratch", set()).add("LoopScratch")
     out = [_HEADER.rstrip("\n"), ""]
     out += [f"from {m} import {', '.join(sorted(imports[m]))}" for m in sorted(imports)]
     names = [f"{f}_at" for f in components] + ["new_scratch", "state_at", "vehicle_at"]
     out += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted(names)] + ["]"]
-    held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(SimState).items()
+    held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(S).items()
             if f.holds is not None}
     calls = []
     for field, cls in components.items():
@@ -86,35 +104,37 @@ def render() -> str:
         # the fields the loop changes live in the state (Field.holds), not the parameters
         state_field, fields = held[field]
         if set(fields) - set(cls._fields):
-            raise TypeError(f"SimState.{state_field} holds fields {cls.__name__} lacks")
+            raise TypeError(f"{S.__name__}.{state_field} holds fields {cls.__name__} lacks")
         out += ["", "", "@njit(cache=True)",
                 f"def {field}_at(b: Any, i: int, s: np.ndarray) -> {cls.__name__}:",
                 f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`, with '
                 f'{", ".join(fields)}', f'    the rows of the state\'s ``s`` '
-                f'(``SimState.{state_field}``)."""']
+                f'(``{S.__name__}.{state_field}``)."""']
         out += _call(f"return {cls.__name__}", [f"s[{fields.index(f)}]" if f in fields
                                                  else f"b.{f}[i]" for f in cls._fields], "    ")
         calls.append(f"{field}_at(P.{field}, i, S.{state_field}[i])")
     out += ["", "", "@njit(cache=True)",
-            "def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:",
+            f"def vehicle_at(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
             '    """Vehicle ``i``\'s records (views into the batch; the scheduled gains views into',
             '    the state ``S``)."""']
-    out += _call("return SimParams", calls, "    ")
-    out += ["", "", "@njit(cache=True)", "def state_at(S: SimState, i: int) -> SimState:",
+    out += _call(f"return {P.__name__}", calls, "    ")
+    out += ["", "", "@njit(cache=True)",
+            f"def state_at(S: {S.__name__}, i: int) -> {S.__name__}:",
             '    """Vehicle ``i``\'s state (views; write through them; a scalar as a (1,) '
             'view)."""', "    j = slice(i, i + 1)"]
-    out += _call("return SimState", [f"S.{f}[j]" if spec.scalar else f"S.{f}[i]"
-                                     for f, spec in array_fields(SimState).items()], "    ")
-    out += ["", "", '@njit(cache=True, inline="always")', "def new_scratch() -> LoopScratch:",
+    out += _call(f"return {S.__name__}", [f"S.{f}[j]" if spec.scalar else f"S.{f}[i]"
+                                          for f, spec in array_fields(S).items()], "    ")
+    out += ["", "", '@njit(cache=True, inline="always")',
+            f"def new_scratch() -> {W.__name__}:",
             '    """One vehicle\'s work arrays for a control step (zero-filled)."""']
     args = []
-    for spec in array_fields(LoopScratch).values():
+    for spec in array_fields(W).values():
         if any(isinstance(d, str) for d in spec.shape):
-            raise TypeError("LoopScratch's shapes must be numbers")
+            raise TypeError(f"{W.__name__}'s shapes must be numbers")
         shape = ", ".join(str(d) for d in spec.shape) + ("," if len(spec.shape) == 1 else "")
         args.append(f"np.zeros(({shape}))" if spec.dtype == "f8"
-                    else f"np.zeros(({shape}), np.{spec.dtype})")
-    out += _call("return LoopScratch", args, "    ")
+                    else f"np.zeros(({shape}), np.{np.dtype(spec.dtype).name})")
+    out += _call(f"return {W.__name__}", args, "    ")
     return "\n".join(out) + "\n"
 
 

@@ -11,10 +11,15 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 from pathlib import Path
 
 _ROOT = Path(__file__).resolve().parent
 _STAMP = "aphi-kernels.sha256"
+_KERNEL_LINE = re.compile(rb"^(@njit|# aphi-kernel-constants)", re.MULTILINE)
+"""A line that makes a module part of the digest: a kernel's decorator, or the comment that
+says kernels read the module's constants or record classes (a string that only mentions
+``@njit``, as the code generator's templates do, does not count)."""
 
 
 def sources_digest() -> str:
@@ -24,7 +29,7 @@ def sources_digest() -> str:
     h = hashlib.sha256()
     for path in sorted(_ROOT.rglob("*.py")):
         text = path.read_bytes()
-        if b"@njit" not in text and b"aphi-kernel-constants" not in text:
+        if _KERNEL_LINE.search(text) is None:
             continue
         h.update(str(path.relative_to(_ROOT)).encode())
         h.update(text)
