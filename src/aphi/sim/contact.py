@@ -93,7 +93,7 @@ class Contact(NamedTuple):
     t_off: float    # s: the ceiling vanishes at this time (inf: never)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")  # once per derivative: inlined, not called
 def tip_contact_force(contact: Contact, p_tip: np.ndarray, v_tip: np.ndarray, out: np.ndarray
                       ) -> tuple[float, float]:
     """Contact force of the law ``contact`` (:func:`contact_record`) on the tip at ``p_tip``
