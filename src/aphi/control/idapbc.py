@@ -47,7 +47,7 @@ from aphi.model.port_hamiltonian import (
 
 __all__ = [
     "CONTROLLER_TMP_ROWS", "ROW_U_DI", "ROW_U_ES", "ROW_U_I", "ROW_U_O", "ROW_U_W",
-    "Controller", "IdaPbc", "IdaPbcComponents", "controller_record",
+    "Controller", "IdaPbc", "IdaPbcComponents", "controller_body", "controller_record",
     "damping_injection_input", "energy_shaping_input", "idapbc_components",
     "idapbc_plant_input", "port_power", "wrench_compensation_input",
 ]
@@ -78,6 +78,13 @@ class Controller(NamedTuple):
     k_bar_T: float  # N s/m
     # N, N_inv, K_bar_R and K_R are scheduled by the variable impedance: the loop reads them
     # from the state (SimState.gains declares it), these are their values at the start
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def controller_body(c: Controller) -> Body:
+    """The controller's model of the rigid body (its mass, gravity and inertia) as a
+    :class:`~aphi.model.plant.Body`, for the plant kernels the controller evaluates."""
+    return Body(c.m, c.g, c.J, c.J_inv)
 
 
 @njit(cache=True, _nrt=False)
@@ -158,7 +165,7 @@ def idapbc_plant_input(c: Controller, q: np.ndarray, q_dot: np.ndarray, w_ext: n
         return False
     idapbc_components(c, q, q_dot, w_ext, sp, comps, tmp)
     ur = tmp[5, :3]
-    precompensation(Body(c.m, c.g, c.J, c.J_inv), c.k_d, eta, q_dot[3:6], comps[4, 1:4],
+    precompensation(controller_body(c), c.k_d, eta, q_dot[3:6], comps[4, 1:4],
                     w_ext[3:6], ur, tmp[6:])
     u[0] = comps[4, 0]
     u[1], u[2], u[3] = ur[0], ur[1], ur[2]

@@ -114,6 +114,12 @@ def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float, tool: ToolConfig
     zi = np.zeros((MAX_SECTIONS, 2))
     sos[: a.shape[0]] = a
     zi[: b.shape[0]] = b
+    return _pipeline_record(cfg, sos, zi, rate_hz, tool)
+
+
+def _pipeline_record(cfg: FtPipelineConfig, sos: np.ndarray, zi: np.ndarray, rate_hz: float,
+                     tool: ToolConfig) -> FtPipelineParams:
+    """The record of ``cfg`` with the low-pass ``sos``/``zi`` (padded or not)."""
     return FtPipelineParams(sos, zi, float(cfg.bias_time_constant_s),
                             float(cfg.bias_initial_window_s), float(cfg.contact_force_N),
                             float(cfg.contact_torque_Nm), float(cfg.contact_hold_s),
@@ -241,13 +247,7 @@ class FtPipeline:
         self.sos, self.zi = butterworth_sos(cfg.lowpass_order, cfg.lowpass_cutoff_hz, rate_hz)
         self.z = np.zeros((self.sos.shape[0], 2, 6))
         self.state = new_pipeline_state()
-        c = cfg
-        self.record = FtPipelineParams(
-            self.sos, self.zi, float(c.bias_time_constant_s), float(c.bias_initial_window_s),
-            float(c.contact_force_N), float(c.contact_torque_Nm), float(c.contact_hold_s),
-            int(c.contact_detection == "flag"), self.dt,
-            np.ascontiguousarray(tool.R_sensor_to_body, dtype=float),
-            np.asarray(tool.d_s_body_m, dtype=float), tool.d_l_body_m)
+        self.record = _pipeline_record(cfg, self.sos, self.zi, rate_hz, tool)
         """The compiled kernel's record of this pipeline (its own, unpadded low-pass)."""
 
     def update(self, w_meas: np.ndarray, eta: np.ndarray, saturated: bool = False,

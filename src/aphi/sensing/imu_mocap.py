@@ -116,6 +116,9 @@ class ImuModel:
                           np.zeros(3) if gyro_bias is None else
                           as_vector("gyro_bias", gyro_bias, 3)]
         self.rng = seed_streams(seed)
+        self.record = Imu(self.acc_std, self.gyro_std, self.acc_walk, self.gyro_walk, self.g,
+                          self.dt)
+        """The compiled kernel's record of this IMU (:class:`Imu`)."""
 
     def measure(self, eta: np.ndarray, p_dd_world: np.ndarray, omega_body: np.ndarray
                 ) -> np.ndarray:
@@ -126,8 +129,7 @@ class ImuModel:
         rotation_zyx(as_vector("eta", eta, 3), R)
         out = np.empty(6)
         bias = self.bias.copy()
-        imu_measure(Imu(self.acc_std, self.gyro_std, self.acc_walk, self.gyro_walk, self.g,
-                        self.dt), R, as_vector("p_dd_world", p_dd_world, 3),
+        imu_measure(self.record, R, as_vector("p_dd_world", p_dd_world, 3),
                     as_vector("omega_body", omega_body, 3), bias, self.rng, out)
         require_finite("ImuModel.measure", out)
         self.bias = bias

@@ -59,6 +59,7 @@ __all__ = [
     "SimState",
     "Status",
     "WrenchSource",
+    "energy_monitor",
     "vehicle_plant",
 ]
 
@@ -239,6 +240,10 @@ class SimState(NamedTuple):
 def vehicle_plant(V: SimParams) -> Plant:
     """The physics of vehicle ``V`` (:func:`~aphi.sim.views.vehicle_at`): its records, with
     the energy monitor viewing the controller's target gains (scheduled ones included)."""
-    c = V.ctrl
-    return Plant(V.body, EnergyMonitor(c.m_d, c.N, c.K_bar_R, c.k_bar_T), V.sched, V.contact,
-                 V.rotors)
+    return Plant(V.body, energy_monitor(V.ctrl), V.sched, V.contact, V.rotors)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def energy_monitor(c: Controller) -> EnergyMonitor:
+    """The energy monitor of the controller ``c``'s target (views of its gains)."""
+    return EnergyMonitor(c.m_d, c.N, c.K_bar_R, c.k_bar_T)

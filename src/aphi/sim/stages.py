@@ -25,7 +25,7 @@ from aphi.control.actuator_compensation import (
     model_rotor_speed,
     squared_speed_command,
 )
-from aphi.control.idapbc import idapbc_plant_input
+from aphi.control.idapbc import controller_body, idapbc_plant_input
 from aphi.control.impedance import (
     I_S,
     blend_gains,
@@ -53,7 +53,7 @@ from aphi.model.frames import (
     euler_rate_matrix_inv,
     matvec3,
 )
-from aphi.model.plant import Body, plant_acceleration
+from aphi.model.plant import plant_acceleration
 from aphi.model.port_hamiltonian import (
     desired_dissipation_power,
     desired_potential,
@@ -85,9 +85,9 @@ from aphi.sim.params import (
     WS_FT,
     WS_MOMENTUM,
     WS_OBSERVER,
-    EnergyMonitor,
     SimParams,
     SimState,
+    energy_monitor,
 )
 from aphi.sim.reference import reference_at, reference_state_at
 from aphi.sim.scratch import COMP_ROWS, LoopScratch
@@ -119,9 +119,7 @@ def _metered_port(V: SimParams, st: SimState, sc: LoopScratch, A: np.ndarray,
     for j in range(3):
         b[j] = sc.R_meas[j, 2]
     ctrl = V.ctrl
-    p = actuator_port_power(Body(ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv),
-                            EnergyMonitor(ctrl.m_d, ctrl.N, ctrl.K_bar_R, ctrl.k_bar_T),
-                            sc.qm[3:6], st.u, ua,
+    p = actuator_port_power(controller_body(ctrl), energy_monitor(ctrl), sc.qm[3:6], st.u, ua,
                             sc.qdm, b)
     tank_actuator_port(V.imp, st.imp, p * dt)
 
@@ -239,7 +237,7 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
         ua[r] = acc
     qdd = cs[6]
     # the controller's model of the body
-    plant_acceleration(Body(ctrl.m, ctrl.g, ctrl.J, ctrl.J_inv), qdm, qm[3:6], ua, w,
+    plant_acceleration(controller_body(ctrl), qdm, qm[3:6], ua, w,
                        cs[20:29, 0:3], sc.work[4:6], qdd)
     # the reference at t along the segment (or blend) it goes on with: one-sided at a corner
     p_ref, v_ref, a_ref = cs[12, 0:3], cs[12, 3:6], cs[13, 0:3]
