@@ -156,6 +156,15 @@ def test_with_the_unpaid_work_booked_the_extended_balance_closes_on_the_rotor_mo
     assert starved["extended_residual_with_unpaid_relative"] < 0.01
 
 
+def _arrays(rec):
+    """Every array of a record of records (SimParams, its laws' records)."""
+    for a in rec:
+        if hasattr(a, "_fields"):
+            yield from _arrays(a)
+        else:
+            yield a
+
+
 def test_the_schedule_writes_the_state_not_the_parameters():
     """The blended gains live in the state (SimState.gains): after a run that switched them
     up and back, every parameter array is bitwise what was built, and the state's gains are
@@ -166,13 +175,13 @@ def test_the_schedule_writes_the_state_not_the_parameters():
     cfg = _switched()
     scen = Scenario.hover(cfg, 3.0, wrenches=cfg.experiments.hover_push.push)
     P = build_params([cfg], [scen])
-    before = [np.array(a, copy=True) for rec in P for a in rec]
+    before = [np.array(a, copy=True) for a in _arrays(P)]
     S = build_state([cfg], [scen], P)
     n = round(3.0 * cfg.rates.control_hz)
     log = np.zeros((1, n, LOG_WIDTH))
     advance(P, S, round(1.2 * cfg.rates.control_hz), log)      # mid-push: switched up
     assert S.gains[0, 0, 1, 1] == pytest.approx(0.03, rel=1e-12)
     advance(P, S, n, log)
-    for a, b in zip(before, [a for rec in P for a in rec], strict=True):
+    for a, b in zip(before, _arrays(P), strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(S.gains[0, 0], P.ctrl.N[0])

@@ -106,9 +106,14 @@ def test_one_vehicle_is_the_same_class_holding_views(batch):
     assert list(S.k) == [0, 11, 0]
     V = vehicle_at(P, S, 2)
     assert type(V) is SimParams
-    for comp in SimParams._fields:
-        one, whole = getattr(V, comp), getattr(P, comp)
+    records = [(comp, getattr(V, comp), getattr(P, comp)) for comp in SimParams._fields]
+    for law in P.laws._fields:                     # the laws' records, one level down
+        records.append((f"laws.{law}", getattr(V.laws, law), getattr(P.laws, law)))
+    assert any(c.startswith("laws.") for c, _, _ in records)
+    for comp, one, whole in records:
         assert type(one) is type(whole), comp
+        if comp == "laws":
+            continue
         for field in type(whole)._fields:
             if comp == SCHEDULED[0] and field in SCHEDULED[1]:
                 slot = SCHEDULED[1].index(field)

@@ -1,4 +1,9 @@
-"""Write :mod:`aphi.sim.views` from the loop's record classes: ``python -m aphi._codegen``.
+"""Write the loop's generated modules: ``python -m aphi._codegen``.
+
+:mod:`aphi.sim.law_table` and :mod:`aphi.sim.law_dispatch` come from the control laws'
+declarations (:mod:`aphi.control.laws`): the enum of ``control.law``, the record of the laws'
+parameters and the one branch on the law, so that a new controller is its three files.
+:mod:`aphi.sim.views` comes from the loop's record classes:
 
 numba caches compiled functions only when they live in files, and a kernel cannot build a
 named tuple from a list of field names at run time; so the functions that take vehicle ``i``
@@ -6,21 +11,29 @@ out of a batch (one per component record, :func:`vehicle_at` over all of them,
 :func:`state_at`) and the one that allocates a step's scratch (:func:`new_scratch`) are
 written out here from the classes' field lists, which stay the only place those lists are
 typed. ``tests/test_records.py`` fails when the checked-in module differs from what this
-writes. ``--check`` exits 1 when it is stale, without writing.
+writes (``tests/test_laws.py`` for the laws' modules). ``--check`` exits 1 when one is
+stale, without writing.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import get_type_hints
 
 import numpy as np
 
 from aphi._records import array_fields
+from aphi.control.laws import LawSpec
 
 TARGET = Path(__file__).resolve().parent / "sim" / "views.py"
+LAW_TABLE = TARGET.with_name("law_table.py")
+LAW_DISPATCH = TARGET.with_name("law_dispatch.py")
+LAWS_DIR = TARGET.parent / "laws"
 WIDTH = 100
 
 _HEADER = '''"""One vehicle's records out of a batch, and a control step's scratch.
@@ -86,14 +99,31 @@ def render(params: type | None = None, state: type | None = None,
     imports: dict[str, set[str]] = {}
     for cls in (*components.values(), P, S, W):
         imports.setdefault(cls.__module__, set()).add(cls.__name__)
-    out = [_HEADER.rstrip("\n"), ""]
-    out += [f"from {m} import {', '.join(sorted(imports[m]))}" for m in sorted(imports)]
     names = [f"{f}_at" for f in components] + ["new_scratch", "state_at", "vehicle_at"]
-    out += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted(names)] + ["]"]
+    out: list[str] = []
     held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(S).items()
             if f.holds is not None}
     calls = []
     for field, cls in components.items():
+        subs = get_type_hints(cls)
+        if subs and all(hasattr(t, "_fields") for t in subs.values()):
+            # a record of records (SimParams.laws): a view of each, then of the whole
+            for sub, sub_cls in subs.items():
+                imports.setdefault(sub_cls.__module__, set()).add(sub_cls.__name__)
+                out += ["", "", "@njit(cache=True)",
+                        f"def {field}_{sub}_at(b: Any, i: int) -> {sub_cls.__name__}:",
+                        f'    """Vehicle ``i``\'s :class:`~{sub_cls.__module__}.'
+                        f'{sub_cls.__name__}`."""']
+                out += _call(f"return {sub_cls.__name__}",
+                             [f"b.{f}[i]" for f in sub_cls._fields], "    ")
+            out += ["", "", "@njit(cache=True)",
+                    f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
+                    f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
+            out += _call(f"return {cls.__name__}", [f"{field}_{f}_at(b.{f}, i)" for f in subs],
+                         "    ")
+            names += [f"{field}_{f}_at" for f in subs]
+            calls.append(f"{field}_at(P.{field}, i)")
+            continue
         if field not in held:
             out += ["", "", "@njit(cache=True)",
                     f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
@@ -135,22 +165,148 @@ def render(params: type | None = None, state: type | None = None,
         args.append(f"np.zeros(({shape}))" if spec.dtype == "f8"
                     else f"np.zeros(({shape}), np.{np.dtype(spec.dtype).name})")
     out += _call(f"return {W.__name__}", args, "    ")
+    head = [_HEADER.rstrip("\n"), ""]
+    head += [f"from {m} import {', '.join(sorted(imports[m]))}" for m in sorted(imports)]
+    head += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted(names)] + ["]"]
+    return "\n".join(head + out) + "\n"
+
+
+def law_specs(names: Sequence[str] | None = None) -> list[LawSpec]:
+    """The :class:`~aphi.control.laws.LawSpec` of every law after IDA-PBC, in the order of
+    ``names`` (default :data:`aphi.config.control.CONTROL_LAWS`, IDA-PBC first): ``LAW`` of
+    ``aphi.control.<name>``, whose stage is ``<name>_input`` in ``aphi.sim.laws.<name>``.
+
+    Parameters
+    ----------
+    names : sequence of str or None
+        The names ``control.law`` accepts, ``"idapbc"`` first.
+    """
+    from aphi.config.control import CONTROL_LAWS
+
+    names = list(CONTROL_LAWS if names is None else names)
+    if not names or names[0] != "idapbc":
+        raise ValueError(f"the laws must start with the base law 'idapbc', not {names[:1]}")
+    specs = []
+    for name in names[1:]:
+        spec = getattr(importlib.import_module(f"aphi.control.{name}"), "LAW", None)
+        if not isinstance(spec, LawSpec) or spec.name != name:
+            raise TypeError(f"aphi.control.{name} must define LAW = LawSpec({name!r}, ...)")
+        if not (LAWS_DIR / f"{name}.py").is_file():   # not imported: it needs
+            # the generated modules
+            raise TypeError(f"law {name!r} has no stage module aphi.sim.laws.{name}")
+        specs.append(spec)
+    return specs
+
+
+_GENERATED = ("Generated by ``python -m aphi._codegen`` from the names ``control.law`` "
+              "accepts\n(:data:`aphi.config.control.CONTROL_LAWS`) and each law's "
+              ":class:`~aphi.control.laws.LawSpec`\n(``LAW`` in ``aphi.control.<name>``): do "
+              "not edit.")
+
+
+def render_law_table(specs: Sequence[LawSpec]) -> str:
+    """The text of :mod:`aphi.sim.law_table`: the enum of the laws, their constants, the
+    width of the law state, the record of every law's parameters and its builder.
+
+    Parameters
+    ----------
+    specs : sequence of LawSpec
+        The laws after IDA-PBC (:func:`law_specs`).
+    """
+    imports: dict[str, set[str]] = {}
+    for sp in specs:
+        imports.setdefault(sp.record.__module__, set()).add(sp.record.__name__)
+        imports.setdefault(sp.build.__module__, set()).add(sp.build.__name__)
+    width = max([1, *(sp.state_width for sp in specs)])
+    consts = ["LAW_IDAPBC", *(f"LAW_{sp.name.upper()}" for sp in specs)]
+    out = ['"""The control laws the loop flies: ``control.law``\'s enum, the width of the law '
+           'state\n(``SimState.law``) and the record of the laws\' parameters '
+           '(``SimParams.laws``).', "", _GENERATED, '"""', "",
+           "# aphi-kernel-constants: the compiled loop reads this module's constants (the "
+           "cache's digest)", "", "from __future__ import annotations", "",
+           "from enum import IntEnum", "from typing import Any, NamedTuple", ""]
+    out += [f"from {m} import {', '.join(sorted(imports[m]))}" for m in sorted(imports)]
+    public = ["CONTROL_LAWS", "LAW_WIDTH", "ControlLaw", "Laws", "law_records", *consts]
+    public.sort(key=lambda n: (0 if n.isupper() else 1 if n[0].isupper() else 2, n))  # ruff's
+    out += ["", "__all__ = ["] + [f'    "{n}",' for n in public] + ["]"]
+    out += ["", "", "class ControlLaw(IntEnum):",
+            '    """The controller of the loop (``control.law``, by its lower-case name): chosen '
+            'once and\n    read by the stage ``control_law`` only (the kernels compare plain '
+            'ints, ``LAW_*``)."""', "", "    IDAPBC = 0",
+            '    """The paper\'s IDA-PBC (29) with the pre-compensation (8)."""']
+    for j, sp in enumerate(specs, 1):
+        out += [f"    {sp.name.upper()} = {j}", f'    """{sp.summary}"""']
+    out += ["", ""] + [f"{c} = {j}" for j, c in enumerate(consts)]
+    out += ["CONTROL_LAWS = {s.name.lower(): int(s) for s in ControlLaw}",
+            f"LAW_WIDTH = {width}",
+            '"""Slots of a vehicle\'s law state (``SimState.law``): the widest law\'s."""',
+            "", "", "class Laws(NamedTuple):",
+            '    """Every law\'s parameter record (each vehicle carries all of them, so a '
+            'batch may mix\n    laws; the one flown is ``LoopParams.law``)."""']
+    out += ([""] + [f"    {sp.name}: {sp.record.__name__}" for sp in specs] if specs
+            else ["", "    pass"])
+    out += ["", "", "def law_records(cfg: Any) -> Laws:",
+            '    """Every law\'s record of one validated configuration."""']
+    out += _call("return Laws", [f"{sp.name}={sp.build.__name__}(cfg)" for sp in specs], "    ")
+    return "\n".join(out) + "\n"
+
+
+def render_law_dispatch(specs: Sequence[LawSpec]) -> str:
+    """The text of :mod:`aphi.sim.law_dispatch`: the one branch on ``control.law``.
+
+    Parameters
+    ----------
+    specs : sequence of LawSpec
+        The laws after IDA-PBC (:func:`law_specs`).
+    """
+    out = ['"""The one branch on ``control.law``: the stage of the law a vehicle flies '
+           '(after IDA-PBC\'s\ninput, :func:`aphi.sim.stages.control_law`).', "",
+           _GENERATED, '"""', "", "from __future__ import annotations", "",
+           "from numba import njit", ""]
+    out += [f"from aphi.sim.laws.{sp.name} import {sp.name}_input" for sp in specs]
+    out += ["from aphi.sim.params import SimParams, SimState",
+            "from aphi.sim.scratch import LoopScratch", "",
+            '__all__ = ["law_input", "law_reads_motor_model"]', "", "",
+            '@njit(cache=True, _nrt=False, inline="always")',
+            "def law_input(V: SimParams, st: SimState, k: int, sc: LoopScratch) -> bool:",
+            '    """The stage of the law vehicle ``V`` flies (``V.loop.law``) into ``st.u``; '
+            'False if not\n    finite (IDA-PBC\'s input is already there)."""',
+            "    law = V.loop.law"]
+    for j, sp in enumerate(specs, 1):
+        out += [f"    if law == {j}:", f"        return {sp.name}_input(V, st, k, sc)"]
+    out += ["    return True", "", "",
+            '@njit(cache=True, _nrt=False, inline="always")',
+            "def law_reads_motor_model(law: int) -> bool:",
+            '    """Whether the law ``law`` reads the motor model the loop advances under its '
+            'commands."""']
+    readers = [f"law == {j}" for j, sp in enumerate(specs, 1) if sp.reads_motor_model]
+    out += [f"    return {' or '.join(readers) if readers else 'law < 0'}"]
     return "\n".join(out) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Write (or with ``--check`` compare) :mod:`aphi.sim.views`; the exit status."""
+    """Write (or with ``--check`` compare) :mod:`aphi.sim.law_table`,
+    :mod:`aphi.sim.law_dispatch` and :mod:`aphi.sim.views`; the exit status."""
     ap = argparse.ArgumentParser(prog="python -m aphi._codegen", description=__doc__)
-    ap.add_argument("--check", action="store_true", help="exit 1 if the module is stale")
+    ap.add_argument("--check", action="store_true", help="exit 1 if a module is stale")
     args = ap.parse_args(argv)
-    text = render()
-    current = TARGET.read_text() if TARGET.is_file() else ""
+    specs = law_specs()
+    laws = [(LAW_TABLE, render_law_table(specs)), (LAW_DISPATCH, render_law_dispatch(specs))]
+    stale_laws = [t for t, text in laws if (t.read_text() if t.is_file() else "") != text]
     if args.check:
-        if current != text:
-            print(f"{TARGET} is stale: run python -m aphi._codegen", file=sys.stderr)
-            return 1
-        return 0
-    if current != text:
+        stale = stale_laws or ([TARGET] if TARGET.read_text() != render() else [])
+        for t in stale:
+            print(f"{t} is stale: run python -m aphi._codegen", file=sys.stderr)
+        return 1 if stale else 0
+    for target, text in laws:
+        if target in stale_laws:
+            target.write_text(text)
+            print(f"wrote {target}")
+    if stale_laws:
+        # the views are rendered from the records this process imported before: once more
+        return subprocess.run([sys.executable, "-m", "aphi._codegen"], check=False).returncode
+    text = render()
+    if TARGET.read_text() != text:
         TARGET.write_text(text)
         print(f"wrote {TARGET}")
     return 0

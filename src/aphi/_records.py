@@ -27,8 +27,10 @@ __all__ = ["Field", "allocate", "array_fields", "stack"]
 T = TypeVar("T")
 
 
-def _stack_field(values: Sequence[Any]) -> np.ndarray:
+def _stack_field(values: Sequence[Any]) -> Any:
     first = values[0]
+    if hasattr(first, "_fields"):               # a record of records (SimParams.laws)
+        return stack(values)
     if isinstance(first, bool | np.bool_ | int | np.integer):
         return np.ascontiguousarray(np.array(values, dtype=np.int64))
     arrays = [np.asarray(v, dtype=np.float64) for v in values]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 from pydantic import (
@@ -56,7 +56,10 @@ __all__ = [
 
 
 ControlLawName = Literal["idapbc", "indi"]
-CONTROL_LAWS: tuple[ControlLawName, ...] = ("idapbc", "indi")
+CONTROL_LAWS: tuple[ControlLawName, ...] = get_args(ControlLawName)
+"""The names ``control.law`` accepts, the base law IDA-PBC first; each other one has its
+settings' section here (``ControlConfig.<name>``) and its modules ``aphi.control.<name>`` and
+``aphi.sim.laws.<name>`` (:mod:`aphi.control.laws`)."""
 
 
 class IndiConfig(StrictModel):
@@ -79,6 +82,36 @@ class IndiConfig(StrictModel):
     constants of ``actuator_compensation``) or the ESC telemetry
     (``vehicle.rotors.telemetry`` must be enabled). Without the rotor model the delivered
     torque is the command held over the last period (ideal actuators)."""
+
+    def check_fits(self, cfg: Any) -> None:
+        """Raise ValueError unless INDI can fly the configuration ``cfg`` (an
+        :class:`~aphi.config.models.AphiConfig`), naming the field: INDI has no energy tank,
+        variable impedance, motor-lag compensation or rotor-effectiveness estimation (each is
+        built on IDA-PBC's energy or its input), and its filter must lie below the control
+        rate's Nyquist frequency."""
+        rot = cfg.vehicle.rotors
+        law = "with control.law = 'indi'"
+        if cfg.idapbc.schedule.mode != "fixed":
+            raise ValueError(f"idapbc.schedule.mode must be 'fixed' {law}: the variable "
+                             "impedance switches IDA-PBC's gains and meters IDA-PBC's energy")
+        if cfg.idapbc.tank.enabled:
+            raise ValueError(f"idapbc.tank.enabled must be false {law}: the tank pays for "
+                             "IDA-PBC's energy shaping")
+        if cfg.actuator_compensation.method != "none":
+            raise ValueError(f"actuator_compensation.method must be 'none' {law}: INDI feeds "
+                             "the delivered torque back itself (control.indi."
+                             "rotor_speed_source)")
+        if cfg.actuator_compensation.effectiveness_estimation:
+            raise ValueError("actuator_compensation.effectiveness_estimation must be false "
+                             f"{law}: it separates the observer's residual from IDA-PBC's "
+                             "input")
+        if rot.enabled and self.rotor_speed_source == "telemetry" and not rot.telemetry.enabled:
+            raise ValueError("control.indi.rotor_speed_source = 'telemetry' needs "
+                             "vehicle.rotors.telemetry.enabled = true")
+        nyq = 0.5 * cfg.rates.control_hz
+        if self.filter_cutoff_hz >= nyq:
+            raise ValueError(f"control.indi.filter_cutoff_hz ({self.filter_cutoff_hz:g}) must "
+                             f"be below the control rate's Nyquist frequency ({nyq:g} Hz)")
 
 
 class ControlConfig(StrictModel):

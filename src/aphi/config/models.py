@@ -181,34 +181,11 @@ class AphiConfig(StrictModel):
 
     def check_controller(self) -> None:
         """Raise ValueError unless the chosen controller (``control.law``) can fly this
-        configuration: INDI has no energy tank, variable impedance, motor-lag compensation or
-        rotor-effectiveness estimation (each is built on IDA-PBC's energy or its input), and
-        its filter must lie below the control rate's Nyquist frequency."""
-        if self.control.law != "indi":
-            return
-        ind, rot = self.control.indi, self.vehicle.rotors
-        law = "with control.law = 'indi'"
-        if self.idapbc.schedule.mode != "fixed":
-            raise ValueError(f"idapbc.schedule.mode must be 'fixed' {law}: the variable "
-                             "impedance switches IDA-PBC's gains and meters IDA-PBC's energy")
-        if self.idapbc.tank.enabled:
-            raise ValueError(f"idapbc.tank.enabled must be false {law}: the tank pays for "
-                             "IDA-PBC's energy shaping")
-        if self.actuator_compensation.method != "none":
-            raise ValueError(f"actuator_compensation.method must be 'none' {law}: INDI feeds "
-                             "the delivered torque back itself (control.indi."
-                             "rotor_speed_source)")
-        if self.actuator_compensation.effectiveness_estimation:
-            raise ValueError("actuator_compensation.effectiveness_estimation must be false "
-                             f"{law}: it separates the observer's residual from IDA-PBC's "
-                             "input")
-        if rot.enabled and ind.rotor_speed_source == "telemetry" and not rot.telemetry.enabled:
-            raise ValueError("control.indi.rotor_speed_source = 'telemetry' needs "
-                             "vehicle.rotors.telemetry.enabled = true")
-        nyq = 0.5 * self.rates.control_hz
-        if ind.filter_cutoff_hz >= nyq:
-            raise ValueError(f"control.indi.filter_cutoff_hz ({ind.filter_cutoff_hz:g}) must be "
-                             f"below the control rate's Nyquist frequency ({nyq:g} Hz)")
+        configuration: the law's settings' section (``control.<law>``) says what it refuses
+        (``check_fits``); IDA-PBC, the base law, flies every valid configuration."""
+        section = getattr(self.control, self.control.law, None)
+        if section is not None:
+            section.check_fits(self)
 
     def check_ft_rates(self) -> None:
         """Raise ValueError unless the F/T sensor rate fits the physics rate (and Nyquist)."""

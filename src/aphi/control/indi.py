@@ -47,6 +47,7 @@ from scipy.linalg import expm
 
 from aphi.config.models import AphiConfig
 from aphi.control.idapbc import Controller
+from aphi.control.laws import LawSpec
 from aphi.control.tracker import SetPoint
 from aphi.model.frames import euler_rate_matrix_dot, euler_rate_matrix_inv, matvec3
 
@@ -56,6 +57,7 @@ __all__ = [
     "I_OMEGA_PREV",
     "I_TAU",
     "I_TAU_HELD",
+    "LAW",
     "Indi",
     "indi_record",
     "indi_target_acceleration",
@@ -65,7 +67,7 @@ __all__ = [
 ]
 
 I_ALPHA, I_TAU, I_TAU_HELD, I_OMEGA_PREV = 0, 6, 12, 15
-"""Slots of a vehicle's INDI state (``SimState.indi``): the filter of the angular acceleration
+"""Slots of a vehicle's INDI state (``SimState.law``): the filter of the angular acceleration
 (its output and the output's derivative, rad/s^2 and rad/s^3), the filter of the delivered
 torque (N m, N m/s), the torque of the last period (the held command on ideal actuators, the
 rotors' torque at the last step with the rotor model; N m), the body rate measured at the last
@@ -114,6 +116,11 @@ def indi_record(cfg: AphiConfig) -> Indi:
                                1.0 / cfg.rates.control_hz)
     return Indi(Ad, Bd, int(ind.rotor_speed_source == "telemetry"))
 
+
+LAW = LawSpec("indi", Indi, indi_record, INDI_WIDTH,
+              "The attitude by incremental nonlinear dynamic inversion toward IDA-PBC's target.",
+              reads_motor_model=True)
+"""INDI as the loop flies it (its stage: :func:`aphi.sim.laws.indi.indi_input`)."""
 
 
 @njit(cache=True, _nrt=False)

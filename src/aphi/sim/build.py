@@ -15,7 +15,6 @@ from aphi.config.models import AphiConfig
 from aphi.control.actuator_compensation import compensation_record, new_effectiveness_state
 from aphi.control.idapbc import controller_record
 from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
-from aphi.control.indi import indi_record
 from aphi.control.tracker import tracker_record
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
 from aphi.model.plant import body_record
@@ -29,6 +28,7 @@ from aphi.sensing.observers import observer_record
 from aphi.sensing.ukf import UKF_NE, UKF_NX, UkfParams, ukf_weights
 from aphi.sim.contact import contact_record
 from aphi.sim.disturbances import schedule_record
+from aphi.sim.law_table import law_records
 from aphi.sim.params import (
     CONTROL_LAWS,
     NXS,
@@ -113,7 +113,7 @@ def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
         ukf=ukf,
         imp=impedance_record(c.idapbc, c.vehicle.rotors.enabled),
         fth=ft_health_record(sens),
-        indi=indi_record(c),
+        laws=law_records(c),
     )
 
 

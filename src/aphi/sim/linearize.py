@@ -35,7 +35,7 @@ __all__ = ["closed_loop_eigenvalues", "loop_jacobian", "spectral_radius"]
 _PLANT = list(range(12))
 _ROTORS = list(range(15, 19))
 _FIELDS = ("omega_hat", "trk_int", "trk_ff", "w_prev", "w_rate", "telem_buf", "telem_meas",
-           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas", "fdi", "u", "indi")
+           "obs_wq", "obs_w", "mom_w", "q_meas", "qd_meas", "fdi", "u", "law")
 
 
 def _index(S: Any, rotors: bool) -> list[tuple[str, tuple[int, ...]]]:

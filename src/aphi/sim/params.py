@@ -25,7 +25,6 @@ from aphi._records import Field
 from aphi.control.actuator_compensation import FDI_WIDTH, Compensation
 from aphi.control.idapbc import Controller
 from aphi.control.impedance import IMP_WIDTH, Impedance
-from aphi.control.indi import INDI_WIDTH, Indi
 from aphi.control.tracker import Tracker
 from aphi.model.plant import Body
 from aphi.model.rotors import Rotors, Telemetry
@@ -38,12 +37,12 @@ from aphi.sensing.observers import ObserverParams
 from aphi.sensing.ukf import MEAS_WIDTH, UKF_NE, UKF_NX, UkfParams
 from aphi.sim.contact import Contact
 from aphi.sim.disturbances import Schedule
+from aphi.sim.law_table import CONTROL_LAWS, LAW_IDAPBC, LAW_WIDTH, ControlLaw, Laws
 from aphi.sim.reference import Waypoints
 
 __all__ = [
     "CONTROL_LAWS",
     "LAW_IDAPBC",
-    "LAW_INDI",
     "NXS",
     "STATUS_ESTIMATOR",
     "STATUS_NONFINITE",
@@ -82,16 +81,6 @@ class Status(IntEnum):
     """The state estimate diverged."""
 
 
-class ControlLaw(IntEnum):
-    """The controller of the loop (``control.law``, by its lower-case name): chosen here, once,
-    and read by the stage ``control_law`` only (the kernels compare plain ints, ``LAW_*``)."""
-
-    IDAPBC = 0
-    """The paper's IDA-PBC (29) with the pre-compensation (8)."""
-    INDI = 1
-    """The attitude by incremental nonlinear dynamic inversion (:mod:`aphi.control.indi`)."""
-
-
 class WrenchSource(IntEnum):
     """What feeds the controller's wrench (``sensing.wrench_source``, by its lower-case
     name)."""
@@ -105,8 +94,6 @@ class WrenchSource(IntEnum):
 STATUS_OK, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_ESTIMATOR = (int(s) for s in Status)
 WS_TRUE, WS_FT, WS_OBSERVER, WS_MOMENTUM = (int(s) for s in WrenchSource)
 WRENCH_SOURCES = {s.name.lower(): int(s) for s in WrenchSource}
-LAW_IDAPBC, LAW_INDI = (int(s) for s in ControlLaw)
-CONTROL_LAWS = {s.name.lower(): int(s) for s in ControlLaw}
 
 
 class LoopParams(NamedTuple):
@@ -117,7 +104,7 @@ class LoopParams(NamedTuple):
     log_every: int      # int: log one control step in this many
     wrench_source: int  # int: WS_*
     est: int            # int: the state is the UKF's estimate
-    law: int            # int: the controller, LAW_* (ControlLaw)
+    law: int            # int: the controller, LAW_* (ControlLaw, aphi.sim.law_table)
 
 
 class EnergyMonitor(NamedTuple):
@@ -174,7 +161,7 @@ class SimParams(NamedTuple):
     ukf: UkfParams
     imp: Impedance          # variable impedance and energy tank
     fth: FtHealth           # injected F/T faults and the sensor's health monitor
-    indi: Indi              # INDI's filter
+    laws: Laws              # the other control laws' records (aphi.control.laws)
 
 
 SCHEDULED = ("ctrl", ("N", "N_inv", "K_bar_R", "K_R"))
@@ -232,7 +219,7 @@ class SimState(NamedTuple):
     fth: Annotated[np.ndarray, Field((FTH_WIDTH,))]     # F/T health monitor
     fdi: Annotated[np.ndarray, Field((FDI_WIDTH,))]     # rotor effectiveness estimate
     alloc: Annotated[np.ndarray, Field((2, 4, 4))]      # A diag(e_hat) and its inverse
-    indi: Annotated[np.ndarray, Field((INDI_WIDTH,))]   # INDI's filters and held torque
+    law: Annotated[np.ndarray, Field((LAW_WIDTH,))]     # the flown law's state (INDI's)
     gains: Annotated[np.ndarray, Field((4, 3, 3), holds=SCHEDULED)]  # the scheduled gains
 
 

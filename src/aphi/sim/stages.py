@@ -32,15 +32,6 @@ from aphi.control.impedance import (
     impedance_step,
     tank_actuator_port,
 )
-from aphi.control.indi import (
-    I_ALPHA,
-    I_OMEGA_PREV,
-    I_TAU,
-    I_TAU_HELD,
-    indi_target_acceleration,
-    indi_torque,
-    lowpass2_step,
-)
 from aphi.control.tracker import (
     Reference,
     SetPoint,
@@ -50,15 +41,13 @@ from aphi.control.tracker import (
 )
 from aphi.model.frames import (
     attitude_is_regular,
-    euler_rate_matrix_inv,
-    matvec3,
 )
 from aphi.model.plant import plant_acceleration
 from aphi.model.port_hamiltonian import (
     desired_dissipation_power,
     desired_potential,
 )
-from aphi.model.rotors import allocate, rotor_wrench
+from aphi.model.rotors import allocate
 from aphi.sensing.ft_health import (
     H_FALLBACK,
     ft_fallback_step,
@@ -78,8 +67,9 @@ from aphi.sensing.observers import (
     momentum_observer_update,
 )
 from aphi.sim.integrator import actuator_port_power
+from aphi.sim.law_dispatch import law_input, law_reads_motor_model
 from aphi.sim.params import (
-    LAW_INDI,
+    LAW_IDAPBC,
     STATUS_NONFINITE,
     STATUS_SINGULAR,
     WS_FT,
@@ -154,50 +144,6 @@ def _control_law(V: SimParams, sc: LoopScratch, q: np.ndarray, qd: np.ndarray, w
     if trk.ff != 0:
         contact_torque_feedforward(sp.eta_star, tau_ff, ctrl.K_p, ctmp[0:3, 0:3])
     return idapbc_plant_input(ctrl, q, qd, w, sp, cs[14:19, 0:4], u, ctmp)
-
-
-@njit(cache=True, _nrt=False)
-def _indi_input(V: SimParams, st: SimState, k: int, sc: LoopScratch) -> bool:
-    """INDI's body torque (:mod:`aphi.control.indi`) into ``st.u[1:4]`` (the thrust stays
-    IDA-PBC's): the angular acceleration and the delivered torque of the last period through
-    the synchronized low-pass, the target impedance's acceleration, the increment. False if
-    not finite."""
-    z, ind, ctrl = st.indi, V.indi, V.ctrl
-    qm, qdm, tmp = sc.qm, sc.qdm, sc.otmp
-    alpha, tau_del, eta_dd = tmp[19, 0:3], tmp[19, 3:6], tmp[18, 0:3]
-    omega, ua = tmp[18, 3:6], tmp[9, 0:4]
-    Ti = tmp[10:13, 0:3]
-    dt = V.loop.dt
-    euler_rate_matrix_inv(qm[3:6], Ti)
-    matvec3(Ti, qdm[3:6], omega)
-    held = z[I_TAU_HELD:I_TAU_HELD + 3]
-    w_prev = z[I_OMEGA_PREV:I_OMEGA_PREV + 3]
-    for j in range(3):
-        alpha[j] = (omega[j] - w_prev[j]) / dt if k > 0 else 0.0
-        w_prev[j] = omega[j]
-    if V.rotors.enabled != 0:
-        # the rotors' torque A Omega^2 of the telemetry's or the motor model's speeds, the
-        # mean of the period's two ends
-        rotor_wrench(st.alloc[0], st.telem_meas if ind.telemetry != 0 else st.omega_hat, ua)
-        for j in range(3):
-            tau_del[j] = 0.5 * (ua[1 + j] + held[j]) if k > 0 else ua[1 + j]
-            held[j] = ua[1 + j]
-    else:
-        copy_into(tau_del, held)              # ideal actuators: the command held
-    lowpass2_step(ind.Ad, ind.Bd, z[I_ALPHA:I_ALPHA + 3], z[I_ALPHA + 3:I_ALPHA + 6], alpha)
-    lowpass2_step(ind.Ad, ind.Bd, z[I_TAU:I_TAU + 3], z[I_TAU + 3:I_TAU + 6], tau_del)
-    indi_target_acceleration(ctrl, qm[3:6], qdm[3:6], sc.w_ctrl[3:6],
-                             SetPoint(sc.eta_star, sc.u_o), eta_dd)
-    u = st.u
-    indi_torque(ctrl.J, qm[3:6], qdm[3:6], eta_dd, z[I_ALPHA:I_ALPHA + 3], z[I_TAU:I_TAU + 3],
-                u[1:4], tmp[10:18, 0:3])
-    for j in range(3):
-        if not np.isfinite(u[1 + j]):
-            return False
-    if V.rotors.enabled == 0:
-        for j in range(3):
-            held[j] = u[1 + j]
-    return True
 
 
 @njit(cache=True, _nrt=False)
@@ -386,13 +332,14 @@ def read_telemetry(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
 @njit(cache=True, _nrt=False, inline="always")
 def control_law(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
     """6. The controller, chosen here and only here (``control.law``): IDA-PBC (29) +
-    pre-compensation (8) on the measured state into ``st.u``; with INDI its attitude torque
-    replaces IDA-PBC's (the thrust stays IDA-PBC's)."""
+    pre-compensation (8) on the measured state into ``st.u``; another law
+    (:mod:`aphi.control.laws`; INDI: its attitude torque, the thrust stays IDA-PBC's) then
+    replaces what it computes, through the generated :func:`~aphi.sim.law_dispatch.law_input`."""
     ctrl = V.ctrl
     if not idapbc_plant_input(ctrl, sc.qm, sc.qdm, sc.w_ctrl, SetPoint(sc.eta_star, sc.u_o),
                               st.comps, st.u, sc.ctmp):
         return STATUS_NONFINITE
-    if V.loop.law == LAW_INDI and not _indi_input(V, st, k, sc):
+    if V.loop.law != LAW_IDAPBC and not law_input(V, st, k, sc):
         return STATUS_NONFINITE
     return 0
 
@@ -436,9 +383,9 @@ def rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
             return STATUS_NONFINITE
     if V.comp.fdi != 0:
         hold_command(st.fdi, st.omega_cmd)
-    if V.comp.method == NONE and (V.imp.act != 0 or V.loop.law == LAW_INDI):
+    if V.comp.method == NONE and (V.imp.act != 0 or law_reads_motor_model(V.loop.law)):
         # the motor model under the command (the compensation advances it itself): the
-        # tank's metered port and INDI's delivered torque at the next step use it
+        # tank's metered port and a law's delivered torque (INDI's) at the next step use it
         model_rotor_speed(st.omega_hat, st.omega_cmd, V.comp.tau_up, V.comp.tau_down, dt_c)
     if V.imp.act != 0:
         # the actuator port over the coming period, metered from the motor model, into

@@ -30,6 +30,7 @@ from aphi.sensing.observers import ObserverParams
 from aphi.sensing.ukf import UkfParams
 from aphi.sim.contact import Contact
 from aphi.sim.disturbances import Schedule
+from aphi.sim.law_table import Laws
 from aphi.sim.params import LoopParams, SimParams, SimState
 from aphi.sim.reference import Waypoints
 from aphi.sim.scratch import LoopScratch
@@ -44,7 +45,8 @@ __all__ = [
     "ftp_at",
     "imp_at",
     "imu_at",
-    "indi_at",
+    "laws_at",
+    "laws_indi_at",
     "loop_at",
     "mocap_at",
     "new_scratch",
@@ -188,9 +190,15 @@ def fth_at(b: Any, i: int) -> FtHealth:
 
 
 @njit(cache=True)
-def indi_at(b: Any, i: int) -> Indi:
+def laws_indi_at(b: Any, i: int) -> Indi:
     """Vehicle ``i``'s :class:`~aphi.control.indi.Indi`."""
     return Indi(b.Ad[i], b.Bd[i], b.telemetry[i])
+
+
+@njit(cache=True)
+def laws_at(b: Any, i: int) -> Laws:
+    """Vehicle ``i``'s :class:`~aphi.sim.law_table.Laws`."""
+    return Laws(laws_indi_at(b.indi, i))
 
 
 @njit(cache=True)
@@ -202,7 +210,7 @@ def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
                      contact_at(P.contact, i), rotors_at(P.rotors, i), telem_at(P.telem, i),
                      comp_at(P.comp, i), noise_at(P.noise, i), ft_at(P.ft, i), ftp_at(P.ftp, i),
                      obs_at(P.obs, i), imu_at(P.imu, i), mocap_at(P.mocap, i), ukf_at(P.ukf, i),
-                     imp_at(P.imp, i), fth_at(P.fth, i), indi_at(P.indi, i))
+                     imp_at(P.imp, i), fth_at(P.fth, i), laws_at(P.laws, i))
 
 
 @njit(cache=True)
@@ -216,7 +224,7 @@ def state_at(S: SimState, i: int) -> SimState:
                     S.imu_w_int[i], S.mocap_next[j], S.ukf_x[i], S.ukf_P[i], S.ukf_imu[i],
                     S.ukf_meas[i], S.est_nis[j], S.est_fused_t[j], S.omega_des[i], S.omega_hat[i],
                     S.telem_buf[i], S.telem_meas[i], S.w_prev[i], S.w_rate[i], S.rotor_fb[i],
-                    S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.indi[i], S.gains[i])
+                    S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.law[i], S.gains[i])
 
 
 @njit(cache=True, inline="always")
