@@ -12,7 +12,7 @@ import pytest
 
 from aphi import _codegen
 from aphi._numba_cache import sources_digest
-from aphi._records import Field, allocate, array_fields, stack
+from aphi._records import Field, allocate, array_fields, from_config, stack
 from aphi.config import load_config
 from aphi.model.plant import Body
 from aphi.sim.params import SCHEDULED, SimParams, SimState
@@ -174,6 +174,12 @@ class Gyro(NamedTuple):
     scale: float
     bias: np.ndarray
 
+    @classmethod
+    def from_config(cls, cfg, scenario):
+        """A scale factor off by the vehicle's mass in percent, the IMU's gyro noise as bias."""
+        return Gyro(1.0 + 0.01 * cfg.vehicle.m,
+                    np.full(3, cfg.sensing.imu.gyro_noise_std_radps))
+
 
 class ToyParams(NamedTuple):
     body: Body
@@ -222,3 +228,29 @@ def test_a_toy_component_goes_through_the_documented_path(tmp_path, monkeypatch)
     assert list(S.n) == [0, 3]
     sc = views.new_scratch()
     assert sc.a.shape == (3,) and sc.k.dtype == np.int64 and not sc.a.any()
+    # built from the configuration by each record's own from_config, as the loop's are
+    cfg = load_config("paper")
+    one = from_config(ToyParams, cfg, None)
+    assert one.body.m == cfg.vehicle.m and one.body.g == cfg.vehicle.g
+    assert one.gyro.scale == 1.0 + 0.01 * cfg.vehicle.m
+    np.testing.assert_array_equal(one.body.J, np.asarray(cfg.vehicle.M_qr))
+
+
+class Bare(NamedTuple):
+    x: float
+
+
+class Holder(NamedTuple):
+    bare: Bare
+
+
+def test_every_component_record_builds_itself_from_the_configuration():
+    """The loop's records come from their own ``from_config`` (no list of builders elsewhere);
+    a record without one is refused by name."""
+    from typing import get_type_hints
+
+    for name, rec in get_type_hints(SimParams).items():
+        assert callable(getattr(rec, "from_config", None)), name
+
+    with pytest.raises(TypeError, match=r"Holder.bare: Bare has no from_config"):
+        from_config(Holder, None, None)

@@ -243,8 +243,10 @@ def render_law_table(specs: Sequence[LawSpec]) -> str:
             "", "", "class Laws(NamedTuple):",
             '    """Every law\'s parameter record (each vehicle carries all of them, so a '
             'batch may mix\n    laws; the one flown is ``LoopParams.law``)."""']
-    out += ([""] + [f"    {sp.name}: {sp.record.__name__}" for sp in specs] if specs
-            else ["", "    pass"])
+    out += [""] + [f"    {sp.name}: {sp.record.__name__}" for sp in specs]
+    out += ["", "    @classmethod", "    def from_config(cls, cfg: Any, scenario: Any) -> Laws:",
+            '        """Every law\'s record of ``cfg`` (:func:`law_records`)."""',
+            "        return law_records(cfg)"]
     out += ["", "", "def law_records(cfg: Any) -> Laws:",
             '    """Every law\'s record of one validated configuration."""']
     out += _call("return Laws", [f"{sp.name}={sp.build.__name__}(cfg)" for sp in specs], "    ")

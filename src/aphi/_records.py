@@ -22,7 +22,7 @@ from typing import Any, TypeVar, get_args, get_type_hints
 
 import numpy as np
 
-__all__ = ["Field", "allocate", "array_fields", "stack"]
+__all__ = ["Field", "allocate", "array_fields", "from_config", "stack"]
 
 T = TypeVar("T")
 
@@ -49,6 +49,30 @@ def stack(records: Sequence[T]) -> T:
     cls = type(records[0])
     fields = cls._fields  # type: ignore[attr-defined]
     return cls(*[_stack_field([getattr(r, f) for r in records]) for f in fields])
+
+
+def from_config(cls: type[T], cfg: Any, scenario: Any) -> T:
+    """One vehicle's record of records ``cls`` (:class:`~aphi.sim.params.SimParams`): each
+    field's record built by its class's own ``from_config(cfg, scenario)``, which lives next
+    to the component's kernels, in the order ``cls`` declares them.
+
+    Parameters
+    ----------
+    cls : type
+        A ``NamedTuple`` whose fields are component records, each with a ``from_config``
+        class method.
+    cfg : AphiConfig
+        The vehicle's validated configuration.
+    scenario : Scenario
+        What it flies (reference, scheduled wrenches, ceiling, logging interval).
+    """
+    records = []
+    for name, rec in get_type_hints(cls).items():
+        build = getattr(rec, "from_config", None)
+        if build is None:
+            raise TypeError(f"{cls.__name__}.{name}: {rec.__name__} has no from_config")
+        records.append(build(cfg, scenario))
+    return cls(*records)
 
 
 @dataclass(frozen=True)

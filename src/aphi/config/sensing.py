@@ -333,6 +333,20 @@ class SensingConfig(StrictModel):
     ukf: UkfConfig = Field(default_factory=UkfConfig)
     """State estimator."""
 
+    def feeds(self, source: str, scenario_sensing: str) -> bool:
+        """Whether a run builds the wrench source ``source`` (``ft_sensor``, ``observer``,
+        ``momentum_observer``): the one the controller uses, or every one when the scenario
+        asks for all of them (``Scenario.sensing == "all"``, the estimation experiment).
+
+        Parameters
+        ----------
+        source : str
+            A value of ``wrench_source``.
+        scenario_sensing : str
+            The scenario's ``sensing`` (``"configured"`` or ``"all"``).
+        """
+        return scenario_sensing == "all" or self.wrench_source == source
+
     @model_validator(mode="after")
     def _estimator_noise(self) -> SensingConfig:
         if self.state_source == "estimated":

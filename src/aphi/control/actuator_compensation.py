@@ -129,6 +129,11 @@ class Compensation(NamedTuple):
     gate: float     # misalignment (in effectiveness) above which the estimate holds
     dt: float       # s, the control period
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Compensation:
+        """The record of ``cfg``'s actuator compensation."""
+        return compensation_record(cfg)
+
 
 class Residual(NamedTuple):
     """What one control period gives the effectiveness estimate."""

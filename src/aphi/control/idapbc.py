@@ -20,7 +20,7 @@ Applied to the plant (6)-(7), the closed loop is exactly (derivations, eq. 28):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -78,6 +78,11 @@ class Controller(NamedTuple):
     k_bar_T: float  # N s/m
     # N, N_inv, K_bar_R and K_R are scheduled by the variable impedance: the loop reads them
     # from the state (SimState.gains declares it), these are their values at the start
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Controller:
+        """The record of ``cfg.vehicle`` and ``cfg.idapbc``."""
+        return controller_record(cfg.vehicle, cfg.idapbc)
 
 
 @njit(cache=True, _nrt=False, inline="always")

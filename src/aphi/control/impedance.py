@@ -77,6 +77,11 @@ class Impedance(NamedTuple):
     t0: float       # J: initial level
     act: int        # int: the tank meters the actuator port
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Impedance:
+        """The record of ``cfg.idapbc``'s schedule and tank."""
+        return impedance_record(cfg.idapbc, cfg.vehicle.rotors.enabled)
+
 
 def impedance_record(gains: Any, rotors_enabled: bool = False) -> Impedance:
     """The record of an :class:`~aphi.config.models.IdaPbcConfig` (its ``schedule`` and

@@ -26,7 +26,7 @@ commanded free fall cannot divide by zero; ``u_o,t`` itself is not floored.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -86,6 +86,11 @@ class Tracker(NamedTuple):
     psi: float      # desired yaw (rad)
     ff: int         # int: contact-torque feed-forward on the attitude set point
     ff_T: np.ndarray  # (3,) its low-pass time constants per axis (s; 0: the torque as it is)
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Tracker:
+        """The record of ``cfg.tracker``."""
+        return tracker_record(cfg.tracker)
 
 
 def tracker_record(cfg: TrackerConfig) -> Tracker:

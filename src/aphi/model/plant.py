@@ -79,6 +79,11 @@ class Body(NamedTuple):
     J: np.ndarray   # (3, 3) M_qr, kg m^2, body
     J_inv: np.ndarray  # (3, 3)
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Body:
+        """The record of ``cfg.vehicle`` (the scenario adds nothing)."""
+        return body_record(cfg.vehicle)
+
 
 def body_record(vehicle: Any) -> Body:
     """The record of a :class:`~aphi.config.models.VehicleConfig`."""

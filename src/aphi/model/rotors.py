@@ -221,6 +221,11 @@ class Rotors(NamedTuple):
     faults: np.ndarray  # (F, 5) [rotor, t0, t1, effectiveness, stuck]
     n_faults: int   # int
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Rotors:
+        """The record of ``cfg.vehicle`` and ``cfg.actuator_compensation``."""
+        return rotors_record(cfg.vehicle, cfg.actuator_compensation)
+
 
 class Telemetry(NamedTuple):
     """ESC telemetry of the rotor speeds (one vehicle; a batch has a leading vehicle axis)."""
@@ -229,6 +234,11 @@ class Telemetry(NamedTuple):
     div: int        # int: control steps per sample
     noise: float    # rad/s
     delay: int      # int: control steps
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Telemetry:
+        """The record of ``cfg.vehicle.rotors`` at the control rate."""
+        return telemetry_record(cfg.vehicle.rotors, cfg.rates.control_hz)
 
 
 def rotors_record(vehicle: Any, comp: Any) -> Rotors:

@@ -80,6 +80,11 @@ class FtHealth(NamedTuple):
     dis_s: float        # s
     recover_s: float    # s
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> FtHealth:
+        """The record of ``cfg.sensing``'s F/T faults and health monitor."""
+        return ft_health_record(cfg.sensing)
+
 
 def ft_health_record(sensing: Any) -> FtHealth:
     """The record of ``sensing.ft_faults`` and ``sensing.ft_fallback``."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -101,6 +101,12 @@ class FtPipelineParams(NamedTuple):
     R_SB: np.ndarray  # (3, 3) the mount the pipeline assumes: sensor to body
     d_s: np.ndarray  # (3,) sensor origin from the CoM, body
     d_l: np.ndarray  # (3,) tool tip from the sensor origin, body-aligned
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> FtPipelineParams:
+        """The record of ``cfg.sensing.ft_pipeline`` at the sensor's rate."""
+        return ft_pipeline_record(cfg.sensing.ft_pipeline, cfg.sensing.ft_sensor.rate_hz,
+                                  cfg.vehicle.tool)
 
 
 def ft_pipeline_record(cfg: FtPipelineConfig, rate_hz: float, tool: ToolConfig

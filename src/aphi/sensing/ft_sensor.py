@@ -15,7 +15,7 @@ saturation at the measurement range (flagged).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -47,6 +47,12 @@ class FtSensorParams(NamedTuple):
     R_SB: np.ndarray  # (3, 3)
     d_s: np.ndarray  # (3,)
     d_l: np.ndarray  # (3,) body-aligned
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> FtSensorParams:
+        """The record of ``cfg.sensing.ft_sensor`` (off unless the scenario uses it)."""
+        return ft_sensor_record(cfg.sensing.feeds("ft_sensor", scenario.sensing),
+                                cfg.rates.physics_hz, cfg.sensing.ft_sensor, cfg.vehicle.tool)
 
 
 def ft_sensor_record(enabled: bool, physics_hz: float, cfg: FtSensorConfig, tool: ToolConfig

@@ -48,6 +48,11 @@ class Imu(NamedTuple):
     g: float          # m/s^2, the gravity the accelerometer feels
     dt: float         # s, the sample period (the control period)
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Imu:
+        """The record of ``cfg.sensing.imu`` at the control rate."""
+        return imu_record(cfg.sensing.imu, cfg.vehicle.g, 1.0 / cfg.rates.control_hz)
+
 
 @njit(cache=True, _nrt=False)
 def imu_measure(imu: Imu, R: np.ndarray, p_dd: np.ndarray, omega: np.ndarray, bias: np.ndarray,
@@ -221,6 +226,11 @@ class Mocap(NamedTuple):
     windows: np.ndarray  # (W, 2) dropout windows [t0, t1) s
     n_windows: int  # int
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Mocap:
+        """The record of ``cfg.sensing.mocap`` (its latency in control periods)."""
+        return mocap_record(cfg.sensing.mocap, mocap_latency_steps(cfg))
+
 
 def imu_record(cfg: Any, g: float, dt: float) -> Imu:
     """The record of an IMU (``cfg``: :class:`~aphi.config.models.ImuConfig`) sampled every
@@ -228,6 +238,11 @@ def imu_record(cfg: Any, g: float, dt: float) -> Imu:
     return Imu(float(cfg.acc_noise_std_mps2), float(cfg.gyro_noise_std_radps),
                float(cfg.acc_bias_walk_mps2_per_sqrt_s), float(cfg.gyro_bias_walk_radps_per_sqrt_s),
                float(g), float(dt))
+
+
+def mocap_latency_steps(cfg: Any) -> int:
+    """The motion-capture latency of ``cfg.sensing.mocap`` in whole control periods."""
+    return round(cfg.sensing.mocap.latency_s * cfg.rates.control_hz)
 
 
 def mocap_record(cfg: Any, latency_steps: int) -> Mocap:

@@ -105,6 +105,11 @@ class Noise(NamedTuple):
     wrench: np.ndarray  # (6,) levels of the true wrench source
     att_bias: np.ndarray  # (3,) constant attitude-estimate error (rad)
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Noise:
+        """The record of ``cfg.sensing.noise``."""
+        return noise_record(cfg.sensing.noise)
+
 
 def noise_record(cfg: Any) -> Noise:
     """The record of a :class:`~aphi.config.models.NoiseConfig`."""

@@ -37,7 +37,7 @@ differ from the plant's: ``ObserverConfig.mass_error``, ``inertia_error``).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -73,6 +73,18 @@ class ObserverParams(NamedTuple):
     m: float        # kg, the observers' mass
     J: np.ndarray   # (3, 3), their inertia
     g: float        # m/s^2, their gravity
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> ObserverParams:
+        """The observers the scenario uses (the Lyapunov one also as the F/T sensor's fallback,
+        the momentum one also for the effectiveness estimation)."""
+        sens = cfg.sensing
+        return observer_record(
+            sens.feeds("observer", scenario.sensing)
+            or (sens.ft_fallback.enabled and sens.feeds("ft_sensor", scenario.sensing)),
+            sens.feeds("momentum_observer", scenario.sensing)
+            or cfg.actuator_compensation.effectiveness_estimation,
+            cfg.vehicle, sens.observer)
 
 
 def observer_record(lyap: bool, mom: bool, vehicle: VehicleConfig, cfg: ObserverConfig

@@ -39,7 +39,7 @@ Numerical kernels on float64 arrays; nothing allocates per step (``ws`` is the s
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -216,6 +216,29 @@ class UkfParams(NamedTuple):
     w: np.ndarray   # (4,) unscented weights
     g: float        # gravity of the filter's model (m/s^2)
     dt: float       # IMU sample period = the control period (s)
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> UkfParams:
+        """The filter's assumptions from ``cfg.sensing`` (its noise scales over the IMU's and
+        the motion capture's) at the control rate."""
+        sens = cfg.sensing
+        return UkfParams(ukf_process_noise(cfg),
+                         sens.ukf.mocap_noise_scale
+                         * np.repeat([sens.mocap.position_std_m, sens.mocap.attitude_std_rad], 3),
+                         ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa),
+                         float(cfg.vehicle.g), 1.0 / cfg.rates.control_hz)
+
+
+def ukf_process_noise(cfg: Any) -> np.ndarray:
+    """Diagonal tangent-space process noise per control step (the filter's assumption: the
+    IMU's noise and bias walks of ``cfg.sensing.imu`` scaled by ``ukf.imu_noise_scale``)."""
+    imu = cfg.sensing.imu
+    dt = 1.0 / cfg.rates.control_hz
+    k = cfg.sensing.ukf.imu_noise_scale
+    a, gy = k * imu.acc_noise_std_mps2, k * imu.gyro_noise_std_radps
+    wa, wg = k * imu.acc_bias_walk_mps2_per_sqrt_s, k * imu.gyro_bias_walk_radps_per_sqrt_s
+    return np.repeat([(0.5 * a * dt * dt) ** 2, (a * dt) ** 2, (gy * dt) ** 2, wa * wa * dt,
+                      wg * wg * dt], 3)
 
 
 class Estimate(NamedTuple):

@@ -10,52 +10,27 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from aphi._records import allocate, array_fields, stack
+from aphi._records import allocate, array_fields, from_config, stack
 from aphi.config.models import AphiConfig
-from aphi.control.actuator_compensation import compensation_record, new_effectiveness_state
-from aphi.control.idapbc import controller_record
-from aphi.control.impedance import I_TANK, IMP_WIDTH, impedance_record
-from aphi.control.tracker import tracker_record
+from aphi.control.actuator_compensation import new_effectiveness_state
+from aphi.control.impedance import I_TANK, IMP_WIDTH
 from aphi.model.frames import quat_exp, quat_from_euler, quat_mul
-from aphi.model.plant import body_record
-from aphi.model.rotors import rotors_record, telemetry_record
-from aphi.sensing.ft_health import FTH_WIDTH, H_HEALTHY, H_LAST, H_OK, ft_health_record
-from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH, ft_pipeline_record
-from aphi.sensing.ft_sensor import ft_sensor_record
-from aphi.sensing.imu_mocap import imu_record, mocap_record
-from aphi.sensing.noise import N_STREAMS, noise_record, seed_streams
-from aphi.sensing.observers import observer_record
-from aphi.sensing.ukf import UKF_NE, UKF_NX, UkfParams, ukf_weights
-from aphi.sim.contact import contact_record
-from aphi.sim.disturbances import schedule_record
-from aphi.sim.law_table import law_records
+from aphi.sensing.ft_health import FTH_WIDTH, H_HEALTHY, H_LAST, H_OK
+from aphi.sensing.ft_pipeline import FTP_LAST_CONTACT, FTP_WIDTH
+from aphi.sensing.imu_mocap import mocap_latency_steps
+from aphi.sensing.noise import N_STREAMS, seed_streams
+from aphi.sensing.ukf import UKF_NE, UKF_NX
 from aphi.sim.params import (
-    CONTROL_LAWS,
     NXS,
-    WRENCH_SOURCES,
-    WS_FT,
-    WS_MOMENTUM,
-    WS_OBSERVER,
-    LoopParams,
     SimParams,
     SimState,
 )
-from aphi.sim.reference import waypoints_record
 from aphi.sim.scenario import Scenario, initial_state
-
-
-def _uses(cfg: AphiConfig, scenario: Scenario, source: int) -> bool:
-    return scenario.sensing == "all" or WRENCH_SOURCES[cfg.sensing.wrench_source] == source
 
 
 def hover_rotor_speed(cfg: AphiConfig) -> float:
     """``Omega`` (rad/s) at which the four rotors carry the weight."""
     return math.sqrt(cfg.vehicle.m * cfg.vehicle.g / (4.0 * cfg.vehicle.rotors.c_f))
-
-
-def mocap_latency_steps(cfg: AphiConfig) -> int:
-    """The motion-capture latency in whole control periods."""
-    return round(cfg.sensing.mocap.latency_s * cfg.rates.control_hz)
 
 
 def _check_estimator(cfg: AphiConfig) -> None:
@@ -68,53 +43,19 @@ def _check_estimator(cfg: AphiConfig) -> None:
                          f"one pose per step")
 
 
-def _ukf_process_noise(cfg: AphiConfig) -> np.ndarray:
-    """Diagonal tangent-space process noise per control step (filter's assumption)."""
-    imu = cfg.sensing.imu
-    dt = 1.0 / cfg.rates.control_hz
-    k = cfg.sensing.ukf.imu_noise_scale
-    a, gy = k * imu.acc_noise_std_mps2, k * imu.gyro_noise_std_radps
-    wa, wg = k * imu.acc_bias_walk_mps2_per_sqrt_s, k * imu.gyro_bias_walk_radps_per_sqrt_s
-    return np.repeat([(0.5 * a * dt * dt) ** 2, (a * dt) ** 2, (gy * dt) ** 2, wa * wa * dt,
-                      wg * wg * dt], 3)
+def vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
+    """One vehicle's records: each component's record built by its own ``from_config(cfg,
+    scenario)`` (defined next to its kernels), in the order :class:`SimParams` declares them
+    (:func:`aphi._records.from_config`).
 
-
-def _vehicle_records(c: AphiConfig, s: Scenario) -> SimParams:
-    """One vehicle's records."""
-    sens, tool = c.sensing, c.vehicle.tool
-    ukf = UkfParams(_ukf_process_noise(c),
-                    sens.ukf.mocap_noise_scale
-                    * np.repeat([sens.mocap.position_std_m, sens.mocap.attitude_std_rad], 3),
-                    ukf_weights(sens.ukf.alpha, sens.ukf.beta, sens.ukf.kappa),
-                    float(c.vehicle.g), 1.0 / c.rates.control_hz)
-    return SimParams(
-        loop=LoopParams(1.0 / c.rates.control_hz, c.rates.substeps, int(s.log_every),
-                        WRENCH_SOURCES[sens.wrench_source],
-                        int(sens.state_source == "estimated"), CONTROL_LAWS[c.control.law]),
-        body=body_record(c.vehicle),
-        ctrl=controller_record(c.vehicle, c.idapbc),
-        trk=tracker_record(c.tracker),
-        ref=waypoints_record(s.reference, c.tracker.reference_blend_s),
-        sched=schedule_record(s.wrenches, tool),
-        contact=contact_record(c.contact, s.ceiling, tool.tip_body_m),
-        rotors=rotors_record(c.vehicle, c.actuator_compensation),
-        telem=telemetry_record(c.vehicle.rotors, c.rates.control_hz),
-        comp=compensation_record(c),
-        noise=noise_record(sens.noise),
-        ft=ft_sensor_record(_uses(c, s, WS_FT), c.rates.physics_hz, sens.ft_sensor, tool),
-        ftp=ft_pipeline_record(sens.ft_pipeline, sens.ft_sensor.rate_hz, tool),
-        obs=observer_record(_uses(c, s, WS_OBSERVER) or (sens.ft_fallback.enabled
-                                                          and _uses(c, s, WS_FT)),
-                            _uses(c, s, WS_MOMENTUM)
-                            or c.actuator_compensation.effectiveness_estimation,
-                            c.vehicle, sens.observer),
-        imu=imu_record(sens.imu, c.vehicle.g, 1.0 / c.rates.control_hz),
-        mocap=mocap_record(sens.mocap, mocap_latency_steps(c)),
-        ukf=ukf,
-        imp=impedance_record(c.idapbc, c.vehicle.rotors.enabled),
-        fth=ft_health_record(sens),
-        laws=law_records(c),
-    )
+    Parameters
+    ----------
+    c : AphiConfig
+        The vehicle's validated configuration.
+    s : Scenario
+        The scenario it flies.
+    """
+    return from_config(SimParams, c, s)
 
 
 def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> SimParams:
@@ -130,11 +71,11 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
     if len(cfgs) != len(scenarios) or not cfgs:
         raise ValueError("build_params needs one scenario per config (at least one)")
     for c, s in zip(cfgs, scenarios, strict=True):
-        if _uses(c, s, WS_FT):
+        if c.sensing.feeds("ft_sensor", s.sensing):
             c.check_ft_rates()
         _check_estimator(c)
         c.check_actuators()
-    per_vehicle = [_vehicle_records(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
+    per_vehicle = [vehicle_records(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
     return SimParams(*[stack(list(group)) for group in zip(*per_vehicle, strict=True)])
 
 

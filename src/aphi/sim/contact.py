@@ -92,6 +92,11 @@ class Contact(NamedTuple):
     r_tip: np.ndarray  # (3,) tool tip from the CoM, body (m)
     t_off: float    # s: the ceiling vanishes at this time (inf: never)
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Contact:
+        """``cfg.contact`` with the scenario's ceiling, at the tool's tip."""
+        return contact_record(cfg.contact, scenario.ceiling, cfg.vehicle.tool.tip_body_m)
+
 
 @njit(cache=True, _nrt=False, inline="always")  # once per derivative: inlined, not called
 def tip_contact_force(contact: Contact, p_tip: np.ndarray, v_tip: np.ndarray, out: np.ndarray

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -150,6 +150,11 @@ class Schedule(NamedTuple):
 
     rows: np.ndarray  # (S, SCHEDULE_WIDTH)
     table: np.ndarray  # (W, 7)
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Schedule:
+        """The scenario's scheduled wrenches on ``cfg.vehicle.tool``."""
+        return schedule_record(scenario.wrenches, cfg.vehicle.tool)
 
 
 def schedule_record(profiles: Sequence[WrenchProfileConfig], tool: ToolConfig) -> Schedule:

@@ -49,6 +49,11 @@ class Laws(NamedTuple):
 
     indi: Indi
 
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Laws:
+        """Every law's record of ``cfg`` (:func:`law_records`)."""
+        return law_records(cfg)
+
 
 def law_records(cfg: Any) -> Laws:
     """Every law's record of one validated configuration."""

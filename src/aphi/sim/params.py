@@ -16,7 +16,7 @@ declarations (:mod:`aphi._codegen`).
 from __future__ import annotations
 
 from enum import IntEnum
-from typing import Annotated, NamedTuple
+from typing import Annotated, Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -105,6 +105,15 @@ class LoopParams(NamedTuple):
     wrench_source: int  # int: WS_*
     est: int            # int: the state is the UKF's estimate
     law: int            # int: the controller, LAW_* (ControlLaw, aphi.sim.law_table)
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> LoopParams:
+        """The rates, the wrench and state sources and the law of ``cfg``; the scenario's
+        logging interval."""
+        sens = cfg.sensing
+        return LoopParams(1.0 / cfg.rates.control_hz, cfg.rates.substeps,
+                          int(scenario.log_every), WRENCH_SOURCES[sens.wrench_source],
+                          int(sens.state_source == "estimated"), CONTROL_LAWS[cfg.control.law])
 
 
 class EnergyMonitor(NamedTuple):

@@ -7,7 +7,7 @@ that the control law, and the compensation's derivative of it, have no step at a
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -105,6 +105,11 @@ class Waypoints(NamedTuple):
     points: np.ndarray  # (R, 5) [t_s, x, y, z, f_press_N]
     n: int          # int: how many rows are waypoints
     blend: float    # s: parabolic blend of each corner (0: sharp corners)
+
+    @classmethod
+    def from_config(cls, cfg: Any, scenario: Any) -> Waypoints:
+        """The scenario's reference, blended as ``cfg.tracker`` says."""
+        return waypoints_record(scenario.reference, cfg.tracker.reference_blend_s)
 
 
 def waypoints_record(points: np.ndarray, blend: float = 0.0) -> Waypoints:
