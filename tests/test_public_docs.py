@@ -1,6 +1,6 @@
 """Every parameter of the public API is documented (as python-control's tests do): for each
-callable exported by ``aphi`` and ``aphi.sim`` (their ``__all__``), and each public method of
-an exported class, every parameter of its signature has an entry ``name : type`` in its
+callable exported by ``aphi`` and each of its packages (their ``__all__``), and each public
+method of an exported class, every parameter of its signature has an entry ``name : type`` in its
 docstring (a class documents its constructor's parameters, a named tuple its fields)."""
 
 from __future__ import annotations
@@ -11,9 +11,17 @@ import re
 import pytest
 
 import aphi
+import aphi.config
+import aphi.control
+import aphi.experiments
+import aphi.model
+import aphi.report
+import aphi.sensing
 import aphi.sim
+import aphi.sweep
 
-MODULES = (aphi, aphi.sim)
+MODULES = (aphi, aphi.config, aphi.control, aphi.experiments, aphi.model, aphi.report,
+           aphi.sensing, aphi.sim, aphi.sweep)
 
 
 def _targets():

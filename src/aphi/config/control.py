@@ -262,7 +262,13 @@ class IdaPbcConfig(StrictModel):
         return np.asarray(n_inv @ (self.K_bar_R - self.k_d * self.N) @ n_inv)
 
     def k_T(self, m: float) -> float:
-        """Remark 1, eq. (26): ``k_T = (m / m_d)^2 k_bar_T``."""
+        """Remark 1, eq. (26): ``k_T = (m / m_d)^2 k_bar_T``.
+
+        Parameters
+        ----------
+        m : float
+            The vehicle's mass (kg).
+        """
         return (m / self.m_d) ** 2 * self.k_bar_T
 
     @property

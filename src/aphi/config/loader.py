@@ -185,8 +185,17 @@ def parse_override(item: str) -> tuple[list[str], Any]:
 
 def apply_overrides(data: dict[str, Any], overrides: list[str],
                     explicit: set[str] | None = None) -> dict[str, Any]:
-    """Apply dotted ``key=value`` overrides to a raw (unvalidated) config dict; the paths
-    they set are added to ``explicit`` when given."""
+    """Apply dotted ``key=value`` overrides to a raw (unvalidated) config dict.
+
+    Parameters
+    ----------
+    data : dict
+        The raw configuration (changed in place and returned).
+    overrides : list of str
+        ``section.key=value`` items (the value in TOML syntax).
+    explicit : set of str or None
+        When given, the paths the overrides set are added to it.
+    """
     for item in overrides:
         path, value = parse_override(item)
         node = data
@@ -248,8 +257,14 @@ def _format_validation_error(exc: ValidationError) -> str:
 def config_from_dict(data: dict[str, Any], explicit: set[str] | None = None) -> AphiConfig:
     """Validate a raw dict into an :class:`AphiConfig` (errors as :class:`ConfigError`).
 
-    ``explicit``: the dotted paths the user set; None takes every entry of ``data`` as
-    explicit (pydantic's rule for the fields given to a model)."""
+    Parameters
+    ----------
+    data : dict
+        The raw configuration.
+    explicit : set of str or None
+        The dotted paths the user set; None takes every entry of ``data`` as explicit
+        (pydantic's rule for the fields given to a model).
+    """
     try:
         cfg = AphiConfig.model_validate(data)
     except ValidationError as exc:

@@ -30,7 +30,16 @@ STACKS: tuple[Stack, ...] = ("ideal", "realistic")
 
 
 def with_stack(cfg: AphiConfig, stack: str) -> AphiConfig:
-    """A copy of ``cfg`` with the flight stack ``stack`` (``ideal`` leaves it unchanged)."""
+    """A copy of ``cfg`` with the flight stack ``stack``.
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        The configuration (not changed).
+    stack : str
+        ``ideal`` (unchanged) or ``realistic`` (rotor model, estimated state, ...); a setting
+        the user made explicitly that the stack would change is refused.
+    """
     if stack not in STACKS:
         raise ValueError(f"stack must be one of {', '.join(STACKS)}, got {stack!r}")
     out = cfg.model_copy(deep=True)

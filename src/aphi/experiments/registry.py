@@ -52,8 +52,18 @@ Progress = Callable[[str, float], None]
 class Claim:
     """One statement of the paper and what this simulation measured.
 
-    ``holds`` is True (holds), False (does not hold) or None (**not tested**: the run did not
-    measure what the claim needs; ``measured`` then says why)."""
+    Parameters
+    ----------
+    statement : str
+        The claim, in the paper's words.
+    paper : str
+        Where the paper makes it.
+    measured : str
+        What this run measured (or, not tested, why not).
+    holds : bool or None
+        True (holds), False (does not hold) or None (**not tested**: the run did not measure
+        what the claim needs).
+    """
 
     statement: str
     paper: str
@@ -81,6 +91,24 @@ def claims_summary(claims: list[Claim]) -> str:
 
 @dataclass
 class ExperimentResult:
+    """What an experiment returns to the registry (written to ``metrics.json``).
+
+    Parameters
+    ----------
+    name : str
+        The experiment's name.
+    metrics : dict
+        Its numbers (JSON-serializable).
+    claims : list of Claim
+        The paper's claims and whether they hold.
+    figures, logs : list of str
+        File names relative to the output folder.
+    summary : str
+        One line for the index.
+    notes : list of str
+        What a reader must know (left out, refused, not tested and why).
+    """
+
     name: str
     metrics: dict[str, Any]
     claims: list[Claim] = field(default_factory=list)
@@ -129,6 +157,21 @@ def register(name: str, title: str, paper_section: str,
     [Callable[[AphiConfig, Path, Progress], ExperimentResult]],
     Callable[[AphiConfig, Path, Progress], ExperimentResult],
 ]:
+    """Register an experiment's run function under ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name, title, paper_section : str
+        Its command-line name, its title, the paper's section it reproduces.
+    key_metrics : tuple of str
+        Per-case metrics ``aphi reproduce`` compares between the stacks (empty: none).
+    settings : ExperimentSettings or None
+        Its own settings (refusing a conflicting explicit setting).
+    preflight : callable or None
+        ``preflight(cfg)`` builds what a run needs and raises ValueError; runs nothing.
+    cases : callable or None
+        ``cases(cfg)``: each case's configuration by name, as it flies.
+    """
     def deco(fn: Callable[[AphiConfig, Path, Progress], ExperimentResult]) -> Callable[
         [AphiConfig, Path, Progress], ExperimentResult
     ]:
@@ -324,5 +367,17 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path,
 def run_experiment(
     name: str, cfg: AphiConfig, out_dir: Path, progress: Progress | None = None
 ) -> ExperimentResult:
-    """Run a registered experiment into ``out_dir`` (checked first, written atomically)."""
+    """Run a registered experiment into ``out_dir`` (checked first, written atomically).
+
+    Parameters
+    ----------
+    name : str
+        A registered experiment.
+    cfg : AphiConfig
+        The configuration.
+    out_dir : Path
+        The output folder (aphi's own or new).
+    progress : callable or None
+        ``progress(fraction)``.
+    """
     return prepare_experiment(name, cfg, out_dir).run(progress)

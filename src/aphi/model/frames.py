@@ -59,7 +59,15 @@ def attitude_is_regular(eta: np.ndarray) -> bool:
 
 
 def check_attitude(eta: np.ndarray, name: str = "eta") -> None:
-    """Raise :class:`SingularAttitudeError` near ``theta = +-pi/2`` (Python-side guard)."""
+    """Raise :class:`SingularAttitudeError` near ``theta = +-pi/2`` (Python-side guard).
+
+    Parameters
+    ----------
+    eta : ndarray
+        ZYX Euler angles ``[phi, theta, psi]`` (rad).
+    name : str
+        What the message calls them.
+    """
     if not attitude_is_regular(np.asarray(eta, dtype=np.float64)):
         raise SingularAttitudeError(
             f"{name}: theta = {float(eta[1]):.6g} rad is within the Euler singularity guard "

@@ -207,8 +207,17 @@ def _summary(claims: list[tuple[str, str, dict[str, Any]]]) -> str:
 
 def write_index(out_dir: Path, experiment_dirs: dict[str, Path],
                 comparison: dict[str, list[dict[str, Any]]] | None = None) -> Path:
-    """Write ``out_dir/index.html`` from each experiment folder's ``metrics.json`` (and the
-    ideal-versus-realistic ``comparison`` rows, when given)."""
+    """Write ``out_dir/index.html`` from each experiment folder's ``metrics.json``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Where the index goes.
+    experiment_dirs : dict of str to Path
+        Each experiment's folder by name.
+    comparison : dict or None
+        The ideal-versus-realistic rows per experiment, when given.
+    """
     sections = []
     toc = []
     summary: list[tuple[str, str, dict[str, Any]]] = []

@@ -54,7 +54,15 @@ FTP_WIDTH = 60
 def butterworth_sos(order: int, cutoff_hz: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """Second-order sections ``(S, 6)`` and their unit-step initial state ``(S, 2)``.
 
-    ``order = 0`` gives one pass-through section."""
+    Parameters
+    ----------
+    order : int
+        Butterworth order; 0 gives one pass-through section.
+    cutoff_hz : float
+        Cut-off (Hz), inside ``(0, rate_hz / 2)``.
+    rate_hz : float
+        Sample rate (Hz).
+    """
     if order != 0 and not 0.0 < cutoff_hz < 0.5 * rate_hz:
         raise ValueError(f"lowpass_cutoff_hz ({cutoff_hz}) must be in (0, {0.5 * rate_hz}) Hz "
                          f"at a sensor rate of {rate_hz} Hz")
@@ -216,6 +224,24 @@ def new_pipeline_state() -> np.ndarray:
 
 @dataclass(frozen=True)
 class FtPipelineOutput:
+    """One sample through the pipeline (:meth:`FtPipeline.step`).
+
+    Parameters
+    ----------
+    raw : ndarray
+        The sample after the hold of bad samples, sensor frame (6,).
+    filtered, unbiased : ndarray
+        Low-passed; then with the bias removed (6,), sensor frame.
+    com, tip : ndarray
+        The wrench at the CoM for the controller and at the tool's tip (6,).
+    bias : ndarray
+        The bias estimate (6,), sensor frame.
+    contact : bool
+        Whether the contact detector says the tip touches.
+    bad_samples : int
+        Non-finite or out-of-range samples held so far.
+    """
+
     raw: np.ndarray
     """After the hold of bad samples, sensor frame ``F_S`` (N, N m)."""
     filtered: np.ndarray

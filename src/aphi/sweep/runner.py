@@ -36,6 +36,7 @@ import numpy as np
 from aphi.config.loader import ConfigError
 from aphi.config.models import AphiConfig
 from aphi.provenance import provenance
+from aphi.sweep.cluster import dask_client, scheduler_address
 from aphi.sweep.folder import SweepFolder
 from aphi.sweep.scenarios import METRICS, SCENARIOS
 from aphi.sweep.spec import SweepSpec, base_config, base_layers, sample_config, samples
@@ -92,7 +93,17 @@ def _first_valid(spec: SweepSpec, rows: list[dict[str, Any]], base_json: str | N
 def run_chunk(spec_json: str, rows: list[dict[str, Any]], base_json: str | None = None
               ) -> list[dict[str, Any]]:
     """Run one chunk of samples as one batch; every row comes back with its metrics or its
-    error (an invalid combination or a diverged run does not stop the chunk)."""
+    error (an invalid combination or a diverged run does not stop the chunk).
+
+    Parameters
+    ----------
+    spec_json : str
+        The sweep's spec (JSON; what a Dask worker receives).
+    rows : list of dict
+        The chunk's samples (:func:`~aphi.sweep.spec.samples`).
+    base_json : str or None
+        A full configuration (JSON) instead of the spec's base.
+    """
     from aphi.sim.simulator import simulate_batch
 
     spec = SweepSpec.model_validate_json(spec_json)
@@ -157,6 +168,20 @@ def _read_table(path: Path) -> list[dict[str, Any]]:
 
 
 class SweepResult:
+    """A sweep's rows.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's folder.
+    rows : list of dict
+        One row per sample: its parameters, metrics or error.
+    computed : int
+        Chunks this call computed (the rest were found on disk).
+    notices : list of str or None
+        What the run found and handled (for example a truncated chunk it recomputed).
+    """
+
     def __init__(self, out: Path, rows: list[dict[str, Any]], computed: int,
                  notices: list[str] | None = None) -> None:
         self.out = out
@@ -171,6 +196,13 @@ class SweepResult:
         return (self.out / "summary.json").exists()
 
     def column(self, name: str) -> np.ndarray:
+        """The column ``name`` (a parameter or metric) over the rows, as floats (NaN: none).
+
+        Parameters
+        ----------
+        name : str
+            A parameter key or metric name.
+        """
         return np.array([r.get(name) for r in self.rows], dtype=float)
 
 
@@ -205,97 +237,6 @@ def _verify_chunk(folder: SweepFolder, i: int, expected: list[Prepared]) -> str 
 MIN_LOGGED = 10
 """The fewest logged samples per run from which a sweep computes its metrics."""
 
-CONNECT_TIMEOUT_S = 10.0
-"""How long connecting to a Dask scheduler (TCP connect and handshake) may take."""
-
-
-def scheduler_address(address: str) -> tuple[str, int]:
-    """``(host, port)`` of a ``tcp://HOST:PORT`` scheduler address; :class:`ConfigError`
-    naming what is wrong otherwise (aphi's sweeps connect over plain TCP only)."""
-    from urllib.parse import urlsplit
-
-    example = "tcp://HOST:8786"
-    if "://" not in address:
-        raise ConfigError(f"--scheduler {address!r} must be an address such as {example}")
-    scheme = address.split("://", 1)[0].lower()
-    if scheme != "tcp":
-        raise ConfigError(f"--scheduler {address!r}: scheme {scheme}:// is not supported; "
-                          f"aphi connects to a Dask scheduler over plain TCP ({example})")
-    try:
-        parts = urlsplit(address)
-        port = parts.port
-    except ValueError as exc:
-        raise ConfigError(f"--scheduler {address!r}: {exc} (expected {example})") from None
-    host = parts.hostname
-    if not host:
-        raise ConfigError(f"--scheduler {address!r} has no host (expected {example})")
-    if port is None:
-        raise ConfigError(f"--scheduler {address!r} has no port (expected {example}; Dask's "
-                          "default is 8786)")
-    if port == 0 or parts.path not in ("", "/") or parts.query or parts.fragment:
-        raise ConfigError(f"--scheduler {address!r} must be exactly tcp://HOST:PORT with a "
-                          "port in 1-65535")
-    return host, port
-
-
-def _connect(address: str, wait_workers_s: float) -> Any:
-    """A Dask client of the scheduler at ``address``: the TCP connection, the handshake and
-    the wait for a first worker each bounded in time, with a clear error otherwise."""
-    import socket
-    import threading
-
-    host, port = scheduler_address(address)
-    try:
-        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
-            pass
-    except OSError as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {address}: "
-                          f"{exc.strerror or exc}") from None
-    result: dict[str, Any] = {}
-
-    def connect() -> None:
-        from dask.distributed import Client
-
-        try:
-            result["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
-        except BaseException as exc:  # a non-Dask peer can make the client fail any way
-            result["error"] = exc
-
-    t = threading.Thread(target=connect, name="aphi-dask-connect", daemon=True)
-    t.start()
-    t.join(CONNECT_TIMEOUT_S + 5.0)
-    if t.is_alive() or "error" in result:
-        why = (f"no answer within {CONNECT_TIMEOUT_S + 5.0:.0f} s" if t.is_alive()
-               else f"{type(result['error']).__name__}")
-        raise ConfigError(f"cannot connect to the Dask scheduler at {address}: {why}; is a "
-                          "Dask scheduler (dask scheduler) listening there?")
-    client = result["client"]
-    try:
-        client.wait_for_workers(1, timeout=wait_workers_s)
-    except (TimeoutError, OSError) as exc:
-        client.close()
-        raise ConfigError(f"the Dask scheduler at {address} has no worker (waited "
-                          f"{wait_workers_s:g} s, --wait-workers); start one with "
-                          f"`dask worker {address}`") from exc
-    return client
-
-
-def _client(workers: int, scheduler: str | None, wait_workers_s: float = 60.0
-            ) -> tuple[Any, Any]:
-    """``(client, cluster)``: connected before any work, with a clear error if not."""
-    if not workers and not scheduler:
-        return None, None
-    if scheduler:
-        return _connect(scheduler, wait_workers_s), None
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 0, got {workers}")
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
-    return Client(cluster), cluster
-
-
 def run_sweep(
     spec: SweepSpec,
     out: Path,
@@ -309,13 +250,30 @@ def run_sweep(
     figures: bool = False,
     wait_workers_s: float = 60.0,
 ) -> SweepResult:
-    """Run (or resume) a sweep into ``out``. ``workers > 0`` starts a local Dask cluster of
-    that many worker processes; ``scheduler`` connects to a running one; neither: in process.
-    ``base_json``: a full configuration (JSON) to start from instead of ``spec.base``.
-    ``figures``: also draw each metric against the parameters. ``stop_after_chunks`` stops
-    early (used to test resuming). ``wait_workers_s``: how long a scheduler may have no
-    worker before the sweep is refused. The scheduler address is checked before the folder
-    is touched."""
+    """Run (or resume) a sweep into ``out`` (the scheduler address is checked before the
+    folder is touched).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The validated spec.
+    out : Path
+        The sweep's folder (aphi's own or new).
+    resume, csv, figures : bool
+        Go on from the chunks on disk; also write ``results.csv``; also draw each metric.
+    workers : int
+        ``> 0``: a local Dask cluster of that many processes; 0: in process.
+    scheduler : str or None
+        The address of a running Dask scheduler (instead of ``workers``).
+    progress : callable or None
+        ``progress(done, total)`` after each chunk.
+    stop_after_chunks : int or None
+        Stop early (to test resuming).
+    base_json : str or None
+        A full configuration (JSON) to start from instead of ``spec.base``.
+    wait_workers_s : float
+        How long a scheduler may have no worker before the sweep is refused (s).
+    """
     out = Path(out)
     spec_json = spec.model_dump_json()
     if scheduler:
@@ -386,7 +344,7 @@ def _run_sweep(spec: SweepSpec, folder: SweepFolder, spec_json: str,
             notices.append(f"{why}; recomputing it")
             folder.remove(rel)
             todo.append(i)
-    client, cluster = _client(workers, scheduler, wait_workers_s)
+    client, cluster = dask_client(workers, scheduler, wait_workers_s)
     folder.write("spec.json", spec_json.encode("utf-8"))
     if todo:                        # a table that is being redone is not done
         for name in ("summary.json", "samples.parquet", "samples.csv"):

@@ -193,7 +193,13 @@ class SweepSpec(BaseModel):
 
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a sweep spec (errors as :class:`ConfigError`, naming the field),
-    including its base configuration with the overrides."""
+    including its base configuration with the overrides.
+
+    Parameters
+    ----------
+    path : str or Path
+        The spec's TOML file.
+    """
     p = Path(path)
     text = read_text_file(p, "sweep spec")
     try:
@@ -229,7 +235,13 @@ def _unit(spec: SweepSpec, rng: np.random.Generator) -> np.ndarray:
 
 
 def samples(spec: SweepSpec) -> list[dict[str, Any]]:
-    """The sweep's samples in a fixed order: ``{"sample": i, "seed": s, key: value, ...}``."""
+    """The sweep's samples in a fixed order: ``{"sample": i, "seed": s, key: value, ...}``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The validated spec (its sampling, parameters and seeds).
+    """
     points: list[dict[str, Any]] = []
     if spec.sampling == "grid":
         keys = [p.key for p in spec.param]
