@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from rich.markup import escape
 
@@ -22,31 +22,41 @@ from aphi.config import Remark1Warning
 from aphi.config.models import AphiConfig
 
 
-def _reproduce_worker(name: str, cfg: AphiConfig, out_dir: str, threads: int
-                      ) -> tuple[str, list[Any]]:
-    """One experiment of ``aphi reproduce --jobs N`` in a worker process: its checks, its run
-    into ``out_dir`` (inside the report's temporary folder), and its summary and claims."""
-    import numba
-
-    from aphi.experiments.registry import prepare_experiment
-
-    # the configuration's warnings were shown once by the parent's checks of every experiment
-    warnings.simplefilter("ignore", Remark1Warning)
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    # the parent checked every case's stability before the first experiment started
-    prepared = prepare_experiment(name, cfg, Path(out_dir), check_stability=False)
+def _reproduce_worker(conn: Any, name: str, cfg: AphiConfig, out_dir: str, threads: int
+                      ) -> None:
+    """One experiment of ``aphi reproduce --jobs N`` in its own process: its checks, its run
+    into ``out_dir`` (inside the report's temporary folder); ``("ok", summary, claims)`` or
+    ``("error", exception)`` goes back through ``conn``, its own end of a pipe."""
+    _worker_init()
     try:
-        result = prepared.run(None)
-    finally:
-        prepared.discard()
-    return result.summary, list(result.claims)
+        import numba
+
+        from aphi.experiments.registry import prepare_experiment
+
+        # the configuration's warnings were shown once by the parent's checks of every one
+        warnings.simplefilter("ignore", Remark1Warning)
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        # the parent checked every case's stability before the first experiment started
+        prepared = prepare_experiment(name, cfg, Path(out_dir), check_stability=False)
+        try:
+            result = prepared.run(None)
+        finally:
+            prepared.discard()
+        message: tuple[Any, ...] = ("ok", result.summary, list(result.claims))
+    except BaseException as exc:  # everything goes back to the parent, which decides
+        message = ("error", exc)
+    try:
+        conn.send(message)
+    except Exception as exc:       # an exception that does not pickle: its text
+        conn.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}"
+                                         if message[0] == "error" else str(exc))))
+    conn.close()
 
 
 def _worker_init() -> None:
-    """A worker's initializer. Ctrl-C is the parent's to handle (it stops every worker), so a
-    worker waiting for its next task prints no traceback; and a worker whose parent is gone
-    (killed with SIGTERM or SIGKILL, which leave no time to stop it) ends within a second
-    instead of running its experiment on."""
+    """A worker's start. Ctrl-C is the parent's to handle (it stops every worker); and a
+    worker whose parent is gone (killed with SIGTERM or SIGKILL, which leave no time to stop
+    it) ends within a second instead of running its experiment on."""
     import signal
     import threading
     import time
@@ -63,15 +73,22 @@ def _worker_init() -> None:
     threading.Thread(target=watch, daemon=True, name="aphi-parent-watch").start()
 
 
-def _stop_pool(pool: Any) -> None:
-    """Kill every worker of ``pool`` and reap them; a second Ctrl-C meanwhile does not cut the
-    cleanup short."""
+STOP_WAIT_S = 10.0
+"""How long stopping waits for a killed worker to be reaped (s); the wait is bounded."""
+
+
+def _stop_workers(procs: list[Any]) -> None:
+    """Kill every worker still running and reap it (each wait bounded); a second Ctrl-C
+    meanwhile does not cut the cleanup short. Each worker has its own pipe, so a worker
+    killed while it was sending leaves nothing half-read that another wait could block on
+    (the deadlock of a shared result queue)."""
     for _ in range(3):
         try:
-            procs = getattr(pool, "_processes", None) or {}
-            for proc in list(procs.values()):
-                proc.kill()
-            pool.shutdown(wait=True, cancel_futures=True)
+            for proc in procs:
+                if proc.is_alive():
+                    proc.kill()
+            for proc in procs:
+                proc.join(STOP_WAIT_S)
             return
         except KeyboardInterrupt:
             continue
@@ -79,55 +96,73 @@ def _stop_pool(pool: Any) -> None:
 
 def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path], out: Path,
                   jobs: int) -> None:
-    """Run the plan's experiments ``jobs`` at a time, each in its own (spawned) process, the
-    longest first; each one's result line is printed as it finishes. A failure stops the
-    others and is reported as ``_execute`` reports it; Ctrl-C stops every worker."""
+    """Run the plan's experiments ``jobs`` at a time, each in its own (spawned) process with
+    its own pipe back, the longest first; each one's result line is printed as it finishes.
+    A failure stops the others and is reported as ``_execute`` reports it; Ctrl-C stops every
+    worker. Every wait is bounded: the parent waits on the workers' pipes and exits in
+    one-second slices, and stopping a worker waits at most :data:`STOP_WAIT_S` for it."""
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing.connection import wait
 
+    ctx = mp.get_context("spawn")
     # the ceiling slides run longest, the realistic stack longer than the ideal one
     order = sorted(plan, key=lambda x: (x[1] != "ceiling", not x[0].endswith("-realistic")))
     threads = max(1, (os.cpu_count() or 1) // jobs)
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                               initializer=_worker_init)
+    todo = list(order)
+    running: dict[Any, tuple[Any, str, str]] = {}    # pipe -> (process, sub, name)
+    procs: list[Any] = []
+    shown = _VERBOSITY["level"] >= 0
+    status = console.status("") if shown and console.is_terminal else None
+    if status is not None:
+        status.start()
+    last = ""
     try:
-        running = {pool.submit(_reproduce_worker, name, c, str(dirs[sub]), threads): (sub, name)
-                   for sub, name, c in order}
-        shown = _VERBOSITY["level"] >= 0
-        status = console.status("") if shown and console.is_terminal else None
-        if status is not None:
-            status.start()
-        last = ""
-        try:
-            while running:
-                now = (f"{len(order) - len(running)}/{len(order)} experiments done; waiting "
-                       f"for: {', '.join(sub for sub, _ in running.values())}")
-                if status is not None:
-                    status.update(now)
-                elif shown and now != last:          # a log or CI: one line per change
-                    console.print(now, markup=False, highlight=False)
-                last = now
-                done, _ = wait(running, timeout=1.0, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    sub, name = running.pop(fut)
-                    try:
-                        with _experiment_errors(name):
-                            summary, claims = fut.result()
-                    except BrokenProcessPool:
-                        unfinished = [sub, *(x for x, _ in running.values())]
-                        raise _fail("a worker process ended abnormally while these experiments "
-                                    f"were running or waiting: {', '.join(unfinished)}; run "
-                                    "with --jobs 1 to see the error in this process",
-                                    code=1) from None
-                    _print_result(name, summary, claims, out / sub)
-        finally:
+        while todo or running:
+            while todo and len(running) < jobs:
+                sub, name, c = todo.pop(0)
+                reader, writer = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_reproduce_worker, name=f"aphi-{sub}",
+                                   args=(writer, name, c, str(dirs[sub]), threads),
+                                   daemon=True)
+                proc.start()
+                writer.close()                      # the worker holds the only writer
+                procs.append(proc)
+                running[reader] = (proc, sub, name)
+            now = (f"{len(order) - len(todo) - len(running)}/{len(order)} experiments done; "
+                   f"waiting for: {', '.join(sub for _, sub, _ in running.values())}")
             if status is not None:
-                status.stop()
+                status.update(now)
+            elif shown and now != last:              # a log or CI: one line per change
+                console.print(now, markup=False, highlight=False)
+            last = now
+            for ready in wait(list(running), timeout=1.0):
+                conn = cast(Any, ready)
+                proc, sub, name = running.pop(conn)
+                try:
+                    message = conn.recv()         # a live worker finishes what it sends
+                except EOFError:                  # it ended without a word
+                    message = None
+                conn.close()
+                proc.join(STOP_WAIT_S)
+                if message is None:
+                    unfinished = [sub, *(x for _, x, _ in running.values()),
+                                  *(x for x, _, _ in todo)]
+                    raise _fail("a worker process ended abnormally (exit code "
+                                f"{proc.exitcode}) while these experiments were running or "
+                                f"waiting: {', '.join(unfinished)}; run with --jobs 1 to "
+                                "see the error in this process", code=1)
+                with _experiment_errors(name):
+                    if message[0] == "error":
+                        raise message[1]
+                _print_result(name, message[1], message[2], out / sub)
     except BaseException:
-        _stop_pool(pool)                     # a failure or Ctrl-C: no worker runs on
+        _stop_workers(procs)                 # a failure or Ctrl-C: no worker runs on
         raise
-    pool.shutdown(wait=True)
+    finally:
+        if status is not None:
+            status.stop()
+        for reader in running:
+            reader.close()
 
 
 def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]

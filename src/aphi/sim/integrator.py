@@ -35,11 +35,12 @@ from aphi.sim.params import NXS, EnergyMonitor, Held, Plant
 __all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
                  tmp: np.ndarray) -> None:
     """Tool-tip contact: add its wrench to ``w`` (CoM) and ``tmp[6]`` (tip); ``tmp[9]`` gets
-    ``[fx, fy, fz (world), f_n, delta]``."""
+    ``[fx, fy, fz (world), f_n, delta]``. Inlined into the derivative: a call at each of the
+    four RK4 stages cost the interaction loop 13 % (benchmarks/speed_guard.py)."""
     r = contact.r_tip
     p_tip = tmp[8, 0:3]
     v_tip = tmp[8, 3:6]

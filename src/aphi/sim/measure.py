@@ -9,6 +9,8 @@ control instants), and the IMU's integral of the body rate over a period
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -23,13 +25,15 @@ from aphi.model.frames import (
     rotation_zyx,
 )
 from aphi.sensing.ft_health import (
+    FtHealth,
     ft_health_sample,
     ft_inject,
 )
 from aphi.sensing.ft_pipeline import (
+    FtPipelineParams,
     ft_pipeline_step,
 )
-from aphi.sensing.ft_sensor import BodyMotion, ft_sensor_measure
+from aphi.sensing.ft_sensor import BodyMotion, FtSensorParams, ft_sensor_measure
 from aphi.sensing.imu_mocap import imu_measure, mocap_dropped, mocap_measure
 from aphi.sensing.noise import (
     STREAM_STATE,
@@ -41,52 +45,94 @@ from aphi.sim.params import (
     STATUS_ESTIMATOR,
     STATUS_SINGULAR,
     Held,
+    Plant,
     SimParams,
     SimState,
     vehicle_plant,
 )
 from aphi.sim.scratch import LoopScratch
 
-__all__ = ["accumulate_body_rate", "ft_process_sample", "ft_sample", "measure_state"]
+__all__ = ["FtPipelineIo", "FtSensorIo", "accumulate_body_rate", "ft_pipeline_sample",
+           "ft_process_sample", "ft_sample", "ft_sensor_sample", "measure_state"]
+
+
+class FtSensorIo(NamedTuple):
+    """What one F/T sample reads and writes of a vehicle's state: the drifting offset, the
+    noise streams and the raw sample (sensor frame)."""
+
+    bias: np.ndarray  # (6,)
+    rng: np.ndarray   # (N_STREAMS,) uint64
+    raw: np.ndarray   # (6,)
+
+
+class FtPipelineIo(NamedTuple):
+    """What the pipeline and the health monitor read and write of a vehicle's state."""
+
+    raw: np.ndarray   # (6,) the raw sample, sensor frame (faults applied in place)
+    z: np.ndarray     # (S, 2, 6) the low-pass's state
+    ftp: np.ndarray   # (FTP_WIDTH,) the pipeline's state
+    fth: np.ndarray   # (FTH_WIDTH,) the monitor's state
 
 
 @njit(cache=True, _nrt=False)
-def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
-               R_meas: np.ndarray, work: np.ndarray) -> None:
-    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
+def ft_sensor_sample(plant: Plant, held: Held, ft: FtSensorParams, io: FtSensorIo, t: float,
+                     x: np.ndarray, R: np.ndarray, work: np.ndarray) -> tuple[bool, bool]:
+    """One raw F/T sample ``io.raw`` of the true state ``x`` at time ``t``: the wrench at
+    the tip (and, for a tool with mass, the accelerations) through the sensor ``ft``;
+    returns ``(saturated, in_contact)``."""
     deriv = work[0]
     wt = work[5, :6]
     tmp = work[6:16, :6]
-    # true wrench at the tip (and, for a tool with mass, the accelerations)
-    closed_loop_derivative(vehicle_plant(V), t, x, Held(st.u, st.u_o, st.omega_cmd), wt, deriv,
-                           R, tmp)
+    closed_loop_derivative(plant, t, x, held, wt, deriv, R, tmp)
     w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]
-    ft = V.ft
-    sat = ft_sensor_measure(ft, BodyMotion(R, deriv[3:6], x[9:12], deriv[9:12]), V.body.g,
-                            w_tip, st.ft_bias, st.rng, st.ft_meas, work[4, :6])
+    sat = ft_sensor_measure(ft, BodyMotion(R, deriv[3:6], x[9:12], deriv[9:12]), plant.body.g,
+                            w_tip, io.bias, io.rng, io.raw, work[4, :6])
     in_contact = False
     for j in range(6):
         if w_tip[j] != 0.0:
             in_contact = True
-    ft_process_sample(V, st, t, sat, in_contact, R_meas)
+    return sat, in_contact
 
 
 @njit(cache=True, _nrt=False)
-def ft_process_sample(V: SimParams, st: SimState, t: float, saturated: bool,
-                      in_contact: bool, R_meas: np.ndarray) -> None:
-    """One raw F/T sample ``st.ft_meas`` of any physics backend: the injected faults
-    (:mod:`aphi.sensing.ft_health`), the pipeline (unless the sample dropped out) and the
-    health monitor's streaks."""
-    ft, f = V.ft, V.ftp
-    delivered, sat_fault = ft_inject(V.fth, t, st.ft_meas, st.fth)
+def ft_pipeline_sample(h: FtHealth, f: FtPipelineParams, dt: float, t: float,
+                       saturated: bool, in_contact: bool, R_meas: np.ndarray, io: FtPipelineIo
+                       ) -> None:
+    """One raw F/T sample ``io.raw`` of any physics backend: the injected faults of ``h``
+    (:mod:`aphi.sensing.ft_health`), the pipeline ``f`` (unless the sample dropped out) and
+    the health monitor's streaks over the sample period ``dt`` (s)."""
+    delivered, sat_fault = ft_inject(h, t, io.raw, io.fth)
     sat = saturated or sat_fault
     if delivered:
-        ft_pipeline_step(f, st.ft_meas, sat, in_contact, R_meas, st.ft_z, st.ftp)
-    ft_health_sample(V.fth, st.fth, st.ft_meas, sat, delivered, ft.dt)
+        ft_pipeline_step(f, io.raw, sat, in_contact, R_meas, io.z, io.ftp)
+    ft_health_sample(h, io.fth, io.raw, sat, delivered, dt)
 
 
+# The two entry points take the vehicle's records and state and are inlined into the loop:
+# a call that takes them copies every record (some 180 arrays) at each F/T sample, which cost
+# the interaction loop about 10 % (benchmarks/speed_guard.py); the kernels they call take only
+# what they use.
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
+              R_meas: np.ndarray, work: np.ndarray) -> None:
+    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
+    sat, in_contact = ft_sensor_sample(vehicle_plant(V), Held(st.u, st.u_o, st.omega_cmd),
+                                       V.ft, FtSensorIo(st.ft_bias, st.rng, st.ft_meas), t, x,
+                                       R, work)
+    ft_process_sample(V, st, t, sat, in_contact, R_meas)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def ft_process_sample(V: SimParams, st: SimState, t: float, saturated: bool,
+                      in_contact: bool, R_meas: np.ndarray) -> None:
+    """One raw F/T sample ``st.ft_meas`` of any physics backend through the faults, the
+    pipeline and the health monitor (:func:`ft_pipeline_sample`)."""
+    ft_pipeline_sample(V.fth, V.ftp, V.ft.dt, t, saturated, in_contact, R_meas,
+                       FtPipelineIo(st.ft_meas, st.ft_z, st.ftp, st.fth))
 
 
 @njit(cache=True, _nrt=False, inline="always")

@@ -91,7 +91,7 @@ COMP_STEP_S = 1e-5
 
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _metered_port(V: SimParams, st: SimState, sc: LoopScratch, A: np.ndarray,
                   s0: np.ndarray, dt: float) -> None:
     """Book in the tank the actuator port of the coming period as the controller meters it:
@@ -115,7 +115,7 @@ def _metered_port(V: SimParams, st: SimState, sc: LoopScratch, A: np.ndarray,
 
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _telemetry_sample(V: SimParams, st: SimState, k: int) -> None:
     """ESC telemetry: remember the true rotor speeds of this control step; when a sample is
     due, read the ones of ``delay`` steps ago with white noise (held until the next)."""
@@ -130,7 +130,7 @@ def _telemetry_sample(V: SimParams, st: SimState, k: int) -> None:
                 st.telem_meas[r] += tp.noise * gaussian(st.rng, STREAM_TELEMETRY)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _control_law(V: SimParams, sc: LoopScratch, q: np.ndarray, qd: np.ndarray, w: np.ndarray,
                  ref: Reference, tau_ff: np.ndarray, u: np.ndarray) -> bool:
     """The tracker and IDA-PBC + pre-compensation input ``u`` at ``(q, qd, w)`` with the
@@ -146,7 +146,7 @@ def _control_law(V: SimParams, sc: LoopScratch, q: np.ndarray, qd: np.ndarray, w
     return idapbc_plant_input(ctrl, q, qd, w, sp, cs[14:19, 0:4], u, ctmp)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
@@ -236,6 +236,9 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
     return True
 
 
+# The helpers above that take the vehicle's records are inlined too (_metered_port,
+# _telemetry_sample, _control_law, _compensate): a call copies every record into it; inlined,
+# the realistic stack runs about 3 % faster (benchmarks/speed_guard.py, 0.0199 against 0.0193).
 # Each stage takes the vehicle's records, its state, the step and its time and the step's
 # scratch, and returns a STATUS_* code (0: go on); :func:`control_input` runs them in order.
 # The stages are inlined into the step (inline="always"): called, each would copy the
