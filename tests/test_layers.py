@@ -54,11 +54,9 @@ def _graph() -> dict[str, set[str]]:
     return graph
 
 
-ALLOWED_CYCLES = [
-    # the registry imports the experiments package lazily, inside prepare_experiment, so that
-    # the built-in experiments register themselves; every experiment imports the registry
-    "aphi.experiments.registry -> aphi.experiments",
-]
+ALLOWED_CYCLES: list[str] = []
+"""Edges ``"a -> b"`` the cycle check ignores: none (the experiments' registry imported its
+package lazily until importing the registry was shown to import the package first)."""
 
 
 def _without_allowed(graph: dict[str, set[str]]) -> dict[str, set[str]]:

@@ -16,9 +16,10 @@ batch of them from that one declaration.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar, get_args, get_type_hints
+from typing import Any, TypeVar, cast, get_args, get_type_hints
 
 import numpy as np
 
@@ -51,6 +52,13 @@ def stack(records: Sequence[T]) -> T:
     return cls(*[_stack_field([getattr(r, f) for r in records]) for f in fields])
 
 
+@functools.cache
+def _hints(cls: type) -> tuple[tuple[str, Any], ...]:
+    """``cls``'s resolved field types, once per class (resolving them costs some 100 us a
+    vehicle, a tenth of building a batch's records)."""
+    return tuple(get_type_hints(cls).items())
+
+
 def from_config(cls: type[T], cfg: Any, scenario: Any) -> T:
     """One vehicle's record of records ``cls`` (:class:`~aphi.sim.params.SimParams`): each
     field's record built by its class's own ``from_config(cfg, scenario)``, which lives next
@@ -67,7 +75,7 @@ def from_config(cls: type[T], cfg: Any, scenario: Any) -> T:
         What it flies (reference, scheduled wrenches, ceiling, logging interval).
     """
     records = []
-    for name, rec in get_type_hints(cls).items():
+    for name, rec in _hints(cast(type, cls)):
         build = getattr(rec, "from_config", None)
         if build is None:
             raise TypeError(f"{cls.__name__}.{name}: {rec.__name__} has no from_config")
@@ -108,14 +116,20 @@ class Field:
 def array_fields(cls: type) -> dict[str, Field]:
     """Each field of the named tuple ``cls`` and its :class:`Field` (every field must have
     one)."""
+    return dict(_array_fields(cls))
+
+
+@functools.cache
+def _array_fields(cls: type) -> tuple[tuple[str, Field], ...]:
+    """:func:`array_fields`, resolved once per class (the simulator asks at every call)."""
     hints = get_type_hints(cls, include_extras=True)
-    out: dict[str, Field] = {}
+    out: list[tuple[str, Field]] = []
     for name in cls._fields:  # type: ignore[attr-defined]
         meta = [a for a in get_args(hints[name])[1:] if isinstance(a, Field)]
         if len(meta) != 1:
             raise TypeError(f"{cls.__name__}.{name} needs an Annotated[..., Field(...)] type")
-        out[name] = meta[0]
-    return out
+        out.append((name, meta[0]))
+    return tuple(out)
 
 
 def allocate(cls: type[T], n: int, sizes: Mapping[str, int] | None = None,

@@ -3,6 +3,7 @@ compiled ahead in child processes on a cold cache."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import warnings
 from pathlib import Path
@@ -22,35 +23,46 @@ from aphi.config import Remark1Warning
 from aphi.config.models import AphiConfig
 
 
-def _reproduce_worker(conn: Any, name: str, cfg: AphiConfig, out_dir: str, threads: int
-                      ) -> None:
-    """One experiment of ``aphi reproduce --jobs N`` in its own process: its checks, its run
-    into ``out_dir`` (inside the report's temporary folder); ``("ok", summary, claims)`` or
-    ``("error", exception)`` goes back through ``conn``, its own end of a pipe."""
+def _reproduce_worker(conn: Any, threads: int) -> None:
+    """A worker process of ``aphi reproduce --jobs N``: experiments one at a time, each task
+    ``(name, cfg, out_dir)`` from ``conn`` (its own end of a pipe to the parent) and each
+    result back through it, until ``None`` or the parent's end closes."""
     _worker_init()
-    try:
-        import numba
+    import numba
 
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        message = _run_one(*task)
+        try:
+            conn.send(message)
+        except Exception as exc:       # an exception that does not pickle: its text
+            conn.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}"
+                                             if message[0] == "error" else str(exc))))
+
+
+def _run_one(name: str, cfg: AphiConfig, out_dir: str) -> tuple[Any, ...]:
+    """One experiment in a worker: its checks and its run into ``out_dir`` (inside the
+    report's temporary folder); ``("ok", summary, claims)`` or ``("error", exception)``."""
+    try:
         from aphi.experiments.registry import prepare_experiment
 
         # the configuration's warnings were shown once by the parent's checks of every one
         warnings.simplefilter("ignore", Remark1Warning)
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         # the parent checked every case's stability before the first experiment started
         prepared = prepare_experiment(name, cfg, Path(out_dir), check_stability=False)
         try:
             result = prepared.run(None)
         finally:
             prepared.discard()
-        message: tuple[Any, ...] = ("ok", result.summary, list(result.claims))
+        return ("ok", result.summary, list(result.claims))
     except BaseException as exc:  # everything goes back to the parent, which decides
-        message = ("error", exc)
-    try:
-        conn.send(message)
-    except Exception as exc:       # an exception that does not pickle: its text
-        conn.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}"
-                                         if message[0] == "error" else str(exc))))
-    conn.close()
+        return ("error", exc)
 
 
 def _worker_init() -> None:
@@ -96,10 +108,10 @@ def _stop_workers(procs: list[Any]) -> None:
 
 def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path], out: Path,
                   jobs: int) -> None:
-    """Run the plan's experiments ``jobs`` at a time, each in its own (spawned) process with
-    its own pipe back, the longest first; each one's result line is printed as it finishes.
-    A failure stops the others and is reported as ``_execute`` reports it; Ctrl-C stops every
-    worker. Every wait is bounded: the parent waits on the workers' pipes and exits in
+    """Run the plan's experiments ``jobs`` at a time in (spawned) worker processes, each with
+    its own pipe to this one, the longest first; each one's result line is printed as it
+    finishes. A failure stops the others and is reported as ``_execute`` reports it; Ctrl-C
+    stops every worker. Every wait is bounded: this process waits on the workers' pipes in
     one-second slices, and stopping a worker waits at most :data:`STOP_WAIT_S` for it."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
@@ -109,7 +121,8 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     order = sorted(plan, key=lambda x: (x[1] != "ceiling", not x[0].endswith("-realistic")))
     threads = max(1, (os.cpu_count() or 1) // jobs)
     todo = list(order)
-    running: dict[Any, tuple[Any, str, str]] = {}    # pipe -> (process, sub, name)
+    idle: list[Any] = []                             # pipes of workers waiting for a task
+    busy: dict[Any, tuple[str, str]] = {}            # pipe -> (sub, name) it runs
     procs: list[Any] = []
     shown = _VERBOSITY["level"] >= 0
     status = console.status("") if shown and console.is_terminal else None
@@ -117,52 +130,60 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
         status.start()
     last = ""
     try:
-        while todo or running:
-            while todo and len(running) < jobs:
+        for _ in range(min(jobs, len(order))):
+            mine, theirs = ctx.Pipe()
+            proc = ctx.Process(target=_reproduce_worker, name="aphi-reproduce-worker",
+                               args=(theirs, threads), daemon=True)
+            proc.start()
+            theirs.close()                           # the worker holds the only other end
+            procs.append(proc)
+            idle.append(mine)
+        while todo or busy:
+            while todo and idle:
                 sub, name, c = todo.pop(0)
-                reader, writer = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_reproduce_worker, name=f"aphi-{sub}",
-                                   args=(writer, name, c, str(dirs[sub]), threads),
-                                   daemon=True)
-                proc.start()
-                writer.close()                      # the worker holds the only writer
-                procs.append(proc)
-                running[reader] = (proc, sub, name)
-            now = (f"{len(order) - len(todo) - len(running)}/{len(order)} experiments done; "
-                   f"waiting for: {', '.join(sub for _, sub, _ in running.values())}")
+                conn = idle.pop()
+                busy[conn] = (sub, name)
+                with contextlib.suppress(OSError):   # a worker gone: its pipe reads as
+                    conn.send((name, c, str(dirs[sub])))  # ended, reported below
+            now = (f"{len(order) - len(todo) - len(busy)}/{len(order)} experiments done; "
+                   f"waiting for: {', '.join(sub for sub, _ in busy.values())}")
             if status is not None:
                 status.update(now)
             elif shown and now != last:              # a log or CI: one line per change
                 console.print(now, markup=False, highlight=False)
             last = now
-            for ready in wait(list(running), timeout=1.0):
+            for ready in wait(list(busy), timeout=1.0):
                 conn = cast(Any, ready)
-                proc, sub, name = running.pop(conn)
+                sub, name = busy.pop(conn)
                 try:
                     message = conn.recv()         # a live worker finishes what it sends
                 except EOFError:                  # it ended without a word
-                    message = None
-                conn.close()
-                proc.join(STOP_WAIT_S)
-                if message is None:
-                    unfinished = [sub, *(x for _, x, _ in running.values()),
+                    unfinished = [sub, *(x for x, _ in busy.values()),
                                   *(x for x, _, _ in todo)]
-                    raise _fail("a worker process ended abnormally (exit code "
-                                f"{proc.exitcode}) while these experiments were running or "
-                                f"waiting: {', '.join(unfinished)}; run with --jobs 1 to "
-                                "see the error in this process", code=1)
+                    raise _fail("a worker process ended abnormally while these experiments "
+                                f"were running or waiting: {', '.join(unfinished)}; run with "
+                                "--jobs 1 to see the error in this process", code=1) from None
                 with _experiment_errors(name):
                     if message[0] == "error":
                         raise message[1]
                 _print_result(name, message[1], message[2], out / sub)
+                idle.append(conn)
+        for conn in idle:
+            conn.send(None)                          # done: each worker ends
+        for proc in procs:
+            proc.join(STOP_WAIT_S)
     except BaseException:
         _stop_workers(procs)                 # a failure or Ctrl-C: no worker runs on
         raise
     finally:
         if status is not None:
             status.stop()
-        for reader in running:
-            reader.close()
+        for conn in [*idle, *busy]:
+            conn.close()
+        for proc in procs:
+            if proc.is_alive():              # one that did not end when told: stopped
+                proc.kill()
+                proc.join(STOP_WAIT_S)
 
 
 def _execute(prepared, shown_out: Path) -> dict:  # type: ignore[no-untyped-def]

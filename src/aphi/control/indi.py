@@ -38,6 +38,7 @@ the motor-lag compensation and the rotor-effectiveness estimation are IDA-PBC's 
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -99,6 +100,14 @@ def lowpass2_matrices(cutoff_hz: float, damping: float, dt: float
     dt : float
         Sampling period (s).
     """
+    E = _zoh_exponential(float(cutoff_hz), float(damping), float(dt))
+    return np.ascontiguousarray(E[:2, :2]), np.ascontiguousarray(E[:2, 2])
+
+
+@functools.lru_cache(maxsize=64)
+def _zoh_exponential(cutoff_hz: float, damping: float, dt: float) -> np.ndarray:
+    """The matrix exponential behind :func:`lowpass2_matrices`, once per filter (a batch of
+    vehicles builds the same one for each; read-only)."""
     w = 2.0 * math.pi * cutoff_hz
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     B = np.array([0.0, w * w])
@@ -106,7 +115,8 @@ def lowpass2_matrices(cutoff_hz: float, damping: float, dt: float
     M[:2, :2] = A * dt
     M[:2, 2] = B * dt
     E = expm(M)
-    return np.ascontiguousarray(E[:2, :2]), np.ascontiguousarray(E[:2, 2])
+    E.setflags(write=False)
+    return E
 
 
 def indi_record(cfg: AphiConfig) -> Indi:

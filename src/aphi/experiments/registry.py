@@ -347,8 +347,8 @@ def prepare_experiment(name: str, cfg: AphiConfig, out_dir: Path,
         Linearize each case's loop about hover and refuse an unstable one (a second of work
         per case); False flies it anyway (to study a divergence).
     """
-    from aphi import experiments  # noqa: F401  (registers the built-in experiments)
-
+    # the built-in experiments are registered: importing this module imports its package
+    # first, whose __init__ imports every experiment (no import back into the package here)
     if name not in REGISTRY:
         raise KeyError(f"unknown experiment {name!r}; registered: {sorted(REGISTRY)}")
     exp = REGISTRY[name]
