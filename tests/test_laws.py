@@ -54,6 +54,8 @@ def test_a_spec_checks_what_it_declares():
         LawSpec("toy", dict, lambda cfg: {}, 1, "x")
     with pytest.raises(ValueError, match="state_width"):
         LawSpec("toy", Rec, lambda cfg: Rec(1.0), -1, "x")
+    with pytest.raises(TypeError, match="top level"):      # the table imports it by name
+        LawSpec("toy", Rec, lambda cfg: Rec(1.0), 1, "x")
 
 
 TOY_MODULE = '''

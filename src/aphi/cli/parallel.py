@@ -41,14 +41,28 @@ def _reproduce_worker(conn: Any, threads: int) -> None:
         message = _run_one(*task)
         try:
             conn.send(message)
-        except Exception as exc:       # an exception that does not pickle: its text
-            conn.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}"
-                                             if message[0] == "error" else str(exc))))
+        except Exception as exc:       # something that does not pickle: a stand-in of its kind
+            conn.send(("error", _stand_in(message[1] if message[0] == "error" else exc),
+                       message[2] if message[0] == "error" else ""))
+
+
+def _stand_in(exc: BaseException) -> BaseException:
+    """An exception that pickles, of the kind the parent reports the same way as ``exc``
+    (a divergence, a refused write, a refused input), with its text."""
+    from aphi.report.outputs import OutputError
+    from aphi.sim.simulator import SimulationError
+
+    text = f"{exc}"
+    for kind in (SimulationError, OutputError, ValueError):
+        if isinstance(exc, kind):
+            return kind(text)
+    return RuntimeError(f"{type(exc).__name__}: {text}")
 
 
 def _run_one(name: str, cfg: AphiConfig, out_dir: str) -> tuple[Any, ...]:
     """One experiment in a worker: its checks and its run into ``out_dir`` (inside the
-    report's temporary folder); ``("ok", summary, claims)`` or ``("error", exception)``."""
+    report's temporary folder); ``("ok", summary, claims)`` or ``("error", exception, the
+    worker's traceback)``."""
     try:
         from aphi.experiments.registry import prepare_experiment
 
@@ -62,7 +76,13 @@ def _run_one(name: str, cfg: AphiConfig, out_dir: str) -> tuple[Any, ...]:
             prepared.discard()
         return ("ok", result.summary, list(result.claims))
     except BaseException as exc:  # everything goes back to the parent, which decides
-        return ("error", exc)
+        import traceback
+
+        from aphi.sim.simulator import SimulationError
+
+        if isinstance(exc, SimulationError):
+            exc.log = None                        # the partial log stays in the worker
+        return ("error", exc, traceback.format_exc())
 
 
 def _worker_init() -> None:
@@ -123,6 +143,7 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     todo = list(order)
     idle: list[Any] = []                             # pipes of workers waiting for a task
     busy: dict[Any, tuple[str, str]] = {}            # pipe -> (sub, name) it runs
+    pipes: list[Any] = []                            # every pipe, closed at the end
     procs: list[Any] = []
     shown = _VERBOSITY["level"] >= 0
     status = console.status("") if shown and console.is_terminal else None
@@ -137,6 +158,7 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
             proc.start()
             theirs.close()                           # the worker holds the only other end
             procs.append(proc)
+            pipes.append(mine)
             idle.append(mine)
         while todo or busy:
             while todo and idle:
@@ -154,22 +176,29 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
             last = now
             for ready in wait(list(busy), timeout=1.0):
                 conn = cast(Any, ready)
-                sub, name = busy.pop(conn)
+                sub, name = busy[conn]
                 try:
                     message = conn.recv()         # a live worker finishes what it sends
-                except EOFError:                  # it ended without a word
-                    unfinished = [sub, *(x for x, _ in busy.values()),
-                                  *(x for x, _, _ in todo)]
+                except (EOFError, OSError):       # it ended without a word, or mid-message
+                    unfinished = [x for x, _ in busy.values()] + [x for x, _, _ in todo]
                     raise _fail("a worker process ended abnormally while these experiments "
                                 f"were running or waiting: {', '.join(unfinished)}; run with "
                                 "--jobs 1 to see the error in this process", code=1) from None
-                with _experiment_errors(name):
-                    if message[0] == "error":
-                        raise message[1]
+                except Exception as exc:          # a result that does not unpickle
+                    raise _fail(f"{name}: its result could not be read back from the worker "
+                                f"({type(exc).__name__}: {exc}); run with --jobs 1",
+                                code=1) from None
+                busy.pop(conn)
+                if message[0] == "error":
+                    err = message[1]              # an unexpected one keeps where it was
+                    err.add_note(f"in experiment {name}, in its worker process:\n{message[2]}")
+                    with _experiment_errors(name):
+                        raise err
                 _print_result(name, message[1], message[2], out / sub)
                 idle.append(conn)
         for conn in idle:
-            conn.send(None)                          # done: each worker ends
+            with contextlib.suppress(OSError):       # a worker gone already: nothing to end
+                conn.send(None)                      # done: each worker ends
         for proc in procs:
             proc.join(STOP_WAIT_S)
     except BaseException:
@@ -178,7 +207,7 @@ def _run_parallel(plan: list[tuple[str, str, AphiConfig]], dirs: dict[str, Path]
     finally:
         if status is not None:
             status.stop()
-        for conn in [*idle, *busy]:
+        for conn in pipes:
             conn.close()
         for proc in procs:
             if proc.is_alive():              # one that did not end when told: stopped

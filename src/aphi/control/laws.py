@@ -21,6 +21,7 @@ and the one branch on ``control.law`` (:mod:`aphi.sim.law_table`,
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -67,3 +68,7 @@ class LawSpec:
             raise TypeError(f"law {self.name!r}: its record must be a NamedTuple")
         if self.state_width < 0:
             raise ValueError(f"law {self.name!r}: state_width must be >= 0")
+        module = sys.modules.get(getattr(self.build, "__module__", ""))
+        if getattr(module, getattr(self.build, "__name__", ""), None) is not self.build:
+            raise TypeError(f"law {self.name!r}: build must be a function defined at the top "
+                            "level of a module (the generated table imports it by name)")
