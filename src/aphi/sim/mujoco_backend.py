@@ -58,7 +58,7 @@ from numba import njit
 
 from aphi.config.models import AphiConfig
 from aphi.model.frames import quat_rotation
-from aphi.model.rotors import faulted_motor_derivative, faulted_rotor_wrench
+from aphi.model.rotors import Rotors, faulted_motor_derivative, faulted_rotor_wrench
 from aphi.sensing.ft_frames import sensor_to_body_aligned, sensor_to_com, sensor_to_tip
 from aphi.sensing.ft_sensor import ft_sensor_imperfections
 from aphi.sim.contact import ceiling_contact_geometry
@@ -76,6 +76,7 @@ from aphi.sim.mujoco_model import (
     mujoco_contact_parameters,
     place_ceiling,
 )
+from aphi.sim.params import SimState
 from aphi.sim.simulator import (
     STATUS_TEXT,
     Scenario,
@@ -170,6 +171,16 @@ def physics_step_inputs(u: np.ndarray, qpos: np.ndarray, t_mid: float, sched: Sc
         xfrc_quad[3 + i] = sign * (R[i, 0] * tau[0] + R[i, 1] * tau[1] + R[i, 2] * tau[2])
 
 
+
+def _entry(kernel: Any, *args: Any) -> Any:
+    """``kernel``'s compiled entry point for the types of ``args`` (loaded from the cache or
+    compiled now). Called directly, it skips the dispatcher's typing of every argument on
+    every call, which for a record (a named tuple of arrays) costs 4-8 times the call itself
+    (about 30 us for ``SimParams``, 14 us for ``SimState`` against 7 and 4 us): a MuJoCo run
+    makes six such calls per control step and two per physics step. Only call it with
+    arguments of those types (here: the same records, and numbers of the same kind)."""
+    return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+
 def check_mujoco_config(cfg: AphiConfig) -> None:
     """ValueError unless ``cfg`` can run on the MuJoCo backend (checked before a run)."""
     if abs(cfg.sensing.ft_sensor.rate_hz - cfg.rates.control_hz) > 1e-9:
@@ -216,7 +227,6 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, scenario))
     mc = _set_contact(model, cfg)
     model.opt.noslip_iterations = int(cfg.contact.mujoco_noslip_iterations)
-    # contact.mujoco_damping = "depth": the damping rewritten from the depth before every step
     depth_damping = mc is not None and cfg.contact.mujoco_damping == "depth"
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -227,12 +237,9 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     mocap = int(model.body_mocapid[model.body("ceiling").id]) if ceiling_geom >= 0 else -1
     profile = np.ascontiguousarray(scenario.ceiling if scenario.ceiling is not None
                                    else np.zeros((0, 2)), dtype=float)
-    no_ceiling = profile[:0]
     r_tip = np.asarray(cfg.vehicle.tool.tip_body_m, dtype=float)
     d_tool = r_tip - np.asarray(cfg.vehicle.tool.d_s_body_m, dtype=float)
     arms = ToolArms(r_tip, d_tool)
-    work = np.empty((PHYSICS_WORK_ROWS, 6))
-    x_h = np.empty(3)
 
     P = build_params([cfg], [scenario])
     S = build_state([cfg], [scenario], P)
@@ -246,9 +253,31 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     n = round(scenario.duration_s * cfg.rates.control_hz) + 1
     log = np.full((n, LOG_WIDTH), np.nan)
     sl = log_slices()
-    ws, w_true, tip, u_now = np.empty(6), np.empty(6), np.empty(6), np.empty(4)
-    w_before = np.empty(3)
-    kr = np.empty((5, 4))
+    ws, w_true, tip = np.empty(6), np.empty(6), np.empty(6)
+    # contact.mujoco_damping = "depth": the damping rewritten from the depth before every step
+    depth_damping = depth_damping and mocap >= 0
+    damping_per_m = (depth_damping_solref(cfg.contact, mc, 1.0)
+                     if depth_damping and mc is not None else 0.0)
+    t_off = float(V.contact.t_off)
+    no_pair = np.zeros(2)
+    buf = MujocoBuffers(
+        data.qpos, data.qvel, Applied(data.xfrc_applied[quad], data.xfrc_applied[tool_body]),
+        data.mocap_pos[mocap] if mocap >= 0 else np.zeros(3),
+        data.mocap_quat[mocap] if mocap >= 0 else np.zeros(4),
+        model.pair_solref[0] if model.npair > 0 else no_pair, mocap >= 0, depth_damping,
+        profile, np.empty(4), np.empty(3), np.empty(3),
+        np.empty((PHYSICS_WORK_ROWS, 6)), np.empty((5, 4)))
+    finite = True
+    # the kernels' entry points for these records' types (their calls below pass the same)
+    measure = _entry(measure_state, V, st, 0, 0.0, x, sc)
+    imperfections = _entry(ft_sensor_imperfections, ft.noise, ft.drift, ft.range, dt_c,
+                           st.ft_bias, st.rng, st.ft_meas)
+    process = _entry(ft_process_sample, V, st, 0.0, False, False, sc.R_meas)
+    control = _entry(control_input, V, st, 0, 0.0, sc)
+    log_row = _entry(log_control_row, V, st, 0, 0.0, x, sc, log[0])
+    before = _entry(before_mujoco_step, rot, V.sched, arms, t_off, damping_per_m, st.u,
+                    x[15:19], 0.0, h, buf)
+    after = _entry(after_mujoco_step, rot, st, 0.0, h, buf)
     status = "ok"
     rows = 0
     for k in range(n):
@@ -264,7 +293,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         x[6:9] = [math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
                   math.atan2(R[1, 0], R[0, 0])]
         x[9:12] = data.qvel[3:6]
-        code = measure_state(V, st, k, t, x, sc)
+        code = measure(V, st, k, t, x, sc)
         if code != 0:
             status = STATUS_TEXT[code]
             break
@@ -276,16 +305,15 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         if ft.enabled != 0:
             raw = st.ft_meas
             raw[:] = w_ideal
-            sat = ft_sensor_imperfections(ft.noise, ft.drift, ft.range, dt_c, st.ft_bias,
-                                          st.rng, raw)
-            ft_process_sample(V, st, t, sat, n_contact > 0, sc.R_meas)
+            sat = imperfections(ft.noise, ft.drift, ft.range, dt_c, st.ft_bias, st.rng, raw)
+            process(V, st, t, sat, n_contact > 0, sc.R_meas)
         sc.w_ctrl[:] = w_true                        # the true wrench, for that source
-        code = control_input(V, st, k, t, sc)
+        code = control(V, st, k, t, sc)
         if code != 0:
             status = STATUS_TEXT[code]
             break
         row = log[k]
-        log_control_row(V, st, k, t, x, sc, row)
+        log_row(V, st, k, t, x, sc, row)
         sensor_to_tip(sc.R, ft.d_l, ws, tip)
         row[sl["w_ext"]] = w_true
         row[sl["w_tip"]] = tip
@@ -296,30 +324,10 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         # apply the input (world-frame force and torque at the CoM) and step the physics
         for j in range(n_sub):
             t_phys = t + j * h
-            if rot.enabled != 0:
-                faulted_rotor_wrench(rot.A, rot.faults, rot.n_faults, t_phys, x[15:19], u_now)
-            else:
-                u_now[:] = st.u
-            # the scheduled wrenches at mid-step: xfrc_applied is held over the step
-            physics_step_inputs(u_now, data.qpos, t_phys + 0.5 * h, V.sched, arms,
-                                Applied(data.xfrc_applied[quad], data.xfrc_applied[tool_body]),
-                                x_h, work)
-            if mocap >= 0:
-                # a removed ceiling (contact.removed_at_s): an empty profile, the plane far away
-                active = profile if t_phys < V.contact.t_off else no_ceiling
-                place_ceiling(active, x_h, TIP_RADIUS_M, data.mocap_pos[mocap],
-                              data.mocap_quat[mocap])
-                if depth_damping and mc is not None:
-                    inside, delta, _, _ = ceiling_contact_geometry(active, active.shape[0],
-                                                                   x_h[0], x_h[2])
-                    model.pair_solref[0, 1] = depth_damping_solref(
-                        cfg.contact, mc, delta if inside else 0.0)
-            w_before[:] = data.qvel[3:6]
+            before(rot, V.sched, arms, t_off, damping_per_m, st.u, x[15:19], t_phys, h, buf)
             mujoco.mj_step(model, data)
-            accumulate_body_rate(st, w_before, data.qvel[3:6], h)
-            if rot.enabled != 0:
-                _motor_rk4(x[15:19], st.omega_cmd, rot, t_phys, h, kr)
-        if not np.all(np.isfinite(data.qpos)):
+            finite = after(rot, st, t_phys, h, buf)
+        if not finite:
             status = "MuJoCo state became non-finite"
             break
     out = SimLog(log if rows == n else log[:rows].copy(), status=status)
@@ -330,19 +338,90 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     return out
 
 
-def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, rot: Any, t: float, h: float,
+@njit(cache=True, _nrt=False)
+def _motor_rk4(omega: np.ndarray, cmd: np.ndarray, rot: Rotors, t: float, h: float,
                k: np.ndarray) -> None:
     """One RK4 step of the motor model (:func:`faulted_motor_derivative`: stuck rotors
     frozen) from ``t`` (``k``: (5, 4) scratch)."""
-    up, down, f, n = float(rot.tau_up), float(rot.tau_down), rot.faults, int(rot.n_faults)
+    up, down, f, n = rot.tau_up, rot.tau_down, rot.faults, rot.n_faults
     faulted_motor_derivative(omega, cmd, up, down, f, n, t, k[0])
-    k[4] = omega + 0.5 * h * k[0]
+    for i in range(4):
+        k[4, i] = omega[i] + 0.5 * h * k[0, i]
     faulted_motor_derivative(k[4], cmd, up, down, f, n, t + 0.5 * h, k[1])
-    k[4] = omega + 0.5 * h * k[1]
+    for i in range(4):
+        k[4, i] = omega[i] + 0.5 * h * k[1, i]
     faulted_motor_derivative(k[4], cmd, up, down, f, n, t + 0.5 * h, k[2])
-    k[4] = omega + h * k[2]
+    for i in range(4):
+        k[4, i] = omega[i] + h * k[2, i]
     faulted_motor_derivative(k[4], cmd, up, down, f, n, t + h, k[3])
-    omega += h / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
+    for i in range(4):
+        omega[i] += h / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+
+
+class MujocoBuffers(NamedTuple):
+    """Views of the MuJoCo model's and data's arrays a physics step reads and writes (their
+    memory is fixed for the life of ``MjModel`` / ``MjData``) and the run's work arrays."""
+
+    qpos: np.ndarray        # (7,) data.qpos
+    qvel: np.ndarray        # (6,) data.qvel
+    applied: Applied        # data.xfrc_applied rows of the quad and the tool
+    mocap_pos: np.ndarray   # (3,) the ceiling's mocap body (unused without a ceiling)
+    mocap_quat: np.ndarray  # (4,)
+    solref: np.ndarray      # (2,) model.pair_solref[0] (unused without a ceiling)
+    ceiling: bool           # the scenario has a ceiling (and MuJoCo its plane)
+    depth_damping: bool     # contact.mujoco_damping = "depth"
+    profile: np.ndarray     # (P, 2) the ceiling profile
+    u_now: np.ndarray       # (4,) the input over the step
+    x_h: np.ndarray         # (3,) the tool tip (NED)
+    w_before: np.ndarray    # (3,) the body rate before the step
+    work: np.ndarray        # (PHYSICS_WORK_ROWS, 6)
+    k_motor: np.ndarray     # (5, 4) the motor RK4's stages
+
+
+@njit(cache=True, _nrt=False)
+def before_mujoco_step(rot: Rotors, sched: Schedule, arms: ToolArms, t_off: float,
+                       damping_per_m: float, u_held: np.ndarray, omega: np.ndarray,
+                       t: float, h: float, b: MujocoBuffers) -> None:
+    """Everything MuJoCo needs for the physics step ``[t, t + h]``: the applied wrenches
+    (:func:`physics_step_inputs`; the input ``A Omega^2`` of the motor states ``omega`` with
+    the rotor model on, else the held input ``u_held``), the ceiling plane under the tool tip
+    (:func:`place_ceiling`; an empty profile from ``t_off`` on, the ceiling removed) and, with
+    ``b.depth_damping``, the contact's damping for the tip's depth
+    (:func:`depth_damping_solref` is linear in the depth: its value at 1 m times the depth).
+    """
+    if rot.enabled != 0:
+        faulted_rotor_wrench(rot.A, rot.faults, rot.n_faults, t, omega, b.u_now)
+    else:
+        for i in range(4):
+            b.u_now[i] = u_held[i]
+    # the scheduled wrenches at mid-step: xfrc_applied is held over the step
+    physics_step_inputs(b.u_now, b.qpos, t + 0.5 * h, sched, arms, b.applied, b.x_h, b.work)
+    for i in range(3):
+        b.w_before[i] = b.qvel[3 + i]
+    if not b.ceiling:
+        return
+    # a removed ceiling (contact.removed_at_s): an empty profile, the plane far away
+    active = b.profile if t < t_off else b.profile[:0]
+    place_ceiling(active, b.x_h, TIP_RADIUS_M, b.mocap_pos, b.mocap_quat)
+    if b.depth_damping:
+        inside, delta, _, _ = ceiling_contact_geometry(active, active.shape[0], b.x_h[0],
+                                                       b.x_h[2])
+        b.solref[1] = damping_per_m * (max(delta, 0.0) if inside else 0.0)
+
+
+@njit(cache=True, _nrt=False)
+def after_mujoco_step(rot: Rotors, st: SimState, t: float, h: float, b: MujocoBuffers
+                      ) -> bool:
+    """After MuJoCo's physics step ``[t, t + h]``: the IMU's body-rate integral
+    (:func:`accumulate_body_rate`) and, with the rotor model on, one RK4 step of the motor
+    states ``st.x[15:19]``; False when MuJoCo's state is no longer finite."""
+    accumulate_body_rate(st, b.w_before, b.qvel[3:6], h)
+    if rot.enabled != 0:
+        _motor_rk4(st.x[15:19], st.omega_cmd, rot, t, h, b.k_motor)
+    for i in range(b.qpos.shape[0]):
+        if not np.isfinite(b.qpos[i]):
+            return False
+    return True
 
 
 def _contact_summary(model, data, tool_geom: int, ceiling_geom: int  # type: ignore[no-untyped-def]
