@@ -13,7 +13,7 @@ sweep keeps its finished chunks for ``--resume``.
 from __future__ import annotations
 
 # the commands register themselves on the app when their modules are imported
-from aphi.cli import commands, config_commands  # noqa: F401
+from aphi.cli import commands, config_commands, design_command  # noqa: F401
 from aphi.cli.common import app
 
 __all__ = ["app", "main"]

@@ -272,9 +272,15 @@ class IdaPbcConfig(StrictModel):
         return (m / self.m_d) ** 2 * self.k_bar_T
 
     @property
-    def remark1_holds(self) -> bool:
+    def remark1_margin(self) -> float:
+        """The smallest eigenvalue of (the symmetric part of) ``K_bar_R - k_d N``: Remark 1
+        holds when it is positive."""
         s = self.K_bar_R - self.k_d * self.N
-        return bool(np.linalg.eigvalsh(0.5 * (s + s.T))[0] > 0.0)
+        return float(np.linalg.eigvalsh(0.5 * (s + s.T))[0])
+
+    @property
+    def remark1_holds(self) -> bool:
+        return self.remark1_margin > 0.0
 
 
 class TrackerConfig(StrictModel):

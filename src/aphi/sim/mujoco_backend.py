@@ -258,15 +258,14 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     depth_damping = depth_damping and mocap >= 0
     damping_per_m = (depth_damping_solref(cfg.contact, mc, 1.0)
                      if depth_damping and mc is not None else 0.0)
-    t_off = float(V.contact.t_off)
     no_pair = np.zeros(2)
     buf = MujocoBuffers(
         data.qpos, data.qvel, Applied(data.xfrc_applied[quad], data.xfrc_applied[tool_body]),
         data.mocap_pos[mocap] if mocap >= 0 else np.zeros(3),
         data.mocap_quat[mocap] if mocap >= 0 else np.zeros(4),
-        model.pair_solref[0] if model.npair > 0 else no_pair, mocap >= 0, depth_damping,
-        profile, np.empty(4), np.empty(3), np.empty(3),
-        np.empty((PHYSICS_WORK_ROWS, 6)), np.empty((5, 4)))
+        model.pair_solref[0] if model.npair > 0 else no_pair, mocap >= 0,
+        float(V.contact.t_off), depth_damping, damping_per_m, profile, np.empty(4), np.empty(3),
+        np.empty(3), np.empty((PHYSICS_WORK_ROWS, 6)), np.empty((5, 4)))
     finite = True
     # the kernels' entry points for these records' types (their calls below pass the same)
     measure = _entry(measure_state, V, st, 0, 0.0, x, sc)
@@ -275,8 +274,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     process = _entry(ft_process_sample, V, st, 0.0, False, False, sc.R_meas)
     control = _entry(control_input, V, st, 0, 0.0, sc)
     log_row = _entry(log_control_row, V, st, 0, 0.0, x, sc, log[0])
-    before = _entry(before_mujoco_step, rot, V.sched, arms, t_off, damping_per_m, st.u,
-                    x[15:19], 0.0, h, buf)
+    before = _entry(before_mujoco_step, rot, V.sched, arms, st.u, x[15:19], 0.0, h, buf)
     after = _entry(after_mujoco_step, rot, st, 0.0, h, buf)
     status = "ok"
     rows = 0
@@ -324,7 +322,7 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         # apply the input (world-frame force and torque at the CoM) and step the physics
         for j in range(n_sub):
             t_phys = t + j * h
-            before(rot, V.sched, arms, t_off, damping_per_m, st.u, x[15:19], t_phys, h, buf)
+            before(rot, V.sched, arms, st.u, x[15:19], t_phys, h, buf)
             mujoco.mj_step(model, data)
             finite = after(rot, st, t_phys, h, buf)
         if not finite:
@@ -369,7 +367,9 @@ class MujocoBuffers(NamedTuple):
     mocap_quat: np.ndarray  # (4,)
     solref: np.ndarray      # (2,) model.pair_solref[0] (unused without a ceiling)
     ceiling: bool           # the scenario has a ceiling (and MuJoCo its plane)
+    t_off: float            # s: the ceiling is removed from then on
     depth_damping: bool     # contact.mujoco_damping = "depth"
+    damping_per_m: float    # with it: the damping entry of solref per m of depth
     profile: np.ndarray     # (P, 2) the ceiling profile
     u_now: np.ndarray       # (4,) the input over the step
     x_h: np.ndarray         # (3,) the tool tip (NED)
@@ -379,13 +379,12 @@ class MujocoBuffers(NamedTuple):
 
 
 @njit(cache=True, _nrt=False)
-def before_mujoco_step(rot: Rotors, sched: Schedule, arms: ToolArms, t_off: float,
-                       damping_per_m: float, u_held: np.ndarray, omega: np.ndarray,
-                       t: float, h: float, b: MujocoBuffers) -> None:
+def before_mujoco_step(rot: Rotors, sched: Schedule, arms: ToolArms, u_held: np.ndarray,
+                       omega: np.ndarray, t: float, h: float, b: MujocoBuffers) -> None:
     """Everything MuJoCo needs for the physics step ``[t, t + h]``: the applied wrenches
     (:func:`physics_step_inputs`; the input ``A Omega^2`` of the motor states ``omega`` with
     the rotor model on, else the held input ``u_held``), the ceiling plane under the tool tip
-    (:func:`place_ceiling`; an empty profile from ``t_off`` on, the ceiling removed) and, with
+    (:func:`place_ceiling`; an empty profile from ``b.t_off`` on, the ceiling removed) and, with
     ``b.depth_damping``, the contact's damping for the tip's depth
     (:func:`depth_damping_solref` is linear in the depth: its value at 1 m times the depth).
     """
@@ -401,12 +400,12 @@ def before_mujoco_step(rot: Rotors, sched: Schedule, arms: ToolArms, t_off: floa
     if not b.ceiling:
         return
     # a removed ceiling (contact.removed_at_s): an empty profile, the plane far away
-    active = b.profile if t < t_off else b.profile[:0]
+    active = b.profile if t < b.t_off else b.profile[:0]
     place_ceiling(active, b.x_h, TIP_RADIUS_M, b.mocap_pos, b.mocap_quat)
     if b.depth_damping:
         inside, delta, _, _ = ceiling_contact_geometry(active, active.shape[0], b.x_h[0],
                                                        b.x_h[2])
-        b.solref[1] = damping_per_m * (max(delta, 0.0) if inside else 0.0)
+        b.solref[1] = b.damping_per_m * (max(delta, 0.0) if inside else 0.0)
 
 
 @njit(cache=True, _nrt=False)

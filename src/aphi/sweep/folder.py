@@ -35,7 +35,7 @@ from aphi.report.outputs import (
     sha256_file,
 )
 
-__all__ = ["SweepFolder"]
+__all__ = ["DesignFolder", "SweepFolder"]
 
 _TMP = re.compile(r"^(?:chunks/)?\.[^/]+\.tmp-(\d+)-[0-9a-f]{6}$")
 _CHUNK = re.compile(r"^chunks/chunk_\d{5,}\.parquet$")
@@ -52,12 +52,17 @@ class SweepFolder:
         The sweep's name (recorded in the manifest).
     """
 
+    KIND = "sweep"
+    WORK: re.Pattern[str] = _CHUNK
+    """The files that hold finished work (continued with ``--resume``)."""
+    SUBDIRS: tuple[str, ...] = ("chunks",)
+
     def __init__(self, out: Path, name: str) -> None:
         self.out = Path(out)
         self.name = name
         self.lock = FolderLock(self.out)
-        self.manifest: dict[str, Any] = {"kind": "sweep", "name": name, "status": "running",
-                                         "files": {}}
+        self.manifest: dict[str, Any] = {"kind": self.KIND, "name": name,
+                                         "status": "running", "files": {}}
 
     # -- before the work ------------------------------------------------------------------
     def open(self, resume: bool, spec_json: str) -> None:
@@ -83,10 +88,11 @@ class SweepFolder:
             probe = self.out / f".write-probe-{os.getpid()}-{time.time_ns()}"
             probe.write_bytes(b"")
             probe.unlink()
-            (self.out / "chunks").mkdir(exist_ok=True)
+            for sub in self.SUBDIRS:
+                (self.out / sub).mkdir(exist_ok=True)
         except BaseException as exc:
             if not existed:
-                for d in (self.out / "chunks", self.out):
+                for d in (*(self.out / sub for sub in self.SUBDIRS), self.out):
                     with contextlib.suppress(OSError):
                         d.rmdir()
             self.close()
@@ -101,34 +107,34 @@ class SweepFolder:
             entries = sorted(p.name for p in out.iterdir())
             if entries:
                 raise ConfigError(
-                    f"{out} is not empty and holds no sweep of this aphi (no {MANIFEST}; it "
+                    f"{out} is not empty and holds no {self.KIND} of this aphi (no {MANIFEST}; it "
                     f"holds {', '.join(entries[:8])}); aphi writes only into folders it owns: "
                     "choose a new or empty folder for --out")
             return
-        if man.get("kind") != "sweep":
+        if man.get("kind") != self.KIND:
             raise ConfigError(f"{out} holds the {man.get('kind')} output of "
-                              f"{man.get('name')!r}, not a sweep; choose another --out")
+                              f"{man.get('name')!r}, not a {self.KIND}; choose another --out")
         files = man["files"]
-        pending = {k: v for k, v in files.items() if v is None or _CHUNK.match(k)}
+        pending = {k: v for k, v in files.items() if v is None or self.WORK.match(k)}
         checked = {k: v for k, v in files.items() if k not in pending}
         foreign = foreign_entries(out, checked)
-        foreign = [f for f in foreign if f not in pending and f.rstrip("/") != "chunks"]
+        foreign = [f for f in foreign if f not in pending and f.rstrip("/") not in self.SUBDIRS]
         foreign = [f for f in foreign if not self._stale_tmp(f)]
         if foreign:
             raise ConfigError(f"{out} holds entries that aphi did not write: "
                               f"{', '.join(foreign[:8])}; move them out or choose another "
                               "--out (aphi writes only into folders it owns)")
-        has_chunks = any(_CHUNK.match(k) and (out / k).is_file() for k in files)
+        has_chunks = any(self.WORK.match(k) and (out / k).is_file() for k in files)
         if has_chunks and not resume:
-            raise ConfigError(f"{out} already holds a sweep; pass --resume to continue it "
-                              "or choose another --out")
+            raise ConfigError(f"{out} already holds a {self.KIND}; pass --resume to continue "
+                              "it or choose another --out")
         try:
             old = json.loads((out / "spec.json").read_text("utf-8"))
         except (OSError, ValueError):
             old = None
         if resume and has_chunks and old != json.loads(spec_json):
-            raise ConfigError(f"{out} holds a different sweep spec; cannot resume it with "
-                              "this one (choose another --out)")
+            raise ConfigError(f"{out} holds a different {self.KIND} spec; cannot resume it "
+                              "with this one (choose another --out)")
         self.manifest = {**man, "status": "running"}
 
     def _stale_tmp(self, rel: str) -> bool:
@@ -190,3 +196,21 @@ class SweepFolder:
     def close(self) -> None:
         """Release the folder's lock."""
         self.lock.release()
+
+
+class DesignFolder(SweepFolder):
+    """The output folder ``out`` of the design study ``name`` (``aphi design``): as a sweep's,
+    with the study's SQLite database (``study.db`` and its rollback journal, which changes
+    while the study runs) as the work ``--resume`` continues.
+
+    Parameters
+    ----------
+    out : Path
+        The folder (created if missing).
+    name : str
+        The study's name (recorded in the manifest).
+    """
+
+    KIND = "design"
+    WORK = re.compile(r"^study\.db(?:-journal)?$")
+    SUBDIRS = ()

@@ -1,0 +1,57 @@
+"""``aphi design SPEC.toml --out DIR``: gain synthesis for a contact task (:mod:`aphi.design`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from aphi.cli.common import _fail, _interrupted, _progress_bar, _system_errors, app, out_console
+from aphi.config import ConfigError
+
+
+@app.command()
+def design(
+    spec: Annotated[Path, typer.Argument(metavar="SPEC.toml", help="Design spec (TOML).")],
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="DIR",
+                                      help="Output folder.")] = Path("design"),
+    resume: Annotated[bool, typer.Option(
+        help="Continue the study in --out (its storage, study.db).")] = False,
+) -> None:
+    """Search the spec's gains (Optuna's NSGA-II, one generation as one batch of the loop):
+    writes study.db, trials.parquet, front.parquet, front.png, chosen.toml,
+    verification.json and (last) summary.json into --out. A study stopped half-way
+    continues with --resume and gives the same front as a straight run."""
+    from aphi.design import load_design_spec, run_design
+
+    try:
+        sp = load_design_spec(spec)
+        text = spec.read_text("utf-8")
+    except ConfigError as exc:
+        raise _fail(str(exc)) from None
+    with _progress_bar("{task.completed}/{task.total} generations") as bar:
+        task = bar.add_task(f"design {escape(sp.name)}", total=sp.generations)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        try:
+            with _system_errors(out, "keeps the study's storage (continue with --resume)"):
+                res = run_design(sp, out, resume=resume, progress=progress, spec_text=text)
+        except ConfigError as exc:
+            raise _fail(str(exc)) from None
+        except KeyboardInterrupt:
+            raise _interrupted(f"the study's finished generations are kept in {out}/study.db;"
+                               f" continue with: aphi design {spec} --out {out} --resume"
+                               ) from None
+    out_console.print(f"design {escape(sp.name)}: {res.n_trials} candidates, {res.n_feasible} "
+                      f"feasible, {len(res.front)} on the Pareto front -> "
+                      f"{escape(str(res.out))}/summary.json")
+    if res.verification is not None:
+        for c in res.verification["claims"]:
+            out_console.print(f"  {escape(c['claim'])}: {c['verdict']} (chosen "
+                              f"{c['chosen']:.4g}, paper big N {c['paper_big_N']:.4g})")
+    if not res.front:
+        raise _fail("no candidate satisfied every constraint (see trials.parquet)", code=1)

@@ -1,0 +1,209 @@
+"""A population of candidates on the design's scenarios: one batch of the compiled loop, each
+run reduced to its metrics, then per candidate the risk measure of each objective over the
+scenarios, its bootstrap confidence interval and the constraints' values.
+
+Risk measures over the ``n`` scenarios' values ``x`` (lower is better):
+
+* ``mean``: the mean;
+* ``worst_decile``: the 0.9 quantile (linear interpolation): at most a tenth of the
+  scenarios do worse;
+* ``cvar10``: the mean of the worst ``ceil(n / 10)`` values (the conditional value at risk
+  at 90 %).
+
+A run that stopped early (diverged) counts as diverged; one whose tool never touched the
+ceiling before the end of the slide has no contact at all: contact loss 1 and a normal force
+of 0, whose RMS error from the pressing force ``F`` is ``F``. Both count toward
+``constraints.max_diverged_fraction``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aphi.config.explicit import get_path, set_path
+from aphi.config.models import AphiConfig
+from aphi.design.spec import (
+    DesignSpec,
+    candidate_config,
+    nominal_config,
+    perturbed,
+    scenario_draws,
+)
+
+__all__ = ["Evaluation", "config_hash", "evaluate", "risk"]
+
+PENALTY = 1e9
+"""An objective's value for a candidate none of whose scenarios ran to the end."""
+
+
+def risk(values: np.ndarray, measure: str) -> Any:
+    """The risk measure ``measure`` (``mean``, ``worst_decile``, ``cvar10``) of ``values``
+    (over its last axis: one value per scenario, lower is better).
+
+    Parameters
+    ----------
+    values : ndarray
+        One value per scenario (or rows of them: one measure per row).
+    measure : str
+        See the module docstring.
+    """
+    x = np.asarray(values, dtype=float)
+    if x.shape[-1] == 0:
+        return PENALTY
+    if measure == "mean":
+        r = x.mean(axis=-1)
+    elif measure == "worst_decile":
+        r = np.quantile(x, 0.9, axis=-1)
+    elif measure == "cvar10":
+        k = max(1, math.ceil(x.shape[-1] / 10))
+        r = np.sort(x, axis=-1)[..., -k:].mean(axis=-1)
+    else:
+        raise ValueError(f"unknown risk measure {measure!r}")
+    return float(r) if np.ndim(r) == 0 else r
+
+
+def _interval(values: np.ndarray, measure: str, seed: int, n_boot: int = 1000
+              ) -> tuple[float, float]:
+    """95 % bootstrap interval (percentile) of the risk measure over the scenarios."""
+    x = np.asarray(values, dtype=float)
+    if x.size < 2:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    boots = risk(x[rng.integers(0, x.size, (n_boot, x.size))], measure)
+    lo, hi = np.quantile(boots, [0.025, 0.975])
+    return (float(lo), float(hi))
+
+
+@dataclass
+class Evaluation:
+    """One candidate on the scenarios."""
+
+    params: dict[str, float]
+    objectives: dict[str, float]
+    """The risk measure of each objective over the scenarios (diverged ones left out)."""
+    intervals: dict[str, tuple[float, float]]
+    constraints: dict[str, float]
+    """Each constraint's value: at most 0 when it holds."""
+    per_scenario: dict[str, list[float | None]] = field(default_factory=dict)
+    config_hash: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        return all(v <= 0.0 for v in self.constraints.values())
+
+
+def config_hash(cfg: AphiConfig) -> str:
+    """SHA-256 (16 hex digits) of the configuration's JSON."""
+    return hashlib.sha256(cfg.model_dump_json().encode()).hexdigest()[:16]
+
+
+def _run_metrics(cfg: AphiConfig, log: Any) -> dict[str, float | None]:
+    """The metrics a design reads from one run (None: diverged)."""
+    from aphi.experiments.ceiling.scenario import ceiling_metrics
+
+    if log.status != "ok":
+        return {"diverged": 1.0}
+    m = ceiling_metrics(cfg, log)
+    F = float(cfg.experiments.ceiling.press_force_N)
+    out: dict[str, float | None] = {"diverged": 0.0}
+    if m.get("contact_loss_fraction") is None:        # never touched
+        out.update(diverged=1.0, contact_loss_fraction=1.0, normal_force_rmse_N=F,
+                   normal_force_std_N=0.0)
+    else:
+        mean, std = float(m["normal_force_mean_N"]), float(m["normal_force_std_N"])
+        # mean((f - F)^2) = var(f) + (mean(f) - F)^2 over the same samples
+        out.update(contact_loss_fraction=float(m["contact_loss_fraction"]),
+                   normal_force_rmse_N=math.sqrt(std ** 2 + (mean - F) ** 2),
+                   normal_force_std_N=std)
+    for k in ("slide_lateral_excursion_m", "press_tip_drift_m", "rotor_saturation_fraction"):
+        v = m.get(k)
+        out[k] = None if v is None else float(v)
+    return out
+
+
+def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
+             configs: list[AphiConfig] | None = None) -> list[Evaluation]:
+    """Every candidate on every scenario of the spec (the search's, or the held-out ones),
+    as one batch of the compiled loop (in groups that bound the logs' memory).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design (objectives, risk measure, constraints, uncertainty).
+    candidates : list of dict
+        Each candidate's variables (name -> value); with ``configs``, a label per config.
+    holdout : bool
+        Use the held-out scenarios (never used in the search).
+    configs : list of AphiConfig or None
+        Evaluate these nominal configurations instead of the spec's candidates (the
+        uncertainty and the seeds drawn the same way): a reference design such as the paper's.
+    """
+    from aphi.experiments.ceiling.scenario import ceiling_scenario
+    from aphi.sim.simulator import simulate_batches
+
+    nom = nominal_config(spec)
+    draws = scenario_draws(spec, holdout)
+    runs: list[AphiConfig] = []
+    nominal: list[AphiConfig] = []
+    for i, params in enumerate(candidates):
+        if configs is None:
+            nominal.append(candidate_config(spec, params, None, nom))
+            runs += [candidate_config(spec, params, d, nom) for d in draws]
+        else:
+            nominal.append(configs[i])
+            runs += [_in_scenario(spec, configs[i], d) for d in draws]
+    scenarios = [ceiling_scenario(c) for c in runs]
+    metrics = [_run_metrics(c, lg) for c, lg in
+               zip(runs, simulate_batches(runs, scenarios, raise_on_failure=False), strict=True)]
+    out = []
+    n = len(draws)
+    for i, params in enumerate(candidates):
+        ms = metrics[i * n:(i + 1) * n]
+        out.append(_summarize(spec, params, nominal[i], ms, seed=spec.seed + i))
+    return out
+
+
+def _in_scenario(spec: DesignSpec, cfg: AphiConfig, draw: dict[str, Any]) -> AphiConfig:
+    """A reference configuration ``cfg`` in one scenario: its uncertain entries perturbed and
+    its noise seed drawn as for a candidate."""
+    out = cfg.model_copy(deep=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for u, r in zip(spec.uncertainty, draw["u"], strict=True):
+            set_path(out, u.key, perturbed(get_path(out, u.key), u, r))
+        set_path(out, "seed", int(draw["seed"]))
+    return out
+
+
+def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,
+               ms: list[dict[str, float | None]], seed: int) -> Evaluation:
+    ok = [m for m in ms if m.get("diverged") == 0.0]
+    objectives, intervals, per = {}, {}, {}
+    for o in spec.objectives:
+        vals = np.array([m[o] for m in ok if m.get(o) is not None], dtype=float)
+        objectives[o] = risk(vals, spec.risk) if vals.size else PENALTY
+        intervals[o] = _interval(vals, spec.risk, seed)
+        per[o] = [m.get(o) for m in ms]
+    c = spec.constraints
+    cons: dict[str, float] = {}
+    if c.remark1:
+        cons["remark1"] = -float(cfg.idapbc.remark1_margin)
+    diverged = float(np.mean([m.get("diverged", 1.0) or 0.0 for m in ms]))
+    cons["diverged_fraction"] = diverged - c.max_diverged_fraction
+    limit = spec.saturation_limit
+    if limit is not None:
+        sat = [m.get("rotor_saturation_fraction") for m in ms]
+        worst = max((float(s) for s in sat if s is not None), default=1.0)
+        cons["rotor_saturation_fraction"] = worst - limit
+    if c.max_contact_loss_fraction is not None:
+        losses = [m.get("contact_loss_fraction") for m in ms]
+        worst = max((float(v) for v in losses if v is not None), default=1.0)
+        cons["contact_loss_fraction"] = worst - c.max_contact_loss_fraction
+    per["diverged"] = [m.get("diverged") for m in ms]
+    return Evaluation(params, objectives, intervals, cons, per, config_hash(cfg))

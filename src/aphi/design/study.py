@@ -1,0 +1,268 @@
+"""``aphi design``: the search (Optuna's NSGA-II over the batched loop), its storage, resume,
+the Pareto front, the chosen design and its verification on held-out scenarios.
+
+Why Optuna: a maintained implementation of constrained multi-objective samplers (NSGA-II
+with constraint domination), ask/tell so that a whole generation is one batch of the
+compiled loop, and RDB storage (SQLite here) so that a study killed half-way resumes where
+it stopped. One generation is drawn by a sampler seeded with ``(seed, generation)`` and all
+its candidates are asked before the first is evaluated, so a run killed during an evaluation
+and resumed (``--resume``: the generation's asked candidates are evaluated again) gives the
+same trials, and the same front, as a straight run.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aphi.design.evaluate import Evaluation, evaluate
+from aphi.design.spec import DesignSpec, candidate_config
+
+__all__ = ["DesignResult", "pareto_front", "run_design"]
+
+ProgressFn = Callable[[int, int], None]
+
+
+@dataclass
+class DesignResult:
+    """What a finished study wrote (paths relative to its folder) and found."""
+
+    out: Path
+    n_trials: int
+    n_feasible: int
+    front: list[dict[str, Any]]
+    chosen: dict[str, Any] | None
+    verification: dict[str, Any] | None
+
+
+def pareto_front(values: np.ndarray, feasible: np.ndarray) -> np.ndarray:
+    """Indices of the feasible rows of ``values`` (one row per trial, objectives minimized)
+    that no other feasible row dominates (no worse in every objective, better in one).
+
+    Parameters
+    ----------
+    values : ndarray
+        ``(n, m)`` objective values.
+    feasible : ndarray
+        ``(n,)`` bool: the trial satisfies every constraint.
+    """
+    idx = np.nonzero(feasible)[0]
+    keep = []
+    for i in idx:
+        v = values[i]
+        dominated = np.any(np.all(values[idx] <= v, axis=1) & np.any(values[idx] < v, axis=1))
+        if not dominated:
+            keep.append(int(i))
+    return np.array(keep, dtype=int)
+
+
+def _optuna() -> Any:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def _suggest(trial: Any, spec: DesignSpec) -> dict[str, float]:
+    return {v.name: float(trial.suggest_float(v.name, v.low, v.high, log=v.log))
+            for v in spec.variable}
+
+
+def _generation(study: Any, spec: DesignSpec, g: int) -> list[Any]:
+    """The trials of generation ``g``: those already asked (a run killed during their
+    evaluation) or a full population drawn now by a sampler seeded with ``(seed, g)``."""
+    optuna = _optuna()
+    running = [t for t in study.get_trials(deepcopy=False)
+               if t.state == optuna.trial.TrialState.RUNNING]
+    if len(running) == spec.population:
+        return [optuna.trial.Trial(study, t._trial_id) for t in sorted(running,
+                                                                        key=lambda t: t.number)]
+    for t in running:                 # killed while its generation was drawn: drawn again
+        study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+    study.sampler = optuna.samplers.NSGAIISampler(population_size=spec.population,
+                                                  seed=spec.seed * 100_003 + g)
+    return [study.ask() for _ in range(spec.population)]
+
+
+def _tell(study: Any, trials: list[Any], evals: list[Evaluation]) -> None:
+    for t, e in zip(trials, evals, strict=True):
+        for name, c in e.constraints.items():
+            t.set_constraint(name, c)
+        for name, ci in e.intervals.items():
+            t.set_user_attr(f"ci_{name}", list(ci))
+        t.set_user_attr("constraints", e.constraints)
+        t.set_user_attr("config_hash", e.config_hash)
+        study.tell(t, list(e.objectives.values()))
+
+
+def _table(spec: DesignSpec, study: Any) -> list[dict[str, Any]]:
+    optuna = _optuna()
+    rows = []
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
+        cons = t.user_attrs.get("constraints", {})
+        row: dict[str, Any] = {"trial": t.number, "generation": t.number // spec.population,
+                               **t.params}
+        row.update({o: v for o, v in zip(spec.objectives, t.values, strict=True)})
+        row.update({f"{o}_ci_low": t.user_attrs[f"ci_{o}"][0] for o in spec.objectives})
+        row.update({f"{o}_ci_high": t.user_attrs[f"ci_{o}"][1] for o in spec.objectives})
+        row.update({f"constraint_{k}": v for k, v in cons.items()})
+        row["feasible"] = all(v <= 0.0 for v in cons.values())
+        row["config_hash"] = t.user_attrs.get("config_hash", "")
+        rows.append(row)
+    return rows
+
+
+def _parquet(rows: list[dict[str, Any]]) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(pa.Table.from_pylist(rows), buf)
+    return buf.getvalue()
+
+
+def _front_figure(spec: DesignSpec, rows: list[dict[str, Any]], front: list[int]) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    o = spec.objectives
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    x = o[0]
+    y = o[1] if len(o) > 1 else o[0]
+    for feas, color, label in ((False, "0.75", "infeasible"), (True, "C0", "feasible")):
+        pts = [r for r in rows if r["feasible"] == feas]
+        ax.scatter([r[x] for r in pts], [r[y] for r in pts], c=color, s=12, label=label)
+    fr = sorted((rows[i] for i in front), key=lambda r: r[x])
+    ax.plot([r[x] for r in fr], [r[y] for r in fr], "o-", c="C3", ms=5, label="Pareto front")
+    ax.set_xlabel(f"{x} ({spec.risk})")
+    ax.set_ylabel(f"{y} ({spec.risk})")
+    ax.set_title(f"design {spec.name}: {len(rows)} candidates, {len(fr)} on the front")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _verification(spec: DesignSpec, chosen: dict[str, float]) -> dict[str, Any]:
+    """The chosen design against the paper's big-``N`` case of the ceiling experiment, on the
+    held-out scenarios (the same draws for both)."""
+    from aphi.design.spec import nominal_config
+    from aphi.experiments.ceiling.scenario import case_configs
+
+    nominal = nominal_config(spec)
+    base = candidate_config(spec, chosen, None, nominal)
+    paper = case_configs(nominal)["big"]
+    design, ref = evaluate(spec, [chosen, {"paper big N": 0.0}], holdout=True,
+                           configs=[base, paper])
+    out: dict[str, Any] = {"stack": spec.stack, "engine": "builtin",
+                           "scenarios": spec.holdout_scenarios, "risk": spec.risk,
+                           "chosen": {"objectives": design.objectives,
+                                      "intervals": design.intervals,
+                                      "constraints": design.constraints,
+                                      "feasible": design.feasible},
+                           "paper_big_N": {"objectives": ref.objectives,
+                                           "intervals": ref.intervals,
+                                           "constraints": ref.constraints,
+                                           "feasible": ref.feasible},
+                           "claims": []}
+    for o in spec.objectives:
+        a, b = design.objectives[o], ref.objectives[o]
+        change = (a - b) / b if b and math.isfinite(b) and b != 0 else None
+        out["claims"].append({
+            "claim": f"the chosen design lowers {o} ({spec.risk}) on held-out scenarios",
+            "chosen": a, "paper_big_N": b, "relative_change": change,
+            "verdict": ("not tested" if not (design.feasible and math.isfinite(a) and
+                                             math.isfinite(b)) else
+                        "holds" if a < b else "does not hold")})
+    return out
+
+
+def run_design(spec: DesignSpec, out: Path, resume: bool = False,
+               progress: ProgressFn | None = None, spec_text: str = "") -> DesignResult:
+    """Run (or, with ``resume``, continue) the study ``spec`` into the folder ``out``:
+    ``study.db`` (Optuna's storage), ``trials.parquet``, ``front.parquet``, ``front.png``,
+    ``chosen.toml`` (the front's design with the smallest first objective, a configuration
+    ``aphi`` loads), ``verification.json`` and (last) ``summary.json``.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The validated spec.
+    out : Path
+        The output folder (new, empty, or this study's with ``resume``).
+    resume : bool
+        Continue the study in ``out``.
+    progress : callable or None
+        ``progress(generations done, generations)``.
+    spec_text : str
+        The spec's TOML, kept in the folder as ``spec.toml``.
+    """
+    from aphi.config.template import config_toml
+    from aphi.sweep.folder import DesignFolder
+
+    optuna = _optuna()
+    spec_json = spec.model_dump_json()
+    folder = DesignFolder(out, spec.name)
+    folder.open(resume, spec_json)
+    try:
+        if not folder.intact("spec.json"):
+            folder.write("spec.json", spec_json.encode())
+        if spec_text and not folder.has("spec.toml"):
+            folder.write("spec.toml", spec_text.encode())
+        for rel in ("study.db", "study.db-journal"):
+            if rel not in folder.manifest["files"]:
+                folder.will_write(rel)
+        storage = f"sqlite:///{(folder.out / 'study.db').resolve()}"
+        study = optuna.create_study(storage=storage, study_name=spec.name,
+                                    directions=["minimize"] * len(spec.objectives),
+                                    load_if_exists=True)
+        done = len(study.get_trials(deepcopy=False,
+                                    states=(optuna.trial.TrialState.COMPLETE,)))
+        for g in range(done // spec.population, spec.generations):
+            trials = _generation(study, spec, g)
+            params = [_suggest(t, spec) for t in trials]
+            _tell(study, trials, evaluate(spec, params))
+            if progress is not None:
+                progress(g + 1, spec.generations)
+        rows = _table(spec, study)
+        values = np.array([[r[o] for o in spec.objectives] for r in rows], dtype=float)
+        feasible = np.array([r["feasible"] for r in rows], dtype=bool)
+        front = [int(i) for i in pareto_front(values, feasible)] if rows else []
+        for i, r in enumerate(rows):
+            r["on_front"] = i in front
+        folder.write("trials.parquet", _parquet(rows))
+        front_rows = sorted((rows[i] for i in front), key=lambda r: r[spec.objectives[0]])
+        folder.write("front.parquet", _parquet(front_rows))
+        folder.write("front.png", _front_figure(spec, rows, front))
+        chosen = verification = None
+        if front_rows:
+            best = front_rows[0]
+            chosen = {v.name: float(best[v.name]) for v in spec.variable}
+            cfg = candidate_config(spec, chosen, None)
+            folder.write("chosen.toml", (
+                f"# aphi design {spec.name}: trial {best['trial']} (the front's smallest "
+                f"{spec.objectives[0]}, {spec.risk} over {spec.scenarios} scenarios)\n"
+                + config_toml(cfg)).encode())
+            verification = _verification(spec, chosen)
+            folder.write("verification.json", json.dumps(verification, indent=2).encode())
+        summary = {"name": spec.name, "trials": len(rows), "feasible": int(feasible.sum()),
+                   "front": front_rows, "chosen": chosen, "objectives": spec.objectives,
+                   "risk": spec.risk, "generations": spec.generations}
+        folder.write("summary.json", json.dumps(summary, indent=2, default=float).encode())
+        folder.wrote("study.db")
+        folder.complete()
+    finally:
+        folder.close()
+    return DesignResult(folder.out, len(rows), int(feasible.sum()), front_rows, chosen,
+                        verification)
