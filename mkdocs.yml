@@ -29,6 +29,7 @@ nav:
       - Your own robot: own-robot.md
       - Command line: usage.md
       - Sweeps on Dask: dask.md
+      - "Designing gains: aphi design": design.md
       - Log schema: log-schema.md
       - ROS 2 bags: rosbag.md
       - Performance: performance.md

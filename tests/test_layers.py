@@ -12,7 +12,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PHYSICS = ("aphi.model", "aphi.control", "aphi.sensing", "aphi.sim")
-ABOVE = ("aphi.sweep", "aphi.experiments", "aphi.report", "aphi.cli", "aphi._warmup")
+ABOVE = ("aphi.sweep", "aphi.design", "aphi.experiments", "aphi.report", "aphi.cli", "aphi._warmup")
 
 
 def _modules() -> dict[str, Path]:

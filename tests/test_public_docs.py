@@ -13,6 +13,7 @@ import pytest
 import aphi
 import aphi.config
 import aphi.control
+import aphi.design
 import aphi.experiments
 import aphi.model
 import aphi.report
@@ -20,7 +21,7 @@ import aphi.sensing
 import aphi.sim
 import aphi.sweep
 
-MODULES = (aphi, aphi.config, aphi.control, aphi.experiments, aphi.model, aphi.report,
+MODULES = (aphi, aphi.config, aphi.control, aphi.design, aphi.experiments, aphi.model, aphi.report,
            aphi.sensing, aphi.sim, aphi.sweep)
 
 

@@ -52,6 +52,7 @@ def design(
     if res.verification is not None:
         for c in res.verification["claims"]:
             out_console.print(f"  {escape(c['claim'])}: {c['verdict']} (chosen "
-                              f"{c['chosen']:.4g}, paper big N {c['paper_big_N']:.4g})")
+                              f"{c['chosen']:.4g} {c['chosen_interval']}, paper big N "
+                              f"{c['paper_big_N']:.4g} {c['paper_big_N_interval']})")
     if not res.front:
         raise _fail("no candidate satisfied every constraint (see trials.parquet)", code=1)

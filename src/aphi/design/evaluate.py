@@ -38,6 +38,9 @@ from aphi.design.spec import (
 
 __all__ = ["Evaluation", "config_hash", "evaluate", "risk"]
 
+GROUP = 64
+"""Runs handed to the loop at once (their logs are reduced to metrics group by group)."""
+
 PENALTY = 1e9
 """An objective's value for a candidate none of whose scenarios ran to the end."""
 
@@ -82,14 +85,28 @@ def _interval(values: np.ndarray, measure: str, seed: int, n_boot: int = 1000
 
 @dataclass
 class Evaluation:
-    """One candidate on the scenarios."""
+    """One candidate on the scenarios.
+
+    Parameters
+    ----------
+    params : dict
+        The candidate's variables (name -> value).
+    objectives : dict
+        The risk measure of each objective over the scenarios (diverged ones left out).
+    intervals : dict
+        Each objective's 95 % bootstrap interval of that measure.
+    constraints : dict
+        Each constraint's value: at most 0 when it holds.
+    per_scenario : dict
+        Each objective's value per scenario (None: diverged), and ``diverged`` (1 or 0).
+    config_hash : str
+        :func:`config_hash` of the candidate's nominal configuration.
+    """
 
     params: dict[str, float]
     objectives: dict[str, float]
-    """The risk measure of each objective over the scenarios (diverged ones left out)."""
     intervals: dict[str, tuple[float, float]]
     constraints: dict[str, float]
-    """Each constraint's value: at most 0 when it holds."""
     per_scenario: dict[str, list[float | None]] = field(default_factory=dict)
     config_hash: str = ""
 
@@ -158,9 +175,12 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         else:
             nominal.append(configs[i])
             runs += [_in_scenario(spec, configs[i], d) for d in draws]
-    scenarios = [ceiling_scenario(c) for c in runs]
-    metrics = [_run_metrics(c, lg) for c, lg in
-               zip(runs, simulate_batches(runs, scenarios, raise_on_failure=False), strict=True)]
+    metrics = []
+    for a in range(0, len(runs), GROUP):          # the runs' logs: one group at a time
+        group = runs[a:a + GROUP]
+        logs = simulate_batches(group, [ceiling_scenario(c) for c in group],
+                                raise_on_failure=False)
+        metrics += [_run_metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):

@@ -264,7 +264,15 @@ def perturbed(value: Any, u: UncertaintySpec, r: np.ndarray) -> Any:
 def scenario_draws(spec: DesignSpec, holdout: bool = False) -> list[dict[str, Any]]:
     """The scenarios' draws: per scenario its noise seed and a uniform number in [0, 1) for
     each element of each uncertain entry (the search's and the held-out scenarios are two
-    independent streams of the spec's seed)."""
+    independent streams of the spec's seed).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design (its seed, scenario counts and uncertain entries).
+    holdout : bool
+        The held-out scenarios instead of the search's.
+    """
     n = spec.holdout_scenarios if holdout else spec.scenarios
     rng = np.random.default_rng([spec.seed, 1 if holdout else 0])
     return [{"seed": int(rng.integers(0, 2**31 - 1)),
@@ -295,7 +303,19 @@ def candidate_config(spec: DesignSpec, params: dict[str, float],
     """The validated config of a candidate (``params``: variable name -> value) in one
     scenario (``draw``, from :func:`scenario_draws`: its uncertain entries perturbed and its
     noise seed; None: the nominal model), from ``nominal`` (:func:`nominal_config`, built
-    when None). The variables are set as the user's (explicit) entries."""
+    when None). The variables are set as the user's (explicit) entries.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design (its variables and uncertainty).
+    params : dict
+        The candidate's variables (name -> value).
+    draw : dict or None
+        One scenario's draws; None: the nominal model and seed.
+    nominal : AphiConfig or None
+        The configuration to start from (copied, not changed).
+    """
     cfg = (nominal_config(spec) if nominal is None else nominal).model_copy(deep=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

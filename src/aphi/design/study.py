@@ -32,7 +32,23 @@ ProgressFn = Callable[[int, int], None]
 
 @dataclass
 class DesignResult:
-    """What a finished study wrote (paths relative to its folder) and found."""
+    """What a finished study wrote and found.
+
+    Parameters
+    ----------
+    out : Path
+        The study's folder.
+    n_trials : int
+        Candidates evaluated.
+    n_feasible : int
+        Of them, those that satisfy every constraint.
+    front : list of dict
+        The Pareto front's rows (as in ``trials.parquet``), smallest first objective first.
+    chosen : dict or None
+        The chosen design's variables (the front's first row); None without a front.
+    verification : dict or None
+        The chosen design against the paper's big ``N`` on the held-out scenarios.
+    """
 
     out: Path
     n_trials: int
@@ -178,13 +194,16 @@ def _verification(spec: DesignSpec, chosen: dict[str, float]) -> dict[str, Any]:
                            "claims": []}
     for o in spec.objectives:
         a, b = design.objectives[o], ref.objectives[o]
-        change = (a - b) / b if b and math.isfinite(b) and b != 0 else None
+        (a_lo, a_hi), (b_lo, b_hi) = design.intervals[o], ref.intervals[o]
+        change = (a - b) / b if math.isfinite(b) and b != 0 else None
+        tested = design.feasible and all(math.isfinite(v) for v in (a, b, a_hi, b_lo))
         out["claims"].append({
-            "claim": f"the chosen design lowers {o} ({spec.risk}) on held-out scenarios",
+            "claim": f"the chosen design lowers {o} ({spec.risk}) on held-out scenarios, "
+                     "beyond both designs' 95 % intervals",
             "chosen": a, "paper_big_N": b, "relative_change": change,
-            "verdict": ("not tested" if not (design.feasible and math.isfinite(a) and
-                                             math.isfinite(b)) else
-                        "holds" if a < b else "does not hold")})
+            "chosen_interval": [a_lo, a_hi], "paper_big_N_interval": [b_lo, b_hi],
+            "verdict": ("not tested" if not tested else
+                        "holds" if a_hi < b_lo else "does not hold")})
     return out
 
 

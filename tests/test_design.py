@@ -1,0 +1,219 @@
+"""``aphi design``: risk measures and the Pareto front against their definitions, the metrics
+against the log, a study killed half-way and resumed against a straight run, front points
+re-run alone, the chosen design as a loadable configuration, and bad specs refused before any
+work."""
+
+import json
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from aphi.cli import app
+from aphi.config import ConfigError, load_config
+from aphi.design import evaluate, load_design_spec, pareto_front, risk, run_design
+from aphi.design.spec import candidate_config, nominal_config, scenario_draws
+
+runner = CliRunner()
+
+SPEC = """
+name = "t"
+base = "paper"
+overrides = ["experiments.ceiling.approach_s=1.0", "experiments.ceiling.settle_s=0.3",
+             "experiments.ceiling.slide_speed_mps=0.6"]
+seed = 3
+trials = 8
+population = 4
+scenarios = 2
+holdout_scenarios = 2
+risk = "mean"
+objectives = ["normal_force_rmse_N", "contact_loss_fraction"]
+
+[[variable]]
+key = "idapbc.N"
+elements = [[0, 0], [1, 1]]
+low = 0.003
+high = 0.03
+log = true
+
+[[variable]]
+key = "idapbc.k_d"
+low = 0.2
+high = 2.0
+
+[[uncertainty]]
+key = "vehicle.m"
+relative = 0.05
+
+[[uncertainty]]
+key = "contact.stiffness_N_per_m"
+relative = 0.3
+"""
+
+
+@pytest.fixture
+def spec_file(tmp_path):
+    f = tmp_path / "d.toml"
+    f.write_text(SPEC)
+    return f
+
+
+def test_risk_measures_match_their_definitions():
+    x = np.arange(1.0, 11.0)                     # 1 .. 10
+    assert risk(x, "mean") == 5.5
+    # the 0.9 quantile, linear interpolation: position 0.9 * 9 = 8.1 -> 9 + 0.1 * (10 - 9)
+    assert risk(x, "worst_decile") == pytest.approx(9.1, abs=1e-12)
+    assert risk(x, "cvar10") == 10.0             # the worst ceil(10 / 10) = 1 value
+    assert risk(np.arange(1.0, 21.0), "cvar10") == 19.5   # the worst 2 of 20
+    assert risk(np.arange(1.0, 32.0), "cvar10") == np.mean([28.0, 29.0, 30.0, 31.0])
+    # rows: one measure per row
+    assert np.allclose(risk(np.vstack([x, 2 * x]), "mean"), [5.5, 11.0])
+
+
+def test_the_front_is_the_set_no_feasible_point_dominates():
+    rng = np.random.default_rng(0)
+    v = rng.random((200, 2))
+    feasible = rng.random(200) < 0.7
+    got = set(pareto_front(v, feasible).tolist())
+    # the 2-D definition by a sweep: sorted by the first objective, a feasible point is on
+    # the front when its second objective is below every one before it
+    want, best = set(), math.inf
+    for i in sorted(np.nonzero(feasible)[0], key=lambda i: (v[i, 0], v[i, 1])):
+        if v[i, 1] < best:
+            want.add(int(i))
+            best = v[i, 1]
+    assert got == want
+    assert not (got & set(np.nonzero(~feasible)[0].tolist()))
+
+
+def test_candidates_get_the_variables_the_draws_and_the_same_scenarios(spec_file):
+    spec = load_design_spec(spec_file)
+    nom = nominal_config(spec)
+    draws = scenario_draws(spec)
+    again = scenario_draws(spec)                             # the same for every candidate
+    assert [d["seed"] for d in draws] == [d["seed"] for d in again]
+    assert all(np.array_equal(a, b) for d, e in zip(draws, again, strict=True)
+               for a, b in zip(d["u"], e["u"], strict=True))
+    assert draws[0]["seed"] != scenario_draws(spec, holdout=True)[0]["seed"]
+    c = candidate_config(spec, {"idapbc.N[0,0]": 0.011, "idapbc.k_d": 0.7}, draws[0], nom)
+    assert c.idapbc.N[0, 0] == c.idapbc.N[1, 1] == 0.011
+    assert c.idapbc.N[2, 2] == nom.idapbc.N[2, 2]
+    assert c.idapbc.k_d == 0.7
+    r = draws[0]["u"]
+    assert c.vehicle.m == pytest.approx(nom.vehicle.m * (1 + 0.05 * (2 * r[0][0] - 1)))
+    assert c.contact.stiffness_N_per_m == pytest.approx(
+        nom.contact.stiffness_N_per_m * (1 + 0.3 * (2 * r[1][0] - 1)))
+    assert c.seed == draws[0]["seed"]
+    assert c.rates.physics_hz == nom.experiments.ceiling.physics_hz   # the task's settings
+
+
+def test_the_force_error_is_the_rms_over_the_contact_window(spec_file):
+    from aphi.design.evaluate import _run_metrics
+    from aphi.experiments.ceiling.scenario import ceiling_scenario, phases
+    from aphi.sim.simulator import simulate
+
+    spec = load_design_spec(spec_file)
+    cfg = candidate_config(spec, {"idapbc.N[0,0]": 0.014, "idapbc.k_d": 1.0})
+    log = simulate(cfg, ceiling_scenario(cfg))
+    m = _run_metrics(cfg, log)
+    ph, t = phases(cfg), log.t
+    touch = t[np.nonzero((log["penetration"] > 0) & (t <= ph["slide_end"]))[0][0]]
+    win = (t >= max(ph["slide_start"], touch)) & (t <= ph["slide_end"])
+    f = log["f_normal"][win]
+    F = cfg.experiments.ceiling.press_force_N
+    assert m["normal_force_rmse_N"] == pytest.approx(np.sqrt(np.mean((f - F) ** 2)), rel=1e-9)
+    assert m["contact_loss_fraction"] == pytest.approx(1.0 - np.mean(log["penetration"][win] > 0))
+
+
+def _rows(path):
+    t = pq.read_table(path).to_pylist()
+    return sorted(t, key=lambda r: r["trial"])
+
+
+def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_file, tmp_path,
+                                                                            monkeypatch):
+    spec = load_design_spec(spec_file)
+    straight = run_design(spec, tmp_path / "straight")
+    import aphi.design.study as study
+
+    calls = {"n": 0}
+    real = study.evaluate
+
+    def dies_in_the_second_generation(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(study, "evaluate", dies_in_the_second_generation)
+    with pytest.raises(KeyboardInterrupt):
+        run_design(spec, tmp_path / "killed")
+    monkeypatch.setattr(study, "evaluate", real)
+    with pytest.raises(ConfigError, match="--resume"):
+        run_design(spec, tmp_path / "killed")
+    resumed = run_design(spec, tmp_path / "killed", resume=True)
+    a, b = _rows(tmp_path / "straight" / "trials.parquet"), _rows(tmp_path / "killed" /
+                                                                    "trials.parquet")
+    assert len(a) == spec.trials and a == b
+    assert straight.front == resumed.front and straight.chosen == resumed.chosen
+    assert straight.front, "the tiny study found no feasible design"
+
+    # every front point, re-run alone, gives its numbers and satisfies every constraint
+    names = [v.name for v in spec.variable]
+    for row in straight.front:
+        (ev,) = evaluate(spec, [{n: row[n] for n in names}])
+        assert [ev.objectives[o] for o in spec.objectives] == \
+            [row[o] for o in spec.objectives]
+        assert ev.feasible
+
+    # the chosen design loads as a configuration, with its gains
+    chosen = load_config(str(tmp_path / "straight" / "chosen.toml"))
+    assert chosen.idapbc.k_d == straight.chosen["idapbc.k_d"]
+    assert chosen.idapbc.N[0, 0] == chosen.idapbc.N[1, 1] == straight.chosen["idapbc.N[0,0]"]
+    v = json.loads((tmp_path / "straight" / "verification.json").read_text())
+    assert v["scenarios"] == spec.holdout_scenarios and len(v["claims"]) == 2
+    assert {c["verdict"] for c in v["claims"]} <= {"holds", "does not hold", "not tested"}
+
+
+def _spec_with(tmp_path, old, new):
+    text = SPEC.replace(old, new)
+    assert text != SPEC
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('key = "idapbc.k_d"', 'key = "idapbc.k_dd"', "unknown config entry"),
+    ("low = 0.2\nhigh = 2.0", "low = 2.0\nhigh = 2.0", "the range is empty"),
+    ("trials = 8", "trials = 0", "trials"),
+    ("trials = 8", "trials = 6", "multiple of population"),
+    ('objectives = ["normal_force_rmse_N"', 'objectives = ["force_rms"', "unknown objectives"),
+    ("elements = [[0, 0], [1, 1]]", "elements = [[0, 3]]", "not in its shape"),
+    ("low = 0.003", "low = 0.0", "log = true needs low > 0"),
+    ("relative = 0.3\n", "relative = 0.3\n[constraints]\nmax_rotor_saturation_fraction = 0.01\n",
+     "needs the rotor model"),
+    ('key = "vehicle.m"\nrelative = 0.05', 'key = "vehicle.m"\nrelative = 0.05\nabsolute = 0.1',
+     "give relative or absolute"),
+])
+def test_bad_specs_are_refused_before_any_work_naming_the_field(tmp_path, old, new, message):
+    f = _spec_with(tmp_path, old, new)
+    with pytest.raises(ConfigError, match=message):
+        load_design_spec(f)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["design", str(f), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert not out.exists()
+
+
+def test_a_folder_aphi_did_not_write_is_refused(spec_file, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".env").write_text("SECRET=1")
+    res = runner.invoke(app, ["design", str(spec_file), "--out", str(out)])
+    assert res.exit_code == 2
+    assert "not empty" in res.output
+    assert (out / ".env").read_text() == "SECRET=1"
+    assert sorted(p.name for p in out.iterdir()) == [".env"]
