@@ -14,7 +14,7 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
@@ -252,6 +252,39 @@ def _format_validation_error(exc: ValidationError) -> str:
             msg = "unknown key" + unknown_key_hint(tuple(err["loc"]))
         lines.append(f"{loc}: {msg.removeprefix('Value error, ')}")
     return "invalid configuration:\n  " + "\n  ".join(lines)
+
+
+_Spec = TypeVar("_Spec", bound=BaseModel)
+
+
+def read_spec(path: str | Path, model: type[_Spec], what: str) -> _Spec:
+    """A spec file (TOML) validated as ``model``; a relative ``base`` entry is taken
+    relative to the spec's folder. Errors as :class:`ConfigError`, one line per field.
+
+    Parameters
+    ----------
+    path : str or Path
+        The spec's TOML file.
+    model : type
+        The pydantic model of the spec.
+    what : str
+        What the file is, for the messages (``"sweep spec"``).
+    """
+    p = Path(path)
+    text = read_text_file(p, what)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    base = data.get("base")
+    if isinstance(base, str) and is_path(base) and not Path(base).is_absolute():
+        data["base"] = str((p.parent / base).resolve())
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{'.'.join(str(x) for x in e['loc']) or '<root>'}: "
+                 f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
+        raise ConfigError(f"invalid {what} {p}:\n  " + "\n  ".join(lines)) from None
 
 
 def config_from_dict(data: dict[str, Any], explicit: set[str] | None = None) -> AphiConfig:

@@ -37,7 +37,6 @@ Every scenario also draws its own noise seed. The same scenarios serve every can
 from __future__ import annotations
 
 import copy
-import tomllib
 import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -50,10 +49,9 @@ from aphi.config.loader import (
     ConfigError,
     apply_overrides,
     config_from_dict,
-    is_path,
     parse_override,
     read_layers,
-    read_text_file,
+    read_spec,
 )
 from aphi.config.models import AphiConfig
 
@@ -345,20 +343,7 @@ def load_design_spec(path: str | Path) -> DesignSpec:
         The spec's TOML file.
     """
     p = Path(path)
-    text = read_text_file(p, "design spec")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
-    base = data.get("base")
-    if isinstance(base, str) and is_path(base) and not Path(base).is_absolute():
-        data["base"] = str((p.parent / base).resolve())
-    try:
-        spec = DesignSpec.model_validate(data)
-    except ValidationError as exc:
-        lines = [f"{'.'.join(str(x) for x in e['loc']) or '<root>'}: "
-                 f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
-        raise ConfigError(f"invalid design spec {p}:\n  " + "\n  ".join(lines)) from None
+    spec = read_spec(p, DesignSpec, "design spec")
     try:
         nominal = nominal_config(spec)
         for end in ("low", "high"):

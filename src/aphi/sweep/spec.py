@@ -27,23 +27,21 @@ import copy
 import itertools
 import json
 import math
-import tomllib
 import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from aphi.config.explicit import check_path
 from aphi.config.loader import (
     ConfigError,
     apply_overrides,
     config_from_dict,
-    is_path,
     parse_override,
     read_layers,
-    read_text_file,
+    read_spec,
 )
 from aphi.config.models import AphiConfig
 
@@ -201,20 +199,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         The spec's TOML file.
     """
     p = Path(path)
-    text = read_text_file(p, "sweep spec")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
-    base = data.get("base")
-    if isinstance(base, str) and is_path(base) and not Path(base).is_absolute():
-        data["base"] = str((p.parent / base).resolve())
-    try:
-        spec = SweepSpec.model_validate(data)
-    except ValidationError as exc:
-        lines = [f"{'.'.join(str(x) for x in e['loc']) or '<root>'}: "
-                 f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
-        raise ConfigError(f"invalid sweep spec {p}:\n  " + "\n  ".join(lines)) from None
+    spec = read_spec(p, SweepSpec, "sweep spec")
     try:
         base_config(spec)
     except ConfigError as exc:
