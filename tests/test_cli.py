@@ -230,6 +230,17 @@ def test_run_refuses_a_case_whose_loop_is_unstable_unless_told_to_fly_it(tmp_pat
     check_case_stability("hover-push", load_config("paper"))          # the paper's: stable
 
 
+def test_reproduce_refuses_an_unstable_case_before_any_experiment_runs(tmp_path):
+    """The stability of every case is checked after the kernels are compiled ahead and
+    before the first experiment: exit 2 naming the case, nothing written."""
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path / "r"), "--set",
+                              "experiments.hover_push.N_big=[[0.06,0,0],[0,0.06,0],"
+                              "[0,0,0.0274]]"])
+    assert res.exit_code == 2, res.output
+    assert "hover-push, case big" in res.output and "unstable about hover" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 def test_parallel_reproduce_stops_every_worker_at_the_first_failure(tmp_path):
     """`aphi reproduce --jobs 2`: the experiments run in worker processes; the first that
     diverges stops the others, the error names it (exit 1), and nothing is written."""

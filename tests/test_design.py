@@ -217,3 +217,34 @@ def test_a_folder_aphi_did_not_write_is_refused(spec_file, tmp_path):
     assert "not empty" in res.output
     assert (out / ".env").read_text() == "SECRET=1"
     assert sorted(p.name for p in out.iterdir()) == [".env"]
+
+
+def test_a_storage_that_cannot_be_opened_is_refused_before_any_work(spec_file, tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(SPEC.replace('risk = "mean"', f'risk = "mean"\nstorage = '
+                                                f'"sqlite:///{tmp_path}/no/such/dir/s.db"'))
+    with pytest.raises(ConfigError, match=r"storage.*folder does not exist"):
+        load_design_spec(f)
+    # a server on loopback that is not there (or whose driver is not installed)
+    f.write_text(SPEC.replace('risk = "mean"', 'risk = "mean"\n'
+                                               'storage = "postgresql://aphi@127.0.0.1:9/none"'))
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["design", str(f), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert "cannot be opened" in res.output
+    assert not out.exists()
+
+
+def test_a_study_in_a_storage_of_its_own_is_not_continued_without_resume(spec_file, tmp_path):
+    db = tmp_path / "shared.db"
+    f = tmp_path / "s.toml"
+    f.write_text(SPEC.replace("trials = 8", "trials = 4")
+                 .replace('risk = "mean"', f'risk = "mean"\nstorage = "sqlite:///{db}"'))
+    spec = load_design_spec(f)
+    first = run_design(spec, tmp_path / "a")
+    assert db.is_file() and not (tmp_path / "a" / "study.db").exists()
+    assert first.n_trials == 4
+    with pytest.raises(ConfigError, match="already holds a study"):
+        run_design(spec, tmp_path / "b")
+    again = run_design(spec, tmp_path / "b", resume=True)    # nothing left to run
+    assert again.front == first.front

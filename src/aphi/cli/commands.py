@@ -16,6 +16,7 @@ from aphi.cli.common import (
     NoStabilityOpt,
     SetOpt,
     StackOpt,
+    _check_stability,
     _experiment_names,
     _fail,
     _interrupted,
@@ -102,11 +103,15 @@ def reproduce(
         except OutputError as exc:
             raise _fail(str(exc)) from None
         try:
-            # every experiment's checks, before the first one runs
+            # every experiment's checks, before the first one runs: those of the inputs, then
+            # (the kernels compiled ahead in child processes, which the linearization would
+            # otherwise compile in this one, before them) every case's loop stability
             for sub, name, c in plan:
-                _prepare(name, c, folder.tmp / sub,   # type: ignore[operator]
-                         not no_stability_check).discard()
+                _prepare(name, c, folder.tmp / sub, False).discard()  # type: ignore[operator]
             _compile_ahead()
+            if not no_stability_check:
+                for _, name, c in plan:
+                    _check_stability(name, c)
             n_jobs = min(jobs or min(os.cpu_count() or 1, 4), len(plan))
             with _system_errors(out), folder as tmp:
                 dirs: dict[str, Path] = {sub: tmp / sub for sub, _, _ in plan}

@@ -217,6 +217,17 @@ def _prepare(name: str, cfg: AphiConfig, out: Path,  # type: ignore[no-untyped-d
         raise _fail(str(exc)) from None
 
 
+def _check_stability(name: str, cfg: AphiConfig) -> None:
+    """Every case of ``name`` stable about hover, else exit 2 with the reason
+    (:func:`aphi.experiments.registry.check_case_stability`)."""
+    from aphi.experiments.registry import check_case_stability
+
+    try:
+        check_case_stability(name, cfg)
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+
+
 @contextmanager
 def _experiment_errors(name: str) -> Iterator[None]:
     """An experiment's failure as one line: a divergence or a refused write exits 1, a

@@ -177,6 +177,10 @@ class DesignSpec(_Strict):
     risk: Literal["mean", "worst_decile", "cvar10"] = "worst_decile"
     objectives: list[str] = Field(default_factory=lambda: ["normal_force_rmse_N",
                                                            "contact_loss_fraction"])
+    storage: str | None = None
+    """Optuna's storage as an RDB URL (a server database, e.g. ``postgresql://user@host/db``,
+    for a study shared by several machines; ``sqlite:///path.db``); none: ``study.db`` in the
+    output folder."""
     constraints: ConstraintSpec = Field(default_factory=ConstraintSpec)
     variable: list[VariableSpec] = Field(min_length=1)
     uncertainty: list[UncertaintySpec] = Field(default_factory=list)
@@ -198,6 +202,14 @@ class DesignSpec(_Strict):
         if self.stack == "ideal" and self.constraints.max_rotor_saturation_fraction is not None:
             raise ValueError("constraints.max_rotor_saturation_fraction needs the rotor model: "
                              "set stack = \"realistic\" or drop it")
+        if self.storage is not None:
+            dialect, sep, rest = self.storage.partition("://")
+            if not sep or not dialect or not rest:
+                raise ValueError(f"storage {self.storage!r} is not a database URL "
+                                 "(dialect://...)")
+            if dialect == "sqlite" and not Path(rest.removeprefix("/")).parent.is_dir() \
+                    and not Path(rest).parent.is_dir():
+                raise ValueError(f"storage {self.storage!r}: its folder does not exist")
         runs = self.trials * self.scenarios
         if runs > MAX_EVALUATIONS:
             raise ValueError(f"the study makes {runs} runs (trials x scenarios), more than "

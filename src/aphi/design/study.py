@@ -22,10 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from aphi.config.loader import ConfigError
 from aphi.design.evaluate import Evaluation, evaluate
 from aphi.design.spec import DesignSpec, candidate_config
 
-__all__ = ["DesignResult", "pareto_front", "run_design"]
+__all__ = ["DesignResult", "open_storage", "pareto_front", "run_design"]
 
 ProgressFn = Callable[[int, int], None]
 
@@ -116,6 +117,31 @@ def _tell(study: Any, trials: list[Any], evals: list[Evaluation]) -> None:
         t.set_user_attr("constraints", e.constraints)
         t.set_user_attr("config_hash", e.config_hash)
         study.tell(t, list(e.objectives.values()))
+
+
+STORAGE_TIMEOUT_S = 10
+"""How long opening a server storage may wait for its database (s)."""
+
+
+def open_storage(url: str) -> Any:
+    """Optuna's RDB storage at ``url``, its connection wait bounded by
+    :data:`STORAGE_TIMEOUT_S` (:class:`ConfigError` naming the URL when it cannot be opened).
+
+    Parameters
+    ----------
+    url : str
+        A SQLAlchemy database URL (``sqlite:///...``, ``postgresql://...``).
+    """
+    optuna = _optuna()
+    dialect = url.partition("://")[0].split("+")[0]
+    connect = ({"timeout": STORAGE_TIMEOUT_S} if dialect == "sqlite" else
+               {"connect_timeout": STORAGE_TIMEOUT_S} if dialect in ("postgresql", "mysql")
+               else {})
+    try:
+        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": connect})
+    except Exception as exc:          # a missing driver, a refused connection, a bad URL
+        raise ConfigError(f"storage {url!r} cannot be opened: {type(exc).__name__}: "
+                          f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
 
 
 def _table(spec: DesignSpec, study: Any) -> list[dict[str, Any]]:
@@ -232,6 +258,12 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
 
     optuna = _optuna()
     spec_json = spec.model_dump_json()
+    if spec.storage is not None:          # a storage outside the folder: checked first
+        names = optuna.study.get_all_study_names(open_storage(spec.storage))
+        if spec.name in names and not resume:
+            raise ConfigError(f"storage {spec.storage!r} already holds a study named "
+                              f"{spec.name!r}; pass --resume to continue it or rename the "
+                              "spec")
     folder = DesignFolder(out, spec.name)
     folder.open(resume, spec_json)
     try:
@@ -239,11 +271,14 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
             folder.write("spec.json", spec_json.encode())
         if spec_text and not folder.has("spec.toml"):
             folder.write("spec.toml", spec_text.encode())
-        for rel in ("study.db", "study.db-journal"):
-            if rel not in folder.manifest["files"]:
-                folder.will_write(rel)
-        storage = f"sqlite:///{(folder.out / 'study.db').resolve()}"
-        study = optuna.create_study(storage=storage, study_name=spec.name,
+        if spec.storage is None:
+            for rel in ("study.db", "study.db-journal"):
+                if rel not in folder.manifest["files"]:
+                    folder.will_write(rel)
+            url = f"sqlite:///{(folder.out / 'study.db').resolve()}"
+        else:
+            url = spec.storage
+        study = optuna.create_study(storage=open_storage(url), study_name=spec.name,
                                     directions=["minimize"] * len(spec.objectives),
                                     load_if_exists=True)
         done = len(study.get_trials(deepcopy=False,
@@ -279,7 +314,8 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
                    "front": front_rows, "chosen": chosen, "objectives": spec.objectives,
                    "risk": spec.risk, "generations": spec.generations}
         folder.write("summary.json", json.dumps(summary, indent=2, default=float).encode())
-        folder.wrote("study.db")
+        if spec.storage is None:
+            folder.wrote("study.db")
         folder.complete()
     finally:
         folder.close()
