@@ -166,6 +166,8 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
         (ev,) = evaluate(spec, [{n: row[n] for n in names}])
         assert [ev.objectives[o] for o in spec.objectives] == \
             [row[o] for o in spec.objectives]
+        assert [list(ev.intervals[o]) for o in spec.objectives] == \
+            [[row[f"{o}_ci_low"], row[f"{o}_ci_high"]] for o in spec.objectives]
         assert ev.feasible
 
     # the chosen design loads as a configuration, with its gains

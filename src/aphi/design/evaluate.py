@@ -185,7 +185,9 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
     n = len(draws)
     for i, params in enumerate(candidates):
         ms = metrics[i * n:(i + 1) * n]
-        out.append(_summarize(spec, params, nominal[i], ms, seed=spec.seed + i))
+        # the same bootstrap draws for every candidate: its intervals do not depend on the
+        # batch it was evaluated in
+        out.append(_summarize(spec, params, nominal[i], ms, seed=spec.seed))
     return out
 
 

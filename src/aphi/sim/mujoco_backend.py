@@ -171,7 +171,6 @@ def physics_step_inputs(u: np.ndarray, qpos: np.ndarray, t_mid: float, sched: Sc
         xfrc_quad[3 + i] = sign * (R[i, 0] * tau[0] + R[i, 1] * tau[1] + R[i, 2] * tau[2])
 
 
-
 def _entry(kernel: Any, *args: Any) -> Any:
     """``kernel``'s compiled entry point for the types of ``args`` (loaded from the cache or
     compiled now). Called directly, it skips the dispatcher's typing of every argument on
@@ -180,6 +179,7 @@ def _entry(kernel: Any, *args: Any) -> Any:
     makes six such calls per control step and two per physics step. Only call it with
     arguments of those types (here: the same records, and numbers of the same kind)."""
     return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+
 
 def check_mujoco_config(cfg: AphiConfig) -> None:
     """ValueError unless ``cfg`` can run on the MuJoCo backend (checked before a run)."""
