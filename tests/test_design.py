@@ -175,7 +175,9 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
     assert chosen.idapbc.k_d == straight.chosen["idapbc.k_d"]
     assert chosen.idapbc.N[0, 0] == chosen.idapbc.N[1, 1] == straight.chosen["idapbc.N[0,0]"]
     v = json.loads((tmp_path / "straight" / "verification.json").read_text())
-    assert v["scenarios"] == spec.holdout_scenarios and len(v["claims"]) == 2
+    assert v["scenarios"] == spec.holdout_scenarios and len(v["claims"]) == 3
+    held = v["claims"][0]                  # the constraints on the held-out scenarios
+    assert held["verdict"] == ("holds" if v["chosen"]["feasible"] else "does not hold")
     assert {c["verdict"] for c in v["claims"]} <= {"holds", "does not hold", "not tested"}
 
 

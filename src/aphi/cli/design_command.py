@@ -51,8 +51,10 @@ def design(
                       f"{escape(str(res.out))}/summary.json")
     if res.verification is not None:
         for c in res.verification["claims"]:
-            out_console.print(f"  {escape(c['claim'])}: {c['verdict']} (chosen "
-                              f"{c['chosen']:.4g} {c['chosen_interval']}, paper big N "
-                              f"{c['paper_big_N']:.4g} {c['paper_big_N_interval']})")
+            detail = c.get("detail") or (
+                f"chosen {c['chosen']:.4g} [{c['chosen_interval'][0]:.4g}, "
+                f"{c['chosen_interval'][1]:.4g}], paper big N {c['paper_big_N']:.4g} "
+                f"[{c['paper_big_N_interval'][0]:.4g}, {c['paper_big_N_interval'][1]:.4g}]")
+            out_console.print(f"  {escape(c['claim'])}: {c['verdict']} ({escape(detail)})")
     if not res.front:
         raise _fail("no candidate satisfied every constraint (see trials.parquet)", code=1)

@@ -218,6 +218,12 @@ def _verification(spec: DesignSpec, chosen: dict[str, float]) -> dict[str, Any]:
                                            "constraints": ref.constraints,
                                            "feasible": ref.feasible},
                            "claims": []}
+    broken = {k: v for k, v in design.constraints.items() if v > 0.0}
+    out["claims"].append({
+        "claim": "the chosen design satisfies every constraint on the held-out scenarios",
+        "detail": ("every constraint holds" if not broken else "over its limit by " + ", ".join(
+            f"{k} {v:.3g}" for k, v in broken.items())),
+        "verdict": "holds" if not broken else "does not hold"})
     for o in spec.objectives:
         a, b = design.objectives[o], ref.objectives[o]
         (a_lo, a_hi), (b_lo, b_hi) = design.intervals[o], ref.intervals[o]
