@@ -252,3 +252,13 @@ def test_a_study_in_a_storage_of_its_own_is_not_continued_without_resume(spec_fi
         run_design(spec, tmp_path / "b")
     again = run_design(spec, tmp_path / "b", resume=True)    # nothing left to run
     assert again.front == first.front
+
+
+def test_the_example_spec_loads_as_documented():
+    from pathlib import Path
+
+    spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
+                            "design_ceiling.toml")
+    assert (spec.generations, spec.population, spec.scenarios) == (10, 40, 32)
+    assert [v.name for v in spec.variable] == ["idapbc.N[0,0]", "idapbc.k_d",
+                                               "idapbc.K_bar_R[0,0]"]
