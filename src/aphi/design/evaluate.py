@@ -20,23 +20,21 @@ from __future__ import annotations
 
 import hashlib
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from aphi.config.explicit import get_path, set_path
 from aphi.config.models import AphiConfig
 from aphi.design.spec import (
     DesignSpec,
     candidate_config,
+    in_scenario,
     nominal_config,
-    perturbed,
     scenario_draws,
 )
 
-__all__ = ["Evaluation", "config_hash", "evaluate", "risk"]
+__all__ = ["Evaluation", "config_hash", "evaluate", "risk", "satisfied"]
 
 GROUP = 64
 """Runs handed to the loop at once (their logs are reduced to metrics group by group)."""
@@ -83,6 +81,17 @@ def _interval(values: np.ndarray, measure: str, seed: int, n_boot: int = 1000
     return (float(lo), float(hi))
 
 
+def satisfied(constraints: dict[str, float]) -> bool:
+    """Whether every constraint holds (each value at most 0).
+
+    Parameters
+    ----------
+    constraints : dict
+        Each constraint's value (name -> value).
+    """
+    return all(v <= 0.0 for v in constraints.values())
+
+
 @dataclass
 class Evaluation:
     """One candidate on the scenarios.
@@ -112,7 +121,7 @@ class Evaluation:
 
     @property
     def feasible(self) -> bool:
-        return all(v <= 0.0 for v in self.constraints.values())
+        return satisfied(self.constraints)
 
 
 def config_hash(cfg: AphiConfig) -> str:
@@ -174,7 +183,10 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
             runs += [candidate_config(spec, params, d, nom) for d in draws]
         else:
             nominal.append(configs[i])
-            runs += [_in_scenario(spec, configs[i], d) for d in draws]
+            for d in draws:
+                run = configs[i].model_copy(deep=True)
+                in_scenario(spec, run, d)
+                runs.append(run)
     metrics = []
     for a in range(0, len(runs), GROUP):          # the runs' logs: one group at a time
         group = runs[a:a + GROUP]
@@ -188,18 +200,6 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         # the same bootstrap draws for every candidate: its intervals do not depend on the
         # batch it was evaluated in
         out.append(_summarize(spec, params, nominal[i], ms, seed=spec.seed))
-    return out
-
-
-def _in_scenario(spec: DesignSpec, cfg: AphiConfig, draw: dict[str, Any]) -> AphiConfig:
-    """A reference configuration ``cfg`` in one scenario: its uncertain entries perturbed and
-    its noise seed drawn as for a candidate."""
-    out = cfg.model_copy(deep=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for u, r in zip(spec.uncertainty, draw["u"], strict=True):
-            set_path(out, u.key, perturbed(get_path(out, u.key), u, r))
-        set_path(out, "seed", int(draw["seed"]))
     return out
 
 

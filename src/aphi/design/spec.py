@@ -16,8 +16,8 @@ constraints, the uncertainty and the budget of ``aphi design``.
 
     [constraints]
     remark1 = true                        # K_bar_R - k_d N positive definite
-    max_rotor_saturation_fraction = 0.01  # of the steps, worst scenario (rotor model)
-    max_diverged_fraction = 0.0           # scenarios that stopped early
+    max_diverged_fraction = 0.0           # scenarios that stopped early or never touched
+    # max_rotor_saturation_fraction = 0.01  (realistic stack only: the rotor model)
 
     [[variable]]
     key = "idapbc.N"
@@ -27,7 +27,7 @@ constraints, the uncertainty and the budget of ``aphi design``.
     log = true
 
     [[uncertainty]]
-    key = "vehicle.mass_kg"
+    key = "vehicle.m"
     relative = 0.1                # uniform in [0.9, 1.1] x the candidate's value
 
 Every scenario also draws its own noise seed. The same scenarios serve every candidate
@@ -63,6 +63,7 @@ __all__ = [
     "VariableSpec",
     "base_layers",
     "candidate_config",
+    "in_scenario",
     "load_design_spec",
     "nominal_config",
     "perturbed",
@@ -207,8 +208,7 @@ class DesignSpec(_Strict):
             if not sep or not dialect or not rest:
                 raise ValueError(f"storage {self.storage!r} is not a database URL "
                                  "(dialect://...)")
-            if dialect == "sqlite" and not Path(rest.removeprefix("/")).parent.is_dir() \
-                    and not Path(rest).parent.is_dir():
+            if dialect == "sqlite" and not Path(rest.removeprefix("/")).parent.is_dir():
                 raise ValueError(f"storage {self.storage!r}: its folder does not exist")
         runs = self.trials * self.scenarios
         if runs > MAX_EVALUATIONS:
@@ -307,6 +307,26 @@ def nominal_config(spec: DesignSpec,
             raise ConfigError(str(exc)) from None
 
 
+def in_scenario(spec: DesignSpec, cfg: AphiConfig, draw: dict[str, Any]) -> None:
+    """Put ``cfg`` (changed in place) into one scenario: its uncertain entries perturbed by
+    the draw and the draw's noise seed.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design (its uncertain entries).
+    cfg : AphiConfig
+        A candidate's or a reference design's configuration.
+    draw : dict
+        One scenario's draws (:func:`scenario_draws`).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for u, r in zip(spec.uncertainty, draw["u"], strict=True):
+            set_path(cfg, u.key, perturbed(get_path(cfg, u.key), u, r))
+        set_path(cfg, "seed", int(draw["seed"]))
+
+
 def candidate_config(spec: DesignSpec, params: dict[str, float],
                      draw: dict[str, Any] | None = None,
                      nominal: AphiConfig | None = None) -> AphiConfig:
@@ -335,9 +355,7 @@ def candidate_config(spec: DesignSpec, params: dict[str, float],
                 set_path(cfg, v.key, _set_elements(cur, v.elements, float(params[v.name]),
                                                    v.key), explicit=True)
             if draw is not None:
-                for u, r in zip(spec.uncertainty, draw["u"], strict=True):
-                    set_path(cfg, u.key, perturbed(get_path(cfg, u.key), u, r))
-                set_path(cfg, "seed", int(draw["seed"]))
+                in_scenario(spec, cfg, draw)
             cfg.check_actuators()
             cfg.check_controller()
         except (ValueError, ValidationError) as exc:
@@ -358,9 +376,9 @@ def load_design_spec(path: str | Path) -> DesignSpec:
     spec = read_spec(p, DesignSpec, "design spec")
     try:
         nominal = nominal_config(spec)
+        draw = scenario_draws(spec)[0] if spec.uncertainty else None
         for end in ("low", "high"):
             point = {v.name: getattr(v, end) for v in spec.variable}
-            draw = scenario_draws(spec)[0] if spec.uncertainty else None
             candidate_config(spec, point, draw, nominal)
     except ConfigError as exc:
         raise ConfigError(f"invalid design spec {p}: {exc}") from None

@@ -23,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from aphi.config.loader import ConfigError
-from aphi.design.evaluate import Evaluation, evaluate
-from aphi.design.spec import DesignSpec, candidate_config
+from aphi.config.models import AphiConfig
+from aphi.design.evaluate import Evaluation, evaluate, satisfied
+from aphi.design.spec import DesignSpec, candidate_config, nominal_config
 
 __all__ = ["DesignResult", "open_storage", "pareto_front", "run_design"]
 
@@ -155,7 +156,7 @@ def _table(spec: DesignSpec, study: Any) -> list[dict[str, Any]]:
         row.update({f"{o}_ci_low": t.user_attrs[f"ci_{o}"][0] for o in spec.objectives})
         row.update({f"{o}_ci_high": t.user_attrs[f"ci_{o}"][1] for o in spec.objectives})
         row.update({f"constraint_{k}": v for k, v in cons.items()})
-        row["feasible"] = all(v <= 0.0 for v in cons.values())
+        row["feasible"] = satisfied(cons)
         row["config_hash"] = t.user_attrs.get("config_hash", "")
         rows.append(row)
     return rows
@@ -196,14 +197,13 @@ def _front_figure(spec: DesignSpec, rows: list[dict[str, Any]], front: list[int]
     return buf.getvalue()
 
 
-def _verification(spec: DesignSpec, chosen: dict[str, float]) -> dict[str, Any]:
-    """The chosen design against the paper's big-``N`` case of the ceiling experiment, on the
-    held-out scenarios (the same draws for both)."""
-    from aphi.design.spec import nominal_config
+def _verification(spec: DesignSpec, chosen: dict[str, float], base: AphiConfig,
+                  nominal: AphiConfig) -> dict[str, Any]:
+    """The chosen design (its variables ``chosen``, its configuration ``base``) against the
+    paper's big-``N`` case of the ceiling experiment on ``nominal``, on the held-out
+    scenarios (the same draws for both)."""
     from aphi.experiments.ceiling.scenario import case_configs
 
-    nominal = nominal_config(spec)
-    base = candidate_config(spec, chosen, None, nominal)
     paper = case_configs(nominal)["big"]
     design, ref = evaluate(spec, [chosen, {"paper big N": 0.0}], holdout=True,
                            configs=[base, paper])
@@ -264,9 +264,10 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
 
     optuna = _optuna()
     spec_json = spec.model_dump_json()
+    storage = None
     if spec.storage is not None:          # a storage outside the folder: checked first
-        names = optuna.study.get_all_study_names(open_storage(spec.storage))
-        if spec.name in names and not resume:
+        storage = open_storage(spec.storage)
+        if spec.name in optuna.study.get_all_study_names(storage) and not resume:
             raise ConfigError(f"storage {spec.storage!r} already holds a study named "
                               f"{spec.name!r}; pass --resume to continue it or rename the "
                               "spec")
@@ -281,10 +282,8 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
             for rel in ("study.db", "study.db-journal"):
                 if rel not in folder.manifest["files"]:
                     folder.will_write(rel)
-            url = f"sqlite:///{(folder.out / 'study.db').resolve()}"
-        else:
-            url = spec.storage
-        study = optuna.create_study(storage=open_storage(url), study_name=spec.name,
+            storage = open_storage(f"sqlite:///{(folder.out / 'study.db').resolve()}")
+        study = optuna.create_study(storage=storage, study_name=spec.name,
                                     directions=["minimize"] * len(spec.objectives),
                                     load_if_exists=True)
         done = len(study.get_trials(deepcopy=False,
@@ -309,12 +308,13 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
         if front_rows:
             best = front_rows[0]
             chosen = {v.name: float(best[v.name]) for v in spec.variable}
-            cfg = candidate_config(spec, chosen, None)
+            nominal = nominal_config(spec)
+            cfg = candidate_config(spec, chosen, None, nominal)
             folder.write("chosen.toml", (
                 f"# aphi design {spec.name}: trial {best['trial']} (the front's smallest "
                 f"{spec.objectives[0]}, {spec.risk} over {spec.scenarios} scenarios)\n"
                 + config_toml(cfg)).encode())
-            verification = _verification(spec, chosen)
+            verification = _verification(spec, chosen, cfg, nominal)
             folder.write("verification.json", json.dumps(verification, indent=2).encode())
         summary = {"name": spec.name, "trials": len(rows), "feasible": int(feasible.sum()),
                    "front": front_rows, "chosen": chosen, "objectives": spec.objectives,
