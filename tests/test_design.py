@@ -30,6 +30,8 @@ scenarios = 2
 holdout_scenarios = 2
 risk = "mean"
 objectives = ["normal_force_rmse_N", "contact_loss_fraction"]
+verify_engines = ["builtin"]
+verify_stacks = ["ideal", "realistic"]
 
 [[variable]]
 key = "idapbc.N"
@@ -109,15 +111,23 @@ def test_candidates_get_the_variables_the_draws_and_the_same_scenarios(spec_file
     assert c.rates.physics_hz == nom.experiments.ceiling.physics_hz   # the task's settings
 
 
-def test_the_force_error_is_the_rms_over_the_contact_window(spec_file):
-    from aphi.design.evaluate import _run_metrics
+@pytest.mark.parametrize("engine", ["builtin", pytest.param("mujoco", marks=pytest.mark.mujoco)])
+def test_the_force_error_is_the_rms_over_the_contact_window(spec_file, engine):
+    from aphi.config.explicit import set_path
+    from aphi.design.evaluate import _group_metrics
     from aphi.experiments.ceiling.scenario import ceiling_scenario, phases
+    from aphi.sim.mujoco_backend import simulate_mujoco
     from aphi.sim.simulator import simulate
 
     spec = load_design_spec(spec_file)
     cfg = candidate_config(spec, {"idapbc.N[0,0]": 0.014, "idapbc.k_d": 1.0})
-    log = simulate(cfg, ceiling_scenario(cfg))
-    m = _run_metrics(cfg, log)
+    # the metrics the design reads in that engine, against that engine's log read here
+    (m,) = _group_metrics([cfg], engine)
+    if engine == "mujoco":
+        set_path(cfg, "physics", "mujoco")
+        log = simulate_mujoco(cfg, ceiling_scenario(cfg))
+    else:
+        log = simulate(cfg, ceiling_scenario(cfg))
     ph, t = phases(cfg), log.t
     touch = t[np.nonzero((log["penetration"] > 0) & (t <= ph["slide_end"]))[0][0]]
     win = (t >= max(ph["slide_start"], touch)) & (t <= ph["slide_end"])
@@ -125,6 +135,19 @@ def test_the_force_error_is_the_rms_over_the_contact_window(spec_file):
     F = cfg.experiments.ceiling.press_force_N
     assert m["normal_force_rmse_N"] == pytest.approx(np.sqrt(np.mean((f - F) ** 2)), rel=1e-9)
     assert m["contact_loss_fraction"] == pytest.approx(1.0 - np.mean(log["penetration"][win] > 0))
+
+
+def test_mujoco_runs_in_worker_processes_give_each_run_its_own_metrics(spec_file, monkeypatch):
+    from aphi.design.evaluate import _group_metrics, _mujoco_metrics
+
+    spec = load_design_spec(spec_file)
+    cfgs = [candidate_config(spec, {"idapbc.N[0,0]": n, "idapbc.k_d": 1.0})
+            for n in (0.004, 0.025)]
+    monkeypatch.setattr("aphi.sim.loop.threads", lambda: 2)
+    pooled = _group_metrics(cfgs, "mujoco")              # two worker processes
+    alone = [_mujoco_metrics(c) for c in cfgs]           # here, one after the other
+    assert pooled == alone
+    assert pooled[0] != pooled[1]          # two designs, two results (in the runs' order)
 
 
 def _rows(path):
@@ -175,9 +198,18 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
     assert chosen.idapbc.k_d == straight.chosen["idapbc.k_d"]
     assert chosen.idapbc.N[0, 0] == chosen.idapbc.N[1, 1] == straight.chosen["idapbc.N[0,0]"]
     v = json.loads((tmp_path / "straight" / "verification.json").read_text())
-    assert v["scenarios"] == spec.holdout_scenarios and len(v["claims"]) == 3
-    held = v["claims"][0]                  # the constraints on the held-out scenarios
-    assert held["verdict"] == ("holds" if v["chosen"]["feasible"] else "does not hold")
+    assert v["scenarios"] == spec.holdout_scenarios
+    assert [(c["engine"], c["stack"]) for c in v["cells"]] == [("builtin", "ideal"),
+                                                               ("builtin", "realistic")]
+    assert len(v["claims"]) == 2 * 3
+    for cell in v["cells"]:
+        held = cell["claims"][0]           # the constraints on the held-out scenarios
+        assert held["verdict"] == ("holds" if cell["chosen"]["feasible"] else "does not hold")
+        assert all((c["engine"], c["stack"]) == (cell["engine"], cell["stack"])
+                   for c in cell["claims"])
+    # the rotor-saturation limit applies where the rotors are modelled, and only there
+    assert "rotor_saturation_fraction" not in v["cells"][0]["chosen"]["constraints"]
+    assert "rotor_saturation_fraction" in v["cells"][1]["chosen"]["constraints"]
     assert {c["verdict"] for c in v["claims"]} <= {"holds", "does not hold", "not tested"}
 
 
@@ -201,6 +233,11 @@ def _spec_with(tmp_path, old, new):
      "needs the rotor model"),
     ('key = "vehicle.m"\nrelative = 0.05', 'key = "vehicle.m"\nrelative = 0.05\nabsolute = 0.1',
      "give relative or absolute"),
+    # no point of the box satisfies Remark 1 (K_bar_R - k_d N positive definite)
+    ("low = 0.2\nhigh = 2.0", "low = 400.0\nhigh = 900.0", "satisfies Remark 1"),
+    ('verify_engines = ["builtin"]', 'verify_engines = []', "verify_engines"),
+    ('verify_stacks = ["ideal", "realistic"]', 'verify_stacks = ["ideal", "ideal"]',
+     "verify_stacks"),
 ])
 def test_bad_specs_are_refused_before_any_work_naming_the_field(tmp_path, old, new, message):
     f = _spec_with(tmp_path, old, new)
@@ -210,6 +247,19 @@ def test_bad_specs_are_refused_before_any_work_naming_the_field(tmp_path, old, n
     res = runner.invoke(app, ["design", str(f), "--out", str(out)])
     assert res.exit_code == 2, res.output
     assert not out.exists()
+
+
+def test_a_verification_mujoco_cannot_run_is_refused_before_the_search(tmp_path):
+    # MuJoCo reads the F/T sensor at the control rate: a spec whose verification would stop
+    # at the MuJoCo cell after the whole search is refused at load
+    text = (SPEC.replace('verify_engines = ["builtin"]', 'verify_engines = ["builtin", "mujoco"]')
+            .replace("overrides = [", 'overrides = ["sensing.ft_sensor.rate_hz=500", '))
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match="verify_engines: on the ideal stack"):
+        load_design_spec(f)
+    f.write_text(text.replace('"builtin", "mujoco"]', '"builtin"]'))
+    load_design_spec(f)                   # the built-in loop reads it at its own rate
 
 
 def test_a_folder_aphi_did_not_write_is_refused(spec_file, tmp_path):

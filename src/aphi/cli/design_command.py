@@ -22,7 +22,9 @@ def design(
 ) -> None:
     """Search the spec's gains (Optuna's NSGA-II, one generation as one batch of the loop):
     writes study.db, trials.parquet, front.parquet, front.png, chosen.toml,
-    verification.json and (last) summary.json into --out. A study stopped half-way
+    verification.json (the chosen design against the paper's big N on held-out scenarios,
+    in each engine of verify_engines on each stack of verify_stacks) and (last)
+    summary.json into --out. A study stopped half-way
     continues with --resume and gives the same front as a straight run."""
     from aphi.design import load_design_spec, run_design
 
@@ -31,8 +33,9 @@ def design(
         text = spec.read_text("utf-8")
     except ConfigError as exc:
         raise _fail(str(exc)) from None
-    with _progress_bar("{task.completed}/{task.total} generations") as bar:
-        task = bar.add_task(f"design {escape(sp.name)}", total=sp.generations)
+    steps = sp.generations + len(sp.verification_cells)
+    with _progress_bar("{task.completed}/{task.total} (generations, then verification)") as bar:
+        task = bar.add_task(f"design {escape(sp.name)}", total=steps)
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
@@ -55,6 +58,8 @@ def design(
                 f"chosen {c['chosen']:.4g} [{c['chosen_interval'][0]:.4g}, "
                 f"{c['chosen_interval'][1]:.4g}], paper big N {c['paper_big_N']:.4g} "
                 f"[{c['paper_big_N_interval'][0]:.4g}, {c['paper_big_N_interval'][1]:.4g}]")
-            out_console.print(f"  {escape(c['claim'])}: {c['verdict']} ({escape(detail)})")
+            where = escape(f"[{c['engine']}, {c['stack']}]")
+            out_console.print(f"  {where} {escape(c['claim'])}: "
+                              f"{c['verdict']} ({escape(detail)})")
     if not res.front:
         raise _fail("no candidate satisfied every constraint (see trials.parquet)", code=1)

@@ -133,7 +133,7 @@ def _run_metrics(cfg: AphiConfig, log: Any) -> dict[str, float | None]:
     """The metrics a design reads from one run (None: diverged)."""
     from aphi.experiments.ceiling.scenario import ceiling_metrics
 
-    if log.status != "ok":
+    if log is None or log.status != "ok":
         return {"diverged": 1.0}
     m = ceiling_metrics(cfg, log)
     F = float(cfg.experiments.ceiling.press_force_N)
@@ -153,10 +153,51 @@ def _run_metrics(cfg: AphiConfig, log: Any) -> dict[str, float | None]:
     return out
 
 
+def _mujoco_metrics(cfg: AphiConfig) -> dict[str, float | None]:
+    """One run of ``cfg`` in MuJoCo reduced to its metrics (a worker process's task)."""
+    from aphi.config.explicit import set_path
+    from aphi.experiments.ceiling.scenario import ceiling_scenario
+    from aphi.sim.mujoco_backend import simulate_mujoco
+    from aphi.sim.log import SimLog
+    from aphi.sim.simulator import SimulationError
+
+    mj = cfg.model_copy(deep=True)
+    set_path(mj, "physics", "mujoco")
+    log: SimLog | None
+    try:
+        log = simulate_mujoco(mj, ceiling_scenario(mj))
+    except SimulationError as exc:
+        log = exc.log
+    return _run_metrics(mj, log)
+
+
+def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float | None]]:
+    """The metrics of the runs ``group``: the built-in loop as one batch, or MuJoCo one run
+    per worker process (as many as the loop's threads; MuJoCo's step runs one vehicle)."""
+    if engine == "builtin":
+        from aphi.experiments.ceiling.scenario import ceiling_scenario
+        from aphi.sim.simulator import simulate_batches
+
+        logs = simulate_batches(group, [ceiling_scenario(c) for c in group],
+                                raise_on_failure=False)
+        return [_run_metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
+    from aphi.sim.loop import threads
+
+    n = min(threads(), len(group))
+    if n <= 1:
+        return [_mujoco_metrics(c) for c in group]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(_mujoco_metrics, group))
+
+
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
-             configs: list[AphiConfig] | None = None) -> list[Evaluation]:
+             configs: list[AphiConfig] | None = None, engine: str = "builtin"
+             ) -> list[Evaluation]:
     """Every candidate on every scenario of the spec (the search's, or the held-out ones),
-    as one batch of the compiled loop (in groups that bound the logs' memory).
+    as one batch of the compiled loop (in groups that bound the logs' memory), or in MuJoCo.
 
     Parameters
     ----------
@@ -169,10 +210,9 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
     configs : list of AphiConfig or None
         Evaluate these nominal configurations instead of the spec's candidates (the
         uncertainty and the seeds drawn the same way): a reference design such as the paper's.
+    engine : str
+        ``builtin`` (the compiled loop, the search's engine) or ``mujoco``.
     """
-    from aphi.experiments.ceiling.scenario import ceiling_scenario
-    from aphi.sim.simulator import simulate_batches
-
     nom = nominal_config(spec)
     draws = scenario_draws(spec, holdout)
     runs: list[AphiConfig] = []
@@ -190,9 +230,7 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
     metrics = []
     for a in range(0, len(runs), GROUP):          # the runs' logs: one group at a time
         group = runs[a:a + GROUP]
-        logs = simulate_batches(group, [ceiling_scenario(c) for c in group],
-                                raise_on_failure=False)
-        metrics += [_run_metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
+        metrics += _group_metrics(group, engine)
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):

@@ -13,6 +13,8 @@ constraints, the uncertainty and the budget of ``aphi design``.
     holdout_scenarios = 32        # scenarios of the verification, never used in the search
     risk = "worst_decile"         # mean | worst_decile | cvar10 over the scenarios
     objectives = ["normal_force_rmse_N", "contact_loss_fraction"]
+    verify_engines = ["builtin", "mujoco"]   # the verification's physics engines
+    verify_stacks = ["ideal", "realistic"]   # and stacks (each engine on each stack)
 
     [constraints]
     remark1 = true                        # K_bar_R - k_d N positive definite
@@ -37,6 +39,7 @@ Every scenario also draws its own noise seed. The same scenarios serve every can
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -159,6 +162,9 @@ class ConstraintSpec(_Strict):
     """The largest fraction of scenarios that stopped early (diverged) or never touched."""
 
 
+ENGINES: tuple[Literal["builtin", "mujoco"], ...] = ("builtin", "mujoco")
+STACKS: tuple[Literal["ideal", "realistic"], ...] = ("ideal", "realistic")
+
 MAX_EVALUATIONS = 2_000_000
 """The most runs (candidates x scenarios) one study may make."""
 
@@ -182,6 +188,12 @@ class DesignSpec(_Strict):
     """Optuna's storage as an RDB URL (a server database, e.g. ``postgresql://user@host/db``,
     for a study shared by several machines; ``sqlite:///path.db``); none: ``study.db`` in the
     output folder."""
+    verify_engines: list[Literal["builtin", "mujoco"]] = Field(
+        default_factory=lambda: list(ENGINES))
+    """The physics engines the chosen design is verified on (held-out scenarios)."""
+    verify_stacks: list[Literal["ideal", "realistic"]] = Field(
+        default_factory=lambda: list(STACKS))
+    """The stacks it is verified on, each with every engine of ``verify_engines``."""
     constraints: ConstraintSpec = Field(default_factory=ConstraintSpec)
     variable: list[VariableSpec] = Field(min_length=1)
     uncertainty: list[UncertaintySpec] = Field(default_factory=list)
@@ -193,6 +205,10 @@ class DesignSpec(_Strict):
             raise ValueError(f"unknown objectives {unknown}; available: {sorted(OBJECTIVES)}")
         if not self.objectives or len(set(self.objectives)) != len(self.objectives):
             raise ValueError(f"objectives must be one or more, none repeated: {self.objectives}")
+        for name in ("verify_engines", "verify_stacks"):
+            items = getattr(self, name)
+            if not items or len(set(items)) != len(items):
+                raise ValueError(f"{name} must be one or more, none repeated: {items}")
         names = [v.name for v in self.variable]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -227,6 +243,22 @@ class DesignSpec(_Strict):
     def generations(self) -> int:
         """Generations of the search (``trials / population``)."""
         return self.trials // self.population
+
+    @property
+    def verification_cells(self) -> list[tuple[str, str]]:
+        """The verification's ``(engine, stack)`` pairs, in order."""
+        return [(e, s) for s in self.verify_stacks for e in self.verify_engines]
+
+    def on_stack(self, stack: str) -> DesignSpec:
+        """This spec with another stack (its constraints as they read there: the rotor
+        saturation limit is 0.01 on the realistic stack unless set).
+
+        Parameters
+        ----------
+        stack : str
+            ``ideal`` or ``realistic``.
+        """
+        return self.model_copy(update={"stack": stack})
 
     @property
     def saturation_limit(self) -> float | None:
@@ -380,6 +412,60 @@ def load_design_spec(path: str | Path) -> DesignSpec:
         for end in ("low", "high"):
             point = {v.name: getattr(v, end) for v in spec.variable}
             candidate_config(spec, point, draw, nominal)
+        if spec.constraints.remark1:
+            _check_remark1_reachable(spec, nominal)
+        if "mujoco" in spec.verify_engines:
+            from aphi.sim.mujoco_backend import check_mujoco_config
+
+            for stack in spec.verify_stacks:
+                try:
+                    check_mujoco_config(nominal_config(spec.on_stack(stack)))
+                except ValueError as exc:
+                    raise ConfigError(f"verify_engines: on the {stack} stack {exc}") from None
     except ConfigError as exc:
         raise ConfigError(f"invalid design spec {p}: {exc}") from None
     return spec
+
+
+REMARK1_SAMPLES = 4096
+"""Random points of the variables' box (beside its corners) searched for one that satisfies
+Remark 1 before a study starts."""
+
+_REMARK1_KEYS = ("idapbc.N", "idapbc.k_d", "idapbc.K_bar_R")
+
+
+def _check_remark1_reachable(spec: DesignSpec, nominal: AphiConfig) -> None:
+    """ConfigError when no point of the variables' box that was tried satisfies Remark 1
+    (``K_bar_R - k_d N`` positive definite): its corners (up to 2^12) and
+    :data:`REMARK1_SAMPLES` random points, drawn as the sampler draws (log ranges on a log
+    scale). Such a study could only return infeasible candidates."""
+    ip = nominal.idapbc
+    base = {"idapbc.N": np.asarray(ip.N, dtype=float),
+            "idapbc.k_d": np.asarray(ip.k_d, dtype=float),
+            "idapbc.K_bar_R": np.asarray(ip.K_bar_R, dtype=float)}
+    used = [v for v in spec.variable if v.key in _REMARK1_KEYS]
+    if not used:
+        return                             # the nominal case: candidate_config checks it
+    lo = np.array([math.log(v.low) if v.log else v.low for v in used])
+    hi = np.array([math.log(v.high) if v.log else v.high for v in used])
+    d = len(used)
+    corners = (np.array(np.meshgrid(*[[0.0, 1.0]] * d, indexing="ij")).reshape(d, -1).T
+               if d <= 12 else np.empty((0, d)))
+    unit = np.vstack([corners, np.random.default_rng(spec.seed).random((REMARK1_SAMPLES, d))])
+    best = -math.inf
+    for u in unit:
+        x = lo + u * (hi - lo)
+        vals = dict(base)
+        for v, xi in zip(used, x, strict=True):
+            xv = math.exp(xi) if v.log else float(xi)
+            vals[v.key] = np.asarray(_set_elements(vals[v.key].tolist(), v.elements, xv,
+                                                   v.key), dtype=float)
+        s = vals["idapbc.K_bar_R"] - float(vals["idapbc.k_d"]) * vals["idapbc.N"]
+        best = max(best, float(np.linalg.eigvalsh(0.5 * (s + s.T))[0]))
+        if best > 0.0:
+            return
+    raise ConfigError(
+        "constraints.remark1: no candidate in the variables' ranges satisfies Remark 1 "
+        f"(K_bar_R - k_d N positive definite): the largest margin over {len(unit)} points "
+        f"of the box (its corners and random points) is {best:.3g}; widen the ranges of "
+        f"{[v.name for v in used]} or set constraints.remark1 = false")

@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from aphi.config.loader import ConfigError
-from aphi.config.models import AphiConfig
 from aphi.design.evaluate import Evaluation, evaluate, satisfied
 from aphi.design.spec import DesignSpec, candidate_config, nominal_config
 
@@ -197,29 +196,28 @@ def _front_figure(spec: DesignSpec, rows: list[dict[str, Any]], front: list[int]
     return buf.getvalue()
 
 
-def _verification(spec: DesignSpec, chosen: dict[str, float], base: AphiConfig,
-                  nominal: AphiConfig) -> dict[str, Any]:
-    """The chosen design (its variables ``chosen``, its configuration ``base``) against the
-    paper's big-``N`` case of the ceiling experiment on ``nominal``, on the held-out
-    scenarios (the same draws for both)."""
+def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
+          ) -> dict[str, Any]:
+    """The chosen design (its variables ``chosen``) against the paper's big-``N`` case of
+    the ceiling experiment, on the held-out scenarios (the same draws for both), in one
+    engine on one stack, with its claims."""
     from aphi.experiments.ceiling.scenario import case_configs
 
+    sp = spec.on_stack(stack)
+    nominal = nominal_config(sp)
+    mine = candidate_config(sp, chosen, None, nominal)
     paper = case_configs(nominal)["big"]
-    design, ref = evaluate(spec, [chosen, {"paper big N": 0.0}], holdout=True,
-                           configs=[base, paper])
-    out: dict[str, Any] = {"stack": spec.stack, "engine": "builtin",
-                           "scenarios": spec.holdout_scenarios, "risk": spec.risk,
-                           "chosen": {"objectives": design.objectives,
-                                      "intervals": design.intervals,
-                                      "constraints": design.constraints,
-                                      "feasible": design.feasible},
-                           "paper_big_N": {"objectives": ref.objectives,
-                                           "intervals": ref.intervals,
-                                           "constraints": ref.constraints,
-                                           "feasible": ref.feasible},
-                           "claims": []}
+    design, ref = evaluate(sp, [chosen, {"paper big N": 0.0}], holdout=True,
+                           configs=[mine, paper], engine=engine)
+    where = {"engine": engine, "stack": stack}
+    out: dict[str, Any] = where | {
+        "chosen": {"objectives": design.objectives, "intervals": design.intervals,
+                   "constraints": design.constraints, "feasible": design.feasible},
+        "paper_big_N": {"objectives": ref.objectives, "intervals": ref.intervals,
+                        "constraints": ref.constraints, "feasible": ref.feasible},
+        "claims": []}
     broken = {k: v for k, v in design.constraints.items() if v > 0.0}
-    out["claims"].append({
+    out["claims"].append(where | {
         "claim": "the chosen design satisfies every constraint on the held-out scenarios",
         "detail": ("every constraint holds" if not broken else "over its limit by " + ", ".join(
             f"{k} {v:.3g}" for k, v in broken.items())),
@@ -228,8 +226,11 @@ def _verification(spec: DesignSpec, chosen: dict[str, float], base: AphiConfig,
         a, b = design.objectives[o], ref.objectives[o]
         (a_lo, a_hi), (b_lo, b_hi) = design.intervals[o], ref.intervals[o]
         change = (a - b) / b if math.isfinite(b) and b != 0 else None
-        tested = design.feasible and all(math.isfinite(v) for v in (a, b, a_hi, b_lo))
-        out["claims"].append({
+        # a comparison where a side diverged (its objective is the penalty) tests nothing
+        diverged = any(d for e in (design, ref) for d in e.per_scenario.get("diverged", []))
+        tested = (design.feasible and not diverged
+                  and all(math.isfinite(v) for v in (a, b, a_hi, b_lo)))
+        out["claims"].append(where | {
             "claim": f"the chosen design lowers {o} ({spec.risk}) on held-out scenarios, "
                      "beyond both designs' 95 % intervals",
             "chosen": a, "paper_big_N": b, "relative_change": change,
@@ -237,6 +238,21 @@ def _verification(spec: DesignSpec, chosen: dict[str, float], base: AphiConfig,
             "verdict": ("not tested" if not tested else
                         "holds" if a_hi < b_lo else "does not hold")})
     return out
+
+
+def _verification(spec: DesignSpec, chosen: dict[str, float],
+                  progress: Callable[[], None] | None = None) -> dict[str, Any]:
+    """The chosen design against the paper's big ``N`` on the held-out scenarios, in every
+    engine on every stack the spec verifies on (:attr:`DesignSpec.verification_cells`); the
+    claims of every cell in one list."""
+    cells = []
+    for engine, stack in spec.verification_cells:
+        cells.append(_cell(spec, chosen, engine, stack))
+        if progress is not None:
+            progress()
+    return {"searched_on": {"engine": "builtin", "stack": spec.stack},
+            "scenarios": spec.holdout_scenarios, "risk": spec.risk, "cells": cells,
+            "claims": [c for cell in cells for c in cell["claims"]]}
 
 
 def run_design(spec: DesignSpec, out: Path, resume: bool = False,
@@ -255,7 +271,7 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
     resume : bool
         Continue the study in ``out``.
     progress : callable or None
-        ``progress(generations done, generations)``.
+        ``progress(steps done, steps)``: the generations, then the verification's cells.
     spec_text : str
         The spec's TOML, kept in the folder as ``spec.toml``.
     """
@@ -288,12 +304,13 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
                                     load_if_exists=True)
         done = len(study.get_trials(deepcopy=False,
                                     states=(optuna.trial.TrialState.COMPLETE,)))
+        steps = spec.generations + len(spec.verification_cells)
         for g in range(done // spec.population, spec.generations):
             trials = _generation(study, spec, g)
             params = [_suggest(t, spec) for t in trials]
             _tell(study, trials, evaluate(spec, params))
             if progress is not None:
-                progress(g + 1, spec.generations)
+                progress(g + 1, steps)
         rows = _table(spec, study)
         values = np.array([[r[o] for o in spec.objectives] for r in rows], dtype=float)
         feasible = np.array([r["feasible"] for r in rows], dtype=bool)
@@ -314,7 +331,14 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
                 f"# aphi design {spec.name}: trial {best['trial']} (the front's smallest "
                 f"{spec.objectives[0]}, {spec.risk} over {spec.scenarios} scenarios)\n"
                 + config_toml(cfg)).encode())
-            verification = _verification(spec, chosen, cfg, nominal)
+            counted = [spec.generations]
+
+            def cell_done() -> None:
+                counted[0] += 1
+                if progress is not None:
+                    progress(counted[0], steps)
+
+            verification = _verification(spec, chosen, cell_done)
             folder.write("verification.json", json.dumps(verification, indent=2).encode())
         summary = {"name": spec.name, "trials": len(rows), "feasible": int(feasible.sum()),
                    "front": front_rows, "chosen": chosen, "objectives": spec.objectives,
