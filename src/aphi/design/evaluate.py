@@ -157,8 +157,8 @@ def _mujoco_metrics(cfg: AphiConfig) -> dict[str, float | None]:
     """One run of ``cfg`` in MuJoCo reduced to its metrics (a worker process's task)."""
     from aphi.config.explicit import set_path
     from aphi.experiments.ceiling.scenario import ceiling_scenario
-    from aphi.sim.mujoco_backend import simulate_mujoco
     from aphi.sim.log import SimLog
+    from aphi.sim.mujoco_backend import simulate_mujoco
     from aphi.sim.simulator import SimulationError
 
     mj = cfg.model_copy(deep=True)

@@ -32,7 +32,7 @@ from aphi.sim.contact import Contact, tip_contact_force
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.params import NXS, EnergyMonitor, Held, Plant
 
-__all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step"]
+__all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step", "true_derivative"]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -158,3 +158,14 @@ def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work:
         closed_loop_derivative(plant, t + c * dt, stage_x, held, w, work[s], R, tmp)
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def true_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.ndarray,
+                    out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
+    """:func:`closed_loop_derivative` as a call, for the loop's true wrench and its log rows
+    (arguments as there). Inlined at both places, the derivative was compiled twice more
+    into the loop: a call compiles it once, and the loop, smaller, compiles faster and runs
+    no slower (``benchmarks/compile_profile.py``, ``benchmarks/speed_guard.py``).
+    Compiled without a Python entry point (it is called from kernels only)."""
+    closed_loop_derivative(plant, t, x, held, w, out, R, tmp)

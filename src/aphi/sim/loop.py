@@ -37,7 +37,7 @@ from aphi.model.frames import (
     attitude_is_regular,
 )
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import closed_loop_derivative, rk4_step
+from aphi.sim.integrator import rk4_step, true_derivative
 from aphi.sim.log_row import (
     C_EABS,
     C_EACT,
@@ -75,7 +75,7 @@ from aphi.sim.views import new_scratch, state_at, vehicle_at
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "threads"]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
                      sc: LoopScratch) -> None:
     """Vehicle ``V`` from its step counter to ``k_end`` (``log``: its rows; ``sc``: its work
@@ -83,7 +83,8 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
     (``_nrt=False``): they allocate nothing and only work on arrays their caller owns, so
     counting references would only cost time (two thirds of a physics step). Whatever such a
     kernel calls is compiled the same way, so no kernel of the step may allocate
-    (:mod:`aphi._kernels`)."""
+    (:mod:`aphi._kernels`). It has no Python entry point (``no_cpython_wrapper``: only
+    :func:`_advance_range` calls it; unboxing records this wide costs seconds of compile)."""
     work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
     contact = V.contact
     plant = vehicle_plant(V)                # the physics and its energy monitor
@@ -113,7 +114,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
         # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
         if V.loop.wrench_source == WS_TRUE:
             if contact.enabled != 0:
-                closed_loop_derivative(plant, t, x, Held(st.u, st.u_o, st.omega_cmd), sc.w_ctrl,
+                true_derivative(plant, t, x, Held(st.u, st.u_o, st.omega_cmd), sc.w_ctrl,
                                        deriv, R, work[6:16, :6])
             else:                          # R: the true rotation, from measure_state
                 scheduled_wrench(t, V.sched.rows, V.sched.table, R, sc.w_ctrl, sc.w_tip)
@@ -128,7 +129,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
             ltmp = work[6:16, :6]
             ltmp[9, :] = 0.0
             ltmp[9, 4] = -np.inf
-            closed_loop_derivative(plant, t, x, held, w_tmp, deriv, R, ltmp)
+            true_derivative(plant, t, x, held, w_tmp, deriv, R, ltmp)
             log_control_row(V, st, k, t, x, sc, row)
             for j in range(6):
                 row[C_WEXT + j] = w_tmp[j]

@@ -116,10 +116,11 @@ def ft_pipeline_sample(h: FtHealth, f: FtPipelineParams, dt: float, t: float,
 # what they use.
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ft_sample(V: SimParams, st: SimState, t: float, x: np.ndarray, R: np.ndarray,
               R_meas: np.ndarray, work: np.ndarray) -> None:
-    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it."""
+    """Take one F/T sample of the true state at time ``t`` and run the pipeline on it (a
+    call from the loop's two places, compiled once; no Python entry point)."""
     sat, in_contact = ft_sensor_sample(vehicle_plant(V), Held(st.u, st.u_o, st.omega_cmd),
                                        V.ft, FtSensorIo(st.ft_bias, st.rng, st.ft_meas), t, x,
                                        R, work)
@@ -175,12 +176,14 @@ def _imu_sample(V: SimParams, st: SimState, k: int, x: np.ndarray,
     imu_measure(V.imu, sc.T_est, a_avg, w_avg, st.imu_bias, st.rng, st.imu)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _estimate_state(V: SimParams, st: SimState, k: int, t: float, x: np.ndarray,
                     sc: LoopScratch) -> int:
     """IMU sample of the true motion, motion-capture capture and one UKF step at control
     step ``k``; writes the controller's state ``qm = [p, eta]``, ``qdm = [v, eta_dot]`` and
-    ``omega_hat`` from the estimate. Returns a STATUS_* code."""
+    ``omega_hat`` from the estimate. Returns a STATUS_* code. A call, not inlined (it runs
+    with the estimator only; inlined it made the loop larger to compile), without a Python
+    entry point."""
     dt = V.loop.dt
     imu = st.imu
     _imu_sample(V, st, k, x, sc)

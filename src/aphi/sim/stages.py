@@ -146,7 +146,7 @@ def _control_law(V: SimParams, sc: LoopScratch, q: np.ndarray, qd: np.ndarray, w
     return idapbc_plant_input(ctrl, q, qd, w, sp, cs[14:19, 0:4], u, ctmp)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
                 ) -> bool:
     """The compensated rotor-speed command (:mod:`aphi.control.actuator_compensation`) into
@@ -237,13 +237,21 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
 
 
 # The helpers above that take the vehicle's records are inlined too (_metered_port,
-# _telemetry_sample, _control_law, _compensate): a call copies every record into it; inlined,
-# the realistic stack runs about 3 % faster (benchmarks/speed_guard.py, 0.0199 against 0.0193).
+# _telemetry_sample, _control_law): a call copies every record into it. _compensate, the
+# largest, is a call (once per control step, with the lag compensation only), compiled
+# without a Python entry point: unboxing records this wide from Python objects costs seconds
+# of compile per kernel, and only kernels call it.
 # Each stage takes the vehicle's records, its state, the step and its time and the step's
 # scratch, and returns a STATUS_* code (0: go on); :func:`control_input` runs them in order.
 # The stages are inlined into the step (inline="always"): called, each would copy the
 # records (some 130 arrays) at every step, which halved the hover loop's speed (measured with
-# benchmarks/speed_guard.py: hover ratio 0.099 against 0.217 inlined).
+# benchmarks/speed_guard.py: hover ratio 0.099 against 0.217 inlined). The bodies of the
+# stages that only some stacks run (the rotor model's commands, the impedance schedule) are
+# calls behind the stage's switch, as are _compensate, the UKF's step and the F/T sample:
+# the configurations without them pay nothing, those with them one call per step, and the
+# loop is smaller: it compiles faster and runs faster (speed guard, same machine, against
+# the ratios recorded in speed_guard.json: interaction 0.142 vs 0.125, realistic 0.0214 vs
+# 0.0199, hover unchanged).
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -310,17 +318,23 @@ def controller_wrench(V: SimParams, st: SimState, k: int, t: float, sc: LoopScra
 def schedule_gains(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
     """5b. Variable impedance and the energy tank: the gains of this step, written into the
     state's scheduled gains (``SimState.gains``, which ``V.ctrl`` views)."""
-    imp, ctrl = V.imp, V.ctrl
-    if imp.mode != 0 or imp.tank != 0:
-        b = sc.w_tmp[0:3]
-        for j in range(3):
-            b[j] = sc.R_meas[j, 2]
-        p_diss = desired_dissipation_power(b, sc.qdm, ctrl.k_bar_T, ctrl.K_bar_R)
-        if impedance_step(imp, st.imp, sc.w_ctrl[0:3], sc.qdm[3:6], sc.q_dot[3:6], p_diss,
-                          V.loop.dt):
-            blend_gains(imp, st.imp[I_S], ctrl.N, ctrl.N_inv, ctrl.K_bar_R, ctrl.K_R,
-                        sc.otmp[0:3, 0:3])
+    if V.imp.mode != 0 or V.imp.tank != 0:
+        _schedule_gains(V, st, sc)
     return 0
+
+
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _schedule_gains(V: SimParams, st: SimState, sc: LoopScratch) -> None:
+    """:func:`schedule_gains` with the variable impedance or the tank on (a call)."""
+    imp, ctrl = V.imp, V.ctrl
+    b = sc.w_tmp[0:3]
+    for j in range(3):
+        b[j] = sc.R_meas[j, 2]
+    p_diss = desired_dissipation_power(b, sc.qdm, ctrl.k_bar_T, ctrl.K_bar_R)
+    if impedance_step(imp, st.imp, sc.w_ctrl[0:3], sc.qdm[3:6], sc.q_dot[3:6], p_diss,
+                      V.loop.dt):
+        blend_gains(imp, st.imp[I_S], ctrl.N, ctrl.N_inv, ctrl.K_bar_R, ctrl.K_R,
+                    sc.otmp[0:3, 0:3])
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -351,10 +365,18 @@ def control_law(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -
 def rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
     """6b. With the rotor model: the effectiveness estimate, the allocation of ``st.u`` to
     rotor speeds (with saturation), the lag compensation, the motor model and the tank's
-    metered actuator port."""
-    rot = V.rotors
-    if rot.enabled == 0:
+    metered actuator port (:func:`_rotor_commands`)."""
+    if V.rotors.enabled == 0:
         return 0
+    return _rotor_commands(V, st, k, t, sc)
+
+
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
+    """:func:`rotor_commands` with the rotor model on: a call (once per control step on the
+    realistic stack), not inlined: the loop, smaller, compiles faster and runs faster (see
+    the note above :func:`observe`)."""
+    rot = V.rotors
     dt_c = V.loop.dt
     A, A_inv = st.alloc[0], st.alloc[1]
     s0 = sc.comp[COMP_ROWS - 2, 0:4]       # the motor model's s = Omega^2 now
