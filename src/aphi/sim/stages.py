@@ -249,9 +249,10 @@ def _compensate(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
 # stages that only some stacks run (the rotor model's commands, the impedance schedule) are
 # calls behind the stage's switch, as are _compensate, the UKF's step and the F/T sample:
 # the configurations without them pay nothing, those with them one call per step, and the
-# loop is smaller: it compiles faster and runs faster (speed guard, same machine, against
-# the ratios recorded in speed_guard.json: interaction 0.142 vs 0.125, realistic 0.0214 vs
-# 0.0199, hover unchanged).
+# loop is smaller to compile (benchmarks/compile_profile.py builtin: 356 s against 459 s in
+# numba's compiler, the two run at the same time). Speed guard, back to back with the
+# parent commit: hover 0.2581 vs 0.2548, interaction 0.1358 vs 0.1377 (unchanged within
+# the timing noise), realistic 0.0192 vs 0.0200 (the calls cost it 4 %).
 
 
 @njit(cache=True, _nrt=False, inline="always")
