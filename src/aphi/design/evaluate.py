@@ -189,8 +189,13 @@ def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+    try:
         return list(pool.map(_mujoco_metrics, group))
+    finally:
+        # on an interrupt or an error the queued runs are dropped: only the running ones
+        # (one run each, bounded by the scenario's length) are waited for
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,

@@ -165,7 +165,8 @@ def true_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.nda
                     out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
     """:func:`closed_loop_derivative` as a call, for the loop's true wrench and its log rows
     (arguments as there). Inlined at both places, the derivative was compiled twice more
-    into the loop: a call compiles it once, and the loop, smaller, compiles faster and runs
-    no slower (``benchmarks/compile_profile.py``, ``benchmarks/speed_guard.py``).
+    into the loop: a call compiles it once, and the loop, smaller, compiles faster; hover and
+    the interaction loop run as fast as before within the timing noise
+    (``benchmarks/compile_profile.py``, ``benchmarks/speed_guard.py``).
     Compiled without a Python entry point (it is called from kernels only)."""
     closed_loop_derivative(plant, t, x, held, w, out, R, tmp)

@@ -115,7 +115,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
         if V.loop.wrench_source == WS_TRUE:
             if contact.enabled != 0:
                 true_derivative(plant, t, x, Held(st.u, st.u_o, st.omega_cmd), sc.w_ctrl,
-                                       deriv, R, work[6:16, :6])
+                                deriv, R, work[6:16, :6])
             else:                          # R: the true rotation, from measure_state
                 scheduled_wrench(t, V.sched.rows, V.sched.table, R, sc.w_ctrl, sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation

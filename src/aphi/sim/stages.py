@@ -375,8 +375,8 @@ def rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _rotor_commands(V: SimParams, st: SimState, k: int, t: float, sc: LoopScratch) -> int:
     """:func:`rotor_commands` with the rotor model on: a call (once per control step on the
-    realistic stack), not inlined: the loop, smaller, compiles faster and runs faster (see
-    the note above :func:`observe`)."""
+    realistic stack), not inlined: the loop, smaller, compiles faster, and the realistic
+    stack pays a few percent for the call (see the note above :func:`observe`)."""
     rot = V.rotors
     dt_c = V.loop.dt
     A, A_inv = st.alloc[0], st.alloc[1]
