@@ -249,6 +249,16 @@ def test_bad_specs_are_refused_before_any_work_naming_the_field(tmp_path, old, n
     assert not out.exists()
 
 
+def test_a_base_that_breaks_remark1_with_no_variable_on_it_is_refused(tmp_path):
+    # no variable touches N, k_d or K_bar_R, and the base's k_d breaks Remark 1
+    head = SPEC.split("[[variable]]")[0].replace(
+        "overrides = [", 'overrides = ["idapbc.k_d=500.0", ')
+    f = tmp_path / "bad.toml"
+    f.write_text(head + '[[variable]]\nkey = "idapbc.k_bar_T"\nlow = 1.0\nhigh = 3.0\n')
+    with pytest.raises(ConfigError, match="the base's gains break Remark 1"):
+        load_design_spec(f)
+
+
 def test_a_verification_mujoco_cannot_run_is_refused_before_the_search(tmp_path):
     # MuJoCo reads the F/T sensor at the control rate: a spec whose verification would stop
     # at the MuJoCo cell after the whole search is refused at load

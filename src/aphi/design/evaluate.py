@@ -181,8 +181,10 @@ def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float
         logs = simulate_batches(group, [ceiling_scenario(c) for c in group],
                                 raise_on_failure=False)
         return [_run_metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
+    from aphi._warmup import ensure_compiled
     from aphi.sim.loop import threads
 
+    ensure_compiled()           # the MuJoCo step's kernels once, not in every worker at once
     n = min(threads(), len(group))
     if n <= 1:
         return [_mujoco_metrics(c) for c in group]
@@ -193,8 +195,9 @@ def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float
     try:
         return list(pool.map(_mujoco_metrics, group))
     finally:
-        # on an interrupt or an error the queued runs are dropped: only the running ones
-        # (one run each, bounded by the scenario's length) are waited for
+        # on an interrupt or an error the runs not yet handed to a worker are dropped: the
+        # running ones and the few already handed over (each bounded by the scenario's
+        # length) are waited for
         pool.shutdown(wait=True, cancel_futures=True)
 
 

@@ -414,12 +414,22 @@ def load_design_spec(path: str | Path) -> DesignSpec:
             candidate_config(spec, point, draw, nominal)
         if spec.constraints.remark1:
             _check_remark1_reachable(spec, nominal)
-        if "mujoco" in spec.verify_engines:
-            from aphi.sim.mujoco_backend import check_mujoco_config
+        from aphi.sim.mujoco_backend import check_mujoco_config
 
-            for stack in spec.verify_stacks:
+        # every stack of the verification, at both ends of the ranges: a configuration that
+        # cannot be built there fails now, not after the search
+        for stack in spec.verify_stacks:
+            on = spec.on_stack(stack)
+            try:
+                nom = nominal_config(on)
+                for end in ("low", "high"):
+                    candidate_config(on, {v.name: getattr(v, end) for v in spec.variable},
+                                     None, nom)
+            except ConfigError as exc:
+                raise ConfigError(f"verify_stacks: on the {stack} stack {exc}") from None
+            if "mujoco" in spec.verify_engines:
                 try:
-                    check_mujoco_config(nominal_config(spec.on_stack(stack)))
+                    check_mujoco_config(nom)
                 except ValueError as exc:
                     raise ConfigError(f"verify_engines: on the {stack} stack {exc}") from None
     except ConfigError as exc:
@@ -444,8 +454,13 @@ def _check_remark1_reachable(spec: DesignSpec, nominal: AphiConfig) -> None:
             "idapbc.k_d": np.asarray(ip.k_d, dtype=float),
             "idapbc.K_bar_R": np.asarray(ip.K_bar_R, dtype=float)}
     used = [v for v in spec.variable if v.key in _REMARK1_KEYS]
-    if not used:
-        return                             # the nominal case: candidate_config checks it
+    if not used:                           # every candidate has the nominal gains
+        if ip.remark1_margin <= 0.0:
+            raise ConfigError(
+                "constraints.remark1: the base's gains break Remark 1 (K_bar_R - k_d N is not "
+                f"positive definite: margin {ip.remark1_margin:.3g}) and no variable changes "
+                "them: every candidate would be infeasible")
+        return
     lo = np.array([math.log(v.low) if v.log else v.low for v in used])
     hi = np.array([math.log(v.high) if v.log else v.high for v in used])
     d = len(used)
