@@ -52,6 +52,7 @@ __all__ = [
     "IndiConfig",
     "Remark1Warning",
     "TrackerConfig",
+    "remark1_margin",
 ]
 
 
@@ -190,6 +191,23 @@ class EnergyTankConfig(StrictModel):
         return self
 
 
+def remark1_margin(K_bar_R: np.ndarray, k_d: float, N: np.ndarray) -> float:
+    """The smallest eigenvalue of (the symmetric part of) ``K_bar_R - k_d N``: Remark 1 (the
+    injected damping dissipates) holds when it is positive.
+
+    Parameters
+    ----------
+    K_bar_R : ndarray
+        ``(3, 3)`` target rotational damping (N m s).
+    k_d : float
+        Damping injection gain.
+    N : ndarray
+        ``(3, 3)`` apparent rotational inertia (kg m^2).
+    """
+    s = np.asarray(K_bar_R, dtype=float) - float(k_d) * np.asarray(N, dtype=float)
+    return float(np.linalg.eigvalsh(0.5 * (s + s.T))[0])
+
+
 class IdaPbcConfig(StrictModel):
     """IDA-PBC gains (paper eqs. (16)-(29), Remark 1).
 
@@ -233,8 +251,7 @@ class IdaPbcConfig(StrictModel):
             self._pd(sch.K_bar_R_contact)
         if sch.mode == "contact" and sch.N_contact is not None:
             kb = self.K_bar_R if sch.K_bar_R_contact is None else sch.K_bar_R_contact
-            m = kb - self.k_d * sch.N_contact
-            if np.linalg.eigvalsh(0.5 * (m + m.T))[0] <= 0.0:
+            if remark1_margin(kb, self.k_d, sch.N_contact) <= 0.0:
                 raise ValueError(
                     "schedule: Remark 1 fails at the contact gains (K_bar_R_contact - k_d "
                     "N_contact is not positive definite), so K_R would be indefinite along the "
@@ -274,9 +291,8 @@ class IdaPbcConfig(StrictModel):
     @property
     def remark1_margin(self) -> float:
         """The smallest eigenvalue of (the symmetric part of) ``K_bar_R - k_d N``: Remark 1
-        holds when it is positive."""
-        s = self.K_bar_R - self.k_d * self.N
-        return float(np.linalg.eigvalsh(0.5 * (s + s.T))[0])
+        holds when it is positive (:func:`remark1_margin`)."""
+        return remark1_margin(self.K_bar_R, self.k_d, self.N)
 
     @property
     def remark1_holds(self) -> bool:

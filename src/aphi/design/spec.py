@@ -47,6 +47,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from aphi.config.control import remark1_margin
 from aphi.config.explicit import check_path, get_path, set_path
 from aphi.config.loader import (
     ConfigError,
@@ -418,15 +419,18 @@ def load_design_spec(path: str | Path) -> DesignSpec:
 
         # every stack of the verification, at both ends of the ranges: a configuration that
         # cannot be built there fails now, not after the search
+        # (the spec's own stack was built above)
         for stack in spec.verify_stacks:
-            on = spec.on_stack(stack)
-            try:
-                nom = nominal_config(on)
-                for end in ("low", "high"):
-                    candidate_config(on, {v.name: getattr(v, end) for v in spec.variable},
-                                     None, nom)
-            except ConfigError as exc:
-                raise ConfigError(f"verify_stacks: on the {stack} stack {exc}") from None
+            nom = nominal
+            if stack != spec.stack:
+                on = spec.on_stack(stack)
+                try:
+                    nom = nominal_config(on)
+                    for end in ("low", "high"):
+                        candidate_config(on, {v.name: getattr(v, end) for v in spec.variable},
+                                         None, nom)
+                except ConfigError as exc:
+                    raise ConfigError(f"verify_stacks: on the {stack} stack {exc}") from None
             if "mujoco" in spec.verify_engines:
                 try:
                     check_mujoco_config(nom)
@@ -475,8 +479,8 @@ def _check_remark1_reachable(spec: DesignSpec, nominal: AphiConfig) -> None:
             xv = math.exp(xi) if v.log else float(xi)
             vals[v.key] = np.asarray(_set_elements(vals[v.key].tolist(), v.elements, xv,
                                                    v.key), dtype=float)
-        s = vals["idapbc.K_bar_R"] - float(vals["idapbc.k_d"]) * vals["idapbc.N"]
-        best = max(best, float(np.linalg.eigvalsh(0.5 * (s + s.T))[0]))
+        best = max(best, remark1_margin(vals["idapbc.K_bar_R"], float(vals["idapbc.k_d"]),
+                                        vals["idapbc.N"]))
         if best > 0.0:
             return
     raise ConfigError(

@@ -222,12 +222,12 @@ def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
         "detail": ("every constraint holds" if not broken else "over its limit by " + ", ".join(
             f"{k} {v:.3g}" for k, v in broken.items())),
         "verdict": "holds" if not broken else "does not hold"})
+    # a comparison where a side diverged (its objective is the penalty) tests nothing
+    diverged = any(d for e in (design, ref) for d in e.per_scenario.get("diverged", []))
     for o in spec.objectives:
         a, b = design.objectives[o], ref.objectives[o]
         (a_lo, a_hi), (b_lo, b_hi) = design.intervals[o], ref.intervals[o]
         change = (a - b) / b if math.isfinite(b) and b != 0 else None
-        # a comparison where a side diverged (its objective is the penalty) tests nothing
-        diverged = any(d for e in (design, ref) for d in e.per_scenario.get("diverged", []))
         tested = (design.feasible and not diverged
                   and all(math.isfinite(v) for v in (a, b, a_hi, b_lo)))
         out["claims"].append(where | {
