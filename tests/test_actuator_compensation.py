@@ -216,6 +216,41 @@ def test_the_whole_loop_is_internally_stable_about_hover(method, N, T):
     assert np.min(np.abs(rates - (-1.0 / T))) < 0.02 / T
 
 
+def test_the_linearized_batch_is_each_perturbation_advanced_alone():
+    """loop_jacobian advances every perturbed copy of the state in one batch: a column is
+    exactly the central difference of the loop advanced one vehicle at a time."""
+    from aphi.config.explicit import set_path
+    from aphi.sim.linearize import _index, loop_jacobian
+    from aphi.sim.loop import advance
+    from aphi.sim.simulator import LOG_WIDTH, Scenario, build_params, build_state
+
+    cfg = _stack(0.03, 0.04, "rotor_speed_feedback")
+    J, names, dt = loop_jacobian(cfg, settle_s=1.0)
+    set_path(cfg, "sensing.state_source", "true")          # as loop_jacobian linearizes it
+    sc = Scenario.hover(cfg, 1.0 + 10 * dt)
+    sc.log_every = 10**9
+    P = build_params([cfg], [sc])
+    S = build_state([cfg], [sc], P)
+    log = np.zeros((1, 0, LOG_WIDTH))
+    k0 = round(1.0 * cfg.rates.control_hz)
+    advance(P, S, k0, log)
+    idx = _index(S, True)
+    every = [f"{f}{list(i[1:])}" for f, i in idx]
+    for name in ("x[2]", "x[16]", "omega_hat[1]", "w_rate[4]"):
+        f, i = idx[every.index(name)]
+        z = float(getattr(S, f)[i])
+        h = 1e-6 * max(1.0, abs(z))
+        ends = []
+        for sign in (1.0, -1.0):
+            S1 = type(S)(*[a.copy() for a in S])
+            getattr(S1, f)[i] = z + sign * h
+            advance(P, S1, k0 + 1, log)
+            ends.append(np.array([getattr(S1, g)[j] for g, j in idx]))
+        col = (ends[0] - ends[1]) / (2.0 * h)
+        keep = [every.index(n) for n in names]
+        np.testing.assert_array_equal(J[:, names.index(name)], col[keep], err_msg=name)
+
+
 def test_the_linearization_sees_an_unstable_loop():
     """Without compensation a big N on 60 ms motors limit-cycles (docs): the linearized loop
     has a mode outside the unit circle, an oscillation near the pitch loop's frequency."""

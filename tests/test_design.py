@@ -15,6 +15,7 @@ from aphi.cli import app
 from aphi.config import ConfigError, load_config
 from aphi.design import evaluate, load_design_spec, pareto_front, risk, run_design
 from aphi.design.spec import candidate_config, nominal_config, scenario_draws
+from aphi.report.ownership import MANIFEST, sha256_file
 
 runner = CliRunner()
 
@@ -32,6 +33,9 @@ risk = "mean"
 objectives = ["normal_force_rmse_N", "contact_loss_fraction"]
 verify_engines = ["builtin"]
 verify_stacks = ["ideal", "realistic"]
+
+[constraints]
+min_decay_rate_per_s = 0.0
 
 [[variable]]
 key = "idapbc.N"
@@ -176,6 +180,19 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
     monkeypatch.setattr(study, "evaluate", real)
     with pytest.raises(ConfigError, match="--resume"):
         run_design(spec, tmp_path / "killed")
+    # a study an earlier aphi started: its spec.json lacks the entries added since (each at
+    # its default here, which leaves the search as it was); it resumes
+    stored = tmp_path / "killed" / "spec.json"
+    old = json.loads(stored.read_text())
+    old.pop("verify_stacks")                       # (at its default in SPEC, as are:)
+    old["constraints"].pop("max_contact_loss_fraction")
+    stored.write_text(json.dumps(old))
+    manifest = tmp_path / "killed" / MANIFEST
+    man = json.loads(manifest.read_text())
+    man["files"]["spec.json"] = {"bytes": stored.stat().st_size, "sha256": sha256_file(stored)}
+    manifest.write_text(json.dumps(man))
+    with pytest.raises(ConfigError, match="different design spec"):
+        run_design(spec.model_copy(update={"seed": 4}), tmp_path / "killed", resume=True)
     resumed = run_design(spec, tmp_path / "killed", resume=True)
     a, b = _rows(tmp_path / "straight" / "trials.parquet"), _rows(tmp_path / "killed" /
                                                                     "trials.parquet")
@@ -207,6 +224,10 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
         assert held["verdict"] == ("holds" if cell["chosen"]["feasible"] else "does not hold")
         assert all((c["engine"], c["stack"]) == (cell["engine"], cell["stack"])
                    for c in cell["claims"])
+    # the stability constraint: in the search on both stacks, in each cell on its own
+    assert all(r["constraint_decay_rate"] <= 0.0 for r in straight.front)
+    assert all("decay_rate" in cell[d]["constraints"] for cell in v["cells"]
+               for d in ("chosen", "paper_big_N"))
     # the rotor-saturation limit applies where the rotors are modelled, and only there
     assert "rotor_saturation_fraction" not in v["cells"][0]["chosen"]["constraints"]
     assert "rotor_saturation_fraction" in v["cells"][1]["chosen"]["constraints"]
@@ -229,8 +250,9 @@ def _spec_with(tmp_path, old, new):
     ('objectives = ["normal_force_rmse_N"', 'objectives = ["force_rms"', "unknown objectives"),
     ("elements = [[0, 0], [1, 1]]", "elements = [[0, 3]]", "not in its shape"),
     ("low = 0.003", "low = 0.0", "log = true needs low > 0"),
-    ("relative = 0.3\n", "relative = 0.3\n[constraints]\nmax_rotor_saturation_fraction = 0.01\n",
+    ("min_decay_rate_per_s = 0.0", "max_rotor_saturation_fraction = 0.01",
      "needs the rotor model"),
+    ("min_decay_rate_per_s = 0.0", "min_decay_rate_per_s = -1.0", "min_decay_rate_per_s"),
     ('key = "vehicle.m"\nrelative = 0.05', 'key = "vehicle.m"\nrelative = 0.05\nabsolute = 0.1',
      "give relative or absolute"),
     # no point of the box satisfies Remark 1 (K_bar_R - k_d N positive definite)
@@ -322,3 +344,31 @@ def test_the_example_spec_loads_as_documented():
     assert (spec.generations, spec.population, spec.scenarios) == (10, 40, 32)
     assert [v.name for v in spec.variable] == ["idapbc.N[0,0]", "idapbc.k_d",
                                                "idapbc.K_bar_R[0,0]"]
+
+
+def test_the_stability_constraint_sees_the_realistic_loop_grow_on_slow_motors(tmp_path):
+    """Without lag compensation a big N on 60 ms motors limit-cycles (its linearized loop has
+    a mode outside the unit circle; the actuator-compensation tests): searched on the ideal
+    stack, where that loop is stable, the constraint on the realistic stack (verified there)
+    marks that candidate infeasible; with the compensation the same candidate is feasible."""
+    from aphi.config.check import slowest_decay_rate
+    from aphi.config.stacks import with_stack
+    from aphi.design.evaluate import stability_constraint
+
+    def candidate(method):                 # None: the realistic stack's own compensation
+        extra = "" if method is None else f'"actuator_compensation.method={method}", '
+        f = _spec_with(tmp_path, "overrides = [",
+                       'overrides = ["vehicle.rotors.tau_motor_s=0.06", ' + extra)
+        spec = load_design_spec(f)
+        return spec, candidate_config(spec, {"idapbc.N[0,0]": 0.03, "idapbc.k_d": 1.0}, None,
+                                      nominal_config(spec))
+
+    spec, cfg = candidate("none")
+    assert spec.stability_stacks == ("ideal", "realistic")
+    assert stability_constraint(cfg, "ideal", ("ideal",), 0.0) < 0.0       # stable there
+    grows = slowest_decay_rate(with_stack(cfg, "realistic"))
+    assert grows < 0.0                                                     # a growing mode
+    assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) == -grows > 0.0
+    spec, cfg = candidate(None)
+    assert with_stack(cfg, "realistic").actuator_compensation.method == "rotor_speed_feedback"
+    assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) < 0.0

@@ -34,7 +34,13 @@ def _stack_field(values: Sequence[Any]) -> Any:
         return stack(values)
     if isinstance(first, bool | np.bool_ | int | np.integer):
         return np.ascontiguousarray(np.array(values, dtype=np.int64))
+    if all(v is first for v in values):         # one record repeated (a benchmark's batch)
+        a = np.asarray(first, dtype=np.float64)
+        if all(a.shape):
+            return np.repeat(a[None], len(values), axis=0)      # a writable copy
     arrays = [np.asarray(v, dtype=np.float64) for v in values]
+    if all(a.shape == arrays[0].shape for a in arrays) and all(arrays[0].shape):
+        return np.stack(arrays)                 # one shape, none empty: a contiguous copy
     shape = tuple(max(1, max(a.shape[d] for a in arrays)) for d in range(arrays[0].ndim))
     out = np.zeros((len(arrays), *shape))
     index: tuple[Any, ...]

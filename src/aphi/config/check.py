@@ -27,7 +27,8 @@ import numpy as np
 
 from aphi.config.models import AphiConfig
 
-__all__ = ["Check", "check_config", "loop_stability", "push_rotor_speeds"]
+__all__ = ["Check", "check_config", "loop_stability", "push_rotor_speeds", "slowest_decay_rate",
+           "stability_config"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,52 @@ def _noise_bounds(cfg: AphiConfig) -> list[Check]:
                   f"(I - N M_qr^-1) tau_N = {fmt(co_t)} N m (zero at N = M_qr)")]
 
 
+def stability_config(cfg: AphiConfig) -> tuple[AphiConfig, list[str]]:
+    """The configuration whose loop :func:`loop_stability` linearizes, and what it leaves out:
+    ``cfg`` on the true state (the UKF is not linearized) with healthy rotors (the loop the
+    controller is designed for).
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        The configuration as it will fly (not changed).
+    """
+    from aphi.config.explicit import set_path
+
+    lin, notes = cfg, []
+    if cfg.sensing.state_source == "estimated" or cfg.vehicle.rotors.faults:
+        lin = cfg.model_copy(deep=True)
+    if cfg.sensing.state_source == "estimated":
+        set_path(lin, "sensing.state_source", "true")
+        notes.append("linearized on the true state (the UKF is not linearized)")
+    if cfg.vehicle.rotors.faults:
+        set_path(lin, "vehicle.rotors.faults", [])
+        notes.append("with healthy rotors (the configured faults are left out)")
+    return lin, notes
+
+
+def slowest_decay_rate(cfg: AphiConfig) -> float:
+    """How fast the least stable mode of the loop :func:`loop_stability` linearizes decays:
+    ``-ln(max |mu|) / dt`` (1/s; negative: it grows, the loop is unstable), or ``-inf`` when
+    the hover to linearize about is not reached.
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        The configuration as it will fly.
+    """
+    import math
+
+    from aphi.sim.linearize import closed_loop_eigenvalues
+    from aphi.sim.simulator import SimulationError
+
+    try:
+        r = closed_loop_eigenvalues(stability_config(cfg)[0])
+    except (SimulationError, ValueError):
+        return -math.inf
+    return -math.log(r["spectral_radius"]) / float(r["dt"])
+
+
 def loop_stability(cfg: AphiConfig) -> Check:
     """The internal stability of the whole compiled loop of ``cfg`` about hover: the
     eigenvalues of its linearization (:func:`aphi.sim.linearize.closed_loop_eigenvalues`), on
@@ -143,19 +190,10 @@ def loop_stability(cfg: AphiConfig) -> Check:
     cfg : AphiConfig
         The configuration as it will fly.
     """
-    from aphi.config.explicit import set_path
     from aphi.sim.linearize import closed_loop_eigenvalues
     from aphi.sim.simulator import SimulationError
 
-    lin, notes = cfg, []
-    if cfg.sensing.state_source == "estimated" or cfg.vehicle.rotors.faults:
-        lin = cfg.model_copy(deep=True)
-    if cfg.sensing.state_source == "estimated":
-        set_path(lin, "sensing.state_source", "true")
-        notes.append("linearized on the true state (the UKF is not linearized)")
-    if cfg.vehicle.rotors.faults:
-        set_path(lin, "vehicle.rotors.faults", [])
-        notes.append("with healthy rotors (the configured faults are left out)")
+    lin, notes = stability_config(cfg)
     note = "".join("; " + n for n in notes)
     label = "the loop about hover is internally stable"
     fix = ("raise the damping of the axis it weighs on (idapbc.K_bar_R, tracker.K_d_pos), "

@@ -8,7 +8,8 @@ design and its verification on held-out scenarios.
 """
 
 from aphi.design.evaluate import Evaluation, evaluate, risk
-from aphi.design.spec import DesignSpec, candidate_config, load_design_spec, scenario_draws
+from aphi.design.load import load_design_spec
+from aphi.design.spec import DesignSpec, candidate_config, scenario_draws
 from aphi.design.study import DesignResult, pareto_front, run_design
 
 __all__ = ["DesignResult", "DesignSpec", "Evaluation", "candidate_config", "evaluate",

@@ -34,7 +34,7 @@ from aphi.design.spec import (
     scenario_draws,
 )
 
-__all__ = ["Evaluation", "config_hash", "evaluate", "risk", "satisfied"]
+__all__ = ["Evaluation", "config_hash", "evaluate", "risk", "satisfied", "stability_constraint"]
 
 GROUP = 64
 """Runs handed to the loop at once (their logs are reduced to metrics group by group)."""
@@ -202,8 +202,8 @@ def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float
 
 
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
-             configs: list[AphiConfig] | None = None, engine: str = "builtin"
-             ) -> list[Evaluation]:
+             configs: list[AphiConfig] | None = None, engine: str = "builtin",
+             stability_stacks: tuple[str, ...] | None = None) -> list[Evaluation]:
     """Every candidate on every scenario of the spec (the search's, or the held-out ones),
     as one batch of the compiled loop (in groups that bound the logs' memory), or in MuJoCo.
 
@@ -220,7 +220,12 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         uncertainty and the seeds drawn the same way): a reference design such as the paper's.
     engine : str
         ``builtin`` (the compiled loop, the search's engine) or ``mujoco``.
+    stability_stacks : tuple of str or None
+        The stacks ``constraints.min_decay_rate_per_s`` is checked on (each candidate's
+        nominal configuration, which is on ``spec.stack``, taken to each of them); None: the
+        search's, :attr:`DesignSpec.stability_stacks`.
     """
+    stacks = spec.stability_stacks if stability_stacks is None else stability_stacks
     nom = nominal_config(spec)
     draws = scenario_draws(spec, holdout)
     runs: list[AphiConfig] = []
@@ -245,8 +250,39 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         ms = metrics[i * n:(i + 1) * n]
         # the same bootstrap draws for every candidate: its intervals do not depend on the
         # batch it was evaluated in
-        out.append(_summarize(spec, params, nominal[i], ms, seed=spec.seed))
+        ev = _summarize(spec, params, nominal[i], ms, seed=spec.seed)
+        if stacks and spec.constraints.min_decay_rate_per_s is not None:
+            ev.constraints["decay_rate"] = stability_constraint(
+                nominal[i], spec.stack, stacks, spec.constraints.min_decay_rate_per_s)
+        out.append(ev)
     return out
+
+
+def stability_constraint(cfg: AphiConfig, stack: str, stacks: tuple[str, ...],
+                         limit: float) -> float:
+    """``limit`` minus the slowest decay rate (1/s) of ``cfg``'s loop about hover over the
+    stacks ``stacks`` (``cfg`` is on ``stack``; the realistic one is made from it with
+    :func:`~aphi.config.stacks.with_stack`): at most 0 when the constraint holds; a loop
+    whose hover is not reached counts as :data:`PENALTY`.
+
+    Parameters
+    ----------
+    cfg : AphiConfig
+        A candidate's nominal configuration.
+    stack : str
+        The stack ``cfg`` is on.
+    stacks : tuple of str
+        The stacks to check (``stack`` itself, ``realistic``).
+    limit : float
+        ``constraints.min_decay_rate_per_s``.
+    """
+    from aphi.config.check import slowest_decay_rate
+    from aphi.config.stacks import with_stack
+
+    worst = math.inf
+    for s in stacks:
+        worst = min(worst, slowest_decay_rate(cfg if s == stack else with_stack(cfg, s)))
+    return min(limit - worst, PENALTY)
 
 
 def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,

@@ -207,8 +207,9 @@ def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
     nominal = nominal_config(sp)
     mine = candidate_config(sp, chosen, None, nominal)
     paper = case_configs(nominal)["big"]
+    # (the stability constraint on this cell's stack only)
     design, ref = evaluate(sp, [chosen, {"paper big N": 0.0}], holdout=True,
-                           configs=[mine, paper], engine=engine)
+                           configs=[mine, paper], engine=engine, stability_stacks=(stack,))
     where = {"engine": engine, "stack": stack}
     out: dict[str, Any] = where | {
         "chosen": {"objectives": design.objectives, "intervals": design.intervals,

@@ -75,7 +75,15 @@ def build_params(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> S
             c.check_ft_rates()
         _check_estimator(c)
         c.check_actuators()
-    per_vehicle = [vehicle_records(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
+    # a vehicle's records depend on its config and scenario only: a batch that repeats the
+    # same pair of objects (a population's cases, a benchmark) builds them once
+    built: dict[tuple[int, int], SimParams] = {}
+    per_vehicle = []
+    for c, s in zip(cfgs, scenarios, strict=True):
+        key = (id(c), id(s))
+        if key not in built:
+            built[key] = vehicle_records(c, s)
+        per_vehicle.append(built[key])
     return SimParams(*[stack(list(group)) for group in zip(*per_vehicle, strict=True)])
 
 

@@ -49,10 +49,6 @@ def _index(S: Any, rotors: bool) -> list[tuple[str, tuple[int, ...]]]:
     return out
 
 
-def _copy(S: Any) -> Any:
-    return type(S)(*[a.copy() for a in S])
-
-
 def loop_jacobian(cfg: AphiConfig, settle_s: float = 4.0, eps: float = 1e-6
                   ) -> tuple[np.ndarray, list[str], float]:
     """``(J, names, dt)``: the Jacobian of one control period of the loop of ``cfg`` about
@@ -90,23 +86,23 @@ def loop_jacobian(cfg: AphiConfig, settle_s: float = 4.0, eps: float = 1e-6
     rotors = cfg.vehicle.rotors.enabled
     idx = _index(S, rotors)
     names = [f"{f}{list(i[1:])}" for f, i in idx]
-
-    def step(S0: Any) -> np.ndarray:
-        S1 = _copy(S0)
-        advance(P, S1, int(S1.k[0]) + 1, log)
-        if S1.status[0] != 0:
-            raise ValueError("a perturbed step failed; the perturbation is too large")
-        return np.array([getattr(S1, f)[i] for f, i in idx])
-
     n = len(idx)
-    J = np.zeros((n, n))
+    # every perturbed copy of the state at once: vehicle 2c is entry c plus its step, 2c + 1
+    # the same minus; one batch of 2n vehicles advanced one period (the vehicles of a batch
+    # are independent: each column is what one vehicle advanced alone would give)
+    Pb = build_params([cfg] * (2 * n), [sc] * (2 * n))
+    Sb = type(S)(*[np.repeat(a, 2 * n, axis=0) for a in S])
+    steps = np.empty(n)
     for c, (f, i) in enumerate(idx):
         z = float(getattr(S, f)[i])
-        h = eps * max(1.0, abs(z))
-        plus, minus = _copy(S), _copy(S)
-        getattr(plus, f)[i] = z + h
-        getattr(minus, f)[i] = z - h
-        J[:, c] = (step(plus) - step(minus)) / (2.0 * h)
+        steps[c] = h = eps * max(1.0, abs(z))
+        getattr(Sb, f)[(2 * c, *i[1:])] = z + h
+        getattr(Sb, f)[(2 * c + 1, *i[1:])] = z - h
+    advance(Pb, Sb, k0 + 1, np.zeros((2 * n, 0, LOG_WIDTH)))
+    if np.any(Sb.status != 0):
+        raise ValueError("a perturbed step failed; the perturbation is too large")
+    after = np.array([getattr(Sb, f)[(slice(None), *i[1:])] for f, i in idx])  # (entry, vehicle)
+    J = (after[:, 0::2] - after[:, 1::2]) / (2.0 * steps)
     # entries this configuration never uses (their own value carried over, nothing reads
     # them: telemetry without telemetry, the motor model without compensation) are not
     # part of its loop; their eigenvalue 1 would only hide the loop's own

@@ -132,10 +132,14 @@ class SweepFolder:
             old = json.loads((out / "spec.json").read_text("utf-8"))
         except (OSError, ValueError):
             old = None
-        if resume and has_chunks and old != json.loads(spec_json):
+        if resume and has_chunks and self._as_now(old) != json.loads(spec_json):
             raise ConfigError(f"{out} holds a different {self.KIND} spec; cannot resume it "
                               "with this one (choose another --out)")
         self.manifest = {**man, "status": "running"}
+
+    def _as_now(self, old: Any) -> Any:
+        """The stored spec ``old`` as this version of aphi reads it (a sweep's: as stored)."""
+        return old
 
     def _stale_tmp(self, rel: str) -> bool:
         """A temporary file of an atomic write by a process that is gone: removed."""
@@ -214,3 +218,17 @@ class DesignFolder(SweepFolder):
     KIND = "design"
     WORK = re.compile(r"^study\.db(?:-journal)?$")
     SUBDIRS = ()
+
+    def _as_now(self, old: Any) -> Any:
+        """The stored spec with the entries added since it was written at their defaults
+        (each default leaves the search as it was before the entry existed), so a study started
+        by an earlier aphi resumes; one that does not validate is returned as stored (and
+        differs)."""
+        from pydantic import ValidationError
+
+        from aphi.design.spec import DesignSpec
+
+        try:
+            return DesignSpec.model_validate(old).model_dump(mode="json")
+        except (ValidationError, TypeError):
+            return old
