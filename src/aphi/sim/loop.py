@@ -30,6 +30,9 @@ its step counter up to ``k_end``.
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor, wait
+
 import numpy as np
 from numba import njit
 
@@ -73,6 +76,8 @@ from aphi.sim.stages import control_input
 from aphi.sim.views import new_scratch, state_at, vehicle_at
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "threads"]
+
+_POOL_LOCK = threading.Lock()
 
 
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -187,12 +192,37 @@ def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
     if nt == 1:
         _advance_range(P, S, 0, n, k_end, log)
         return
-    from concurrent.futures import ThreadPoolExecutor
-
     # a few blocks per thread, so vehicles that stop early do not leave a thread idle
     nb = min(n, 4 * nt)
     bounds = [round(j * n / nb) for j in range(nb + 1)]
-    with ThreadPoolExecutor(max_workers=nt) as pool:
-        for f in [pool.submit(_advance_range, P, S, bounds[j], bounds[j + 1], k_end, log)
-                  for j in range(nb)]:
+    pool = _pool(threads())
+    futures = [pool.submit(_advance_range, P, S, bounds[j], bounds[j + 1], k_end, log)
+               for j in range(nb)]
+    try:
+        for f in futures:
             f.result()
+    except BaseException:
+        # (an interrupt): the blocks not started are dropped, the running ones (each bounded
+        # by k_end) waited for, so no thread still writes into the caller's arrays after this
+        for f in futures:
+            f.cancel()
+        wait(futures)
+        raise
+
+
+_POOL: list[tuple[int, int, ThreadPoolExecutor]] = []
+"""``[(pid, threads, executor)]``: the threads :func:`advance` runs blocks on, kept between
+calls (starting them at every call took a fifth of the design tool's short runs, profiled),
+made again in a forked child or when :func:`threads` changes."""
+
+
+def _pool(n: int) -> ThreadPoolExecutor:
+    import os
+
+    with _POOL_LOCK:
+        if not _POOL or _POOL[0][:2] != (os.getpid(), n):
+            if _POOL:
+                _POOL[0][2].shutdown(wait=False)     # its idle threads end
+            _POOL[:] = [(os.getpid(), n, ThreadPoolExecutor(max_workers=n,
+                                                           thread_name_prefix="aphi-loop"))]
+        return _POOL[0][2]

@@ -242,6 +242,9 @@ def simulate_batches(
                                     <= log_budget_bytes):
             used += per[stop]
             stop += 1
+        if stop < len(cfgs) and stop - start > least:
+            # a whole number of vehicles per thread (3 on 2 threads take as long as 4)
+            stop = start + (stop - start) // least * least
         logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
                               raise_on_failure=raise_on_failure)
         start = stop
