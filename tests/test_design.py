@@ -149,7 +149,7 @@ def test_mujoco_runs_in_worker_processes_give_each_run_its_own_metrics(spec_file
             for n in (0.004, 0.025)]
     monkeypatch.setattr("aphi.sim.loop.threads", lambda: 2)
     pooled = _group_metrics(cfgs, "mujoco")              # two worker processes
-    alone = [_mujoco_metrics(c) for c in cfgs]           # here, one after the other
+    alone = [_mujoco_metrics("ceiling", c) for c in cfgs]           # here, one after the other
     assert pooled == alone
     assert pooled[0] != pooled[1]          # two designs, two results (in the runs' order)
 
@@ -344,6 +344,11 @@ def test_the_example_spec_loads_as_documented():
     assert (spec.generations, spec.population, spec.scenarios) == (10, 40, 32)
     assert [v.name for v in spec.variable] == ["idapbc.N[0,0]", "idapbc.k_d",
                                                "idapbc.K_bar_R[0,0]"]
+    spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
+                            "design_hover_push.toml")
+    assert (spec.task, spec.stack, spec.verify_engines) == ("hover_push", "realistic",
+                                                             ["builtin"])
+    assert spec.stability_stacks == ("realistic",) and spec.saturation_limit == 0.01
 
 
 def test_the_stability_constraint_sees_the_realistic_loop_grow_on_slow_motors(tmp_path):
@@ -372,3 +377,91 @@ def test_the_stability_constraint_sees_the_realistic_loop_grow_on_slow_motors(tm
     spec, cfg = candidate(None)
     assert with_stack(cfg, "realistic").actuator_compensation.method == "rotor_speed_feedback"
     assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) < 0.0
+
+
+HOVER_SPEC = """
+name = "hp"
+task = "hover_push"
+base = "paper"
+overrides = ["experiments.hover_push.duration_s=3"]
+seed = 2
+trials = 4
+population = 2
+scenarios = 2
+holdout_scenarios = 2
+risk = "mean"
+verify_stacks = ["ideal"]
+
+[[variable]]
+key = "idapbc.N"
+elements = [[0, 0], [1, 1]]
+low = 0.004
+high = 0.03
+log = true
+
+[[uncertainty]]
+key = "vehicle.m"
+relative = 0.05
+"""
+
+
+def test_a_hover_push_design_reads_the_experiments_own_metrics(tmp_path):
+    """The hover-push task: its defaults (objectives, the built-in engine only), its metrics
+    equal to the experiment's own case metrics of the same run, the inertia the push
+    identifies close to the commanded one on the ideal stack (the paper's inertia shaping),
+    and a study that writes its front and verifies against the experiment's big N."""
+    from aphi.design.evaluate import _group_metrics
+    from aphi.design.tasks import TASKS
+    from aphi.experiments.hover_push.cases import case_metrics, scenario
+    from aphi.sim.simulator import simulate
+
+    f = tmp_path / "hp.toml"
+    f.write_text(HOVER_SPEC)
+    spec = load_design_spec(f)
+    assert spec.objectives == ["identified_N_relative_error", "peak_pitch_rad"]
+    assert spec.verify_engines == ["builtin"]
+    cfg = candidate_config(spec, {"idapbc.N[0,0]": 0.01}, scenario_draws(spec)[0],
+                           nominal_config(spec))
+    (m,) = _group_metrics([cfg], "builtin", "hover_push")
+    log = simulate(cfg, scenario(cfg))
+    own = case_metrics(cfg, log)
+    for k in TASKS["hover_push"].objectives:
+        if k == "settling_time_s" and own[k] is None:      # not settled: a lower bound
+            assert m[k] == float(log.t[-1]) - 1.0 and m[f"{k}_censored"] == 1.0
+        else:
+            assert m[k] == own[k] and f"{k}_censored" not in m, k
+    assert m["identified_N_relative_error"] < 0.05
+    # a study whose runs end 0.2 s after the push: no response settles in that time
+    f.write_text(HOVER_SPEC.replace("duration_s=3", "duration_s=1.5").replace(
+        'risk = "mean"', 'risk = "mean"\nobjectives = ["identified_N_relative_error", '
+        '"settling_time_s"]'))
+    spec = load_design_spec(f)
+    res = run_design(spec, tmp_path / "out")
+    assert res.front
+    v = json.loads((tmp_path / "out" / "verification.json").read_text())
+    assert [(c["engine"], c["stack"]) for c in v["cells"]] == [("builtin", "ideal")]
+    assert v["cells"][0]["paper_big_N"]["objectives"].keys() == set(spec.objectives)
+    cell, settle = v["cells"][0], v["claims"][2]
+    assert cell["chosen"]["feasible"]
+    # the settling times are bounds, and a comparison of bounds tests nothing, and says why
+    assert cell["chosen"]["censored"]["settling_time_s"]
+    assert cell["paper_big_N"]["censored"]["settling_time_s"]
+    assert settle["verdict"] == "not tested" and "bound" in settle["why"]
+    assert v["claims"][1]["verdict"] in ("holds", "does not hold")    # the inertia: tested
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('risk = "mean"', 'risk = "mean"\nverify_engines = ["mujoco"]', "cannot be flown"),
+    ('risk = "mean"', 'risk = "mean"\nobjectives = ["contact_loss_fraction"]',
+     "unknown objectives"),
+    ('verify_stacks = ["ideal"]', 'verify_stacks = ["ideal"]\n[constraints]\n'
+     'max_contact_loss_fraction = 0.1', "keeps no contact"),
+    ("duration_s=3", "duration_s=0.5", "no push starts inside the run"),
+])
+def test_bad_hover_push_specs_are_refused(tmp_path, old, new, message):
+    f = tmp_path / "hp.toml"
+    text = HOVER_SPEC.replace(old, new)
+    assert text != HOVER_SPEC
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        load_design_spec(f)

@@ -57,7 +57,8 @@ def design(
             detail = c.get("detail") or (
                 f"chosen {c['chosen']:.4g} [{c['chosen_interval'][0]:.4g}, "
                 f"{c['chosen_interval'][1]:.4g}], paper big N {c['paper_big_N']:.4g} "
-                f"[{c['paper_big_N_interval'][0]:.4g}, {c['paper_big_N_interval'][1]:.4g}]")
+                f"[{c['paper_big_N_interval'][0]:.4g}, {c['paper_big_N_interval'][1]:.4g}]"
+                + (f"; {c['why']}" if "why" in c else ""))
             where = escape(f"[{c['engine']}, {c['stack']}]")
             out_console.print(f"  {where} {escape(c['claim'])}: "
                               f"{c['verdict']} ({escape(detail)})")

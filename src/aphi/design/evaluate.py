@@ -10,10 +10,9 @@ Risk measures over the ``n`` scenarios' values ``x`` (lower is better):
 * ``cvar10``: the mean of the worst ``ceil(n / 10)`` values (the conditional value at risk
   at 90 %).
 
-A run that stopped early (diverged) counts as diverged; one whose tool never touched the
-ceiling before the end of the slide has no contact at all: contact loss 1 and a normal force
-of 0, whose RMS error from the pressing force ``F`` is ``F``. Both count toward
-``constraints.max_diverged_fraction``.
+Each run's metrics are its task's (:mod:`aphi.design.tasks`). A run that stopped early
+counts as diverged (and so, on the ceiling, does one whose tool never touched); both count
+toward ``constraints.max_diverged_fraction``.
 """
 
 from __future__ import annotations
@@ -110,6 +109,9 @@ class Evaluation:
         Each objective's value per scenario (None: diverged), and ``diverged`` (1 or 0).
     config_hash : str
         :func:`config_hash` of the candidate's nominal configuration.
+    censored : dict
+        The objectives of which some scenario gave only a bound (a response that had not
+        settled by the end of the run): a comparison of them tests nothing.
     """
 
     params: dict[str, float]
@@ -118,6 +120,7 @@ class Evaluation:
     constraints: dict[str, float]
     per_scenario: dict[str, list[float | None]] = field(default_factory=dict)
     config_hash: str = ""
+    censored: dict[str, bool] = field(default_factory=dict)
 
     @property
     def feasible(self) -> bool:
@@ -129,71 +132,55 @@ def config_hash(cfg: AphiConfig) -> str:
     return hashlib.sha256(cfg.model_dump_json().encode()).hexdigest()[:16]
 
 
-def _run_metrics(cfg: AphiConfig, log: Any) -> dict[str, float | None]:
-    """The metrics a design reads from one run (None: diverged)."""
-    from aphi.experiments.ceiling.scenario import ceiling_metrics
-
-    if log is None or log.status != "ok":
-        return {"diverged": 1.0}
-    m = ceiling_metrics(cfg, log)
-    F = float(cfg.experiments.ceiling.press_force_N)
-    out: dict[str, float | None] = {"diverged": 0.0}
-    if m.get("contact_loss_fraction") is None:        # never touched
-        out.update(diverged=1.0, contact_loss_fraction=1.0, normal_force_rmse_N=F,
-                   normal_force_std_N=0.0)
-    else:
-        mean, std = float(m["normal_force_mean_N"]), float(m["normal_force_std_N"])
-        # mean((f - F)^2) = var(f) + (mean(f) - F)^2 over the same samples
-        out.update(contact_loss_fraction=float(m["contact_loss_fraction"]),
-                   normal_force_rmse_N=math.sqrt(std ** 2 + (mean - F) ** 2),
-                   normal_force_std_N=std)
-    for k in ("slide_lateral_excursion_m", "press_tip_drift_m", "rotor_saturation_fraction"):
-        v = m.get(k)
-        out[k] = None if v is None else float(v)
-    return out
-
-
-def _mujoco_metrics(cfg: AphiConfig) -> dict[str, float | None]:
-    """One run of ``cfg`` in MuJoCo reduced to its metrics (a worker process's task)."""
+def _mujoco_metrics(task: str, cfg: AphiConfig) -> dict[str, float | None]:
+    """One run of ``cfg`` in MuJoCo reduced to the metrics of ``task`` (a worker process's
+    task)."""
     from aphi.config.explicit import set_path
-    from aphi.experiments.ceiling.scenario import ceiling_scenario
+    from aphi.design.tasks import TASKS
     from aphi.sim.log import SimLog
     from aphi.sim.mujoco_backend import simulate_mujoco
     from aphi.sim.simulator import SimulationError
 
+    t = TASKS[task]
     mj = cfg.model_copy(deep=True)
     set_path(mj, "physics", "mujoco")
     log: SimLog | None
     try:
-        log = simulate_mujoco(mj, ceiling_scenario(mj))
+        log = simulate_mujoco(mj, t.scenario(mj))
     except SimulationError as exc:
         log = exc.log
-    return _run_metrics(mj, log)
+    return t.metrics(mj, log)
 
 
-def _group_metrics(group: list[AphiConfig], engine: str) -> list[dict[str, float | None]]:
-    """The metrics of the runs ``group``: the built-in loop as one batch, or MuJoCo one run
-    per worker process (as many as the loop's threads; MuJoCo's step runs one vehicle)."""
+def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
+                   ) -> list[dict[str, float | None]]:
+    """The metrics of ``task`` of the runs ``group``: the built-in loop as one batch, or
+    MuJoCo one run per worker process (as many as the loop's threads; MuJoCo's step runs one
+    vehicle)."""
+    import functools
+
+    from aphi.design.tasks import TASKS
+
     if engine == "builtin":
-        from aphi.experiments.ceiling.scenario import ceiling_scenario
         from aphi.sim.simulator import simulate_batches
 
-        logs = simulate_batches(group, [ceiling_scenario(c) for c in group],
+        t = TASKS[task]
+        logs = simulate_batches(group, [t.scenario(c) for c in group],
                                 raise_on_failure=False)
-        return [_run_metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
+        return [t.metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
     from aphi._warmup import ensure_compiled
     from aphi.sim.loop import threads
 
     ensure_compiled()           # the MuJoCo step's kernels once, not in every worker at once
     n = min(threads(), len(group))
     if n <= 1:
-        return [_mujoco_metrics(c) for c in group]
+        return [_mujoco_metrics(task, c) for c in group]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
     try:
-        return list(pool.map(_mujoco_metrics, group))
+        return list(pool.map(functools.partial(_mujoco_metrics, task), group))
     finally:
         # on an interrupt or an error the runs not yet handed to a worker are dropped: the
         # running ones and the few already handed over (each bounded by the scenario's
@@ -243,7 +230,7 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
     metrics = []
     for a in range(0, len(runs), GROUP):          # the runs' logs: one group at a time
         group = runs[a:a + GROUP]
-        metrics += _group_metrics(group, engine)
+        metrics += _group_metrics(group, engine, spec.task)
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):
@@ -310,4 +297,5 @@ def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,
         worst = max((float(v) for v in losses if v is not None), default=1.0)
         cons["contact_loss_fraction"] = worst - c.max_contact_loss_fraction
     per["diverged"] = [m.get("diverged") for m in ms]
-    return Evaluation(params, objectives, intervals, cons, per, config_hash(cfg))
+    censored = {o: any(bool(m.get(f"{o}_censored")) for m in ok) for o in spec.objectives}
+    return Evaluation(params, objectives, intervals, cons, per, config_hash(cfg), censored)

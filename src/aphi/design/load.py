@@ -40,6 +40,9 @@ def load_design_spec(path: str | Path) -> DesignSpec:
         for end in ("low", "high"):
             point = {v.name: getattr(v, end) for v in spec.variable}
             candidate_config(spec, point, draw, nominal)
+        from aphi.design.tasks import TASKS
+
+        TASKS[spec.task].check(nominal)
         if spec.constraints.remark1:
             _check_remark1_reachable(spec, nominal)
         from aphi.sim.mujoco_backend import check_mujoco_config

@@ -2,7 +2,7 @@
 constraints, the uncertainty and the budget of ``aphi design``.
 
     name = "ceiling-N"
-    task = "ceiling"              # the ceiling slide of the ceiling experiment
+    task = "ceiling"              # ceiling (the ceiling slide) | hover_push
     base = "paper"                # preset or TOML file the candidates start from
     stack = "ideal"               # ideal | realistic
     overrides = []                # config entries set for every candidate
@@ -57,7 +57,6 @@ from aphi.config.loader import (
 from aphi.config.models import AphiConfig
 
 __all__ = [
-    "OBJECTIVES",
     "ConstraintSpec",
     "DesignSpec",
     "UncertaintySpec",
@@ -70,16 +69,6 @@ __all__ = [
     "scenario_draws",
 ]
 
-OBJECTIVES: dict[str, str] = {
-    "normal_force_rmse_N": "RMS error of the normal force from the pressing force over the "
-                           "slide (N)",
-    "contact_loss_fraction": "fraction of the slide without contact",
-    "normal_force_std_N": "standard deviation of the normal force over the slide (N)",
-    "slide_lateral_excursion_m": "largest sideways distance of the tool tip from its "
-                                 "reference over the slide (m)",
-    "press_tip_drift_m": "largest horizontal drift of the tool tip during the static press (m)",
-}
-"""What a design may minimize: a metric of one ceiling-slide run, per scenario."""
 
 
 class _Strict(BaseModel):
@@ -172,7 +161,8 @@ MAX_EVALUATIONS = 2_000_000
 
 class DesignSpec(_Strict):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-    task: Literal["ceiling"] = "ceiling"
+    task: Literal["ceiling", "hover_push"] = "ceiling"
+    """The flight (:mod:`aphi.design.tasks`): its objectives, engines and reference."""
     base: str = "paper"
     """A preset name or a TOML file (relative paths are relative to the spec's folder)."""
     stack: Literal["ideal", "realistic"] = "ideal"
@@ -185,13 +175,15 @@ class DesignSpec(_Strict):
     risk: Literal["mean", "worst_decile", "cvar10"] = "worst_decile"
     objectives: list[str] = Field(default_factory=lambda: ["normal_force_rmse_N",
                                                            "contact_loss_fraction"])
+    """Metrics of the task to minimize; not given: the task's defaults."""
     storage: str | None = None
     """Optuna's storage as an RDB URL (a server database, e.g. ``postgresql://user@host/db``,
     for a study shared by several machines; ``sqlite:///path.db``); none: ``study.db`` in the
     output folder."""
     verify_engines: list[Literal["builtin", "mujoco"]] = Field(
         default_factory=lambda: list(ENGINES))
-    """The physics engines the chosen design is verified on (held-out scenarios)."""
+    """The physics engines the chosen design is verified on (held-out scenarios); not given:
+    every engine that can fly the task."""
     verify_stacks: list[Literal["ideal", "realistic"]] = Field(
         default_factory=lambda: list(STACKS))
     """The stacks it is verified on, each with every engine of ``verify_engines``."""
@@ -199,11 +191,35 @@ class DesignSpec(_Strict):
     variable: list[VariableSpec] = Field(min_length=1)
     uncertainty: list[UncertaintySpec] = Field(default_factory=list)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _task_defaults(cls, data: Any) -> Any:
+        """The task's objectives and engines where the spec names none."""
+        from aphi.design.tasks import TASKS
+
+        name = data.get("task", "ceiling") if isinstance(data, dict) else None
+        task = TASKS.get(name) if isinstance(name, str) else None
+        if task is not None:
+            data = {"objectives": list(task.default_objectives),
+                    "verify_engines": list(task.engines)} | data
+        return data
+
     @model_validator(mode="after")
     def _check(self) -> DesignSpec:
-        unknown = [o for o in self.objectives if o not in OBJECTIVES]
+        from aphi.design.tasks import TASKS
+
+        task = TASKS[self.task]
+        unknown = [o for o in self.objectives if o not in task.objectives]
         if unknown:
-            raise ValueError(f"unknown objectives {unknown}; available: {sorted(OBJECTIVES)}")
+            raise ValueError(f"unknown objectives {unknown} for task {self.task!r}; "
+                             f"available: {sorted(task.objectives)}")
+        cannot = [e for e in self.verify_engines if e not in task.engines]
+        if cannot:
+            raise ValueError(f"verify_engines: task {self.task!r} cannot be flown in "
+                             f"{cannot} (it runs in {list(task.engines)})")
+        if not task.contact and self.constraints.max_contact_loss_fraction is not None:
+            raise ValueError(f"constraints.max_contact_loss_fraction: task {self.task!r} "
+                             "keeps no contact")
         if not self.objectives or len(set(self.objectives)) != len(self.objectives):
             raise ValueError(f"objectives must be one or more, none repeated: {self.objectives}")
         for name in ("verify_engines", "verify_stacks"):
@@ -335,17 +351,17 @@ def scenario_draws(spec: DesignSpec, holdout: bool = False) -> list[dict[str, An
 def nominal_config(spec: DesignSpec,
                    layers: tuple[dict[str, Any], set[str]] | None = None) -> AphiConfig:
     """The configuration the candidates start from: the base with the overrides, on the
-    spec's stack, with the task's model settings (the ceiling experiment's, where the user
-    set none)."""
+    spec's stack, with the task's model settings (its experiment's, where the user set
+    none)."""
     from aphi.config.stacks import with_stack
-    from aphi.experiments.ceiling.scenario import SETTINGS
+    from aphi.design.tasks import TASKS
 
     data, explicit = base_layers(spec) if layers is None else layers
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             cfg = config_from_dict(copy.deepcopy(data), set(explicit))
-            return SETTINGS.resolve(with_stack(cfg, spec.stack))
+            return TASKS[spec.task].settings.resolve(with_stack(cfg, spec.stack))
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 

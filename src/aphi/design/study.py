@@ -199,23 +199,25 @@ def _front_figure(spec: DesignSpec, rows: list[dict[str, Any]], front: list[int]
 def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
           ) -> dict[str, Any]:
     """The chosen design (its variables ``chosen``) against the paper's big-``N`` case of
-    the ceiling experiment, on the held-out scenarios (the same draws for both), in one
+    the task's experiment, on the held-out scenarios (the same draws for both), in one
     engine on one stack, with its claims."""
-    from aphi.experiments.ceiling.scenario import case_configs
+    from aphi.design.tasks import TASKS
 
     sp = spec.on_stack(stack)
     nominal = nominal_config(sp)
     mine = candidate_config(sp, chosen, None, nominal)
-    paper = case_configs(nominal)["big"]
+    paper = TASKS[spec.task].reference(nominal)
     # (the stability constraint on this cell's stack only)
     design, ref = evaluate(sp, [chosen, {"paper big N": 0.0}], holdout=True,
                            configs=[mine, paper], engine=engine, stability_stacks=(stack,))
     where = {"engine": engine, "stack": stack}
     out: dict[str, Any] = where | {
         "chosen": {"objectives": design.objectives, "intervals": design.intervals,
-                   "constraints": design.constraints, "feasible": design.feasible},
+                   "constraints": design.constraints, "feasible": design.feasible,
+                   "censored": design.censored},
         "paper_big_N": {"objectives": ref.objectives, "intervals": ref.intervals,
-                        "constraints": ref.constraints, "feasible": ref.feasible},
+                        "constraints": ref.constraints, "feasible": ref.feasible,
+                        "censored": ref.censored},
         "claims": []}
     broken = {k: v for k, v in design.constraints.items() if v > 0.0}
     out["claims"].append(where | {
@@ -229,7 +231,8 @@ def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
         a, b = design.objectives[o], ref.objectives[o]
         (a_lo, a_hi), (b_lo, b_hi) = design.intervals[o], ref.intervals[o]
         change = (a - b) / b if math.isfinite(b) and b != 0 else None
-        tested = (design.feasible and not diverged
+        censored = design.censored.get(o, False) or ref.censored.get(o, False)
+        tested = (design.feasible and not diverged and not censored
                   and all(math.isfinite(v) for v in (a, b, a_hi, b_lo)))
         out["claims"].append(where | {
             "claim": f"the chosen design lowers {o} ({spec.risk}) on held-out scenarios, "
@@ -237,8 +240,17 @@ def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
             "chosen": a, "paper_big_N": b, "relative_change": change,
             "chosen_interval": [a_lo, a_hi], "paper_big_N_interval": [b_lo, b_hi],
             "verdict": ("not tested" if not tested else
-                        "holds" if a_hi < b_lo else "does not hold")})
+                        "holds" if a_hi < b_lo else "does not hold")}
+            | ({} if tested else {"why": _untested(design.feasible, diverged, censored)}))
     return out
+
+
+def _untested(feasible: bool, diverged: bool, censored: bool) -> str:
+    """Why a cell's comparison of an objective tests nothing."""
+    return ("the chosen design breaks a constraint here" if not feasible else
+            "a design diverged in a held-out scenario" if diverged else
+            "a scenario gave only a bound (the response had not settled by the end of the run)"
+            if censored else "an objective is not finite")
 
 
 def _verification(spec: DesignSpec, chosen: dict[str, float],

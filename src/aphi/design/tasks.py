@@ -18,7 +18,7 @@ A task is one subclass of :class:`Task` and its entry in :data:`TASKS`.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from aphi.config.loader import ConfigError
 from aphi.config.models import AphiConfig
@@ -97,7 +97,7 @@ class CeilingTask(Task):
     """The ceiling slide (see the module docstring)."""
 
     name = "ceiling"
-    objectives = {
+    objectives: ClassVar[dict[str, str]] = {
         "normal_force_rmse_N": "RMS error of the normal force from the pressing force over "
                                "the slide (N)",
         "contact_loss_fraction": "fraction of the slide without contact",
@@ -153,11 +153,13 @@ class CeilingTask(Task):
 
 class HoverPushTask(Task):
     """Hover-push (see the module docstring). A response that has not settled back into the
-    experiment's band by the end of the run counts with the time from the push to the end (a
-    lower bound of its settling time), not as unmeasured."""
+    experiment's band by the end of the run (the band is a fraction of the peak: the state
+    noise can keep the pitch outside it) counts with the time from the push to the end, a
+    lower bound of its settling time, and is marked censored: the search ranks it last, the
+    verification calls a comparison of it "not tested"."""
 
     name = "hover_push"
-    objectives = {
+    objectives: ClassVar[dict[str, str]] = {
         "identified_N_relative_error": "relative error of the pitch inertia identified from "
                                        "the push's response from the commanded N_yy",
         "identified_N_roll_relative_error": "the same for roll (N_xx)",
@@ -166,7 +168,7 @@ class HoverPushTask(Task):
         "peak_pitch_rad": "largest pitch excursion after the push (rad)",
         "max_position_error_m": "largest distance from the hover point over the run (m)",
     }
-    default_objectives = ("identified_N_relative_error", "settling_time_s")
+    default_objectives = ("identified_N_relative_error", "peak_pitch_rad")
     engines = ("builtin",)
     contact = False
 
@@ -194,6 +196,7 @@ class HoverPushTask(Task):
             out[k] = None if v is None else float(v)
         if out["settling_time_s"] is None and window is not None:
             out["settling_time_s"] = float(log.t[-1]) - window[0]
+            out["settling_time_s_censored"] = 1.0
         v = m.get("rotor_saturation_fraction")
         out["rotor_saturation_fraction"] = None if v is None else float(v)
         return out
