@@ -465,3 +465,27 @@ def test_bad_hover_push_specs_are_refused(tmp_path, old, new, message):
     f.write_text(text)
     with pytest.raises(ConfigError, match=message):
         load_design_spec(f)
+
+
+def test_a_study_on_a_local_dask_cluster_gives_the_same_trials(tmp_path):
+    """The candidates' groups of runs as tasks of a local Dask cluster (two worker processes,
+    127.0.0.1): the same trials, front and verification as the study run here."""
+    f = _spec_with(tmp_path, 'verify_stacks = ["ideal", "realistic"]', 'verify_stacks = ["ideal"]')
+    spec = load_design_spec(f)
+    here = run_design(spec, tmp_path / "here")
+    dask = run_design(spec, tmp_path / "dask", workers=2)
+    assert _rows(tmp_path / "here" / "trials.parquet") == _rows(tmp_path / "dask" /
+                                                                 "trials.parquet")
+    assert here.front == dask.front and here.verification == dask.verification
+
+
+def test_an_unreachable_scheduler_is_refused_before_the_folder_is_touched(spec_file, tmp_path):
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["design", str(spec_file), "--out", str(out),
+                              "--scheduler", "tcp://127.0.0.1:1"])
+    assert res.exit_code == 2, res.output
+    assert "cannot reach the Dask scheduler" in res.output
+    assert not out.exists()
+    res = runner.invoke(app, ["design", str(spec_file), "--out", str(out), "--workers", "2",
+                              "--scheduler", "tcp://127.0.0.1:8786"])
+    assert res.exit_code == 2 and "not both" in res.output

@@ -19,6 +19,14 @@ def design(
                                       help="Output folder.")] = Path("design"),
     resume: Annotated[bool, typer.Option(
         help="Continue the study in --out (its storage, study.db).")] = False,
+    workers: Annotated[int, typer.Option(
+        min=0, metavar="N", help="Run the candidates' batches on a local Dask cluster of N "
+        "workers.")] = 0,
+    scheduler: Annotated[str | None, typer.Option(
+        metavar="tcp://HOST:PORT", help="A running Dask scheduler.")] = None,
+    wait_workers: Annotated[float, typer.Option(
+        min=0.1, max=3600.0, metavar="SECONDS", help="With --scheduler: how long (s) the "
+        "scheduler may have no worker before the study is refused.")] = 60.0,
 ) -> None:
     """Search the spec's gains (Optuna's NSGA-II, one generation as one batch of the loop):
     writes study.db, trials.parquet, front.parquet, front.png, chosen.toml,
@@ -28,6 +36,8 @@ def design(
     continues with --resume and gives the same front as a straight run."""
     from aphi.design import load_design_spec, run_design
 
+    if workers and scheduler:
+        raise _fail("give --workers (a local cluster) or --scheduler (a running one), not both")
     try:
         sp = load_design_spec(spec)
         text = spec.read_text("utf-8")
@@ -42,7 +52,9 @@ def design(
 
         try:
             with _system_errors(out, "keeps the study's storage (continue with --resume)"):
-                res = run_design(sp, out, resume=resume, progress=progress, spec_text=text)
+                res = run_design(sp, out, resume=resume, progress=progress, spec_text=text,
+                                 workers=workers, scheduler=scheduler,
+                                 wait_workers_s=wait_workers)
         except ConfigError as exc:
             raise _fail(str(exc)) from None
         except KeyboardInterrupt:

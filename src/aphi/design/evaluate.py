@@ -190,7 +190,8 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
 
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
              configs: list[AphiConfig] | None = None, engine: str = "builtin",
-             stability_stacks: tuple[str, ...] | None = None) -> list[Evaluation]:
+             stability_stacks: tuple[str, ...] | None = None, client: Any = None
+             ) -> list[Evaluation]:
     """Every candidate on every scenario of the spec (the search's, or the held-out ones),
     as one batch of the compiled loop (in groups that bound the logs' memory), or in MuJoCo.
 
@@ -211,6 +212,10 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         The stacks ``constraints.min_decay_rate_per_s`` is checked on (each candidate's
         nominal configuration, which is on ``spec.stack``, taken to each of them); None: the
         search's, :attr:`DesignSpec.stability_stacks`.
+    client : dask.distributed.Client or None
+        With the built-in engine, run the groups of runs as tasks of this Dask cluster (each
+        group one batch of the loop in a worker; the results are those of the same groups
+        run here, in order); None: here.
     """
     stacks = spec.stability_stacks if stability_stacks is None else stability_stacks
     nom = nominal_config(spec)
@@ -227,10 +232,16 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
                 run = configs[i].model_copy(deep=True)
                 in_scenario(spec, run, d)
                 runs.append(run)
+    groups = [runs[a:a + GROUP] for a in range(0, len(runs), GROUP)]
     metrics = []
-    for a in range(0, len(runs), GROUP):          # the runs' logs: one group at a time
-        group = runs[a:a + GROUP]
-        metrics += _group_metrics(group, engine, spec.task)
+    if client is not None and engine == "builtin":
+        futures = [client.submit(_group_metrics, g, engine, spec.task, pure=False)
+                   for g in groups]
+        for f in futures:                           # in order: the runs' order
+            metrics += f.result()
+    else:
+        for group in groups:                        # the runs' logs: one group at a time
+            metrics += _group_metrics(group, engine, spec.task)
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):

@@ -196,8 +196,8 @@ def _front_figure(spec: DesignSpec, rows: list[dict[str, Any]], front: list[int]
     return buf.getvalue()
 
 
-def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
-          ) -> dict[str, Any]:
+def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str,
+          client: Any = None) -> dict[str, Any]:
     """The chosen design (its variables ``chosen``) against the paper's big-``N`` case of
     the task's experiment, on the held-out scenarios (the same draws for both), in one
     engine on one stack, with its claims."""
@@ -209,7 +209,8 @@ def _cell(spec: DesignSpec, chosen: dict[str, float], engine: str, stack: str
     paper = TASKS[spec.task].reference(nominal)
     # (the stability constraint on this cell's stack only)
     design, ref = evaluate(sp, [chosen, {"paper big N": 0.0}], holdout=True,
-                           configs=[mine, paper], engine=engine, stability_stacks=(stack,))
+                           configs=[mine, paper], engine=engine, stability_stacks=(stack,),
+                           client=client)
     where = {"engine": engine, "stack": stack}
     out: dict[str, Any] = where | {
         "chosen": {"objectives": design.objectives, "intervals": design.intervals,
@@ -254,13 +255,14 @@ def _untested(feasible: bool, diverged: bool, censored: bool) -> str:
 
 
 def _verification(spec: DesignSpec, chosen: dict[str, float],
-                  progress: Callable[[], None] | None = None) -> dict[str, Any]:
+                  progress: Callable[[], None] | None = None, client: Any = None
+                  ) -> dict[str, Any]:
     """The chosen design against the paper's big ``N`` on the held-out scenarios, in every
     engine on every stack the spec verifies on (:attr:`DesignSpec.verification_cells`); the
     claims of every cell in one list."""
     cells = []
     for engine, stack in spec.verification_cells:
-        cells.append(_cell(spec, chosen, engine, stack))
+        cells.append(_cell(spec, chosen, engine, stack, client))
         if progress is not None:
             progress()
     return {"searched_on": {"engine": "builtin", "stack": spec.stack},
@@ -269,7 +271,8 @@ def _verification(spec: DesignSpec, chosen: dict[str, float],
 
 
 def run_design(spec: DesignSpec, out: Path, resume: bool = False,
-               progress: ProgressFn | None = None, spec_text: str = "") -> DesignResult:
+               progress: ProgressFn | None = None, spec_text: str = "", workers: int = 0,
+               scheduler: str | None = None, wait_workers_s: float = 60.0) -> DesignResult:
     """Run (or, with ``resume``, continue) the study ``spec`` into the folder ``out``:
     ``study.db`` (Optuna's storage), ``trials.parquet``, ``front.parquet``, ``front.png``,
     ``chosen.toml`` (the front's design with the smallest first objective, a configuration
@@ -287,12 +290,23 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
         ``progress(steps done, steps)``: the generations, then the verification's cells.
     spec_text : str
         The spec's TOML, kept in the folder as ``spec.toml``.
+    workers : int
+        ``> 0``: run the built-in loop's groups of runs on a local Dask cluster of that many
+        processes (:func:`aphi.sweep.cluster.dask_client`); 0: here (or ``scheduler``).
+    scheduler : str or None
+        The address of a running Dask scheduler (``tcp://HOST:PORT``), instead of
+        ``workers``; checked before the folder is touched.
+    wait_workers_s : float
+        How long that scheduler may have no worker before the study is refused (s).
     """
     from aphi.config.template import config_toml
+    from aphi.sweep.cluster import dask_client, scheduler_address
     from aphi.sweep.folder import DesignFolder
 
     optuna = _optuna()
     spec_json = spec.model_dump_json()
+    if scheduler:
+        scheduler_address(scheduler)
     storage = None
     if spec.storage is not None:          # a storage outside the folder: checked first
         storage = open_storage(spec.storage)
@@ -301,7 +315,15 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
                               f"{spec.name!r}; pass --resume to continue it or rename the "
                               "spec")
     folder = DesignFolder(out, spec.name)
-    folder.open(resume, spec_json)
+    # the cluster (connected, with a first worker) before the folder is touched
+    client, cluster = dask_client(workers, scheduler, wait_workers_s)
+    closing = [x for x in (client, cluster) if x is not None]
+    try:
+        folder.open(resume, spec_json)
+    except BaseException:
+        for c in closing:
+            c.close()
+        raise
     try:
         if not folder.intact("spec.json"):
             folder.write("spec.json", spec_json.encode())
@@ -321,7 +343,7 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
         for g in range(done // spec.population, spec.generations):
             trials = _generation(study, spec, g)
             params = [_suggest(t, spec) for t in trials]
-            _tell(study, trials, evaluate(spec, params))
+            _tell(study, trials, evaluate(spec, params, client=client))
             if progress is not None:
                 progress(g + 1, steps)
         rows = _table(spec, study)
@@ -351,7 +373,7 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
                 if progress is not None:
                     progress(counted[0], steps)
 
-            verification = _verification(spec, chosen, cell_done)
+            verification = _verification(spec, chosen, cell_done, client)
             folder.write("verification.json", json.dumps(verification, indent=2).encode())
         summary = {"name": spec.name, "trials": len(rows), "feasible": int(feasible.sum()),
                    "front": front_rows, "chosen": chosen, "objectives": spec.objectives,
@@ -361,6 +383,8 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
             folder.wrote("study.db")
         folder.complete()
     finally:
+        for c in closing:
+            c.close()
         folder.close()
     return DesignResult(folder.out, len(rows), int(feasible.sum()), front_rows, chosen,
                         verification)
