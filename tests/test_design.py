@@ -210,6 +210,17 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
             [[row[f"{o}_ci_low"], row[f"{o}_ci_high"]] for o in spec.objectives]
         assert ev.feasible
 
+    # ... and so through the command line, as a user checks a front point
+    for row in straight.front:
+        res = runner.invoke(app, ["design", str(spec_file), "--out", str(tmp_path / "straight"),
+                                  "--trial", str(row["trial"])])
+        assert res.exit_code == 0, res.output
+        again = json.loads(res.output)
+        assert again["same_as_stored"] and again["feasible"]
+    res = runner.invoke(app, ["design", str(spec_file), "--out", str(tmp_path / "straight"),
+                              "--trial", str(spec.trials)])
+    assert res.exit_code == 2 and "--trial must be one of" in res.output
+
     # the chosen design loads as a configuration, with its gains
     chosen = load_config(str(tmp_path / "straight" / "chosen.toml"))
     assert chosen.idapbc.k_d == straight.chosen["idapbc.k_d"]

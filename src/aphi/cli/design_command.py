@@ -27,6 +27,9 @@ def design(
     wait_workers: Annotated[float, typer.Option(
         min=0.1, max=3600.0, metavar="SECONDS", help="With --scheduler: how long (s) the "
         "scheduler may have no worker before the study is refused.")] = 60.0,
+    trial: Annotated[int | None, typer.Option(
+        metavar="INDEX", help="Run this trial of the finished study in --out again alone and "
+        "print it beside its stored row (exit 1 if they differ); writes nothing.")] = None,
 ) -> None:
     """Search the spec's gains (Optuna's NSGA-II, one generation as one batch of the loop):
     writes study.db, trials.parquet, front.parquet, front.png, chosen.toml,
@@ -43,6 +46,19 @@ def design(
         text = spec.read_text("utf-8")
     except ConfigError as exc:
         raise _fail(str(exc)) from None
+    if trial is not None:
+        import json
+
+        from aphi.design.study import rerun_trial
+
+        try:
+            again = rerun_trial(sp, out, trial)
+        except ConfigError as exc:
+            raise _fail(str(exc)) from None
+        out_console.print_json(json.dumps(again, default=float))
+        if not again["same_as_stored"]:
+            raise _fail(f"trial {trial} run alone differs from its stored row", code=1)
+        return
     steps = sp.generations + len(sp.verification_cells)
     with _progress_bar("{task.completed}/{task.total} (generations, then verification)") as bar:
         task = bar.add_task(f"design {escape(sp.name)}", total=steps)

@@ -67,6 +67,7 @@ __all__ = [
     "nominal_config",
     "perturbed",
     "scenario_draws",
+    "spec_as_now",
 ]
 
 
@@ -292,6 +293,22 @@ class DesignSpec(_Strict):
         """The rotor-saturation constraint in force (None on the ideal stack)."""
         c = self.constraints.max_rotor_saturation_fraction
         return None if self.stack == "ideal" else (0.01 if c is None else c)
+
+
+def spec_as_now(stored: Any) -> Any:
+    """A stored spec (``spec.json``, parsed) as this version reads it: the entries added
+    since it was written at their defaults (each default leaves the search as it was
+    before the entry existed); one that does not validate is returned as stored.
+
+    Parameters
+    ----------
+    stored : Any
+        The parsed JSON of a ``spec.json``.
+    """
+    try:
+        return DesignSpec.model_validate(stored).model_dump(mode="json")
+    except (ValidationError, TypeError):
+        return stored
 
 
 def base_layers(spec: DesignSpec) -> tuple[dict[str, Any], set[str]]:

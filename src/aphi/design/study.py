@@ -26,7 +26,7 @@ from aphi.config.loader import ConfigError
 from aphi.design.evaluate import Evaluation, evaluate, satisfied
 from aphi.design.spec import DesignSpec, candidate_config, nominal_config
 
-__all__ = ["DesignResult", "open_storage", "pareto_front", "run_design"]
+__all__ = ["DesignResult", "open_storage", "pareto_front", "rerun_trial", "run_design"]
 
 ProgressFn = Callable[[int, int], None]
 
@@ -388,3 +388,50 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
         folder.close()
     return DesignResult(folder.out, len(rows), int(feasible.sum()), front_rows, chosen,
                         verification)
+
+
+def rerun_trial(spec: DesignSpec, out: Path, trial: int) -> dict[str, Any]:
+    """Trial ``trial`` of the finished study in ``out`` run again alone: its candidate on the
+    search's scenarios in a batch of its own. Returns its variables, objectives, intervals,
+    constraints and feasibility, the values ``trials.parquet`` stored for it, and whether
+    they are equal (``same_as_stored``). Nothing is written.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The study's spec (the one ``out`` holds, or :class:`ConfigError`).
+    out : Path
+        The study's folder (with ``trials.parquet``).
+    trial : int
+        The trial's number (its ``trial`` column).
+    """
+    import pyarrow.parquet as pq
+
+    from aphi.design.spec import spec_as_now
+
+    out = Path(out)
+    try:
+        stored_spec = json.loads((out / "spec.json").read_text("utf-8"))
+        rows = pq.read_table(out / "trials.parquet").to_pylist()
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--trial: {out} holds no finished design study ({exc})") from None
+    if spec_as_now(stored_spec) != json.loads(spec.model_dump_json()):
+        raise ConfigError(f"--trial: {out} holds a different design spec")
+    found = [r for r in rows if r["trial"] == trial]
+    if not found:
+        raise ConfigError(f"--trial must be one of the study's trials, 0 to {len(rows) - 1}; "
+                          f"got {trial}")
+    row = found[0]
+    params = {v.name: float(row[v.name]) for v in spec.variable}
+    (ev,) = evaluate(spec, [params])
+    again = {"objectives": ev.objectives,
+             "intervals": {o: list(ev.intervals[o]) for o in spec.objectives},
+             "constraints": ev.constraints, "feasible": ev.feasible}
+    stored = {"objectives": {o: row[o] for o in spec.objectives},
+              "intervals": {o: [row[f"{o}_ci_low"], row[f"{o}_ci_high"]]
+                            for o in spec.objectives},
+              "constraints": {k.removeprefix("constraint_"): v for k, v in row.items()
+                              if k.startswith("constraint_") and v is not None},
+              "feasible": bool(row["feasible"])}
+    return {"trial": trial, "variables": params, **again, "stored": stored,
+            "same_as_stored": again == stored}

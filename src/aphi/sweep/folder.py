@@ -224,11 +224,6 @@ class DesignFolder(SweepFolder):
         (each default leaves the search as it was before the entry existed), so a study started
         by an earlier aphi resumes; one that does not validate is returned as stored (and
         differs)."""
-        from pydantic import ValidationError
+        from aphi.design.spec import spec_as_now
 
-        from aphi.design.spec import DesignSpec
-
-        try:
-            return DesignSpec.model_validate(old).model_dump(mode="json")
-        except (ValidationError, TypeError):
-            return old
+        return spec_as_now(old)
