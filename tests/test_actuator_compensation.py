@@ -224,7 +224,10 @@ def test_the_linearized_batch_is_each_perturbation_advanced_alone():
     from aphi.sim.loop import advance
     from aphi.sim.simulator import LOG_WIDTH, Scenario, build_params, build_state
 
-    cfg = _stack(0.03, 0.04, "rotor_speed_feedback")
+    # (the ESC telemetry's delay line in the loop: a field with two indices per vehicle)
+    cfg = _stack(0.03, 0.04, "rotor_speed_feedback", "actuator_compensation.rotor_speed_source"
+                 "=telemetry", "vehicle.rotors.telemetry.enabled=true",
+                 "vehicle.rotors.telemetry.delay_s=0.003")
     J, names, dt = loop_jacobian(cfg, settle_s=1.0)
     set_path(cfg, "sensing.state_source", "true")          # as loop_jacobian linearizes it
     sc = Scenario.hover(cfg, 1.0 + 10 * dt)
@@ -236,7 +239,7 @@ def test_the_linearized_batch_is_each_perturbation_advanced_alone():
     advance(P, S, k0, log)
     idx = _index(S, True)
     every = [f"{f}{list(i[1:])}" for f, i in idx]
-    for name in ("x[2]", "x[16]", "omega_hat[1]", "w_rate[4]"):
+    for name in ("x[2]", "x[16]", "omega_hat[1]", "w_rate[4]", "telem_buf[1, 2]"):
         f, i = idx[every.index(name)]
         z = float(getattr(S, f)[i])
         h = 1e-6 * max(1.0, abs(z))

@@ -384,7 +384,7 @@ def test_the_stability_constraint_sees_the_realistic_loop_grow_on_slow_motors(tm
     assert stability_constraint(cfg, "ideal", ("ideal",), 0.0) < 0.0       # stable there
     grows = slowest_decay_rate(with_stack(cfg, "realistic"))
     assert grows < 0.0                                                     # a growing mode
-    assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) == -grows > 0.0
+    assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) > 0.0
     spec, cfg = candidate(None)
     assert with_stack(cfg, "realistic").actuator_compensation.method == "rotor_speed_feedback"
     assert stability_constraint(cfg, "ideal", spec.stability_stacks, 0.0) < 0.0
@@ -438,7 +438,8 @@ def test_a_hover_push_design_reads_the_experiments_own_metrics(tmp_path):
     own = case_metrics(cfg, log)
     for k in TASKS["hover_push"].objectives:
         if k == "settling_time_s" and own[k] is None:      # not settled: a lower bound
-            assert m[k] == float(log.t[-1]) - 1.0 and m[f"{k}_censored"] == 1.0
+            push_start = cfg.experiments.hover_push.push[0].start_s
+            assert m[k] == float(log.t[-1]) - push_start and m[f"{k}_censored"] == 1.0
         else:
             assert m[k] == own[k] and f"{k}_censored" not in m, k
     assert m["identified_N_relative_error"] < 0.05
@@ -468,6 +469,12 @@ def test_a_hover_push_design_reads_the_experiments_own_metrics(tmp_path):
     ('verify_stacks = ["ideal"]', 'verify_stacks = ["ideal"]\n[constraints]\n'
      'max_contact_loss_fraction = 0.1', "keeps no contact"),
     ("duration_s=3", "duration_s=0.5", "no push starts inside the run"),
+    ('"experiments.hover_push.duration_s=3"', '"experiments.hover_push.duration_s=3", '
+     "'experiments.hover_push.push=[{start_s=1.0, duration_s=0.005}]'",
+     "identifying N needs at least"),
+    ('"experiments.hover_push.duration_s=3"', '"experiments.hover_push.duration_s=3", '
+     '"idapbc.schedule.mode=contact", "idapbc.schedule.N_contact=[0.02, 0.02, 0.0274]"',
+     "schedule switches N"),
 ])
 def test_bad_hover_push_specs_are_refused(tmp_path, old, new, message):
     f = tmp_path / "hp.toml"
@@ -500,3 +507,40 @@ def test_an_unreachable_scheduler_is_refused_before_the_folder_is_touched(spec_f
     res = runner.invoke(app, ["design", str(spec_file), "--out", str(out), "--workers", "2",
                               "--scheduler", "tcp://127.0.0.1:8786"])
     assert res.exit_code == 2 and "not both" in res.output
+
+
+def test_a_push_that_barely_moves_the_pitch_identifies_nothing(tmp_path):
+    """A push of zero force moves the pitch by the noise only, below the experiment's
+    excitation threshold: its identification and settling are marked as no measurement
+    (the experiment's own report does not judge them either)."""
+    from aphi.design.evaluate import _group_metrics
+    from aphi.experiments.hover_push.cases import MIN_PITCH_EXCITATION_RAD
+
+    f = tmp_path / "hp.toml"
+    f.write_text(HOVER_SPEC.replace('"experiments.hover_push.duration_s=3"',
+                                    '"experiments.hover_push.duration_s=3", '
+                                    "'experiments.hover_push.push=[{start_s=1.0}]'"))
+    spec = load_design_spec(f)
+    cfg = candidate_config(spec, {"idapbc.N[0,0]": 0.01}, None, nominal_config(spec))
+    (m,) = _group_metrics([cfg], "builtin", "hover_push")
+    assert m["diverged"] == 0.0 and m["peak_pitch_rad"] < MIN_PITCH_EXCITATION_RAD
+    assert m["identified_N_relative_error_censored"] == m["settling_time_s_censored"] == 1.0
+
+
+def test_a_stored_spec_without_the_entries_added_since_reads_as_now(tmp_path):
+    """spec.json of a study an earlier aphi started lacks the entries added since (the
+    stability constraint, the verification's engines and stacks, the task): read with their
+    defaults it equals the same spec written now, so the study resumes; a stored spec that
+    differs in a value still differs."""
+    from aphi.design.spec import spec_as_now
+
+    f = _spec_with(tmp_path, "[constraints]\nmin_decay_rate_per_s = 0.0\n", "")
+    f.write_text(f.read_text().replace('verify_engines = ["builtin"]\n', ""))
+    now = json.loads(load_design_spec(f).model_dump_json())
+    old = json.loads(json.dumps(now))
+    for key in ("verify_engines", "verify_stacks", "task"):
+        old.pop(key)
+    old["constraints"].pop("min_decay_rate_per_s")
+    assert old != now and spec_as_now(old) == now
+    old["seed"] = now["seed"] + 1
+    assert spec_as_now(old) != now

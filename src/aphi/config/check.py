@@ -169,11 +169,14 @@ def slowest_decay_rate(cfg: AphiConfig) -> float:
     """
     import math
 
+    from aphi.config.loader import ConfigError
     from aphi.sim.linearize import closed_loop_eigenvalues
     from aphi.sim.simulator import SimulationError
 
     try:
         r = closed_loop_eigenvalues(stability_config(cfg)[0])
+    except ConfigError:
+        raise
     except (SimulationError, ValueError):
         return -math.inf
     return -math.log(r["spectral_radius"]) / float(r["dt"])

@@ -250,7 +250,8 @@ def _untested(feasible: bool, diverged: bool, censored: bool) -> str:
     """Why a cell's comparison of an objective tests nothing."""
     return ("the chosen design breaks a constraint here" if not feasible else
             "a design diverged in a held-out scenario" if diverged else
-            "a scenario gave only a bound (the response had not settled by the end of the run)"
+            "a scenario's value is no measurement (a settling time that had not settled by the "
+            "end of the run is a bound; a push that barely moved the pitch identifies nothing)"
             if censored else "an objective is not finite")
 
 
@@ -419,8 +420,10 @@ def rerun_trial(spec: DesignSpec, out: Path, trial: int) -> dict[str, Any]:
         raise ConfigError(f"--trial: {out} holds a different design spec")
     found = [r for r in rows if r["trial"] == trial]
     if not found:
-        raise ConfigError(f"--trial must be one of the study's trials, 0 to {len(rows) - 1}; "
-                          f"got {trial}")
+        numbers = sorted(r["trial"] for r in rows)
+        raise ConfigError(f"--trial must be one of the study's trials ({len(numbers)}, "
+                          f"{numbers[0] if numbers else '-'} to "
+                          f"{numbers[-1] if numbers else '-'}); got {trial}")
     row = found[0]
     params = {v.name: float(row[v.name]) for v in spec.variable}
     (ev,) = evaluate(spec, [params])
@@ -434,4 +437,16 @@ def rerun_trial(spec: DesignSpec, out: Path, trial: int) -> dict[str, Any]:
                               if k.startswith("constraint_") and v is not None},
               "feasible": bool(row["feasible"])}
     return {"trial": trial, "variables": params, **again, "stored": stored,
-            "same_as_stored": again == stored}
+            "same_as_stored": _same(again, stored)}
+
+
+def _same(a: Any, b: Any) -> bool:
+    """``a == b`` for nested dicts and lists of numbers, a NaN equal to a NaN (an interval of
+    fewer than two scenarios that ran is NaN)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)

@@ -156,13 +156,16 @@ class HoverPushTask(Task):
     experiment's band by the end of the run (the band is a fraction of the peak: the state
     noise can keep the pitch outside it) counts with the time from the push to the end, a
     lower bound of its settling time, and is marked censored: the search ranks it last, the
-    verification calls a comparison of it "not tested"."""
+    verification calls a comparison of it "not tested". So are the identification and the
+    settling of a run whose push moved the pitch less than the experiment's
+    ``MIN_PITCH_EXCITATION_RAD`` (nothing to identify from; the experiment does not judge
+    them either). Roll's identification is not an objective: that excitation check is on
+    pitch only."""
 
     name = "hover_push"
     objectives: ClassVar[dict[str, str]] = {
         "identified_N_relative_error": "relative error of the pitch inertia identified from "
                                        "the push's response from the commanded N_yy",
-        "identified_N_roll_relative_error": "the same for roll (N_xx)",
         "settling_time_s": "time from the push until the pitch stays in the experiment's "
                            "settle band (s)",
         "peak_pitch_rad": "largest pitch excursion after the push (rad)",
@@ -184,7 +187,11 @@ class HoverPushTask(Task):
         return scenario(cfg)
 
     def metrics(self, cfg: AphiConfig, log: SimLog | None) -> Metrics:
-        from aphi.experiments.hover_push.cases import case_metrics, push_window
+        from aphi.experiments.hover_push.cases import (
+            MIN_PITCH_EXCITATION_RAD,
+            case_metrics,
+            push_window,
+        )
 
         if log is None or log.status != "ok":
             return {"diverged": 1.0}
@@ -197,6 +204,10 @@ class HoverPushTask(Task):
         if out["settling_time_s"] is None and window is not None:
             out["settling_time_s"] = float(log.t[-1]) - window[0]
             out["settling_time_s_censored"] = 1.0
+        peak = out["peak_pitch_rad"]
+        if peak is not None and peak < MIN_PITCH_EXCITATION_RAD:
+            for k in ("identified_N_relative_error", "settling_time_s"):
+                out[f"{k}_censored"] = 1.0
         v = m.get("rotor_saturation_fraction")
         out["rotor_saturation_fraction"] = None if v is None else float(v)
         return out
@@ -207,10 +218,19 @@ class HoverPushTask(Task):
         return case_configs(nominal)["big"]
 
     def check(self, nominal: AphiConfig) -> None:
-        from aphi.experiments.hover_push.cases import NO_PUSH, push_window
+        from aphi.experiments.hover_push.cases import MIN_PUSH_SAMPLES, NO_PUSH, push_window
 
-        if push_window(nominal) is None:
+        window = push_window(nominal)
+        if window is None:
             raise ConfigError(f"task = \"hover_push\": {NO_PUSH}")
+        n = (window[1] - window[0]) * nominal.rates.control_hz
+        if n < MIN_PUSH_SAMPLES:
+            raise ConfigError(f"task = \"hover_push\": experiments.hover_push.push lasts "
+                              f"{n:.3g} control periods; identifying N needs at least "
+                              f"{MIN_PUSH_SAMPLES}")
+        if nominal.idapbc.schedule.mode != "fixed":
+            raise ConfigError("task = \"hover_push\": idapbc.schedule switches N during the "
+                              "run; the commanded N it identifies against must be fixed")
 
 
 TASKS: dict[str, Task] = {t.name: t for t in (CeilingTask(), HoverPushTask())}

@@ -196,9 +196,11 @@ def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
     nb = min(n, 4 * nt)
     bounds = [round(j * n / nb) for j in range(nb + 1)]
     pool = _pool(threads())
-    futures = [pool.submit(_advance_range, P, S, bounds[j], bounds[j + 1], k_end, log)
-               for j in range(nb)]
+    futures = []
     try:
+        for j in range(nb):
+            futures.append(pool.submit(_advance_range, P, S, bounds[j], bounds[j + 1], k_end,
+                                       log))
         for f in futures:
             f.result()
     except BaseException:
@@ -213,7 +215,7 @@ def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
 _POOL: list[tuple[int, int, ThreadPoolExecutor]] = []
 """``[(pid, threads, executor)]``: the threads :func:`advance` runs blocks on, kept between
 calls (starting them at every call took a fifth of the design tool's short runs, profiled),
-made again in a forked child or when :func:`threads` changes."""
+made anew in a forked child or when :func:`threads` changes."""
 
 
 def _pool(n: int) -> ThreadPoolExecutor:
@@ -221,8 +223,8 @@ def _pool(n: int) -> ThreadPoolExecutor:
 
     with _POOL_LOCK:
         if not _POOL or _POOL[0][:2] != (os.getpid(), n):
-            if _POOL:
-                _POOL[0][2].shutdown(wait=False)     # its idle threads end
+            # the one replaced is dropped, not shut down (a call that holds it still submits
+            # to it): its idle threads end when it is collected
             _POOL[:] = [(os.getpid(), n, ThreadPoolExecutor(max_workers=n,
                                                            thread_name_prefix="aphi-loop"))]
         return _POOL[0][2]
