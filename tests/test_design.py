@@ -220,6 +220,9 @@ def test_a_study_killed_half_way_and_resumed_gives_the_straight_runs_front(spec_
     res = runner.invoke(app, ["design", str(spec_file), "--out", str(tmp_path / "straight"),
                               "--trial", str(spec.trials)])
     assert res.exit_code == 2 and "--trial must be one of" in res.output
+    res = runner.invoke(app, ["design", str(spec_file), "--out", str(tmp_path / "straight"),
+                              "--trial", "0", "--workers", "2"])
+    assert res.exit_code == 2 and "takes no --resume" in res.output
 
     # the chosen design loads as a configuration, with its gains
     chosen = load_config(str(tmp_path / "straight" / "chosen.toml"))

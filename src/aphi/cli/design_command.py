@@ -41,6 +41,9 @@ def design(
 
     if workers and scheduler:
         raise _fail("give --workers (a local cluster) or --scheduler (a running one), not both")
+    if trial is not None and (resume or workers or scheduler):
+        raise _fail("--trial runs one trial again here; it takes no --resume, --workers or "
+                    "--scheduler")
     try:
         sp = load_design_spec(spec)
         text = spec.read_text("utf-8")
