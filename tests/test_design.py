@@ -547,3 +547,17 @@ def test_a_stored_spec_without_the_entries_added_since_reads_as_now(tmp_path):
     assert old != now and spec_as_now(old) == now
     old["seed"] = now["seed"] + 1
     assert spec_as_now(old) != now
+
+
+def test_a_non_finite_scenario_value_is_no_measurement(spec_file):
+    """A scenario whose metric is NaN is left out of the risk measure (a NaN objective would
+    make Optuna fail the trial) and marks the objective as unmeasured, so a verification
+    comparison of it is "not tested"."""
+    from aphi.design.evaluate import _summarize
+
+    spec = load_design_spec(spec_file)
+    ms = [{"diverged": 0.0, "normal_force_rmse_N": v, "contact_loss_fraction": 0.1}
+          for v in (0.5, math.nan, 0.7)]
+    ev = _summarize(spec, {}, nominal_config(spec), ms, seed=0)
+    assert ev.objectives["normal_force_rmse_N"] == 0.6          # the mean of 0.5 and 0.7
+    assert ev.censored == {"normal_force_rmse_N": True, "contact_loss_fraction": False}

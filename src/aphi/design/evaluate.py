@@ -287,8 +287,12 @@ def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,
                ms: list[dict[str, float | None]], seed: int) -> Evaluation:
     ok = [m for m in ms if m.get("diverged") == 0.0]
     objectives, intervals, per = {}, {}, {}
+    unmeasured = set()
     for o in spec.objectives:
-        vals = np.array([m[o] for m in ok if m.get(o) is not None], dtype=float)
+        raw = np.array([m[o] for m in ok if m.get(o) is not None], dtype=float)
+        vals = raw[np.isfinite(raw)]     # a non-finite value is no measurement (Optuna
+        if vals.size < raw.size:         # fails a trial told one)
+            unmeasured.add(o)
         objectives[o] = risk(vals, spec.risk) if vals.size else PENALTY
         intervals[o] = _interval(vals, spec.risk, seed)
         per[o] = [m.get(o) for m in ms]
@@ -308,5 +312,6 @@ def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,
         worst = max((float(v) for v in losses if v is not None), default=1.0)
         cons["contact_loss_fraction"] = worst - c.max_contact_loss_fraction
     per["diverged"] = [m.get("diverged") for m in ms]
-    censored = {o: any(bool(m.get(f"{o}_censored")) for m in ok) for o in spec.objectives}
+    censored = {o: o in unmeasured or any(bool(m.get(f"{o}_censored")) for m in ok)
+                for o in spec.objectives}
     return Evaluation(params, objectives, intervals, cons, per, config_hash(cfg), censored)
