@@ -188,14 +188,15 @@ def advance(P: SimParams, S: SimState, k_end: int, log: np.ndarray) -> None:
     takes the place of a ``prange`` loop, whose compilation with the records took half a
     minute)."""
     n = S.k.shape[0]
-    nt = min(threads(), n)
+    n_threads = threads()
+    nt = min(n_threads, n)
     if nt == 1:
         _advance_range(P, S, 0, n, k_end, log)
         return
     # a few blocks per thread, so vehicles that stop early do not leave a thread idle
     nb = min(n, 4 * nt)
     bounds = [round(j * n / nb) for j in range(nb + 1)]
-    pool = _pool(threads())
+    pool = _pool(n_threads)
     futures = []
     try:
         for j in range(nb):
