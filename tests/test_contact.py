@@ -224,3 +224,31 @@ def test_set_point_outside_the_profile_is_refused():
     with pytest.raises(ValueError, match="function of the horizontal position"):
         Scenario(reference=np.zeros((1, 4)), duration_s=1.0,
                  ceiling=np.array([[0.0, -2.0], [0.0, -2.1]]))
+
+
+@pytest.mark.parametrize("min_gap", [1, 2, 5])
+def test_contact_losses_are_the_gaps_after_a_touch(min_gap):
+    """The ceiling's lift-off count: the runs of no contact that follow a contact sample and
+    last at least ``min_gap`` samples (a trailing one too, a leading one never), counted here
+    by walking the samples, against the metric's numpy form, on random sequences and on
+    hand cases."""
+    from aphi.experiments.ceiling.scenario import _count_losses
+
+    def walk(contact):
+        n, gap, touched = 0, 0, False
+        for c in contact:
+            if c:
+                n += touched and gap >= min_gap
+                touched, gap = True, 0
+            else:
+                gap += 1
+        return n + (touched and gap >= min_gap)
+
+    rng = np.random.default_rng(min_gap)
+    for _ in range(1000):
+        c = rng.uniform(size=int(rng.integers(0, 40))) < rng.uniform()
+        assert _count_losses(c, min_gap) == walk(c)
+    g = [False] * min_gap
+    assert _count_losses(np.array([*g, True, *g, True, *g]), min_gap) == 2
+    assert _count_losses(np.array(g + g), min_gap) == 0
+    assert _count_losses(np.array([True, *([False] * (min_gap - 1)), True]), min_gap) == 0

@@ -152,6 +152,36 @@ def test_grouped_runs_equal_one_batch_and_free_each_group(paper):
         assert base.nbytes <= 3 * per_log
 
 
+
+def test_reduced_runs_see_the_logs_of_one_batch_through_one_buffer(paper):
+    """simulate_reduced: each vehicle's log, seen by ``reduce`` in order, equals its log in one
+    batch, although every group reuses the first group's buffer: longer runs first (a later,
+    shorter group must not see the earlier rows), a diverging vehicle in a middle group (its
+    log stops where it failed, with its status)."""
+    from aphi.sim.simulator import simulate_reduced
+
+    hp = paper.experiments.hover_push
+    flip = WrenchProfileConfig(profile="step", start_s=0.1, torque_body_Nm=[0.0, 30.0, 0.0],
+                               point="com")
+    cfgs, scs = [], []
+    for j in range(6):
+        c = paper.model_copy(deep=True)
+        c.idapbc.N = np.diag([0.01 + 0.004 * j, 0.01 + 0.004 * j, 0.0274])
+        cfgs.append(c)
+        scs.append(Scenario.hover(c, 0.9 - 0.1 * j, wrenches=[flip] if j == 3 else hp.push))
+    one = simulate_batch(cfgs, scs, raise_on_failure=False)
+    assert one[3].status != "ok" and all(lg.status == "ok" for i, lg in enumerate(one) if i != 3)
+    seen: list[int] = []
+
+    def same(i, log):
+        seen.append(i)
+        return (log.status == one[i].status and log.data.shape == one[i].data.shape
+                and np.array_equal(log.data, one[i].data, equal_nan=True))
+
+    budget = 2 * one[0].data.nbytes
+    assert all(simulate_reduced(cfgs, scs, same, log_budget_bytes=budget))
+    assert seen == list(range(6))
+
 def test_divergence_stops_cleanly_without_nan_inputs(paper):
     flip = WrenchProfileConfig(profile="step", start_s=0.1, torque_body_Nm=[0.0, 30.0, 0.0],
                                point="com")

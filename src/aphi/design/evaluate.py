@@ -162,12 +162,11 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
     from aphi.design.tasks import TASKS
 
     if engine == "builtin":
-        from aphi.sim.simulator import simulate_batches
+        from aphi.sim.simulator import simulate_reduced
 
         t = TASKS[task]
-        logs = simulate_batches(group, [t.scenario(c) for c in group],
-                                raise_on_failure=False)
-        return [t.metrics(c, lg) for c, lg in zip(group, logs, strict=True)]
+        return simulate_reduced(group, [t.scenario(c) for c in group],
+                                lambda i, lg: t.metrics(group[i], lg))
     from aphi._warmup import ensure_compiled
     from aphi.sim.loop import threads
 

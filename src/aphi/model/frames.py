@@ -30,6 +30,7 @@ __all__ = [
     "euler_rate_matrix",
     "euler_rate_matrix_dot",
     "euler_rate_matrix_inv",
+    "euler_trig",
     "hat",
     "matvec3",
     "quat_conj_mul",
@@ -39,6 +40,7 @@ __all__ = [
     "quat_mul",
     "quat_rotation",
     "quats_from_euler",
+    "rotation_from_trig",
     "rotation_zyx",
     "rotations_zyx",
 ]
@@ -105,11 +107,26 @@ def hat(a: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def euler_trig(eta: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """``(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi)`` of ``eta``: computed once
+    by a step that needs ``R(eta)`` and ``T(eta)`` of one attitude (the physics derivative:
+    the sines and cosines were a quarter of the loop's time when each of its parts took its
+    own)."""
+    return (math.cos(eta[0]), math.sin(eta[0]), math.cos(eta[1]), math.sin(eta[1]),
+            math.cos(eta[2]), math.sin(eta[2]))
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def rotation_zyx(eta: np.ndarray, out: np.ndarray) -> None:
     """``R(eta) = Rz(psi) Ry(theta) Rx(phi)``: body -> world (NED)."""
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
-    ct, st = math.cos(eta[1]), math.sin(eta[1])
-    cp, sp = math.cos(eta[2]), math.sin(eta[2])
+    rotation_from_trig(euler_trig(eta), out)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def rotation_from_trig(trig: tuple[float, float, float, float, float, float],
+                       out: np.ndarray) -> None:
+    """:func:`rotation_zyx` from the attitude's :func:`euler_trig`."""
+    cf, sf, ct, st, cp, sp = trig
     out[0, 0] = cp * ct
     out[0, 1] = cp * st * sf - sp * cf
     out[0, 2] = cp * st * cf + sp * sf

@@ -11,17 +11,21 @@ Input ``u = [u_t (N, along -z_B), u_r (body, N m)]``; external wrench
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from aphi.model.frames import euler_rate_matrix, euler_rate_matrix_dot, euler_rate_matrix_inv
+from aphi.model.frames import (
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    euler_rate_matrix_inv,
+    euler_trig,
+)
 
 __all__ = [
     "NX", "Body", "add_point_wrench", "apply_wrench_at_point", "body_record",
-    "plant_acceleration", "plant_derivative",
+    "plant_acceleration", "plant_derivative", "plant_derivative_trig",
 ]
 
 NX = 12
@@ -39,12 +43,26 @@ def plant_derivative(
     J_inv: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """``out = dx/dt`` of eqs. (6)-(7) (first 12 entries of ``out`` are written).
+    """``out = dx/dt`` of eqs. (6)-(7) (first 12 entries of ``out`` are written)."""
+    plant_derivative_trig(x, euler_trig(x[6:9]), u, w_ext, Body(m, g, J, J_inv), out)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def plant_derivative_trig(
+    x: np.ndarray,
+    trig: tuple[float, float, float, float, float, float],
+    u: np.ndarray,
+    w_ext: np.ndarray,
+    body: Body,
+    out: np.ndarray,
+) -> None:
+    """:func:`plant_derivative` of the rigid body ``body`` with the attitude's sines and
+    cosines given (``trig``, :func:`aphi.model.frames.euler_trig` of ``x[6:9]``), for a
+    caller that has them.
 
     Written in scalars (no temporaries are allocated): this is the innermost kernel of RK4."""
-    cf, sf = math.cos(x[6]), math.sin(x[6])
-    ct, st = math.cos(x[7]), math.sin(x[7])
-    cp, sp = math.cos(x[8]), math.sin(x[8])
+    m, g, J, J_inv = body.m, body.g, body.J, body.J_inv
+    cf, sf, ct, st, cp, sp = trig
     # R e3, the thrust axis (third column of R = Rz Ry Rx)
     b0 = cp * st * cf + sp * sf
     b1 = sp * st * cf - cp * sf

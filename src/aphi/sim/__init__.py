@@ -19,14 +19,15 @@ if TYPE_CHECKING:
         simulate,
         simulate_batch,
         simulate_batches,
+        simulate_reduced,
     )
 
 __all__ = ["Scenario", "SimLog", "SimulationError", "build_params", "simulate", "simulate_batch",
-           "simulate_batches"]
+           "simulate_batches", "simulate_reduced"]
 
 _HOME = {"SimLog": "aphi.sim.log", **dict.fromkeys(
     ["Scenario", "SimulationError", "build_params", "simulate", "simulate_batch",
-     "simulate_batches"], "aphi.sim.simulator")}
+     "simulate_batches", "simulate_reduced"], "aphi.sim.simulator")}
 
 
 def __getattr__(name: str) -> Any:

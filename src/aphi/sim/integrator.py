@@ -16,13 +16,11 @@ so ``H_d(t) - H_d(0) = E_in - E_diss + W_ref + E_act`` up to the zero-order hold
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from aphi.model.frames import rotation_zyx
-from aphi.model.plant import Body, add_point_wrench, plant_derivative
+from aphi.model.frames import euler_trig, rotation_from_trig
+from aphi.model.plant import Body, add_point_wrench, plant_derivative_trig
 from aphi.model.port_hamiltonian import desired_dissipation_power, port_power
 from aphi.model.rotors import (
     faulted_motor_derivative,
@@ -73,7 +71,9 @@ def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w:
     body, mon, sched, contact, rotors = plant.body, plant.mon, plant.sched, plant.contact, \
         plant.rotors
     u, u_o, omega_cmd = held.u, held.u_o, held.omega_cmd
-    rotation_zyx(x[6:9], R)
+    # the attitude's sines and cosines once, for R, T (the Euler rates) and the actuator port
+    trig = euler_trig(x[6:9])
+    rotation_from_trig(trig, R)
     scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
     if contact.enabled != 0 and t < contact.t_off:
         _add_contact(contact, x, R, w, tmp)
@@ -82,11 +82,11 @@ def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w:
         # the rotors produce the input from their speeds; the motors track their commands
         ua = tmp[4, 0:4]
         faulted_rotor_wrench(rotors.A, rotors.faults, rotors.n_faults, t, x[15:19], ua)
-        plant_derivative(x, ua, w, body.m, body.g, body.J, body.J_inv, out)
+        plant_derivative_trig(x, trig, ua, w, body, out)
         faulted_motor_derivative(x[15:19], omega_cmd, rotors.tau_up, rotors.tau_down,
                                  rotors.faults, rotors.n_faults, t, out[15:19])
     else:
-        plant_derivative(x, u, w, body.m, body.g, body.J, body.J_inv, out)
+        plant_derivative_trig(x, trig, u, w, body, out)
         for j in range(15, 19):
             out[j] = 0.0
     q_dot = tmp[5]
@@ -95,7 +95,7 @@ def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w:
         q_dot[j] = out[j]
         q_dot[3 + j] = out[6 + j]
         b[j] = R[j, 2]
-    out[19] = (actuator_port_power(body, mon, x[6:9], u, tmp[4, 0:4], q_dot, b) if act
+    out[19] = (actuator_port_power_trig(body, mon, trig, u, tmp[4, 0:4], q_dot, b) if act
                else 0.0)
     p_in = port_power(q_dot, b, w, u_o, body.m, mon.m_d, mon.N)
     out[12] = p_in
@@ -111,6 +111,15 @@ def actuator_port_power(body: Body, mon: EnergyMonitor, eta: np.ndarray, u: np.n
     attitude ``eta`` moving at ``q_dot`` (``b = R e3``), with the target ``mon``. The plant
     evaluates it on the true state and the delivered input; the energy tank on the state and
     motor model the controller has."""
+    return actuator_port_power_trig(body, mon, euler_trig(eta), u, ua, q_dot, b)
+
+
+@njit(cache=True, _nrt=False)
+def actuator_port_power_trig(body: Body, mon: EnergyMonitor,
+                             trig: tuple[float, float, float, float, float, float],
+                             u: np.ndarray, ua: np.ndarray, q_dot: np.ndarray, b: np.ndarray
+                             ) -> float:
+    """:func:`actuator_port_power` with the attitude's :func:`euler_trig` given."""
     m, J_inv, m_d, N = body.m, body.J_inv, mon.m_d, mon.N
     dut = ua[0] - u[0]
     # M_qr^-1 du_r, then T of the attitude
@@ -118,8 +127,7 @@ def actuator_port_power(body: Body, mon: EnergyMonitor, eta: np.ndarray, u: np.n
     a0 = J_inv[0, 0] * d0 + J_inv[0, 1] * d1 + J_inv[0, 2] * d2
     a1 = J_inv[1, 0] * d0 + J_inv[1, 1] * d1 + J_inv[1, 2] * d2
     a2 = J_inv[2, 0] * d0 + J_inv[2, 1] * d1 + J_inv[2, 2] * d2
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
-    ct, st = math.cos(eta[1]), math.sin(eta[1])
+    cf, sf, ct, st = trig[0], trig[1], trig[2], trig[3]
     e0 = a0 + sf * st / ct * a1 + cf * st / ct * a2
     e1 = cf * a1 - sf * a2
     e2 = (sf * a1 + cf * a2) / ct

@@ -64,7 +64,15 @@ from aphi.sensing.ft_sensor import ft_sensor_imperfections
 from aphi.sim.contact import ceiling_contact_geometry
 from aphi.sim.disturbances import Schedule, scheduled_wrench
 from aphi.sim.log import SimLog
-from aphi.sim.log_row import LOG_WIDTH, log_control_row, log_slices
+from aphi.sim.log_row import (
+    C_FCONTACT,
+    C_FNORMAL,
+    C_PEN,
+    C_WEXT,
+    C_WTIP,
+    LOG_WIDTH,
+    log_control_row,
+)
 from aphi.sim.measure import accumulate_body_rate, ft_process_sample, measure_state
 from aphi.sim.mujoco_model import (
     TIP_RADIUS_M,
@@ -76,7 +84,8 @@ from aphi.sim.mujoco_model import (
     mujoco_contact_parameters,
     place_ceiling,
 )
-from aphi.sim.params import SimState
+from aphi.sim.params import SimParams, SimState
+from aphi.sim.scratch import LoopScratch
 from aphi.sim.simulator import (
     STATUS_TEXT,
     Scenario,
@@ -176,9 +185,65 @@ def _entry(kernel: Any, *args: Any) -> Any:
     compiled now). Called directly, it skips the dispatcher's typing of every argument on
     every call, which for a record (a named tuple of arrays) costs 4-8 times the call itself
     (about 30 us for ``SimParams``, 14 us for ``SimState`` against 7 and 4 us): a MuJoCo run
-    makes six such calls per control step and two per physics step. Only call it with
+    makes one such call per control step (:func:`mujoco_control_step`; one per stage made a
+    ceiling run about a tenth slower) and two per physics step. Only call it with
     arguments of those types (here: the same records, and numbers of the same kind)."""
     return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+
+
+class MujocoReading(NamedTuple):
+    """What MuJoCo gives a control step (:func:`mujoco_control_step`), and its scratch."""
+
+    sensordata: np.ndarray  # data.sensordata: the F/T site's [force, torque], robot on tool
+    contact: np.ndarray     # (3,) [in contact (0/1), total f_n (N), deepest penetration (m)]
+    work: np.ndarray        # (4, 6) scratch
+
+
+@njit(cache=True, _nrt=False)
+def mujoco_control_step(V: SimParams, st: SimState, k: int, sc: LoopScratch,
+                        reading: MujocoReading, row: np.ndarray) -> int:
+    """The built-in loop's control step ``k`` on MuJoCo's state ``st.x`` (NED, as the
+    loop's): the state the controller sees (:func:`measure_state`), the F/T sample from
+    MuJoCo's reading with the sensor's imperfections and the pipeline
+    (:func:`ft_process_sample`), the true wrench for that source, the control input
+    (:func:`control_input`) and the log row ``row`` (the shared columns and the wrench and
+    contact ones). Returns the loop's status code (0: go on). One call per control step
+    instead of one per stage: each call from Python passes the records."""
+    t = k * V.loop.dt
+    x = st.x
+    code = measure_state(V, st, k, t, x, sc)
+    if code != 0:
+        return code
+    ft = V.ft
+    sensordata, contact, w = reading.sensordata, reading.contact, reading.work
+    w_ideal, ws, w_true, tip = w[0], w[1], w[2], w[3]
+    # MuJoCo's reading is the robot on the tool; aphi reports the tool on the robot
+    for j in range(6):
+        w_ideal[j] = -sensordata[j]
+    sensor_to_body_aligned(ft.R_SB, w_ideal, ws)
+    sensor_to_com(sc.R, ft.d_s, ws, w_true)
+    if ft.enabled != 0:
+        raw = st.ft_meas
+        for j in range(6):
+            raw[j] = w_ideal[j]
+        sat = ft_sensor_imperfections(ft.noise, ft.drift, ft.range, V.loop.dt, st.ft_bias,
+                                      st.rng, raw)
+        ft_process_sample(V, st, t, sat, contact[0] > 0.0, sc.R_meas)
+    for j in range(6):
+        sc.w_ctrl[j] = w_true[j]                 # the true wrench, for that source
+    code = control_input(V, st, k, t, sc)
+    if code != 0:
+        return code
+    log_control_row(V, st, k, t, x, sc, row)
+    sensor_to_tip(sc.R, ft.d_l, ws, tip)
+    for j in range(6):
+        row[C_WEXT + j] = w_true[j]
+        row[C_WTIP + j] = tip[j]
+    for j in range(3):
+        row[C_FCONTACT + j] = tip[j]
+    row[C_FNORMAL] = contact[1]
+    row[C_PEN] = contact[2]
+    return 0
 
 
 def check_mujoco_config(cfg: AphiConfig) -> None:
@@ -246,14 +311,12 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
     V, st = vehicle_at(P, S, 0), state_at(S, 0)
     sc = new_scratch()
     x = st.x
-    ft, rot = V.ft, V.rotors
+    rot = V.rotors
     dt_c = 1.0 / cfg.rates.control_hz
     n_sub = cfg.rates.substeps
     h = dt_c / n_sub
     n = round(scenario.duration_s * cfg.rates.control_hz) + 1
     log = np.full((n, LOG_WIDTH), np.nan)
-    sl = log_slices()
-    ws, w_true, tip = np.empty(6), np.empty(6), np.empty(6)
     # contact.mujoco_damping = "depth": the damping rewritten from the depth before every step
     depth_damping = depth_damping and mocap >= 0
     damping_per_m = (depth_damping_solref(cfg.contact, mc, 1.0)
@@ -268,12 +331,9 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         np.empty(3), np.empty((PHYSICS_WORK_ROWS, 6)), np.empty((5, 4)))
     finite = True
     # the kernels' entry points for these records' types (their calls below pass the same)
-    measure = _entry(measure_state, V, st, 0, 0.0, x, sc)
-    imperfections = _entry(ft_sensor_imperfections, ft.noise, ft.drift, ft.range, dt_c,
-                           st.ft_bias, st.rng, st.ft_meas)
-    process = _entry(ft_process_sample, V, st, 0.0, False, False, sc.R_meas)
-    control = _entry(control_input, V, st, 0, 0.0, sc)
-    log_row = _entry(log_control_row, V, st, 0, 0.0, x, sc, log[0])
+    contact = np.zeros(3)
+    reading = MujocoReading(data.sensordata, contact, np.empty((4, 6)))
+    step = _entry(mujoco_control_step, V, st, 0, sc, reading, log[0])
     before = _entry(before_mujoco_step, rot, V.sched, arms, st.u, x[15:19], 0.0, h, buf)
     after = _entry(after_mujoco_step, rot, st, 0.0, h, buf)
     status = "ok"
@@ -291,33 +351,12 @@ def _run(cfg: AphiConfig, scenario: Scenario) -> SimLog:
         x[6:9] = [math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
                   math.atan2(R[1, 0], R[0, 0])]
         x[9:12] = data.qvel[3:6]
-        code = measure(V, st, k, t, x, sc)
-        if code != 0:
-            status = STATUS_TEXT[code]
-            break
-        # F/T: MuJoCo's reading is the robot on the tool; aphi reports the tool on the robot
-        w_ideal = -data.sensordata[:6]
-        sensor_to_body_aligned(ft.R_SB, w_ideal, ws)
-        sensor_to_com(sc.R, ft.d_s, ws, w_true)
         n_contact, fn, depth = _contact_summary(model, data, tool_geom, ceiling_geom)
-        if ft.enabled != 0:
-            raw = st.ft_meas
-            raw[:] = w_ideal
-            sat = imperfections(ft.noise, ft.drift, ft.range, dt_c, st.ft_bias, st.rng, raw)
-            process(V, st, t, sat, n_contact > 0, sc.R_meas)
-        sc.w_ctrl[:] = w_true                        # the true wrench, for that source
-        code = control(V, st, k, t, sc)
+        contact[0], contact[1], contact[2] = float(n_contact > 0), fn, depth
+        code = step(V, st, k, sc, reading, log[k])
         if code != 0:
             status = STATUS_TEXT[code]
             break
-        row = log[k]
-        log_row(V, st, k, t, x, sc, row)
-        sensor_to_tip(sc.R, ft.d_l, ws, tip)
-        row[sl["w_ext"]] = w_true
-        row[sl["w_tip"]] = tip
-        row[sl["f_contact"]] = tip[:3]
-        row[sl["f_normal"]] = fn
-        row[sl["penetration"]] = depth
         rows = k + 1
         # apply the input (world-frame force and torque at the CoM) and step the physics
         for j in range(n_sub):

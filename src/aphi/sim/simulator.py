@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -47,10 +47,12 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_batches",
+    "simulate_reduced",
 ]
 
 
 ProgressFn = Callable[[float], None]
+T = TypeVar("T")
 
 
 class SimulationError(RuntimeError):
@@ -177,13 +179,26 @@ def simulate_batch(
         there and carries the status.
     """
     check_run_size(cfgs, scenarios)
+    log = np.full((len(cfgs), _log_rows(cfgs, scenarios), LOG_WIDTH), np.nan)
+    return _simulate_into(cfgs, scenarios, log, progress, chunk_s, raise_on_failure)
+
+
+def _log_rows(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
+    """Rows of a batch's log: the longest of its vehicles' logs."""
+    return max((n_steps(c, s) - 1) // int(s.log_every) + 1
+               for c, s in zip(cfgs, scenarios, strict=True))
+
+
+def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], log: np.ndarray,
+                   progress: ProgressFn | None, chunk_s: float, raise_on_failure: bool
+                   ) -> list[SimLog]:
+    """:func:`simulate_batch` into ``log`` ((vehicles, rows, LOG_WIDTH), NaN, C-contiguous);
+    the logs returned are views of it."""
     P = build_params(cfgs, scenarios)
     S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
     k_total = max(steps)
     every = [int(s.log_every) for s in scenarios]
-    log = np.full((len(cfgs), max((n - 1) // e + 1 for n, e in zip(steps, every, strict=True)),
-                   LOG_WIDTH), np.nan)
     chunk = max(1, round(chunk_s * min(c.rates.control_hz for c in cfgs)))
     k = 0
     while k < k_total:
@@ -232,10 +247,25 @@ def simulate_batches(
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
     check_run_size(cfgs, scenarios)
+    for start, stop in _groups(cfgs, scenarios, log_budget_bytes):
+        logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
+                              raise_on_failure=raise_on_failure)
+        while len(logs) > 1:
+            yield logs.pop(0)
+        # the group's last log as a copy: the group's array goes as soon as the caller
+        # drops the earlier logs, not when it drops this one (after the next group is built)
+        yield logs.pop().copy()
+
+
+def _groups(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
+            log_budget_bytes: int) -> list[tuple[int, int]]:
+    """``[(start, stop)]``: consecutive groups of vehicles whose logs take at most
+    ``log_budget_bytes`` together (at least as many vehicles as threads, or one), a whole
+    number of vehicles per thread where the group is cut short."""
     per = [((n_steps(c, s) - 1) // max(1, int(s.log_every)) + 1) * LOG_WIDTH * 8
            for c, s in zip(cfgs, scenarios, strict=True)]
     least = threads()
-    start = 0
+    out, start = [], 0
     while start < len(cfgs):
         stop, used = start, 0
         while stop < len(cfgs) and (stop - start < least or used + per[stop]
@@ -245,14 +275,47 @@ def simulate_batches(
         if stop < len(cfgs) and stop - start > least:
             # a whole number of vehicles per thread (3 on 2 threads take as long as 4)
             stop = start + (stop - start) // least * least
-        logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
-                              raise_on_failure=raise_on_failure)
+        out.append((start, stop))
         start = stop
-        while len(logs) > 1:
-            yield logs.pop(0)
-        # the group's last log as a copy: the group's array goes as soon as the caller
-        # drops the earlier logs, not when it drops this one (after the next group is built)
-        yield logs.pop().copy()
+    return out
+
+
+def simulate_reduced(
+    cfgs: Sequence[AphiConfig],
+    scenarios: Sequence[Scenario],
+    reduce: Callable[[int, SimLog], T],
+    log_budget_bytes: int = LOG_BUDGET_BYTES,
+) -> list[T]:
+    """``[reduce(i, log_i)]`` of the vehicles' logs, in order, run in the groups of
+    :func:`simulate_batches` (the same logs) with one log buffer for every group: a scan
+    that reduces each log to a few numbers as it comes does not map fresh memory for every
+    group (on this project's 2-core machine a fresh log's pages made a group of the design
+    tool's runs 14 % to 76 % slower, measured against one reused buffer in one process). A
+    failed vehicle's log stops where it failed and carries its status
+    (``raise_on_failure=False``).
+
+    Parameters
+    ----------
+    cfgs : sequence of AphiConfig
+        One configuration per vehicle.
+    scenarios : sequence of Scenario
+        One scenario per vehicle.
+    reduce : callable
+        ``reduce(i, log)`` of vehicle ``i``'s log; the log is a view of the shared buffer,
+        valid only during the call (copy what is kept).
+    log_budget_bytes : int
+        The most memory the logs of one group may take (bytes)."""
+    check_run_size(cfgs, scenarios)
+    groups = _groups(cfgs, scenarios, log_budget_bytes)
+    shapes = [(b - a, _log_rows(cfgs[a:b], scenarios[a:b])) for a, b in groups]
+    buf = np.empty(max((n * r for n, r in shapes), default=0) * LOG_WIDTH)
+    out: list[T] = []
+    for (a, b), (n, r) in zip(groups, shapes, strict=True):
+        log = buf[:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
+        log.fill(np.nan)
+        logs = _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False)
+        out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
+    return out
 
 
 def simulate(

@@ -181,14 +181,10 @@ def _count_losses(contact: np.ndarray, min_gap: int) -> int:
     """Number of lift-offs: runs of no contact that follow contact and last at least
     ``min_gap`` samples (5 ms); shorter gaps are chatter samples, counted in the loss fraction
     but not as losses."""
-    n, gap, touched = 0, 0, False
-    for c in contact:
-        if c:
-            if touched and gap >= min_gap:
-                n += 1
-            touched, gap = True, 0
-        else:
-            gap += 1
-    if touched and gap >= min_gap:
-        n += 1
-    return n
+    on = np.flatnonzero(contact)
+    if on.size == 0:
+        return 0
+    # the gaps between consecutive contact samples, and the one after the last
+    gaps = np.diff(on) - 1
+    tail = contact.shape[0] - 1 - on[-1]
+    return int(np.count_nonzero(gaps >= min_gap)) + int(tail >= min_gap)
