@@ -36,7 +36,8 @@ from aphi.design.spec import (
 __all__ = ["Evaluation", "config_hash", "evaluate", "risk", "satisfied", "stability_constraint"]
 
 GROUP = 64
-"""Runs handed to the loop at once (their logs are reduced to metrics group by group)."""
+"""Runs in one task of a Dask cluster, or one pool of MuJoCo worker processes (here the
+built-in loop takes a generation's runs in one call, in groups under its log budget)."""
 
 PENALTY = 1e9
 """An objective's value for a candidate none of whose scenarios ran to the end."""
@@ -238,8 +239,11 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
                    for g in groups]
         for f in futures:                           # in order: the runs' order
             metrics += f.result()
+    elif engine == "builtin":
+        # one call: its groups under the log budget, each run while the last one is reduced
+        metrics = _group_metrics(runs, engine, spec.task)
     else:
-        for group in groups:                        # the runs' logs: one group at a time
+        for group in groups:
             metrics += _group_metrics(group, engine, spec.task)
     out = []
     n = len(draws)

@@ -287,12 +287,13 @@ def simulate_reduced(
     log_budget_bytes: int = LOG_BUDGET_BYTES,
 ) -> list[T]:
     """``[reduce(i, log_i)]`` of the vehicles' logs, in order, run in the groups of
-    :func:`simulate_batches` (the same logs) with one log buffer for every group: a scan
-    that reduces each log to a few numbers as it comes does not map fresh memory for every
-    group (on this project's 2-core machine a fresh log's pages made a group of the design
-    tool's runs 14 % to 76 % slower, measured against one reused buffer in one process). A
-    failed vehicle's log stops where it failed and carries its status
-    (``raise_on_failure=False``).
+    :func:`simulate_batches` (the same logs) through two reused log buffers: a scan that
+    reduces each log to a few numbers as it comes does not map fresh memory for every group
+    (on this project's 2-core machine a fresh log's pages made a group of the design tool's
+    runs 14 % to 76 % slower, measured against one reused buffer in one process), and the
+    next group is built and run in a second thread while this one is reduced (the loop
+    releases the GIL). A failed vehicle's log stops where it failed and carries its status
+    (``raise_on_failure=False``). ``reduce`` runs in the calling thread.
 
     Parameters
     ----------
@@ -305,16 +306,38 @@ def simulate_reduced(
         valid only during the call (copy what is kept).
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
+    from concurrent.futures import Future, ThreadPoolExecutor, wait
+
     check_run_size(cfgs, scenarios)
     groups = _groups(cfgs, scenarios, log_budget_bytes)
     shapes = [(b - a, _log_rows(cfgs[a:b], scenarios[a:b])) for a, b in groups]
-    buf = np.empty(max((n * r for n, r in shapes), default=0) * LOG_WIDTH)
-    out: list[T] = []
-    for (a, b), (n, r) in zip(groups, shapes, strict=True):
-        log = buf[:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
+    size = max((n * r for n, r in shapes), default=0) * LOG_WIDTH
+    bufs = [np.empty(size) for _ in range(min(2, len(groups)))]
+
+    def run(g: int) -> list[SimLog]:
+        (a, b), (n, r) = groups[g], shapes[g]
+        log = bufs[g % len(bufs)][:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
         log.fill(np.nan)
-        logs = _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False)
-        out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
+        return _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False)
+
+    out: list[T] = []
+    if not groups:
+        return out
+    # group g + 1 is built and run (into the other buffer; the loop releases the GIL) while
+    # group g is reduced here; group g + 2 is started only once group g's reduction is done
+    driver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aphi-reduce")
+    fut: Future[list[SimLog]] = driver.submit(run, 0)
+    try:
+        for g, (a, _) in enumerate(groups):
+            logs = fut.result()
+            if g + 1 < len(groups):
+                fut = driver.submit(run, g + 1)
+            out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
+    finally:
+        # (an error or an interrupt): the running group, bounded by its runs, is waited for
+        fut.cancel()
+        wait([fut])
+        driver.shutdown(wait=True)
     return out
 
 
