@@ -30,7 +30,8 @@ from aphi.sim.contact import Contact, tip_contact_force
 from aphi.sim.disturbances import scheduled_wrench
 from aphi.sim.params import NXS, EnergyMonitor, Held, Plant
 
-__all__ = ["WORK_ROWS", "closed_loop_derivative", "rk4_step", "true_derivative"]
+__all__ = ["FIRST_STAGE_ROW", "WORK_ROWS", "closed_loop_derivative", "rk4_step",
+           "true_derivative"]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -138,8 +139,15 @@ def actuator_port_power_trig(body: Body, mon: EnergyMonitor,
     return -(m_d / m) * dut * bp + rot
 
 
-WORK_ROWS = 16
-"""Rows of the (WORK_ROWS, NXS) scratch of :func:`rk4_step`."""
+WORK_ROWS = 17
+"""Rows of the (WORK_ROWS, NXS) scratch of :func:`rk4_step` (:data:`FIRST_STAGE_ROW`: the
+first stage's wrenches, for the log)."""
+
+FIRST_STAGE_ROW = 16
+"""The row of :func:`rk4_step`'s scratch that keeps its first stage's (the derivative at the
+step's start) ``[w (6, CoM: f world, tau body), tip wrench (6, world), contact (5: fx, fy,
+fz world, f_n, delta; zeros and delta = -inf without contact)]``; the stage's derivative
+stays in row 0."""
 
 
 @njit(cache=True, _nrt=False)
@@ -148,10 +156,16 @@ def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work:
     """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s) of ``plant``
     under the inputs ``held``.
 
-    ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch)
-    and ``R`` a (3, 3) scratch; nothing is allocated."""
+    ``work`` is a (WORK_ROWS, NXS) scratch (k1..k4, stage state, wrench, derivative scratch,
+    the first stage's wrenches: :data:`FIRST_STAGE_ROW`) and ``R`` a (3, 3) scratch; nothing
+    is allocated. On return ``work[0]`` and ``work[FIRST_STAGE_ROW]`` hold the derivative and
+    the wrenches at the step's start: the loop logs them instead of evaluating the derivative
+    once more for the log."""
     k1, k2, k3, k4, xs, w = work[0], work[1], work[2], work[3], work[4], work[5]
     tmp = work[6:16, :6]
+    first = work[FIRST_STAGE_ROW]
+    tmp[9, :] = 0.0                 # the contact row: none unless the contact writes it
+    tmp[9, 4] = -np.inf
     # one call site for the four stages: the derivative is inlined once, not four times (it
     # was most of the loop's compile time)
     for s in range(4):
@@ -164,6 +178,12 @@ def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work:
                 xs[j] = x[j] + c * dt * prev[j]
             stage_x = xs
         closed_loop_derivative(plant, t + c * dt, stage_x, held, w, work[s], R, tmp)
+        if s == 0:
+            for j in range(6):
+                first[j] = w[j]
+                first[6 + j] = tmp[6, j]
+            for j in range(5):
+                first[12 + j] = tmp[9, j]
     for j in range(NXS):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 

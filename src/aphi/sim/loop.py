@@ -40,7 +40,7 @@ from aphi.model.frames import (
     attitude_is_regular,
 )
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import rk4_step, true_derivative
+from aphi.sim.integrator import FIRST_STAGE_ROW, rk4_step, true_derivative
 from aphi.sim.log_row import (
     C_EABS,
     C_EACT,
@@ -90,7 +90,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
     kernel calls is compiled the same way, so no kernel of the step may allocate
     (:mod:`aphi._kernels`). It has no Python entry point (``no_cpython_wrapper``: only
     :func:`_advance_range` calls it; unboxing records this wide costs seconds of compile)."""
-    work, deriv, R, u_o, w_tmp = sc.work, sc.deriv, sc.R, sc.u_o, sc.w_tmp
+    work, deriv, R, u_o = sc.work, sc.deriv, sc.R, sc.u_o
     contact = V.contact
     plant = vehicle_plant(V)                # the physics and its energy monitor
     held = Held(st.u, u_o, st.omega_cmd)    # views: the step's held inputs as they change
@@ -129,28 +129,15 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
             st.status[0] = code
             break
         # 7. log (one control step in log_every)
-        if k % log_every == 0 and k // log_every < log.shape[0]:
-            row = log[k // log_every]
-            ltmp = work[6:16, :6]
-            ltmp[9, :] = 0.0
-            ltmp[9, 4] = -np.inf
-            true_derivative(plant, t, x, held, w_tmp, deriv, R, ltmp)
+        logged = k % log_every == 0 and k // log_every < log.shape[0]
+        row = log[k // log_every if logged else 0]
+        if logged:
             log_control_row(V, st, k, t, x, sc, row)
-            for j in range(6):
-                row[C_WEXT + j] = w_tmp[j]
-                row[C_WTIP + j] = ltmp[6, j]          # scheduled + contact, at the tip
-            for j in range(3):
-                row[C_FCONTACT + j] = ltmp[9, j]
-            row[C_FNORMAL] = ltmp[9, 3]
-            row[C_PEN] = ltmp[9, 4]
             row[C_EIN] = x[12]
             row[C_EDISS] = x[13]
             row[C_EABS] = x[14]
             row[C_WREF] = st.w_ref[0]
-            row[C_PIN] = deriv[12]
-            row[C_PDISS] = deriv[13]
             row[C_EACT] = x[19]
-            row[C_PACT] = deriv[19]
         # physics with the input held; F/T samples that fall between control instants
         for s in range(n_sub):
             if s > 0 and ft_on and (k * n_sub + s) % ft_div == 0:
@@ -161,6 +148,20 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
             rk4_step(plant, t + s * h, h, x, held, work, R)
             if est:
                 accumulate_body_rate(st, w_before, x[9:12], h)
+            if s == 0 and logged:
+                # the step's first RK4 stage is the true derivative at (t, x) under the held
+                # input: the log row's wrench, contact and power columns
+                first, k1 = work[FIRST_STAGE_ROW], work[0]
+                for j in range(6):
+                    row[C_WEXT + j] = first[j]
+                    row[C_WTIP + j] = first[6 + j]    # scheduled + contact, at the tip
+                for j in range(3):
+                    row[C_FCONTACT + j] = first[12 + j]
+                row[C_FNORMAL] = first[15]
+                row[C_PEN] = first[16]
+                row[C_PIN] = k1[12]
+                row[C_PDISS] = k1[13]
+                row[C_PACT] = k1[19]
         for j in range(NXS):
             if not np.isfinite(x[j]):
                 st.status[0] = STATUS_NONFINITE

@@ -230,7 +230,7 @@ def state_at(S: SimState, i: int) -> SimState:
 @njit(cache=True, inline="always")
 def new_scratch() -> LoopScratch:
     """One vehicle's work arrays for a control step (zero-filled)."""
-    return LoopScratch(np.zeros((16, 20)), np.zeros((16, 20)), np.zeros((18, 6)), np.zeros((20, 6)),
+    return LoopScratch(np.zeros((17, 20)), np.zeros((17, 20)), np.zeros((18, 6)), np.zeros((20, 6)),
                        np.zeros((111, 16)), np.zeros((20,)), np.zeros((6,)), np.zeros((3, 3)),
                        np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((6,)),
                        np.zeros((6,)), np.zeros((6,)), np.zeros((6,)), np.zeros((3,)),
