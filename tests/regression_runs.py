@@ -22,7 +22,8 @@ from aphi.sim.simulator import simulate_batch
 DATA = Path(__file__).parent / "data" / "regression.json"
 SIGNALS = ("p", "v", "eta", "eta_dot", "u", "u_actual", "w_ext", "w_ctrl", "H_d", "E_in",
            "E_diss", "E_act", "q_meas", "ft_com", "w_observer", "w_momentum", "f_normal",
-           "rotor_speed", "omega_cmd", "est_nees")
+           "rotor_speed", "omega_cmd", "est_nees", "w_tip", "f_contact", "penetration", "P_in",
+           "P_diss", "P_act")
 
 
 def _numbers(log) -> dict[str, list[float]]:       # type: ignore[no-untyped-def]

@@ -153,13 +153,18 @@ def test_grouped_runs_equal_one_batch_and_free_each_group(paper):
 
 
 
-def test_reduced_runs_see_the_logs_of_one_batch_through_one_buffer(paper):
+def test_reduced_runs_see_the_logs_of_one_batch_through_reused_buffers(paper, monkeypatch):
     """simulate_reduced: each vehicle's log, seen by ``reduce`` in order, equals its log in one
-    batch, although every group reuses the first group's buffer: longer runs first (a later,
-    shorter group must not see the earlier rows), a diverging vehicle in a middle group (its
-    log stops where it failed, with its status)."""
+    batch, although the groups take turns in two buffers (and the next group runs while
+    ``reduce`` reads this one): longer runs first (a later, shorter group must not see the
+    earlier rows), a diverging vehicle in a middle group (its log stops where it failed,
+    with its status)."""
+    import time
+
+    import aphi.sim.simulator as simulator
     from aphi.sim.simulator import simulate_reduced
 
+    monkeypatch.setattr(simulator, "threads", lambda: 2)     # groups of two, on any machine
     hp = paper.experiments.hover_push
     flip = WrenchProfileConfig(profile="step", start_s=0.1, torque_body_Nm=[0.0, 30.0, 0.0],
                                point="com")
@@ -175,12 +180,72 @@ def test_reduced_runs_see_the_logs_of_one_batch_through_one_buffer(paper):
 
     def same(i, log):
         seen.append(i)
+        before = log.data.copy()
+        time.sleep(0.05)                 # the next group runs meanwhile, in the other buffer
         return (log.status == one[i].status and log.data.shape == one[i].data.shape
-                and np.array_equal(log.data, one[i].data, equal_nan=True))
+                and np.array_equal(log.data, one[i].data, equal_nan=True)
+                and np.array_equal(log.data, before, equal_nan=True))
 
     budget = 2 * one[0].data.nbytes
+    assert len(simulator._groups(cfgs, scs, budget)) == 3
     assert all(simulate_reduced(cfgs, scs, same, log_budget_bytes=budget))
     assert seen == list(range(6))
+    assert simulate_reduced([], [], same) == []
+
+
+def test_reduced_runs_stop_with_the_callers_error(paper, monkeypatch):
+    """An error in ``reduce`` reaches the caller, and the group running meanwhile in the
+    second thread stops: no thread of the run is left."""
+    import threading
+
+    import aphi.sim.simulator as simulator
+    from aphi.sim.simulator import simulate_reduced
+
+    monkeypatch.setattr(simulator, "threads", lambda: 1)
+    cfgs = [paper] * 4
+    scs = [Scenario.hover(paper, 2.0) for _ in cfgs]
+
+    def fail(i, log):
+        raise KeyError(i)
+
+    with pytest.raises(KeyError):
+        simulate_reduced(cfgs, scs, fail, log_budget_bytes=1)
+    assert not [t for t in threading.enumerate() if t.name.startswith("aphi-reduce")]
+
+
+def test_grouped_runs_check_the_memory_of_a_group(paper, monkeypatch):
+    """The log memory is checked per group (what is allocated at once), not for all the
+    runs: runs whose logs together exceed half of the free memory run in groups that fit;
+    a group that does not fit is refused before anything runs."""
+    import aphi.sim.simulator as simulator
+    from aphi.sim.simulator import check_run_size, simulate_batches, simulate_reduced
+
+    monkeypatch.setattr(simulator, "threads", lambda: 1)
+    cfgs = [paper] * 6
+    scs = [Scenario.hover(paper, 0.2) for _ in cfgs]
+    per = check_run_size(cfgs[:1], scs[:1])
+    monkeypatch.setattr(simulator, "_free_memory_bytes", lambda: 5 * per)
+    with pytest.raises(ValueError, match="free memory"):
+        check_run_size(cfgs, scs)                      # all of them at once do not fit
+    assert len(simulate_reduced(cfgs, scs, lambda i, lg: i, log_budget_bytes=2 * per)) == 6
+    assert len(list(simulate_batches(cfgs, scs, log_budget_bytes=2 * per))) == 6
+    ran = []
+    with pytest.raises(ValueError, match="free memory"):
+        simulate_reduced(cfgs, scs, lambda i, lg: ran.append(i), log_budget_bytes=6 * per)
+    assert ran == []
+
+
+def test_a_vehicle_batched_with_a_longer_run_keeps_its_own_result(paper):
+    """A vehicle whose run ends before a wrench that would make it diverge is "ok" however
+    long the batch it runs in (the batch runs it on to its longest run)."""
+    flip = WrenchProfileConfig(profile="step", start_s=0.5, torque_body_Nm=[0.0, 30.0, 0.0],
+                               point="com")
+    short = Scenario.hover(paper, 0.3, wrenches=[flip])
+    alone = simulate(paper, short)
+    long = Scenario.hover(paper, 1.0)
+    batched = simulate_batch([paper, paper], [short, long])
+    assert alone.status == batched[0].status == "ok"
+    assert np.array_equal(alone.data, batched[0].data, equal_nan=True)
 
 def test_divergence_stops_cleanly_without_nan_inputs(paper):
     flip = WrenchProfileConfig(profile="step", start_s=0.1, torque_body_Nm=[0.0, 30.0, 0.0],

@@ -191,8 +191,9 @@ def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work:
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def true_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.ndarray,
                     out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
-    """:func:`closed_loop_derivative` as a call, for the loop's true wrench and its log rows
-    (arguments as there). Inlined at both places, the derivative was compiled twice more
+    """:func:`closed_loop_derivative` as a call, for the loop's true wrench (arguments as
+    there; the log rows take the first RK4 stage's, :data:`FIRST_STAGE_ROW`).
+    Inlined at both places, the derivative was compiled twice more
     into the loop: a call compiles it once, and the loop, smaller, compiles faster; hover and
     the interaction loop run as fast as before within the timing noise
     (``benchmarks/compile_profile.py``, ``benchmarks/speed_guard.py``).

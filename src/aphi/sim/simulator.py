@@ -13,6 +13,7 @@ log["eta"][:, 1]                                                   # pitch (rad)
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -53,6 +54,11 @@ __all__ = [
 
 ProgressFn = Callable[[float], None]
 T = TypeVar("T")
+
+
+class StoppedError(Exception):
+    """A run in a worker thread stopped because its caller gave up (an error or an
+    interrupt there)."""
 
 
 class SimulationError(RuntimeError):
@@ -190,10 +196,11 @@ def _log_rows(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
 
 
 def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], log: np.ndarray,
-                   progress: ProgressFn | None, chunk_s: float, raise_on_failure: bool
-                   ) -> list[SimLog]:
+                   progress: ProgressFn | None, chunk_s: float, raise_on_failure: bool,
+                   stop: threading.Event | None = None) -> list[SimLog]:
     """:func:`simulate_batch` into ``log`` ((vehicles, rows, LOG_WIDTH), NaN, C-contiguous);
-    the logs returned are views of it."""
+    the logs returned are views of it. ``stop`` set: :class:`StoppedError` before the next chunk
+    (a run in another thread, stopped by its caller)."""
     P = build_params(cfgs, scenarios)
     S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
@@ -202,13 +209,18 @@ def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], lo
     chunk = max(1, round(chunk_s * min(c.rates.control_hz for c in cfgs)))
     k = 0
     while k < k_total:
+        if stop is not None and stop.is_set():
+            raise StoppedError
         k = min(k + chunk, k_total)
         advance(P, S, k, log)
         if progress is not None:
             progress(k / k_total)
     out = []
     for i, (cfg, n, e) in enumerate(zip(cfgs, steps, every, strict=True)):
-        status = int(S.status[i])
+        # a vehicle of a batch runs on to the batch's longest run: what happens to it after
+        # its own last step (k >= n) is no part of its run, so its result does not depend on
+        # the batch it ran in
+        status = int(S.status[i]) if int(S.k[i]) < n else 0
         done = int(min(S.k[i], n))
         rows = (done - 1) // e + 1 if done else 0
         # a view (each vehicle's rows are contiguous): no second copy of the batch's logs
@@ -246,8 +258,10 @@ def simulate_batches(
         As in :func:`simulate_batch`.
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
-    check_run_size(cfgs, scenarios)
-    for start, stop in _groups(cfgs, scenarios, log_budget_bytes):
+    groups = _groups(cfgs, scenarios, log_budget_bytes)
+    for a, b in groups:                      # every group checked before the first runs
+        check_run_size(cfgs[a:b], scenarios[a:b])
+    for start, stop in groups:
         logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
                               raise_on_failure=raise_on_failure)
         while len(logs) > 1:
@@ -308,8 +322,9 @@ def simulate_reduced(
         The most memory the logs of one group may take (bytes)."""
     from concurrent.futures import Future, ThreadPoolExecutor, wait
 
-    check_run_size(cfgs, scenarios)
     groups = _groups(cfgs, scenarios, log_budget_bytes)
+    for a, b in groups:                      # every group checked before the first runs
+        check_run_size(cfgs[a:b], scenarios[a:b])
     shapes = [(b - a, _log_rows(cfgs[a:b], scenarios[a:b])) for a, b in groups]
     size = max((n * r for n, r in shapes), default=0) * LOG_WIDTH
     bufs = [np.empty(size) for _ in range(min(2, len(groups)))]
@@ -318,11 +333,12 @@ def simulate_reduced(
         (a, b), (n, r) = groups[g], shapes[g]
         log = bufs[g % len(bufs)][:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
         log.fill(np.nan)
-        return _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False)
+        return _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False, stop)
 
     out: list[T] = []
     if not groups:
         return out
+    stop = threading.Event()
     # group g + 1 is built and run (into the other buffer; the loop releases the GIL) while
     # group g is reduced here; group g + 2 is started only once group g's reduction is done
     driver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aphi-reduce")
@@ -334,7 +350,9 @@ def simulate_reduced(
                 fut = driver.submit(run, g + 1)
             out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
     finally:
-        # (an error or an interrupt): the running group, bounded by its runs, is waited for
+        # (an error or an interrupt here): the running group stops before its next chunk of
+        # 0.5 s and is waited for, so no thread still writes into the buffers after this
+        stop.set()
         fut.cancel()
         wait([fut])
         driver.shutdown(wait=True)
