@@ -153,14 +153,11 @@ def test_grouped_runs_equal_one_batch_and_free_each_group(paper):
 
 
 
-def test_reduced_runs_see_the_logs_of_one_batch_through_reused_buffers(paper, monkeypatch):
+def test_reduced_runs_see_the_logs_of_one_batch_through_one_buffer(paper, monkeypatch):
     """simulate_reduced: each vehicle's log, seen by ``reduce`` in order, equals its log in one
-    batch, although the groups take turns in two buffers (and the next group runs while
-    ``reduce`` reads this one): longer runs first (a later, shorter group must not see the
-    earlier rows), a diverging vehicle in a middle group (its log stops where it failed,
-    with its status)."""
-    import time
-
+    batch, although every group reuses the first group's buffer: longer runs first (a later,
+    shorter group must not see the earlier rows), a diverging vehicle in a middle group (its
+    log stops where it failed, with its status)."""
     import aphi.sim.simulator as simulator
     from aphi.sim.simulator import simulate_reduced
 
@@ -180,37 +177,14 @@ def test_reduced_runs_see_the_logs_of_one_batch_through_reused_buffers(paper, mo
 
     def same(i, log):
         seen.append(i)
-        before = log.data.copy()
-        time.sleep(0.05)                 # the next group runs meanwhile, in the other buffer
         return (log.status == one[i].status and log.data.shape == one[i].data.shape
-                and np.array_equal(log.data, one[i].data, equal_nan=True)
-                and np.array_equal(log.data, before, equal_nan=True))
+                and np.array_equal(log.data, one[i].data, equal_nan=True))
 
     budget = 2 * one[0].data.nbytes
     assert len(simulator._groups(cfgs, scs, budget)) == 3
     assert all(simulate_reduced(cfgs, scs, same, log_budget_bytes=budget))
     assert seen == list(range(6))
     assert simulate_reduced([], [], same) == []
-
-
-def test_reduced_runs_stop_with_the_callers_error(paper, monkeypatch):
-    """An error in ``reduce`` reaches the caller, and the group running meanwhile in the
-    second thread stops: no thread of the run is left."""
-    import threading
-
-    import aphi.sim.simulator as simulator
-    from aphi.sim.simulator import simulate_reduced
-
-    monkeypatch.setattr(simulator, "threads", lambda: 1)
-    cfgs = [paper] * 4
-    scs = [Scenario.hover(paper, 2.0) for _ in cfgs]
-
-    def fail(i, log):
-        raise KeyError(i)
-
-    with pytest.raises(KeyError):
-        simulate_reduced(cfgs, scs, fail, log_budget_bytes=1)
-    assert not [t for t in threading.enumerate() if t.name.startswith("aphi-reduce")]
 
 
 def test_grouped_runs_check_the_memory_of_a_group(paper, monkeypatch):

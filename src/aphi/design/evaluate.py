@@ -240,7 +240,7 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         for f in futures:                           # in order: the runs' order
             metrics += f.result()
     elif engine == "builtin":
-        # one call: its groups under the log budget, each run while the last one is reduced
+        # one call: its groups under the log budget, through one reused log buffer
         metrics = _group_metrics(runs, engine, spec.task)
     else:
         for group in groups:

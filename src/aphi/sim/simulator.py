@@ -13,7 +13,6 @@ log["eta"][:, 1]                                                   # pitch (rad)
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -54,11 +53,6 @@ __all__ = [
 
 ProgressFn = Callable[[float], None]
 T = TypeVar("T")
-
-
-class StoppedError(Exception):
-    """A run in a worker thread stopped because its caller gave up (an error or an
-    interrupt there)."""
 
 
 class SimulationError(RuntimeError):
@@ -196,11 +190,10 @@ def _log_rows(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
 
 
 def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], log: np.ndarray,
-                   progress: ProgressFn | None, chunk_s: float, raise_on_failure: bool,
-                   stop: threading.Event | None = None) -> list[SimLog]:
+                   progress: ProgressFn | None, chunk_s: float, raise_on_failure: bool
+                   ) -> list[SimLog]:
     """:func:`simulate_batch` into ``log`` ((vehicles, rows, LOG_WIDTH), NaN, C-contiguous);
-    the logs returned are views of it. ``stop`` set: :class:`StoppedError` before the next chunk
-    (a run in another thread, stopped by its caller)."""
+    the logs returned are views of it."""
     P = build_params(cfgs, scenarios)
     S = build_state(cfgs, scenarios, P)
     steps = [n_steps(c, s) for c, s in zip(cfgs, scenarios, strict=True)]
@@ -209,8 +202,6 @@ def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], lo
     chunk = max(1, round(chunk_s * min(c.rates.control_hz for c in cfgs)))
     k = 0
     while k < k_total:
-        if stop is not None and stop.is_set():
-            raise StoppedError
         k = min(k + chunk, k_total)
         advance(P, S, k, log)
         if progress is not None:
@@ -301,13 +292,12 @@ def simulate_reduced(
     log_budget_bytes: int = LOG_BUDGET_BYTES,
 ) -> list[T]:
     """``[reduce(i, log_i)]`` of the vehicles' logs, in order, run in the groups of
-    :func:`simulate_batches` (the same logs) through two reused log buffers: a scan that
+    :func:`simulate_batches` (the same logs) through one reused log buffer: a scan that
     reduces each log to a few numbers as it comes does not map fresh memory for every group
     (on this project's 2-core machine a fresh log's pages made a group of the design tool's
-    runs 14 % to 76 % slower, measured against one reused buffer in one process), and the
-    next group is built and run in a second thread while this one is reduced (the loop
-    releases the GIL). A failed vehicle's log stops where it failed and carries its status
-    (``raise_on_failure=False``). ``reduce`` runs in the calling thread.
+    runs 14 % to 76 % slower, measured against one reused buffer in one process). A failed
+    vehicle's log stops where it failed and carries its status
+    (``raise_on_failure=False``).
 
     Parameters
     ----------
@@ -320,42 +310,17 @@ def simulate_reduced(
         valid only during the call (copy what is kept).
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
-    from concurrent.futures import Future, ThreadPoolExecutor, wait
-
     groups = _groups(cfgs, scenarios, log_budget_bytes)
     for a, b in groups:                      # every group checked before the first runs
         check_run_size(cfgs[a:b], scenarios[a:b])
     shapes = [(b - a, _log_rows(cfgs[a:b], scenarios[a:b])) for a, b in groups]
-    size = max((n * r for n, r in shapes), default=0) * LOG_WIDTH
-    bufs = [np.empty(size) for _ in range(min(2, len(groups)))]
-
-    def run(g: int) -> list[SimLog]:
-        (a, b), (n, r) = groups[g], shapes[g]
-        log = bufs[g % len(bufs)][:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
-        log.fill(np.nan)
-        return _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False, stop)
-
+    buf = np.empty(max((n * r for n, r in shapes), default=0) * LOG_WIDTH)
     out: list[T] = []
-    if not groups:
-        return out
-    stop = threading.Event()
-    # group g + 1 is built and run (into the other buffer; the loop releases the GIL) while
-    # group g is reduced here; group g + 2 is started only once group g's reduction is done
-    driver = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aphi-reduce")
-    fut: Future[list[SimLog]] = driver.submit(run, 0)
-    try:
-        for g, (a, _) in enumerate(groups):
-            logs = fut.result()
-            if g + 1 < len(groups):
-                fut = driver.submit(run, g + 1)
-            out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
-    finally:
-        # (an error or an interrupt here): the running group stops before its next chunk of
-        # 0.5 s and is waited for, so no thread still writes into the buffers after this
-        stop.set()
-        fut.cancel()
-        wait([fut])
-        driver.shutdown(wait=True)
+    for (a, b), (n, r) in zip(groups, shapes, strict=True):
+        log = buf[:n * r * LOG_WIDTH].reshape(n, r, LOG_WIDTH)
+        log.fill(np.nan)
+        logs = _simulate_into(cfgs[a:b], scenarios[a:b], log, None, 0.5, False)
+        out += [reduce(a + j, lg) for j, lg in enumerate(logs)]
     return out
 
 
