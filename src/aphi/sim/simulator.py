@@ -249,12 +249,11 @@ def simulate_batches(
         As in :func:`simulate_batch`.
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
-    groups = _groups(cfgs, scenarios, log_budget_bytes)
-    for a, b in groups:                      # every group checked before the first runs
-        check_run_size(cfgs[a:b], scenarios[a:b])
-    for start, stop in groups:
-        logs = simulate_batch(cfgs[start:stop], scenarios[start:stop],
-                              raise_on_failure=raise_on_failure)
+    for start, stop in _groups(cfgs, scenarios, log_budget_bytes):
+        log = np.full((stop - start, _log_rows(cfgs[start:stop], scenarios[start:stop]),
+                       LOG_WIDTH), np.nan)
+        logs = _simulate_into(cfgs[start:stop], scenarios[start:stop], log, None, 0.5,
+                              raise_on_failure)
         while len(logs) > 1:
             yield logs.pop(0)
         # the group's last log as a copy: the group's array goes as soon as the caller
@@ -266,7 +265,8 @@ def _groups(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
             log_budget_bytes: int) -> list[tuple[int, int]]:
     """``[(start, stop)]``: consecutive groups of vehicles whose logs take at most
     ``log_budget_bytes`` together (at least as many vehicles as threads, or one), a whole
-    number of vehicles per thread where the group is cut short."""
+    number of vehicles per thread where the group is cut short; every group checked with
+    :func:`check_run_size` (what is allocated at once) before any runs."""
     per = [((n_steps(c, s) - 1) // max(1, int(s.log_every)) + 1) * LOG_WIDTH * 8
            for c, s in zip(cfgs, scenarios, strict=True)]
     least = threads()
@@ -282,6 +282,8 @@ def _groups(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
             stop = start + (stop - start) // least * least
         out.append((start, stop))
         start = stop
+    for a, b in out:
+        check_run_size(cfgs[a:b], scenarios[a:b])
     return out
 
 
@@ -311,8 +313,6 @@ def simulate_reduced(
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
     groups = _groups(cfgs, scenarios, log_budget_bytes)
-    for a, b in groups:                      # every group checked before the first runs
-        check_run_size(cfgs[a:b], scenarios[a:b])
     shapes = [(b - a, _log_rows(cfgs[a:b], scenarios[a:b])) for a, b in groups]
     buf = np.empty(max((n * r for n, r in shapes), default=0) * LOG_WIDTH)
     out: list[T] = []
