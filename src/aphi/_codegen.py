@@ -55,6 +55,12 @@ from numba import njit
 '''
 
 
+_KERNEL_ONLY = "@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)"
+"""The views that kernels call are compiled without a Python entry point: boxing and unboxing
+records this wide was most of their compile time (``benchmarks/compile_profile.py``);
+:func:`vehicle_at` and :func:`state_at` are the two that Python calls."""
+
+
 def _call(head: str, args: list[str], indent: str) -> list[str]:
     """``head(args...)`` as lines of at most :data:`WIDTH` characters."""
     one = f"{indent}{head}({', '.join(args)})"
@@ -99,7 +105,8 @@ def render(params: type | None = None, state: type | None = None,
     imports: dict[str, set[str]] = {}
     for cls in (*components.values(), P, S, W):
         imports.setdefault(cls.__module__, set()).add(cls.__name__)
-    names = [f"{f}_at" for f in components] + ["new_scratch", "state_at", "vehicle_at"]
+    names = [f"{f}_at" for f in components] + ["new_scratch", "state_at", "state_view",
+                                                "vehicle_at", "vehicle_view"]
     out: list[str] = []
     held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(S).items()
             if f.holds is not None}
@@ -110,13 +117,13 @@ def render(params: type | None = None, state: type | None = None,
             # a record of records (SimParams.laws): a view of each, then of the whole
             for sub, sub_cls in subs.items():
                 imports.setdefault(sub_cls.__module__, set()).add(sub_cls.__name__)
-                out += ["", "", "@njit(cache=True)",
+                out += ["", "", _KERNEL_ONLY,
                         f"def {field}_{sub}_at(b: Any, i: int) -> {sub_cls.__name__}:",
                         f'    """Vehicle ``i``\'s :class:`~{sub_cls.__module__}.'
                         f'{sub_cls.__name__}`."""']
                 out += _call(f"return {sub_cls.__name__}",
                              [f"b.{f}[i]" for f in sub_cls._fields], "    ")
-            out += ["", "", "@njit(cache=True)",
+            out += ["", "", _KERNEL_ONLY,
                     f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
                     f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
             out += _call(f"return {cls.__name__}", [f"{field}_{f}_at(b.{f}, i)" for f in subs],
@@ -125,7 +132,7 @@ def render(params: type | None = None, state: type | None = None,
             calls.append(f"{field}_at(P.{field}, i)")
             continue
         if field not in held:
-            out += ["", "", "@njit(cache=True)",
+            out += ["", "", _KERNEL_ONLY,
                     f"def {field}_at(b: Any, i: int) -> {cls.__name__}:",
                     f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
             out += _call(f"return {cls.__name__}", [f"b.{f}[i]" for f in cls._fields], "    ")
@@ -135,7 +142,7 @@ def render(params: type | None = None, state: type | None = None,
         state_field, fields = held[field]
         if set(fields) - set(cls._fields):
             raise TypeError(f"{S.__name__}.{state_field} holds fields {cls.__name__} lacks")
-        out += ["", "", "@njit(cache=True)",
+        out += ["", "", _KERNEL_ONLY,
                 f"def {field}_at(b: Any, i: int, s: np.ndarray) -> {cls.__name__}:",
                 f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`, with '
                 f'{", ".join(fields)}', f'    the rows of the state\'s ``s`` '
@@ -143,17 +150,26 @@ def render(params: type | None = None, state: type | None = None,
         out += _call(f"return {cls.__name__}", [f"s[{fields.index(f)}]" if f in fields
                                                  else f"b.{f}[i]" for f in cls._fields], "    ")
         calls.append(f"{field}_at(P.{field}, i, S.{state_field}[i])")
-    out += ["", "", "@njit(cache=True)",
-            f"def vehicle_at(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
+    out += ["", "", _KERNEL_ONLY,
+            f"def vehicle_view(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
             '    """Vehicle ``i``\'s records (views into the batch; the scheduled gains views into',
-            '    the state ``S``)."""']
+            '    the state ``S``), for kernels (:func:`vehicle_at` from Python)."""']
     out += _call(f"return {P.__name__}", calls, "    ")
-    out += ["", "", "@njit(cache=True)",
-            f"def state_at(S: {S.__name__}, i: int) -> {S.__name__}:",
+    out += ["", "", _KERNEL_ONLY,
+            f"def state_view(S: {S.__name__}, i: int) -> {S.__name__}:",
             '    """Vehicle ``i``\'s state (views; write through them; a scalar as a (1,) '
-            'view)."""', "    j = slice(i, i + 1)"]
+            'view), for', '    kernels (:func:`state_at` from Python)."""',
+            "    j = slice(i, i + 1)"]
     out += _call(f"return {S.__name__}", [f"S.{f}[j]" if spec.scalar else f"S.{f}[i]"
                                           for f, spec in array_fields(S).items()], "    ")
+    out += ["", "", "@njit(cache=True)",
+            f"def vehicle_at(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
+            '    """:func:`vehicle_view` with a Python entry point."""',
+            "    return vehicle_view(P, S, i)"]
+    out += ["", "", "@njit(cache=True)",
+            f"def state_at(S: {S.__name__}, i: int) -> {S.__name__}:",
+            '    """:func:`state_view` with a Python entry point."""',
+            "    return state_view(S, i)"]
     out += ["", "", '@njit(cache=True, inline="always")',
             f"def new_scratch() -> {W.__name__}:",
             '    """One vehicle\'s work arrays for a control step (zero-filled)."""']

@@ -135,7 +135,7 @@ def plant_acceleration(body: Body, q_dot: np.ndarray, eta: np.ndarray, u: np.nda
                       + T_dot[i, 0] * x[9] + T_dot[i, 1] * x[10] + T_dot[i, 2] * x[11])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def add_point_wrench(f: tuple[float, float, float], tau: tuple[float, float, float],
                      r_body: np.ndarray, R: np.ndarray, out: np.ndarray) -> None:
     """Accumulate into ``out = [f_ext world, tau_ext body]`` the CoM wrench of a force

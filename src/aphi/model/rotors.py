@@ -71,7 +71,7 @@ def allocation_matrix(layout: str, arm_m: float, c_f: float, c_t: float,
     return A
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def rotor_wrench(A: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
     """``out = [u_t, u_r] = A Omega^2``."""
     for r in range(4):
@@ -151,7 +151,7 @@ def allocate(A_inv: np.ndarray, u: np.ndarray, w_min: float, w_max: float,
     return flag
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
                      tau_down: float, out: np.ndarray) -> None:
     """First-order motor dynamics ``Omega_dot = (Omega_cmd - Omega) / tau`` with ``tau`` =
@@ -161,7 +161,7 @@ def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
         out[i] = d / (tau_up if d >= 0.0 else tau_down)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def rotor_fault(faults: np.ndarray, n: int, t: float, i: int) -> tuple[float, bool]:
     """``(effectiveness, stuck)`` of rotor ``i`` at time ``t`` from the fault rows
     ``faults[:n]`` ``[rotor, t0, t1, effectiveness, stuck]``."""
@@ -174,7 +174,7 @@ def rotor_fault(faults: np.ndarray, n: int, t: float, i: int) -> tuple[float, bo
     return e, stuck
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def faulted_rotor_wrench(A: np.ndarray, faults: np.ndarray, n: int, t: float,
                          omega: np.ndarray, out: np.ndarray) -> None:
     """``out = A diag(e(t)) Omega^2``: the rotors' wrench with their effectiveness at ``t``
@@ -191,7 +191,7 @@ def faulted_rotor_wrench(A: np.ndarray, faults: np.ndarray, n: int, t: float,
             out[r] += A[r, i] * w2
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def faulted_motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau_up: float,
                              tau_down: float, faults: np.ndarray, n: int, t: float,
                              out: np.ndarray) -> None:

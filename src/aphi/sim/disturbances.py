@@ -32,7 +32,7 @@ _KINDS = {"step": STEP, "pulse": PULSE, "half_sine": HALF_SINE, "ramp": RAMP, "t
 SCHEDULE_WIDTH = 16
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def profile_scale(kind: int, t: float, start: float, duration: float) -> float:
     """Dimensionless amplitude of an analytic profile at time ``t`` (s)."""
     s = t - start
@@ -49,7 +49,7 @@ def profile_scale(kind: int, t: float, start: float, duration: float) -> float:
     return 0.0
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def _table_value(table: np.ndarray, first: int, count: int, s: float
                  ) -> tuple[bool, float, float, float, float, float, float]:
     """The wrench of a table profile at ``s`` s after its start (linear in between); False

@@ -27,11 +27,11 @@ from aphi.model.rotors import (
     faulted_rotor_wrench,
 )
 from aphi.sim.contact import Contact, tip_contact_force
-from aphi.sim.disturbances import scheduled_wrench
+from aphi.sim.disturbances import Schedule, scheduled_wrench
 from aphi.sim.params import NXS, EnergyMonitor, Held, Plant
 
 __all__ = ["FIRST_STAGE_ROW", "WORK_ROWS", "closed_loop_derivative", "rk4_step",
-           "true_derivative"]
+           "true_derivative", "true_wrench"]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -59,6 +59,31 @@ def _add_contact(contact: Contact, x: np.ndarray, R: np.ndarray, w: np.ndarray,
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def _external_wrench(sched: Schedule, contact: Contact, t: float, x: np.ndarray,
+                     trig: tuple[float, float, float, float, float, float], R: np.ndarray,
+                     w: np.ndarray, tmp: np.ndarray) -> None:
+    """The true external wrench at ``t`` on the state ``x`` with the attitude's
+    :func:`euler_trig` ``trig``: ``R`` gets the rotation, ``w`` the CoM wrench (the
+    scheduled wrenches and the tool-tip contact), ``tmp`` as in
+    :func:`closed_loop_derivative`."""
+    rotation_from_trig(trig, R)
+    scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
+    if contact.enabled != 0 and t < contact.t_off:
+        _add_contact(contact, x, R, w, tmp)
+
+
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def true_wrench(plant: Plant, t: float, x: np.ndarray, w: np.ndarray, R: np.ndarray,
+                tmp: np.ndarray) -> None:
+    """The true CoM wrench ``w`` (6: force world, torque body) of ``plant`` at ``t`` on the
+    state ``x``: the scheduled wrenches and the tool-tip contact, the same operations as
+    :func:`closed_loop_derivative` (which does not depend on the held input for it), without
+    the rest of the derivative. ``R`` (3, 3) gets the true rotation; ``tmp`` (>= (10, 6))
+    scratch as there. For the loop's ``true`` wrench source; no Python entry point."""
+    _external_wrench(plant.sched, plant.contact, t, x, euler_trig(x[6:9]), R, w, tmp)
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.ndarray,
                            out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
     """``out = d/dt [x, E_in, E_diss, E_abs, Omega, E_act]`` of ``plant`` under the inputs
@@ -69,15 +94,11 @@ def closed_loop_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w:
     ``R`` (3, 3) and ``tmp`` (>= (10, 6)) are caller-owned scratch (nothing is allocated).
     On return ``tmp[6]`` holds the wrench applied at the tool tip ``[f world, tau world]`` and,
     with contact, ``tmp[9]`` the contact ``[fx, fy, fz, f_n, delta]``."""
-    body, mon, sched, contact, rotors = plant.body, plant.mon, plant.sched, plant.contact, \
-        plant.rotors
+    body, mon, rotors = plant.body, plant.mon, plant.rotors
     u, u_o, omega_cmd = held.u, held.u_o, held.omega_cmd
     # the attitude's sines and cosines once, for R, T (the Euler rates) and the actuator port
     trig = euler_trig(x[6:9])
-    rotation_from_trig(trig, R)
-    scheduled_wrench(t, sched.rows, sched.table, R, w, tmp[6])
-    if contact.enabled != 0 and t < contact.t_off:
-        _add_contact(contact, x, R, w, tmp)
+    _external_wrench(plant.sched, plant.contact, t, x, trig, R, w, tmp)
     act = rotors.enabled != 0
     if act:
         # the rotors produce the input from their speeds; the motors track their commands
@@ -191,11 +212,12 @@ def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work:
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def true_derivative(plant: Plant, t: float, x: np.ndarray, held: Held, w: np.ndarray,
                     out: np.ndarray, R: np.ndarray, tmp: np.ndarray) -> None:
-    """:func:`closed_loop_derivative` as a call, for the loop's true wrench (arguments as
-    there; the log rows take the first RK4 stage's, :data:`FIRST_STAGE_ROW`).
-    Inlined at both places, the derivative was compiled twice more
-    into the loop: a call compiles it once, and the loop, smaller, compiles faster; hover and
-    the interaction loop run as fast as before within the timing noise
-    (``benchmarks/compile_profile.py``, ``benchmarks/speed_guard.py``).
-    Compiled without a Python entry point (it is called from kernels only)."""
+    """:func:`closed_loop_derivative` as a call (arguments as there), for the F/T sensor's
+    sample (:func:`aphi.sim.measure.ft_sensor_sample`: the accelerations of a tool with mass);
+    the loop's true wrench takes :func:`true_wrench`, the log rows the first RK4 stage's
+    (:data:`FIRST_STAGE_ROW`). The RK4 step keeps its own, inlined copy: a call per stage
+    copies the records' fields as arguments (hover 22 % slower, ``benchmarks/speed_guard.py``).
+    Each inlined copy of the derivative cost some 15 to 30 s of compile
+    (``benchmarks/compile_profile.py``). Compiled without a Python entry point (kernels call
+    it)."""
     closed_loop_derivative(plant, t, x, held, w, out, R, tmp)

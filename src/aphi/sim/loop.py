@@ -40,7 +40,7 @@ from aphi.model.frames import (
     attitude_is_regular,
 )
 from aphi.sim.disturbances import scheduled_wrench
-from aphi.sim.integrator import FIRST_STAGE_ROW, rk4_step, true_derivative
+from aphi.sim.integrator import FIRST_STAGE_ROW, rk4_step, true_wrench
 from aphi.sim.log_row import (
     C_EABS,
     C_EACT,
@@ -73,7 +73,7 @@ from aphi.sim.params import (
 )
 from aphi.sim.scratch import LoopScratch
 from aphi.sim.stages import control_input
-from aphi.sim.views import new_scratch, state_at, vehicle_at
+from aphi.sim.views import new_scratch, state_view, vehicle_view
 
 __all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "threads"]
 
@@ -90,7 +90,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
     kernel calls is compiled the same way, so no kernel of the step may allocate
     (:mod:`aphi._kernels`). It has no Python entry point (``no_cpython_wrapper``: only
     :func:`_advance_range` calls it; unboxing records this wide costs seconds of compile)."""
-    work, deriv, R, u_o = sc.work, sc.deriv, sc.R, sc.u_o
+    work, R, u_o = sc.work, sc.R, sc.u_o
     contact = V.contact
     plant = vehicle_plant(V)                # the physics and its energy monitor
     held = Held(st.u, u_o, st.omega_cmd)    # views: the step's held inputs as they change
@@ -119,8 +119,7 @@ def _advance_vehicle(V: SimParams, st: SimState, k_end: int, log: np.ndarray,
         # the true CoM wrench (scheduled wrenches and the tool-tip contact), for that source
         if V.loop.wrench_source == WS_TRUE:
             if contact.enabled != 0:
-                true_derivative(plant, t, x, Held(st.u, st.u_o, st.omega_cmd), sc.w_ctrl,
-                                deriv, R, work[6:16, :6])
+                true_wrench(plant, t, x, sc.w_ctrl, R, work[6:16, :6])
             else:                          # R: the true rotation, from measure_state
                 scheduled_wrench(t, V.sched.rows, V.sched.table, R, sc.w_ctrl, sc.w_tip)
         # 3.-6. observers, tracker, wrench, IDA-PBC, allocation
@@ -173,7 +172,7 @@ def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
                    log: np.ndarray) -> None:
     """Vehicles ``first .. stop - 1`` to control step ``k_end`` (without the GIL)."""
     for i in range(first, stop):
-        _advance_vehicle(vehicle_at(P, S, i), state_at(S, i), k_end, log[i], new_scratch())
+        _advance_vehicle(vehicle_view(P, S, i), state_view(S, i), k_end, log[i], new_scratch())
 
 
 def threads() -> int:

@@ -40,7 +40,7 @@ from aphi.sensing.noise import (
     add_noise,
 )
 from aphi.sensing.ukf import X_Q, UkfBuffers, estimate_to_state, ukf_step
-from aphi.sim.integrator import closed_loop_derivative
+from aphi.sim.integrator import true_derivative
 from aphi.sim.params import (
     STATUS_ESTIMATOR,
     STATUS_SINGULAR,
@@ -83,7 +83,7 @@ def ft_sensor_sample(plant: Plant, held: Held, ft: FtSensorParams, io: FtSensorI
     deriv = work[0]
     wt = work[5, :6]
     tmp = work[6:16, :6]
-    closed_loop_derivative(plant, t, x, held, wt, deriv, R, tmp)
+    true_derivative(plant, t, x, held, wt, deriv, R, tmp)
     w_tip = work[3, :6]
     for j in range(6):
         w_tip[j] = tmp[6, j]

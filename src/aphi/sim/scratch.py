@@ -32,7 +32,6 @@ class LoopScratch(NamedTuple):
     ctmp: Annotated[np.ndarray, Field((CONTROLLER_TMP_ROWS, 6))]  # controller scratch
     otmp: Annotated[np.ndarray, Field((20, 6))]         # observer scratch
     ukf_ws: Annotated[np.ndarray, Field((UKF_WS_ROWS, 16))]  # filter scratch
-    deriv: Annotated[np.ndarray, Field((NXS,))]         # a derivative
     w_tmp: Annotated[np.ndarray, Field((6,))]
     T: Annotated[np.ndarray, Field((3, 3))]             # T(eta) of the true state
     T_est: Annotated[np.ndarray, Field((3, 3))]         # T of the estimate

@@ -56,26 +56,28 @@ __all__ = [
     "rotors_at",
     "sched_at",
     "state_at",
+    "state_view",
     "telem_at",
     "trk_at",
     "ukf_at",
     "vehicle_at",
+    "vehicle_view",
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def loop_at(b: Any, i: int) -> LoopParams:
     """Vehicle ``i``'s :class:`~aphi.sim.params.LoopParams`."""
     return LoopParams(b.dt[i], b.n_sub[i], b.log_every[i], b.wrench_source[i], b.est[i], b.law[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def body_at(b: Any, i: int) -> Body:
     """Vehicle ``i``'s :class:`~aphi.model.plant.Body`."""
     return Body(b.m[i], b.g[i], b.J[i], b.J_inv[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ctrl_at(b: Any, i: int, s: np.ndarray) -> Controller:
     """Vehicle ``i``'s :class:`~aphi.control.idapbc.Controller`, with N, N_inv, K_bar_R, K_R
     the rows of the state's ``s`` (``SimState.gains``)."""
@@ -83,66 +85,66 @@ def ctrl_at(b: Any, i: int, s: np.ndarray) -> Controller:
                       s[3], b.k_d[i], b.k_T[i], b.k_bar_T[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def trk_at(b: Any, i: int) -> Tracker:
     """Vehicle ``i``'s :class:`~aphi.control.tracker.Tracker`."""
     return Tracker(b.K_p[i], b.K_d[i], b.K_i[i], b.i_max[i], b.s_max[i], b.psi[i], b.ff[i],
                    b.ff_T[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ref_at(b: Any, i: int) -> Waypoints:
     """Vehicle ``i``'s :class:`~aphi.sim.reference.Waypoints`."""
     return Waypoints(b.points[i], b.n[i], b.blend[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def sched_at(b: Any, i: int) -> Schedule:
     """Vehicle ``i``'s :class:`~aphi.sim.disturbances.Schedule`."""
     return Schedule(b.rows[i], b.table[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def contact_at(b: Any, i: int) -> Contact:
     """Vehicle ``i``'s :class:`~aphi.sim.contact.Contact`."""
     return Contact(b.enabled[i], b.k[i], b.lam[i], b.mu[i], b.v_eps[i], b.profile[i], b.n[i],
                    b.r_tip[i], b.t_off[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def rotors_at(b: Any, i: int) -> Rotors:
     """Vehicle ``i``'s :class:`~aphi.model.rotors.Rotors`."""
     return Rotors(b.enabled[i], b.A[i], b.A_ctrl[i], b.A_ctrl_inv[i], b.w2_min[i], b.w2_max[i],
                   b.tau_up[i], b.tau_down[i], b.faults[i], b.n_faults[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def telem_at(b: Any, i: int) -> Telemetry:
     """Vehicle ``i``'s :class:`~aphi.model.rotors.Telemetry`."""
     return Telemetry(b.enabled[i], b.div[i], b.noise[i], b.delay[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def comp_at(b: Any, i: int) -> Compensation:
     """Vehicle ``i``'s :class:`~aphi.control.actuator_compensation.Compensation`."""
     return Compensation(b.method[i], b.tau_up[i], b.tau_down[i], b.k[i], b.tau_w[i], b.source[i],
                         b.fdi[i], b.tau_e[i], b.e_min[i], b.tau_g[i], b.gate[i], b.dt[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def noise_at(b: Any, i: int) -> Noise:
     """Vehicle ``i``'s :class:`~aphi.sensing.noise.Noise`."""
     return Noise(b.kind[i], b.state[i], b.wrench[i], b.att_bias[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ft_at(b: Any, i: int) -> FtSensorParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.ft_sensor.FtSensorParams`."""
     return FtSensorParams(b.enabled[i], b.div[i], b.dt[i], b.noise[i], b.drift[i], b.range[i],
                           b.tool_mass[i], b.r_c[i], b.R_SB[i], b.d_s[i], b.d_l[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ftp_at(b: Any, i: int) -> FtPipelineParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.ft_pipeline.FtPipelineParams`."""
     return FtPipelineParams(b.sos[i], b.zi[i], b.bias_tau[i], b.t_initial[i], b.f_thr[i],
@@ -150,61 +152,61 @@ def ftp_at(b: Any, i: int) -> FtPipelineParams:
                             b.d_l[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def obs_at(b: Any, i: int) -> ObserverParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.observers.ObserverParams`."""
     return ObserverParams(b.lyap[i], b.c_o[i], b.mom[i], b.K[i], b.m[i], b.J[i], b.g[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def imu_at(b: Any, i: int) -> Imu:
     """Vehicle ``i``'s :class:`~aphi.sensing.imu_mocap.Imu`."""
     return Imu(b.acc_std[i], b.gyro_std[i], b.acc_walk[i], b.gyro_walk[i], b.g[i], b.dt[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def mocap_at(b: Any, i: int) -> Mocap:
     """Vehicle ``i``'s :class:`~aphi.sensing.imu_mocap.Mocap`."""
     return Mocap(b.period[i], b.pos_std[i], b.att_std[i], b.p_drop[i], b.latency[i], b.windows[i],
                  b.n_windows[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ukf_at(b: Any, i: int) -> UkfParams:
     """Vehicle ``i``'s :class:`~aphi.sensing.ukf.UkfParams`."""
     return UkfParams(b.Q[i], b.r[i], b.w[i], b.g[i], b.dt[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def imp_at(b: Any, i: int) -> Impedance:
     """Vehicle ``i``'s :class:`~aphi.control.impedance.Impedance`."""
     return Impedance(b.mode[i], b.N0[i], b.N1[i], b.Kb0[i], b.Kb1[i], b.k_d[i], b.on[i], b.off[i],
                      b.rate[i], b.tank[i], b.cap[i], b.t_min[i], b.beta[i], b.t0[i], b.act[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def fth_at(b: Any, i: int) -> FtHealth:
     """Vehicle ``i``'s :class:`~aphi.sensing.ft_health.FtHealth`."""
     return FtHealth(b.faults[i], b.n_faults[i], b.enabled[i], b.bad_n[i], b.stuck_n[i],
                     b.timeout[i], b.dis_N[i], b.dis_s[i], b.recover_s[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def laws_indi_at(b: Any, i: int) -> Indi:
     """Vehicle ``i``'s :class:`~aphi.control.indi.Indi`."""
     return Indi(b.Ad[i], b.Bd[i], b.telemetry[i])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def laws_at(b: Any, i: int) -> Laws:
     """Vehicle ``i``'s :class:`~aphi.sim.law_table.Laws`."""
     return Laws(laws_indi_at(b.indi, i))
 
 
-@njit(cache=True)
-def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def vehicle_view(P: SimParams, S: SimState, i: int) -> SimParams:
     """Vehicle ``i``'s records (views into the batch; the scheduled gains views into
-    the state ``S``)."""
+    the state ``S``), for kernels (:func:`vehicle_at` from Python)."""
     return SimParams(loop_at(P.loop, i), body_at(P.body, i), ctrl_at(P.ctrl, i, S.gains[i]),
                      trk_at(P.trk, i), ref_at(P.ref, i), sched_at(P.sched, i),
                      contact_at(P.contact, i), rotors_at(P.rotors, i), telem_at(P.telem, i),
@@ -213,9 +215,10 @@ def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
                      imp_at(P.imp, i), fth_at(P.fth, i), laws_at(P.laws, i))
 
 
-@njit(cache=True)
-def state_at(S: SimState, i: int) -> SimState:
-    """Vehicle ``i``'s state (views; write through them; a scalar as a (1,) view)."""
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def state_view(S: SimState, i: int) -> SimState:
+    """Vehicle ``i``'s state (views; write through them; a scalar as a (1,) view), for
+    kernels (:func:`state_at` from Python)."""
     j = slice(i, i + 1)
     return SimState(S.x[i], S.u[i], S.comps[i], S.eta_star[i], S.u_o[i], S.w_ref[j], S.k[j],
                     S.status[j], S.trk_int[i], S.trk_ff[i], S.omega_cmd[i], S.sat[j], S.rng[i],
@@ -227,13 +230,25 @@ def state_at(S: SimState, i: int) -> SimState:
                     S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.law[i], S.gains[i])
 
 
+@njit(cache=True)
+def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
+    """:func:`vehicle_view` with a Python entry point."""
+    return vehicle_view(P, S, i)
+
+
+@njit(cache=True)
+def state_at(S: SimState, i: int) -> SimState:
+    """:func:`state_view` with a Python entry point."""
+    return state_view(S, i)
+
+
 @njit(cache=True, inline="always")
 def new_scratch() -> LoopScratch:
     """One vehicle's work arrays for a control step (zero-filled)."""
     return LoopScratch(np.zeros((17, 20)), np.zeros((17, 20)), np.zeros((18, 6)), np.zeros((20, 6)),
-                       np.zeros((111, 16)), np.zeros((20,)), np.zeros((6,)), np.zeros((3, 3)),
-                       np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((6,)),
-                       np.zeros((6,)), np.zeros((6,)), np.zeros((6,)), np.zeros((3,)),
-                       np.zeros((16,)), np.zeros((3,)), np.zeros((3,)), np.zeros((3,)),
-                       np.zeros((1,)), np.zeros((3,)), np.zeros((4,)), np.zeros((6,)),
-                       np.zeros((6,)), np.zeros((34, 6)), np.zeros((3,)))
+                       np.zeros((111, 16)), np.zeros((6,)), np.zeros((3, 3)), np.zeros((3, 3)),
+                       np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((6,)), np.zeros((6,)),
+                       np.zeros((6,)), np.zeros((6,)), np.zeros((3,)), np.zeros((16,)),
+                       np.zeros((3,)), np.zeros((3,)), np.zeros((3,)), np.zeros((1,)),
+                       np.zeros((3,)), np.zeros((4,)), np.zeros((6,)), np.zeros((6,)),
+                       np.zeros((34, 6)), np.zeros((3,)))
