@@ -189,6 +189,35 @@ def test_compile_ahead_marks_the_cache_only_when_every_set_compiled(tmp_path, mo
     assert started == []                            # marked: nothing to do
 
 
+def test_physics_probe_compiles_the_loops_own_signatures():
+    """The warm-up compiles the built-in loop's physics kernels first, through
+    ``aphi.sim.loop.physics_probe``, so that the MuJoCo set meanwhile compiles the shared
+    control kernels. That only pays if the probe passes the types the loop passes: after the
+    probe and a run (in a fresh process), each of those kernels holds one signature."""
+    import subprocess
+    import sys
+
+    code = """
+from aphi._warmup import _physics_first
+from aphi.config import load_config
+from aphi.experiments.ceiling.scenario import case_configs, ceiling_scenario
+from aphi.sim.simulator import simulate
+from aphi.sim import integrator, measure
+c = case_configs(load_config("paper"))["big"]
+sc = ceiling_scenario(c)
+sc.duration_s = 0.01
+kernels = (integrator.rk4_step, integrator.true_wrench, measure.ft_sample)
+_physics_first(c, sc)
+print([len(f.overloads) for f in kernels])
+simulate(c, sc)
+print([len(f.overloads) for f in kernels])
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split("\n")[-3:] == ["[1, 1, 1]", "[1, 1, 1]", ""], r.stdout
+
+
 def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():
     """`aphi config check`: the paper's gains pass on both stacks; N = 0.06 with the paper's
     tracker is a loop whose linearization about hover has a growing mode (the eigenvalue

@@ -17,6 +17,7 @@ import contextlib
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 from aphi._numba_cache import cache_stamp_dir, sources_digest
 
@@ -24,8 +25,27 @@ PARTS = ("builtin", "mujoco")
 _MARK = "aphi-kernels.compiled"
 
 
+def _physics_first(cfg: Any, scenario: Any) -> None:
+    """Compile the built-in loop's physics kernels (the RK4 step, the true wrench, the F/T
+    sample) before the loop itself, for the argument types the loop passes them."""
+    from numba import typeof
+
+    from aphi.sim.build import build_params, build_state
+    from aphi.sim.loop import physics_probe
+
+    P = build_params([cfg], [scenario])
+    S = build_state([cfg], [scenario], P)
+    physics_probe.compile((typeof(P), typeof(S)))
+
+
 def compile_part(part: str) -> None:
-    """Compile (or load) the kernels of ``part`` by running a few steps of each stack."""
+    """Compile (or load) the kernels of ``part`` by running a few steps of each stack.
+
+    The two sets compile at once, in two processes (:func:`ensure_compiled`), and share the
+    control step's kernels (the observers, the tracker, the laws, the estimator): the first
+    process to compile one caches it and the other loads it. The built-in set starts with its
+    own physics kernels, while the MuJoCo set, whose control step comes first, compiles the
+    shared ones; the built-in loop then finds most of them cached."""
     from aphi.config import load_config, with_stack
     from aphi.config.explicit import set_path
     from aphi.experiments.ceiling.scenario import case_configs, ceiling_scenario
@@ -37,6 +57,8 @@ def compile_part(part: str) -> None:
             from aphi.sim.simulator import simulate
 
             sc = ceiling_scenario(c)
+            if stack == "ideal":
+                _physics_first(c, sc)
             sc.duration_s = 0.01
             simulate(c, sc)
         elif part == "mujoco":

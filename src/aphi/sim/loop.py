@@ -75,7 +75,7 @@ from aphi.sim.scratch import LoopScratch
 from aphi.sim.stages import control_input
 from aphi.sim.views import new_scratch, state_view, vehicle_view
 
-__all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "threads"]
+__all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "physics_probe", "threads"]
 
 _POOL_LOCK = threading.Lock()
 
@@ -173,6 +173,27 @@ def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
     """Vehicles ``first .. stop - 1`` to control step ``k_end`` (without the GIL)."""
     for i in range(first, stop):
         _advance_vehicle(vehicle_view(P, S, i), state_view(S, i), k_end, log[i], new_scratch())
+
+
+@njit(cache=True)
+def physics_probe(P: SimParams, S: SimState) -> None:
+    """Calls the physics kernels of :func:`_advance_vehicle` with the argument types it
+    passes them, for :mod:`aphi._warmup` to compile them first (``physics_probe.compile``);
+    a call would run vehicle 0's RK4 step once with a zero step.
+
+    Parameters
+    ----------
+    P : SimParams
+        A batch's records (:func:`~aphi.sim.build.build_params`).
+    S : SimState
+        Its state (:func:`~aphi.sim.build.build_state`).
+    """
+    V, st, sc = vehicle_view(P, S, 0), state_view(S, 0), new_scratch()
+    plant = vehicle_plant(V)
+    x, R = st.x, sc.R
+    rk4_step(plant, 0.0, 0.0, x, Held(st.u, sc.u_o, st.omega_cmd), sc.work, R)
+    true_wrench(plant, 0.0, x, sc.w_ctrl, R, sc.work[6:16, :6])
+    ft_sample(V, st, 0.0, x, R, sc.R_meas, sc.ftwork)
 
 
 def threads() -> int:
