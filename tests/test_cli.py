@@ -192,8 +192,10 @@ def test_compile_ahead_marks_the_cache_only_when_every_set_compiled(tmp_path, mo
 def test_physics_probe_compiles_the_loops_own_signatures():
     """The warm-up compiles the built-in loop's physics kernels first, through
     ``aphi.sim.loop.physics_probe``, so that the MuJoCo set meanwhile compiles the shared
-    control kernels. That only pays if the probe passes the types the loop passes: after the
-    probe and a run (in a fresh process), each of those kernels holds one signature."""
+    control kernels. That only pays if the probe passes the types the loop passes. Once the
+    probe and the loop have each been compiled into the kernel cache (here or before, in a
+    fresh process), each of those kernels' cache index holds one signature: a probe with
+    other types would have added a second."""
     import subprocess
     import sys
 
@@ -206,16 +208,15 @@ from aphi.sim import integrator, measure
 c = case_configs(load_config("paper"))["big"]
 sc = ceiling_scenario(c)
 sc.duration_s = 0.01
-kernels = (integrator.rk4_step, integrator.true_wrench, measure.ft_sample)
 _physics_first(c, sc)
-print([len(f.overloads) for f in kernels])
 simulate(c, sc)
-print([len(f.overloads) for f in kernels])
+kernels = (integrator.rk4_step, integrator.true_wrench, measure.ft_sample)
+print([len(f._cache._cache_file._load_index()) for f in kernels])
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.split("\n")[-3:] == ["[1, 1, 1]", "[1, 1, 1]", ""], r.stdout
+    assert r.stdout.split("\n")[-2:] == ["[1, 1, 1]", ""], r.stdout
 
 
 def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():
