@@ -7,8 +7,9 @@ parameters and the one branch on the law, so that a new controller is its three 
 
 numba caches compiled functions only when they live in files, and a kernel cannot build a
 named tuple from a list of field names at run time; so the functions that take vehicle ``i``
-out of a batch (one per component record, :func:`vehicle_at` over all of them,
-:func:`state_at`) and the one that allocates a step's scratch (:func:`new_scratch`) are
+out of a batch (one per component record, :func:`vehicle_view` over all of them,
+:func:`state_view`, for kernels, and :func:`vehicle_at`, :func:`state_at` with a Python entry
+point) and the one that allocates a step's scratch (:func:`new_scratch`) are
 written out here from the classes' field lists, which stay the only place those lists are
 typed. ``tests/test_records.py`` fails when the checked-in module differs from what this
 writes (``tests/test_laws.py`` for the laws' modules). ``--check`` exits 1 when one is
