@@ -179,14 +179,27 @@ def simulate_batch(
         there and carries the status.
     """
     check_run_size(cfgs, scenarios)
+    return _run_checked(cfgs, scenarios, progress, chunk_s, raise_on_failure)
+
+
+def _run_checked(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
+                 progress: ProgressFn | None, chunk_s: float,
+                 raise_on_failure: bool) -> list[SimLog]:
+    """:func:`simulate_batch` of a batch already through :func:`check_run_size`: a fresh
+    log (NaN-filled) and the loop."""
     log = np.full((len(cfgs), _log_rows(cfgs, scenarios), LOG_WIDTH), np.nan)
     return _simulate_into(cfgs, scenarios, log, progress, chunk_s, raise_on_failure)
 
 
+def _vehicle_log_rows(cfg: AphiConfig, scenario: Scenario) -> int:
+    """Rows of one vehicle's log (a ``log_every`` below 1 counts as 1 here: the run's
+    checks refuse it with their own message)."""
+    return (n_steps(cfg, scenario) - 1) // max(1, int(scenario.log_every)) + 1
+
+
 def _log_rows(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario]) -> int:
     """Rows of a batch's log: the longest of its vehicles' logs."""
-    return max((n_steps(c, s) - 1) // int(s.log_every) + 1
-               for c, s in zip(cfgs, scenarios, strict=True))
+    return max(_vehicle_log_rows(c, s) for c, s in zip(cfgs, scenarios, strict=True))
 
 
 def _simulate_into(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario], log: np.ndarray,
@@ -250,10 +263,8 @@ def simulate_batches(
     log_budget_bytes : int
         The most memory the logs of one group may take (bytes)."""
     for start, stop in _groups(cfgs, scenarios, log_budget_bytes):
-        log = np.full((stop - start, _log_rows(cfgs[start:stop], scenarios[start:stop]),
-                       LOG_WIDTH), np.nan)
-        logs = _simulate_into(cfgs[start:stop], scenarios[start:stop], log, None, 0.5,
-                              raise_on_failure)
+        logs = _run_checked(cfgs[start:stop], scenarios[start:stop], None, 0.5,
+                            raise_on_failure)
         while len(logs) > 1:
             yield logs.pop(0)
         # the group's last log as a copy: the group's array goes as soon as the caller
@@ -267,8 +278,8 @@ def _groups(cfgs: Sequence[AphiConfig], scenarios: Sequence[Scenario],
     ``log_budget_bytes`` together (at least as many vehicles as threads, or one), a whole
     number of vehicles per thread where the group is cut short; every group checked with
     :func:`check_run_size` (what is allocated at once) before any runs."""
-    per = [((n_steps(c, s) - 1) // max(1, int(s.log_every)) + 1) * LOG_WIDTH * 8
-           for c, s in zip(cfgs, scenarios, strict=True)]
+    per = [_vehicle_log_rows(c, s) * LOG_WIDTH * 8 for c, s in zip(cfgs, scenarios,
+                                                                    strict=True)]
     least = threads()
     out, start = [], 0
     while start < len(cfgs):
