@@ -9,6 +9,7 @@ configuration import the layer built on the physics."""
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated
 
 import numpy as np
@@ -242,22 +243,35 @@ class SurfaceConfig(StrictModel):
         return self
 
     def profile(self) -> np.ndarray:
-        """The profile table ``(n, 2)``: ``[x (m), z_c (m)]``."""
-        if self.table is not None:
-            return np.asarray(self.table, dtype=float)
-        x = np.arange(self.x_start_m, self.x_start_m + self.length_m + 1e-12,
-                      self.resolution_m)
-        z = np.full_like(x, self.z_m)
-        if self.dent_width_m > 0 and self.dent_depth_m > 0:
-            a = np.abs(x - self.dent_center_m)
-            half, e = self.dent_width_m / 2, self.dent_edge_m
-            w = np.clip((half - a) / e, 0.0, 1.0)          # 0 outside, 1 inside, ramp on edges
-            z -= self.dent_depth_m * 0.5 * (1 - np.cos(np.pi * w))
-        if self.bulge_width_m > 0 and self.bulge_height_m > 0:
-            u = (x - self.bulge_center_m) / (self.bulge_width_m / 2)
-            inside = np.abs(u) < 1
-            z[inside] += self.bulge_height_m * 0.5 * (1 + np.cos(np.pi * u[inside]))
-        return np.column_stack([x, z])
+        """The profile table ``(n, 2)``: ``[x (m), z_c (m)]``, a fresh array (computed once for
+        each set of the surface's settings: a design's runs ask for it several times each)."""
+        table = None if self.table is None else tuple(tuple(r) for r in self.table)
+        return _profile(table, self.z_m, self.x_start_m, self.length_m, self.dent_center_m,
+                        self.dent_width_m, self.dent_depth_m, self.dent_edge_m,
+                        self.bulge_center_m, self.bulge_width_m, self.bulge_height_m,
+                        self.resolution_m).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _profile(table: tuple[tuple[float, ...], ...] | None, z_m: float, x_start_m: float,
+             length_m: float, dent_center_m: float, dent_width_m: float, dent_depth_m: float,
+             dent_edge_m: float, bulge_center_m: float, bulge_width_m: float,
+             bulge_height_m: float, resolution_m: float) -> np.ndarray:
+    """:meth:`SurfaceConfig.profile` of these settings (cached: do not change the result)."""
+    if table is not None:
+        return np.asarray(table, dtype=float)
+    x = np.arange(x_start_m, x_start_m + length_m + 1e-12, resolution_m)
+    z = np.full_like(x, z_m)
+    if dent_width_m > 0 and dent_depth_m > 0:
+        a = np.abs(x - dent_center_m)
+        half, e = dent_width_m / 2, dent_edge_m
+        w = np.clip((half - a) / e, 0.0, 1.0)          # 0 outside, 1 inside, ramp on edges
+        z -= dent_depth_m * 0.5 * (1 - np.cos(np.pi * w))
+    if bulge_width_m > 0 and bulge_height_m > 0:
+        u = (x - bulge_center_m) / (bulge_width_m / 2)
+        inside = np.abs(u) < 1
+        z[inside] += bulge_height_m * 0.5 * (1 + np.cos(np.pi * u[inside]))
+    return np.column_stack([x, z])
 
 
 class CeilingConfig(StrictModel):
