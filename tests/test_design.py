@@ -359,6 +359,13 @@ def test_the_example_spec_loads_as_documented():
     assert [v.name for v in spec.variable] == ["idapbc.N[0,0]", "idapbc.k_d",
                                                "idapbc.K_bar_R[0,0]"]
     spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
+                            "design_ceiling_wide.toml")
+    assert (spec.generations, spec.population, spec.scenarios) == (10, 40, 32)
+    assert [v.name for v in spec.variable] == [
+        "idapbc.N[0,0]", "idapbc.k_d", "idapbc.K_bar_R[0,0]", "idapbc.K_p[0,0]", "idapbc.m_d",
+        "idapbc.k_bar_T", "tracker.K_p_pos[2]", "tracker.K_d_pos[2]"]
+    assert spec.constraints.max_contact_loss_fraction == 0.01
+    spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
                             "design_hover_push.toml")
     assert (spec.task, spec.stack, spec.verify_engines) == ("hover_push", "realistic",
                                                              ["builtin"])
