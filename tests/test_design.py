@@ -568,3 +568,24 @@ def test_a_non_finite_scenario_value_is_no_measurement(spec_file):
     ev = _summarize(spec, {}, nominal_config(spec), ms, seed=0)
     assert ev.objectives["normal_force_rmse_N"] == 0.6          # the mean of 0.5 and 0.7
     assert ev.censored == {"normal_force_rmse_N": True, "contact_loss_fraction": False}
+
+
+def test_local_processes_give_the_runs_of_one_process(tmp_path):
+    """A population evaluated on local worker processes of one loop thread each (the groups
+    of runs as their tasks) gives every candidate's objectives, intervals, constraints and
+    per-scenario values exactly as one process with its loop threads."""
+    from aphi.design.evaluate import GROUP, LocalProcesses, evaluate
+
+    spec = load_design_spec(_spec_with(tmp_path, "scenarios = 2\n", "scenarios = 3\n"))
+    cands = [{v.name: v.low + f * (v.high - v.low) for v in spec.variable}
+             for f in (0.2, 0.5, 0.8)]
+    here = evaluate(spec, cands)
+    pool = LocalProcesses(2)
+    try:
+        there = evaluate(spec, cands, client=pool)
+    finally:
+        pool.close()
+    assert len(cands) * spec.scenarios <= 2 * GROUP
+    for a, b in zip(here, there, strict=True):
+        assert (a.objectives, a.intervals, a.constraints, a.per_scenario) == (
+            b.objectives, b.intervals, b.constraints, b.per_scenario)

@@ -33,7 +33,8 @@ from aphi.design.spec import (
     scenario_draws,
 )
 
-__all__ = ["Evaluation", "config_hash", "evaluate", "risk", "satisfied", "stability_constraint"]
+__all__ = ["Evaluation", "LocalProcesses", "config_hash", "evaluate", "risk", "satisfied",
+           "stability_constraint"]
 
 GROUP = 64
 """Runs in one task of a Dask cluster, or one pool of MuJoCo worker processes (here the
@@ -188,6 +189,48 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _one_loop_thread() -> None:
+    """A :class:`LocalProcesses` worker runs the compiled loop on one thread."""
+    import os
+
+    os.environ["NUMBA_NUM_THREADS"] = "1"
+
+
+class LocalProcesses:
+    """The built-in loop's groups of runs on worker processes of this machine, one loop
+    thread each, in the place of a Dask client (:func:`evaluate`'s ``client``): each process
+    builds its runs' records, runs them and reduces their logs while the others run, so the
+    Python work of a generation (records, metrics) is spread too, and no two threads step
+    neighbouring vehicles of one batch (a generation of the ceiling example was a quarter
+    shorter this way on this project's 2-core machine: the changelog). The results are those
+    of one process (each run's result does not depend on its batch).
+
+    Parameters
+    ----------
+    n : int
+        Worker processes (the loop's :func:`~aphi.sim.loop.threads`).
+    """
+
+    def __init__(self, n: int) -> None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        from aphi._warmup import ensure_compiled
+
+        ensure_compiled()       # the kernels once, not in every worker at once
+        self._pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                         initializer=_one_loop_thread)
+
+    def submit(self, fn: Any, *args: Any, pure: bool = False) -> Any:
+        """``fn(*args)`` in a worker; a future (``pure``: Dask's, ignored)."""
+        return self._pool.submit(fn, *args)
+
+    def close(self) -> None:
+        """Stop the workers (the groups not started are dropped, the running ones waited
+        for: each is bounded by its runs' length)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
              configs: list[AphiConfig] | None = None, engine: str = "builtin",
              stability_stacks: tuple[str, ...] | None = None, client: Any = None
@@ -212,10 +255,10 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
         The stacks ``constraints.min_decay_rate_per_s`` is checked on (each candidate's
         nominal configuration, which is on ``spec.stack``, taken to each of them); None: the
         search's, :attr:`DesignSpec.stability_stacks`.
-    client : dask.distributed.Client or None
-        With the built-in engine, run the groups of runs as tasks of this Dask cluster (each
-        group one batch of the loop in a worker; the results are those of the same groups
-        run here, in order); None: here.
+    client : dask.distributed.Client, LocalProcesses or None
+        With the built-in engine, run the groups of runs as tasks of this Dask cluster or
+        these local processes (each group one batch of the loop in a worker; the results are
+        those of the same groups run here, in order); None: here.
     """
     stacks = spec.stability_stacks if stability_stacks is None else stability_stacks
     nom = nominal_config(spec)

@@ -23,12 +23,17 @@ from typing import Any
 import numpy as np
 
 from aphi.config.loader import ConfigError
-from aphi.design.evaluate import Evaluation, evaluate, satisfied
+from aphi.design.evaluate import Evaluation, LocalProcesses, evaluate, satisfied
 from aphi.design.spec import DesignSpec, candidate_config, nominal_config
 
 __all__ = ["DesignResult", "open_storage", "pareto_front", "rerun_trial", "run_design"]
 
 ProgressFn = Callable[[int, int], None]
+
+LOCAL_PROCESSES_MIN_RUNS = 256
+"""Runs per generation from which a study without a cluster spreads them over local worker
+processes (:class:`~aphi.design.evaluate.LocalProcesses`): starting the workers (importing
+aphi, loading the kernels) takes seconds, which a smaller generation does not win back."""
 
 
 @dataclass
@@ -301,6 +306,7 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
         How long that scheduler may have no worker before the study is refused (s).
     """
     from aphi.config.template import config_toml
+    from aphi.sim.loop import threads
     from aphi.sweep.cluster import dask_client, scheduler_address
     from aphi.sweep.folder import DesignFolder
 
@@ -318,7 +324,7 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
     folder = DesignFolder(out, spec.name)
     # the cluster (connected, with a first worker) before the folder is touched
     client, cluster = dask_client(workers, scheduler, wait_workers_s)
-    closing = [x for x in (client, cluster) if x is not None]
+    closing: list[Any] = [x for x in (client, cluster) if x is not None]
     try:
         folder.open(resume, spec_json)
     except BaseException:
@@ -326,6 +332,11 @@ def run_design(spec: DesignSpec, out: Path, resume: bool = False,
             c.close()
         raise
     try:
+        if (client is None and threads() > 1
+                and spec.population * spec.scenarios >= LOCAL_PROCESSES_MIN_RUNS):
+            # no cluster: the runs on local processes of one loop thread each
+            client = LocalProcesses(threads())
+            closing.insert(0, client)
         if not folder.intact("spec.json"):
             folder.write("spec.json", spec_json.encode())
         if spec_text and not folder.has("spec.toml"):
