@@ -589,3 +589,21 @@ def test_local_processes_give_the_runs_of_one_process(tmp_path):
     for a, b in zip(here, there, strict=True):
         assert (a.objectives, a.intervals, a.constraints, a.per_scenario) == (
             b.objectives, b.intervals, b.constraints, b.per_scenario)
+
+
+def test_local_processes_run_mujoco_as_its_own_pool(tmp_path):
+    """MuJoCo runs handed to the local workers, one run per task, give the metrics of the
+    MuJoCo backend's own worker pool."""
+    pytest.importorskip("mujoco")
+    from aphi.design.evaluate import LocalProcesses, evaluate
+
+    spec = load_design_spec(_spec_with(tmp_path, "scenarios = 2\n", "scenarios = 3\n"))
+    cands = [{v.name: 0.5 * (v.low + v.high) for v in spec.variable}]
+    here = evaluate(spec, cands, engine="mujoco")
+    pool = LocalProcesses(2)
+    try:
+        there = evaluate(spec, cands, engine="mujoco", client=pool)
+    finally:
+        pool.close()
+    assert here[0].per_scenario == there[0].per_scenario
+    assert here[0].objectives == there[0].objectives

@@ -231,6 +231,27 @@ class LocalProcesses:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _run_config(spec: DesignSpec, nom: AphiConfig, recipe: tuple[Any, dict[str, Any]]
+                ) -> AphiConfig:
+    """One run's configuration from its recipe ``(base, draw)``: a candidate's variables
+    (a dict) built from the nominal ``nom`` in the scenario ``draw``, or a configuration (a
+    reference design) put into that scenario."""
+    base, draw = recipe
+    if isinstance(base, dict):
+        return candidate_config(spec, base, draw, nom)
+    run = base.model_copy(deep=True)
+    in_scenario(spec, run, draw)
+    return run
+
+
+def _recipe_metrics(spec: DesignSpec, nom: AphiConfig,
+                    recipes: list[tuple[Any, dict[str, Any]]], task: str
+                    ) -> list[dict[str, float | None]]:
+    """A worker's task: the runs of ``recipes`` (:func:`_run_config`) built and run in the
+    built-in loop, reduced to the metrics of ``task``."""
+    return _group_metrics([_run_config(spec, nom, r) for r in recipes], "builtin", task)
+
+
 def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool = False,
              configs: list[AphiConfig] | None = None, engine: str = "builtin",
              stability_stacks: tuple[str, ...] | None = None, client: Any = None
@@ -263,31 +284,34 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
     stacks = spec.stability_stacks if stability_stacks is None else stability_stacks
     nom = nominal_config(spec)
     draws = scenario_draws(spec, holdout)
-    runs: list[AphiConfig] = []
     nominal: list[AphiConfig] = []
+    recipes: list[tuple[Any, dict[str, Any]]] = []
     for i, params in enumerate(candidates):
         if configs is None:
             nominal.append(candidate_config(spec, params, None, nom))
-            runs += [candidate_config(spec, params, d, nom) for d in draws]
+            recipes += [(params, d) for d in draws]
         else:
             nominal.append(configs[i])
-            for d in draws:
-                run = configs[i].model_copy(deep=True)
-                in_scenario(spec, run, d)
-                runs.append(run)
-    groups = [runs[a:a + GROUP] for a in range(0, len(runs), GROUP)]
+            recipes += [(configs[i], d) for d in draws]
     metrics = []
     if client is not None and engine == "builtin":
-        futures = [client.submit(_group_metrics, g, engine, spec.task, pure=False)
-                   for g in groups]
+        # each task builds its runs' configurations too (in the workers, not all here)
+        futures = [client.submit(_recipe_metrics, spec, nom, recipes[a:a + GROUP], spec.task,
+                                 pure=False) for a in range(0, len(recipes), GROUP)]
         for f in futures:                           # in order: the runs' order
             metrics += f.result()
-    elif engine == "builtin":
-        # one call: its groups under the log budget, through one reused log buffer
-        metrics = _group_metrics(runs, engine, spec.task)
     else:
-        for group in groups:
-            metrics += _group_metrics(group, engine, spec.task)
+        runs = [_run_config(spec, nom, r) for r in recipes]
+        if engine == "builtin":
+            # one call: its groups under the log budget, through one reused log buffer
+            metrics = _group_metrics(runs, engine, spec.task)
+        elif isinstance(client, LocalProcesses):
+            # MuJoCo one run per task on the local workers (no pool of its own to start)
+            futures = [client.submit(_mujoco_metrics, spec.task, c) for c in runs]
+            metrics = [f.result() for f in futures]
+        else:
+            for a in range(0, len(runs), GROUP):
+                metrics += _group_metrics(runs[a:a + GROUP], engine, spec.task)
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):
