@@ -37,8 +37,9 @@ __all__ = ["Evaluation", "LocalProcesses", "config_hash", "evaluate", "risk", "s
            "stability_constraint"]
 
 GROUP = 64
-"""Runs in one task of a Dask cluster, or one pool of MuJoCo worker processes (here the
-built-in loop takes a generation's runs in one call, in groups under its log budget)."""
+"""Runs in one task of a Dask cluster or of :class:`LocalProcesses` (a task builds, runs and
+reduces them), or one pool of MuJoCo worker processes (in one process the built-in loop takes
+a generation's runs in one call, in groups under its log budget)."""
 
 PENALTY = 1e9
 """An objective's value for a candidate none of whose scenarios ran to the end."""
@@ -201,9 +202,10 @@ class LocalProcesses:
     thread each, in the place of a Dask client (:func:`evaluate`'s ``client``): each process
     builds its runs' records, runs them and reduces their logs while the others run, so the
     Python work of a generation (records, metrics) is spread too, and no two threads step
-    neighbouring vehicles of one batch (a generation of the ceiling example was a quarter
-    shorter this way on this project's 2-core machine: the changelog). The results are those
-    of one process (each run's result does not depend on its batch).
+    neighbouring vehicles of one batch (a generation of the ceiling example is shorter this
+    way on this project's 2-core machine, measured in the changelog). The verification's
+    MuJoCo runs go to the same workers. The results are those of one process (each run's
+    result does not depend on its batch).
 
     Parameters
     ----------
