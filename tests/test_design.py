@@ -607,3 +607,45 @@ def test_local_processes_run_mujoco_as_its_own_pool(tmp_path):
         pool.close()
     assert here[0].per_scenario == there[0].per_scenario
     assert here[0].objectives == there[0].objectives
+
+
+def test_local_workers_end_when_their_parent_is_killed(tmp_path):
+    """A study killed outright (SIGKILL) leaves no worker behind: each local worker ends
+    itself within seconds of its parent's end (a process pool's workers would wait for work
+    forever)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import time\n"
+        "if __name__ == '__main__':\n"
+        "    from aphi.design.evaluate import LocalProcesses\n"
+        "    pool = LocalProcesses(2)\n"
+        "    [pool.submit(time.sleep, 0.5) for _ in range(4)]\n"
+        "    time.sleep(2.0)\n"
+        "    print(' '.join(str(p) for p in pool._pool._processes), flush=True)\n"
+        "    time.sleep(120)\n")
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        workers = [int(p) for p in parent.stdout.readline().split()]
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=30)
+    assert len(workers) == 2
+
+    def alive(pid):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        with open(f"/proc/{pid}/stat") as f:          # a zombie has ended
+            return f.read().split(") ")[1][0] != "Z"
+
+    deadline = time.monotonic() + 15.0
+    while any(alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(alive(p) for p in workers)

@@ -190,11 +190,22 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _one_loop_thread() -> None:
-    """A :class:`LocalProcesses` worker runs the compiled loop on one thread."""
+def _one_loop_thread(parent: int) -> None:
+    """A :class:`LocalProcesses` worker runs the compiled loop on one thread, and ends
+    itself within a second of its parent's end (a parent killed outright leaves the workers
+    of a process pool waiting for work forever)."""
     import os
+    import threading
+    import time
 
     os.environ["NUMBA_NUM_THREADS"] = "1"
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="aphi-parent-watch", daemon=True).start()
 
 
 class LocalProcesses:
@@ -215,13 +226,15 @@ class LocalProcesses:
 
     def __init__(self, n: int) -> None:
         import multiprocessing as mp
+        import os
         from concurrent.futures import ProcessPoolExecutor
 
         from aphi._warmup import ensure_compiled
 
         ensure_compiled()       # the kernels once, not in every worker at once
         self._pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                                         initializer=_one_loop_thread)
+                                         initializer=_one_loop_thread,
+                                         initargs=(os.getpid(),))
 
     def submit(self, fn: Any, *args: Any, pure: bool = False) -> Any:
         """``fn(*args)`` in a worker; a future (``pure``: Dask's, ignored)."""
