@@ -591,15 +591,17 @@ def test_local_processes_give_the_runs_of_one_process(tmp_path):
             b.objectives, b.intervals, b.constraints, b.per_scenario)
 
 
-def test_local_processes_run_mujoco_as_its_own_pool(tmp_path):
+def test_local_processes_run_mujoco_as_one_process(tmp_path, monkeypatch):
     """MuJoCo runs handed to the local workers, one run per task, give the metrics of the
-    MuJoCo backend's own worker pool."""
+    same runs one after the other in this process."""
     pytest.importorskip("mujoco")
     from aphi.design.evaluate import LocalProcesses, evaluate
 
     spec = load_design_spec(_spec_with(tmp_path, "scenarios = 2\n", "scenarios = 3\n"))
     cands = [{v.name: 0.5 * (v.low + v.high) for v in spec.variable}]
-    here = evaluate(spec, cands, engine="mujoco")
+    with monkeypatch.context() as m:
+        m.setenv("NUMBA_NUM_THREADS", "1")          # one thread: the runs here, in turn
+        here = evaluate(spec, cands, engine="mujoco")
     pool = LocalProcesses(2)
     try:
         there = evaluate(spec, cands, engine="mujoco", client=pool)

@@ -160,8 +160,6 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
     """The metrics of ``task`` of the runs ``group``: the built-in loop as one batch, or
     MuJoCo one run per worker process (as many as the loop's threads; MuJoCo's step runs one
     vehicle)."""
-    import functools
-
     from aphi.design.tasks import TASKS
 
     if engine == "builtin":
@@ -170,30 +168,30 @@ def _group_metrics(group: list[AphiConfig], engine: str, task: str = "ceiling"
         t = TASKS[task]
         return simulate_reduced(group, [t.scenario(c) for c in group],
                                 lambda i, lg: t.metrics(group[i], lg))
-    from aphi._warmup import ensure_compiled
     from aphi.sim.loop import threads
 
-    ensure_compiled()           # the MuJoCo step's kernels once, not in every worker at once
     n = min(threads(), len(group))
     if n <= 1:
         return [_mujoco_metrics(task, c) for c in group]
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+    pool = LocalProcesses(n)        # compiles the kernels first, once, not in every worker
     try:
-        return list(pool.map(functools.partial(_mujoco_metrics, task), group))
+        return _mujoco_on(pool, task, group)
     finally:
-        # on an interrupt or an error the runs not yet handed to a worker are dropped: the
-        # running ones and the few already handed over (each bounded by the scenario's
-        # length) are waited for
-        pool.shutdown(wait=True, cancel_futures=True)
+        pool.close()
+
+
+def _mujoco_on(pool: LocalProcesses, task: str, runs: list[AphiConfig]
+               ) -> list[dict[str, float | None]]:
+    """The metrics of ``task`` of the MuJoCo runs ``runs``, one run per task of ``pool``, in
+    order."""
+    futures = [pool.submit(_mujoco_metrics, task, c) for c in runs]
+    return [f.result() for f in futures]
 
 
 def _one_loop_thread(parent: int) -> None:
-    """A :class:`LocalProcesses` worker runs the compiled loop on one thread, and ends
-    itself within a second of its parent's end (a parent killed outright leaves the workers
-    of a process pool waiting for work forever)."""
+    """A :class:`LocalProcesses` worker runs the compiled loop on one thread (a MuJoCo run
+    has no loop threads), and ends itself within a second of its parent's end (a parent
+    killed outright leaves the workers of a process pool waiting for work forever)."""
     import os
     import threading
     import time
@@ -322,8 +320,7 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
             metrics = _group_metrics(runs, engine, spec.task)
         elif isinstance(client, LocalProcesses):
             # MuJoCo one run per task on the local workers (no pool of its own to start)
-            futures = [client.submit(_mujoco_metrics, spec.task, c) for c in runs]
-            metrics = [f.result() for f in futures]
+            metrics = _mujoco_on(client, spec.task, runs)
         else:
             for a in range(0, len(runs), GROUP):
                 metrics += _group_metrics(runs[a:a + GROUP], engine, spec.task)
