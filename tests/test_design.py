@@ -139,6 +139,12 @@ def test_the_force_error_is_the_rms_over_the_contact_window(spec_file, engine):
     F = cfg.experiments.ceiling.press_force_N
     assert m["normal_force_rmse_N"] == pytest.approx(np.sqrt(np.mean((f - F) ** 2)), rel=1e-9)
     assert m["contact_loss_fraction"] == pytest.approx(1.0 - np.mean(log["penetration"][win] > 0))
+    # the force kept over 99 % of the same window (at least 1 % of its samples at or below
+    # it, at most 1 % and one sample strictly below), under the pressing force, which is the
+    # slide's mean normal force (statics)
+    p1 = m["normal_force_p1_N"]
+    assert np.mean(f <= p1) >= 0.01 and np.mean(f < p1) <= 0.01 + 1.0 / f.size
+    assert f.min() <= p1 < F == pytest.approx(f.mean(), rel=0.05)
 
 
 def test_mujoco_runs_in_worker_processes_give_each_run_its_own_metrics(spec_file, monkeypatch):
@@ -274,6 +280,9 @@ def _spec_with(tmp_path, old, new):
     ('verify_engines = ["builtin"]', 'verify_engines = []', "verify_engines"),
     ('verify_stacks = ["ideal", "realistic"]', 'verify_stacks = ["ideal", "ideal"]',
      "verify_stacks"),
+    # the slide's mean normal force is the pressing force: its minimum cannot stay above it
+    ("min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = 2.0", "below the pressing force"),
+    ("min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = -0.1", "min_normal_force_p1_N"),
 ])
 def test_bad_specs_are_refused_before_any_work_naming_the_field(tmp_path, old, new, message):
     f = _spec_with(tmp_path, old, new)
@@ -365,6 +374,13 @@ def test_the_example_spec_loads_as_documented():
         "idapbc.N[0,0]", "idapbc.k_d", "idapbc.K_bar_R[0,0]", "idapbc.K_p[0,0]", "idapbc.m_d",
         "idapbc.k_bar_T", "tracker.K_p_pos[2]", "tracker.K_d_pos[2]"]
     assert spec.constraints.max_contact_loss_fraction == 0.01
+    spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
+                            "design_ceiling_realistic.toml")
+    assert (spec.generations, spec.population, spec.scenarios) == (10, 40, 32)
+    assert spec.stack == "realistic" and spec.saturation_limit == 0.005
+    assert [v.name for v in spec.variable][8:] == [
+        "tracker.K_p_pos[0]", "tracker.K_d_pos[0]", "experiments.ceiling.tracker_K_i_pos[0]"]
+    assert spec.constraints.min_normal_force_p1_N == 0.5
     spec = load_design_spec(Path(__file__).resolve().parents[1] / "examples" /
                             "design_hover_push.toml")
     assert (spec.task, spec.stack, spec.verify_engines) == ("hover_push", "realistic",
@@ -478,6 +494,9 @@ def test_a_hover_push_design_reads_the_experiments_own_metrics(tmp_path):
      "unknown objectives"),
     ('verify_stacks = ["ideal"]', 'verify_stacks = ["ideal"]\n[constraints]\n'
      'max_contact_loss_fraction = 0.1', "keeps no contact"),
+    ('verify_stacks = ["ideal"]', 'verify_stacks = ["ideal"]\n[constraints]\n'
+     'min_normal_force_p1_N = 0.1', "min_normal_force_p1_N: task 'hover_push' keeps no "
+     "contact"),
     ("duration_s=3", "duration_s=0.5", "no push starts inside the run"),
     ('"experiments.hover_push.duration_s=3"', '"experiments.hover_push.duration_s=3", '
      "'experiments.hover_push.push=[{start_s=1.0, duration_s=0.005}]'",
@@ -554,6 +573,29 @@ def test_a_stored_spec_without_the_entries_added_since_reads_as_now(tmp_path):
     assert old != now and spec_as_now(old) == now
     old["seed"] = now["seed"] + 1
     assert spec_as_now(old) != now
+
+
+def test_the_normal_force_margin_is_the_worst_scenarios_smallest_force(tmp_path):
+    """``constraints.min_normal_force_p1_N``: the limit less the smallest over the scenarios
+    of the force each run kept over 99 % of its slide; a run that never touched counts as no
+    force."""
+    from aphi.design.evaluate import _group_metrics, _summarize
+
+    f = _spec_with(tmp_path, "min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = 0.2")
+    f.write_text(f.read_text().replace(      # a flat ceiling, which the paper's gains follow
+        '"experiments.ceiling.slide_speed_mps=0.6"',
+        '"experiments.ceiling.surface.dent_depth_m=0.0", '
+        '"experiments.ceiling.surface.bulge_height_m=0.0"'))
+    spec = load_design_spec(f)
+    p = {"idapbc.N[0,0]": 0.014, "idapbc.k_d": 1.0}
+    (ev,) = evaluate(spec, [p])
+    runs = _group_metrics([candidate_config(spec, p, d) for d in scenario_draws(spec)],
+                          "builtin")
+    least = min(m["normal_force_p1_N"] for m in runs)
+    assert least > 0.0                     # it kept contact: a force, not the floor
+    assert ev.constraints["normal_force_p1_N"] == pytest.approx(0.2 - least, abs=1e-12)
+    never = _summarize(spec, p, nominal_config(spec), [{"diverged": 1.0}], seed=0)
+    assert never.constraints["normal_force_p1_N"] == 0.2
 
 
 def test_a_non_finite_scenario_value_is_no_measurement(spec_file):

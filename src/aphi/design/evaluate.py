@@ -393,6 +393,10 @@ def _summarize(spec: DesignSpec, params: dict[str, float], cfg: AphiConfig,
         losses = [m.get("contact_loss_fraction") for m in ms]
         worst = max((float(v) for v in losses if v is not None), default=1.0)
         cons["contact_loss_fraction"] = worst - c.max_contact_loss_fraction
+    if c.min_normal_force_p1_N is not None:
+        lows = [m.get("normal_force_p1_N") for m in ms]
+        least = min((float(v) for v in lows if v is not None), default=0.0)
+        cons["normal_force_p1_N"] = c.min_normal_force_p1_N - least
     per["diverged"] = [m.get("diverged") for m in ms]
     censored = {o: o in unmeasured or any(bool(m.get(f"{o}_censored")) for m in ok)
                 for o in spec.objectives}

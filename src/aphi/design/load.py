@@ -37,9 +37,19 @@ def load_design_spec(path: str | Path) -> DesignSpec:
     try:
         nominal = nominal_config(spec)
         draw = scenario_draws(spec)[0] if spec.uncertainty else None
+        press = []
         for end in ("low", "high"):
             point = {v.name: getattr(v, end) for v in spec.variable}
-            candidate_config(spec, point, draw, nominal)
+            press.append(candidate_config(spec, point, draw, nominal)
+                         .experiments.ceiling.press_force_N)
+        least = spec.constraints.min_normal_force_p1_N
+        if least is not None and least >= max(press):
+            # the slide's mean normal force is the pressing force (statics) and a percentile
+            # this low is below the mean
+            raise ConfigError(f"constraints.min_normal_force_p1_N ({least:g} N) must be below "
+                              f"the pressing force experiments.ceiling.press_force_N "
+                              f"({max(press):g} N): no slide keeps 99 % of its normal force "
+                              "above its mean")
         from aphi.design.tasks import TASKS
 
         TASKS[spec.task].check(nominal)

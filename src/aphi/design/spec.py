@@ -145,6 +145,11 @@ class ConstraintSpec(_Strict):
     rotor model (the realistic stack), where it is 0.01 unless set."""
     max_contact_loss_fraction: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     """The largest contact-loss fraction, worst scenario."""
+    min_normal_force_p1_N: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
+    """The normal force the tool keeps over 99 % of the slide (its 1st percentile, from the
+    first touch), worst scenario, at least this (N): a margin against lift-off where the
+    surface turns away faster than the pressing force can accelerate the vehicle after it.
+    Below the pressing force (the slide's mean normal force, by statics)."""
     max_diverged_fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     """The largest fraction of scenarios that stopped early (diverged) or never touched."""
     min_decay_rate_per_s: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
@@ -218,9 +223,9 @@ class DesignSpec(_Strict):
         if cannot:
             raise ValueError(f"verify_engines: task {self.task!r} cannot be flown in "
                              f"{cannot} (it runs in {list(task.engines)})")
-        if not task.contact and self.constraints.max_contact_loss_fraction is not None:
-            raise ValueError(f"constraints.max_contact_loss_fraction: task {self.task!r} "
-                             "keeps no contact")
+        for name in ("max_contact_loss_fraction", "min_normal_force_p1_N"):
+            if not task.contact and getattr(self.constraints, name) is not None:
+                raise ValueError(f"constraints.{name}: task {self.task!r} keeps no contact")
         if not self.objectives or len(set(self.objectives)) != len(self.objectives):
             raise ValueError(f"objectives must be one or more, none repeated: {self.objectives}")
         for name in ("verify_engines", "verify_stacks"):

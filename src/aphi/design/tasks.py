@@ -132,13 +132,14 @@ class CeilingTask(Task):
         out: Metrics = {"diverged": 0.0}
         if m.get("contact_loss_fraction") is None:        # never touched
             out.update(diverged=1.0, contact_loss_fraction=1.0, normal_force_rmse_N=F,
-                       normal_force_std_N=0.0)
+                       normal_force_std_N=0.0, normal_force_p1_N=0.0)
         else:
             mean, std = float(m["normal_force_mean_N"]), float(m["normal_force_std_N"])
             # mean((f - F)^2) = var(f) + (mean(f) - F)^2 over the same samples
             out.update(contact_loss_fraction=float(m["contact_loss_fraction"]),
                        normal_force_rmse_N=math.sqrt(std ** 2 + (mean - F) ** 2),
-                       normal_force_std_N=std)
+                       normal_force_std_N=std,
+                       normal_force_p1_N=float(m["normal_force_p1_N"]))
         for k in ("slide_lateral_excursion_m", "press_tip_drift_m",
                   "rotor_saturation_fraction"):
             v = m.get(k)

@@ -17,7 +17,9 @@ the dent depth or bulge height along the profile.
 Metrics per case, over the sliding phase: ``slide_completed`` (the tip got past the dent and
 the bulge), ``contact_loss_fraction`` (time without contact
 after the first touch over the sliding time), ``n_contact_losses`` (contact -> no contact
-transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``z_std_m``, ``roll_std_rad``,
+transitions), ``normal_force_mean_N``, ``normal_force_std_N``, ``normal_force_min_N`` (the
+smallest normal force) and ``normal_force_p1_N`` (its 1st percentile, the force kept over 99 %
+of the slide: the margin against lift-off), ``z_std_m``, ``roll_std_rad``,
 ``pitch_std_rad``; plus the F/T sensor's view of the normal force, and where the tool tip
 went while it should not have moved (``press_tip_drift_m`` over the static press,
 ``slide_lateral_excursion_m`` across the slide, ``slide_yaw_max_rad``). With the paper's

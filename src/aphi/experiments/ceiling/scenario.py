@@ -93,8 +93,10 @@ def ceiling_scenario(cfg: AphiConfig) -> Scenario:
 
 
 CONTACT_METRICS = ("contact_loss_fraction", "n_contact_losses", "normal_force_mean_N",
-                   "normal_force_std_N", "ft_normal_force_mean_N", "ft_normal_force_std_N",
-                   "z_std_m", "roll_std_rad", "pitch_std_rad", "max_penetration_m")
+                   "normal_force_std_N", "normal_force_min_N", "normal_force_p1_N",
+                   "ft_normal_force_mean_N",
+                   "ft_normal_force_std_N", "z_std_m", "roll_std_rad", "pitch_std_rad",
+                   "max_penetration_m")
 
 
 def tool_tip(cfg: AphiConfig, log: SimLog) -> np.ndarray:
@@ -167,6 +169,8 @@ def ceiling_metrics(cfg: AphiConfig, log: SimLog) -> dict[str, Any]:
         "n_contact_losses": _count_losses(c, max(1, round(0.005 * cfg.rates.control_hz))),
         "normal_force_mean_N": float(fn.mean()),
         "normal_force_std_N": float(fn.std()),
+        "normal_force_min_N": float(fn.min()),
+        "normal_force_p1_N": float(np.quantile(fn, 0.01)),
         "ft_normal_force_mean_N": float(ft_fz.mean()),
         "ft_normal_force_std_N": float(ft_fz.std()),
         "z_std_m": float(log["p"][win, 2].std()),
