@@ -94,9 +94,8 @@ def ceiling_scenario(cfg: AphiConfig) -> Scenario:
 
 CONTACT_METRICS = ("contact_loss_fraction", "n_contact_losses", "normal_force_mean_N",
                    "normal_force_std_N", "normal_force_min_N", "normal_force_p1_N",
-                   "ft_normal_force_mean_N",
-                   "ft_normal_force_std_N", "z_std_m", "roll_std_rad", "pitch_std_rad",
-                   "max_penetration_m")
+                   "ft_normal_force_mean_N", "ft_normal_force_std_N", "z_std_m",
+                   "roll_std_rad", "pitch_std_rad", "max_penetration_m")
 
 
 def tool_tip(cfg: AphiConfig, log: SimLog) -> np.ndarray:
