@@ -144,6 +144,9 @@ def test_the_force_error_is_the_rms_over_the_contact_window(spec_file, engine):
     # slide's mean normal force (statics)
     p1 = m["normal_force_p1_N"]
     assert np.mean(f <= p1) >= 0.01 and np.mean(f < p1) <= 0.01 + 1.0 / f.size
+    # this fast slide loses contact over more than 1 % of the window: the samples without
+    # contact count (as 0 N), so the force kept over 99 % of it is none
+    assert m["contact_loss_fraction"] > 0.01 and p1 == 0.0
     assert f.min() <= p1 < F == pytest.approx(f.mean(), rel=0.05)
 
 
@@ -280,7 +283,8 @@ def _spec_with(tmp_path, old, new):
     ('verify_engines = ["builtin"]', 'verify_engines = []', "verify_engines"),
     ('verify_stacks = ["ideal", "realistic"]', 'verify_stacks = ["ideal", "ideal"]',
      "verify_stacks"),
-    # the slide's mean normal force is the pressing force: its minimum cannot stay above it
+    # the slide's mean normal force is about the pressing force: its 1st percentile cannot
+    # stay above it
     ("min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = 2.0", "below the pressing force"),
     ("min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = -0.1", "min_normal_force_p1_N"),
 ])
@@ -577,8 +581,8 @@ def test_a_stored_spec_without_the_entries_added_since_reads_as_now(tmp_path):
 
 def test_the_normal_force_margin_is_the_worst_scenarios_smallest_force(tmp_path):
     """``constraints.min_normal_force_p1_N``: the limit less the smallest over the scenarios
-    of the force each run kept over 99 % of its slide; a run that never touched counts as no
-    force."""
+    of the force each run kept over 99 % of its slide; with no run measured (all diverged)
+    it counts as no force."""
     from aphi.design.evaluate import _group_metrics, _summarize
 
     f = _spec_with(tmp_path, "min_decay_rate_per_s = 0.0", "min_normal_force_p1_N = 0.2")

@@ -146,10 +146,11 @@ class ConstraintSpec(_Strict):
     max_contact_loss_fraction: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     """The largest contact-loss fraction, worst scenario."""
     min_normal_force_p1_N: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
-    """The normal force the tool keeps over 99 % of the slide (its 1st percentile, from the
-    first touch), worst scenario, at least this (N): a margin against lift-off where the
-    surface turns away faster than the pressing force can accelerate the vehicle after it.
-    Below the pressing force (the slide's mean normal force, by statics)."""
+    """The normal force the tool keeps over 99 % of the slide (its 1st percentile from the
+    slide's start, or the first touch if later, to its end; samples without contact count as
+    0 N), worst scenario, at least this (N): a margin against lift-off where the surface
+    turns away faster than the pressing force can accelerate the vehicle after it. Below the
+    pressing force (about the slide's mean normal force, by statics)."""
     max_diverged_fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     """The largest fraction of scenarios that stopped early (diverged) or never touched."""
     min_decay_rate_per_s: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
