@@ -579,7 +579,7 @@ def test_a_stored_spec_without_the_entries_added_since_reads_as_now(tmp_path):
     assert spec_as_now(old) != now
 
 
-def test_the_normal_force_margin_is_the_worst_scenarios_smallest_force(tmp_path):
+def test_the_normal_force_margin_is_the_worst_scenarios_force_kept_over_99_percent(tmp_path):
     """``constraints.min_normal_force_p1_N``: the limit less the smallest over the scenarios
     of the force each run kept over 99 % of its slide; with no run measured (all diverged)
     it counts as no force."""

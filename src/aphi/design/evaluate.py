@@ -38,8 +38,8 @@ __all__ = ["Evaluation", "LocalProcesses", "config_hash", "evaluate", "risk", "s
 
 GROUP = 64
 """Runs in one task of a Dask cluster or of :class:`LocalProcesses` (a task builds, runs and
-reduces them), or one pool of MuJoCo worker processes (in one process the built-in loop takes
-a generation's runs in one call, in groups under its log budget)."""
+reduces them); in one process the built-in loop takes a generation's runs in one call, in
+groups under its log budget, and MuJoCo's runs go to one pool of worker processes."""
 
 PENALTY = 1e9
 """An objective's value for a candidate none of whose scenarios ran to the end."""
@@ -315,15 +315,13 @@ def evaluate(spec: DesignSpec, candidates: list[dict[str, float]], holdout: bool
             metrics += f.result()
     else:
         runs = [_run_config(spec, nom, r) for r in recipes]
-        if engine == "builtin":
-            # one call: its groups under the log budget, through one reused log buffer
-            metrics = _group_metrics(runs, engine, spec.task)
-        elif isinstance(client, LocalProcesses):
-            # MuJoCo one run per task on the local workers (no pool of its own to start)
+        if engine == "mujoco" and isinstance(client, LocalProcesses):
+            # one run per task on the local workers (no pool of its own to start)
             metrics = _mujoco_on(client, spec.task, runs)
         else:
-            for a in range(0, len(runs), GROUP):
-                metrics += _group_metrics(runs[a:a + GROUP], engine, spec.task)
+            # one call: the built-in loop's groups under the log budget, through one reused
+            # log buffer; MuJoCo's runs on one pool of worker processes, started once
+            metrics = _group_metrics(runs, engine, spec.task)
     out = []
     n = len(draws)
     for i, params in enumerate(candidates):
