@@ -19,15 +19,16 @@ COLORS = ((0.83, 0.63, 0.09, 1.0), (0.48, 0.18, 0.55, 1.0), (0.16, 0.48, 0.69, 1
 def _scene_xml(n_cases: int, arm_m: float, d_s_body: np.ndarray, tip_body: np.ndarray,
                ceiling: np.ndarray | None, spacing_m: float) -> str:
     """MJCF of the scene: ground, ceiling segments and one free body per case."""
+    # no shadows: under the ceiling they changed nothing visible, and drawing the shadow map
+    # in software (llvmpipe) took a fifth of the render
     parts = ['<mujoco><visual><global offwidth="1280" offheight="720"/>'
-             '<quality shadowsize="2048"/>'
              '<headlight ambient=".45 .45 .45" diffuse=".55 .55 .55" specular=".1 .1 .1"/>'
              '</visual><asset><texture type="skybox" builtin="gradient" rgb1=".93 .95 .98" '
              'rgb2=".68 .76 .86" width="256" height="256"/>'
              '<texture name="grid" type="2d" builtin="checker" rgb1=".86 .88 .9" '
              'rgb2=".74 .77 .8" width="256" height="256"/>'
              '<material name="grid" texture="grid" texrepeat="10 10"/></asset><worldbody>'
-             '<light pos="0 0 6" dir="0 0 -1" diffuse=".5 .5 .5" castshadow="true"/>'
+             '<light pos="0 0 6" dir="0 0 -1" diffuse=".5 .5 .5" castshadow="false"/>'
              '<geom type="plane" size="6 6 .1" material="grid"/>']
     if ceiling is not None:
         half_y = 0.5 * spacing_m * max(n_cases, 1) + 0.4
@@ -113,7 +114,7 @@ def main(spec_path: str) -> None:
         if j % 10 == 0:
             print(f"frame {j + 1}/{n}", flush=True)
     frames[0].save(spec["out"], format="WEBP", save_all=True, append_images=frames[1:],
-                   duration=int(1000 / spec["fps"]), loop=0, quality=70, method=4)
+                   duration=int(1000 / spec["fps"]), loop=0, quality=70, method=2)
     print("done", flush=True)
 
 

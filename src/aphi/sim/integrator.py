@@ -171,7 +171,7 @@ fz world, f_n, delta; zeros and delta = -inf without contact)]``; the stage's de
 stays in row 0."""
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def rk4_step(plant: Plant, t: float, dt: float, x: np.ndarray, held: Held, work: np.ndarray,
              R: np.ndarray) -> None:
     """Advance ``x`` in place by one classical RK4 step of length ``dt`` (s) of ``plant``

@@ -179,7 +179,7 @@ def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
 def physics_probe(P: SimParams, S: SimState) -> None:
     """Calls the physics kernels of :func:`_advance_vehicle` with the argument types it
     passes them, for :mod:`aphi._warmup` to compile them first (``physics_probe.compile``);
-    a call would run vehicle 0's RK4 step once with a zero step.
+    it is never called (it has no Python entry point).
 
     Parameters
     ----------
@@ -188,7 +188,10 @@ def physics_probe(P: SimParams, S: SimState) -> None:
     S : SimState
         Its state (:func:`~aphi.sim.build.build_state`).
     """
-    V, st, sc = vehicle_view(P, S, 0), state_view(S, 0), new_scratch()
+    # the last vehicle, its index typed as the loop's (a literal 0 would compile the views
+    # once more)
+    i = S.k.shape[0] - 1
+    V, st, sc = vehicle_view(P, S, i), state_view(S, i), new_scratch()
     plant = vehicle_plant(V)
     x, R = st.x, sc.R
     rk4_step(plant, 0.0, 0.0, x, Held(st.u, sc.u_o, st.omega_cmd), sc.work, R)

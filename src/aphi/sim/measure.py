@@ -74,7 +74,7 @@ class FtPipelineIo(NamedTuple):
     fth: np.ndarray   # (FTH_WIDTH,) the monitor's state
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ft_sensor_sample(plant: Plant, held: Held, ft: FtSensorParams, io: FtSensorIo, t: float,
                      x: np.ndarray, R: np.ndarray, work: np.ndarray) -> tuple[bool, bool]:
     """One raw F/T sample ``io.raw`` of the true state ``x`` at time ``t``: the wrench at

@@ -128,7 +128,7 @@ class MujocoReading(NamedTuple):
     work: np.ndarray        # (4, 6) scratch
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def mujoco_control_step(V: SimParams, st: SimState, k: int, sc: LoopScratch,
                         reading: MujocoReading, row: np.ndarray) -> int:
     """The built-in loop's control step ``k`` on MuJoCo's state ``st.x`` (NED, as the

@@ -221,7 +221,7 @@ def before_mujoco_step(rot: Rotors, sched: Schedule, arms: ToolArms, u_held: np.
         b.solref[1] = b.damping_per_m * (max(delta, 0.0) if inside else 0.0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def after_mujoco_step(rot: Rotors, st: SimState, t: float, h: float, b: MujocoBuffers
                       ) -> bool:
     """After MuJoCo's physics step ``[t, t + h]``: the IMU's body-rate integral
@@ -272,7 +272,7 @@ class MujocoPeriod(NamedTuple):
     n: int                  # control steps of the run
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def mujoco_physics_period(run: MujocoPeriod, st: SimState, k: int) -> bool:
     """The physics steps of control period ``k`` (from ``t = k dt``): for each, the applied
     wrenches and the ceiling (:func:`before_mujoco_step`), MuJoCo's ``mj_step`` and the

@@ -25,7 +25,7 @@ from aphi.sim.scratch import LoopScratch
 __all__ = ["indi_input"]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def indi_input(V: SimParams, st: SimState, k: int, sc: LoopScratch) -> bool:
     """INDI's body torque into ``st.u[1:4]`` (the thrust stays IDA-PBC's): the angular
     acceleration and the delivered torque of the last period through the synchronized
