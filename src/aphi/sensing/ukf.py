@@ -135,7 +135,7 @@ def _cholesky_solve(L: np.ndarray, n: int, b: np.ndarray) -> None:
         b[i] = s / L[i, i]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def state_retract(x: np.ndarray, d: np.ndarray, q4: np.ndarray, out: np.ndarray) -> None:
     """``out = x [+] d`` (``q4``: 4 floats of scratch)."""
     for j in range(6):
@@ -146,7 +146,7 @@ def state_retract(x: np.ndarray, d: np.ndarray, q4: np.ndarray, out: np.ndarray)
         out[X_BA + j] = x[X_BA + j] + d[9 + j]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def state_difference(a: np.ndarray, b: np.ndarray, q4: np.ndarray, out: np.ndarray) -> None:
     """``out = a [-] b``, the tangent vector with ``b [+] out = a``."""
     for j in range(6):
@@ -157,7 +157,7 @@ def state_difference(a: np.ndarray, b: np.ndarray, q4: np.ndarray, out: np.ndarr
         out[9 + j] = a[X_BA + j] - b[X_BA + j]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.ndarray,
                   out: np.ndarray) -> None:
     """Strapdown step of ``x`` over ``dt`` (s) with the IMU sample ``imu = [a_m, w_m]``
@@ -196,7 +196,7 @@ def imu_propagate(x: np.ndarray, imu: np.ndarray, g: float, dt: float, q4: np.nd
         out[X_BA + j] = x[X_BA + j]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _sigma(x: np.ndarray, L: np.ndarray, scale: float, j: int, d: np.ndarray,
            q4: np.ndarray, out: np.ndarray) -> None:
     """Sigma point ``j`` (1..30) of ``x``: ``x [+] (+-scale L[:, c])`` into ``out``; ``d`` gets
