@@ -254,3 +254,56 @@ def test_every_component_record_builds_itself_from_the_configuration():
 
     with pytest.raises(TypeError, match=r"Holder.bare: Bare has no from_config"):
         from_config(Holder, None, None)
+
+
+def _views_reached_without_refcounting(sources: dict[str, str]) -> set[tuple[str, str]]:
+    """``(kernel, view)`` pairs where a view kernel of :mod:`aphi.sim.views` is called, directly
+    or through other kernels, from a kernel compiled without numba's reference counting
+    (``_nrt=False``): a kernel that sets nothing inherits its caller's setting, and numba
+    caches one version of each, so the views would be cached without reference counting and
+    then freed by a kernel that counts them (a heap corruption, seen once). Calls are matched
+    by name over ``sources`` (module name -> source text)."""
+    import ast
+
+    from aphi.sim import views
+
+    view_names = set(views.__all__)
+    nrt_off: set[str] = set()
+    calls: dict[str, set[str]] = {}
+    for text in sources.values():
+        for node in ast.walk(ast.parse(text)):
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            for dec in node.decorator_list:
+                if isinstance(dec, ast.Call) and getattr(dec.func, "id", "") == "njit":
+                    calls[node.name] = {c.func.id for c in ast.walk(node)
+                                        if isinstance(c, ast.Call)
+                                        and isinstance(c.func, ast.Name)}
+                    if any(k.arg == "_nrt" and getattr(k.value, "value", True) is False
+                           for k in dec.keywords):
+                        nrt_off.add(node.name)
+    found: set[tuple[str, str]] = set()
+    for root in nrt_off:
+        seen, todo = {root}, [root]
+        while todo:
+            for callee in calls.get(todo.pop(), set()) - seen:
+                if callee in view_names:
+                    found.add((root, callee))
+                elif callee in calls:
+                    seen.add(callee)
+                    todo.append(callee)
+    return found
+
+
+def test_no_kernel_without_reference_counting_reaches_the_views():
+    from pathlib import Path
+
+    import aphi
+
+    root = Path(aphi.__file__).parent
+    sources = {str(p.relative_to(root)): p.read_text() for p in root.rglob("*.py")}
+    assert _views_reached_without_refcounting(sources) == set()
+    # and the check sees one that does (through a kernel that sets nothing)
+    toy = ("@njit(cache=True, _nrt=False)\ndef period(P, S):\n    return helper(P, S)\n\n"
+           "@njit(cache=True)\ndef helper(P, S):\n    return vehicle_view(P, S, 0)\n")
+    assert _views_reached_without_refcounting({"toy": toy}) == {("period", "vehicle_view")}

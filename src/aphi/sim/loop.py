@@ -175,7 +175,7 @@ def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
         _advance_vehicle(vehicle_view(P, S, i), state_view(S, i), k_end, log[i], new_scratch())
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def physics_probe(P: SimParams, S: SimState) -> None:
     """Calls the physics kernels of :func:`_advance_vehicle` with the argument types it
     passes them, for :mod:`aphi._warmup` to compile them first (``physics_probe.compile``);
