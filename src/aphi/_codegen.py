@@ -8,12 +8,12 @@ parameters and the one branch on the law, so that a new controller is its three 
 numba caches compiled functions only when they live in files, and a kernel cannot build a
 named tuple from a list of field names at run time; so the functions that take vehicle ``i``
 out of a batch (one per component record, :func:`vehicle_view` over all of them,
-:func:`state_view`, for kernels, and :func:`vehicle_at`, :func:`state_at` with a Python entry
-point) and the one that allocates a step's scratch (:func:`new_scratch`) are
-written out here from the classes' field lists, which stay the only place those lists are
-typed. ``tests/test_records.py`` fails when the checked-in module differs from what this
-writes (``tests/test_laws.py`` for the laws' modules). ``--check`` exits 1 when one is
-stale, without writing.
+:func:`state_view`, for kernels, and :func:`vehicle_at`, :func:`state_at` for Python, which
+run those same functions as Python) and the one that allocates a step's scratch
+(:func:`new_scratch`) are written out here from the classes' field lists, which stay the
+only place those lists are typed. ``tests/test_records.py`` fails when the checked-in
+module differs from what this writes (``tests/test_laws.py`` for the laws' modules).
+``--check`` exits 1 when one is stale, without writing.
 """
 
 from __future__ import annotations
@@ -59,7 +59,8 @@ from numba import njit
 _KERNEL_ONLY = "@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)"
 """The views that kernels call are compiled without a Python entry point: boxing and unboxing
 records this wide was most of their compile time (``benchmarks/compile_profile.py``);
-:func:`vehicle_at` and :func:`state_at` are the two that Python calls."""
+:func:`vehicle_at` and :func:`state_at`, the two that Python calls, are plain Python
+functions that run the kernels' own functions as Python (nothing compiled for them)."""
 
 
 def _call(head: str, args: list[str], indent: str) -> list[str]:
@@ -111,7 +112,7 @@ def render(params: type | None = None, state: type | None = None,
     out: list[str] = []
     held = {f.holds[0]: (name, f.holds[1]) for name, f in array_fields(S).items()
             if f.holds is not None}
-    calls = []
+    calls, py_calls = [], []
     for field, cls in components.items():
         subs = get_type_hints(cls)
         if subs and all(hasattr(t, "_fields") for t in subs.values()):
@@ -131,6 +132,8 @@ def render(params: type | None = None, state: type | None = None,
                          "    ")
             names += [f"{field}_{f}_at" for f in subs]
             calls.append(f"{field}_at(P.{field}, i)")
+            py_calls.append(f"{cls.__name__}(" + ", ".join(
+                f"{field}_{f}_at.py_func(P.{field}.{f}, i)" for f in subs) + ")")
             continue
         if field not in held:
             out += ["", "", _KERNEL_ONLY,
@@ -138,6 +141,7 @@ def render(params: type | None = None, state: type | None = None,
                     f'    """Vehicle ``i``\'s :class:`~{cls.__module__}.{cls.__name__}`."""']
             out += _call(f"return {cls.__name__}", [f"b.{f}[i]" for f in cls._fields], "    ")
             calls.append(f"{field}_at(P.{field}, i)")
+            py_calls.append(f"{field}_at.py_func(P.{field}, i)")
             continue
         # the fields the loop changes live in the state (Field.holds), not the parameters
         state_field, fields = held[field]
@@ -151,6 +155,7 @@ def render(params: type | None = None, state: type | None = None,
         out += _call(f"return {cls.__name__}", [f"s[{fields.index(f)}]" if f in fields
                                                  else f"b.{f}[i]" for f in cls._fields], "    ")
         calls.append(f"{field}_at(P.{field}, i, S.{state_field}[i])")
+        py_calls.append(f"{field}_at.py_func(P.{field}, i, S.{state_field}[i])")
     out += ["", "", _KERNEL_ONLY,
             f"def vehicle_view(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
             '    """Vehicle ``i``\'s records (views into the batch; the scheduled gains views into',
@@ -163,14 +168,17 @@ def render(params: type | None = None, state: type | None = None,
             "    j = slice(i, i + 1)"]
     out += _call(f"return {S.__name__}", [f"S.{f}[j]" if spec.scalar else f"S.{f}[i]"
                                           for f, spec in array_fields(S).items()], "    ")
-    out += ["", "", "@njit(cache=True)",
+    out += ["", "",
             f"def vehicle_at(P: {P.__name__}, S: {S.__name__}, i: int) -> {P.__name__}:",
-            '    """:func:`vehicle_view` with a Python entry point."""',
-            "    return vehicle_view(P, S, i)"]
-    out += ["", "", "@njit(cache=True)",
+            '    """:func:`vehicle_view` for Python: the same views, taken by the same functions',
+            "    run as Python (``py_func``; numpy's scalars where a kernel's would be Python's,",
+            '    of the same numba types), so nothing is compiled for it."""']
+    out += _call(f"return {P.__name__}", py_calls, "    ")
+    out += ["", "",
             f"def state_at(S: {S.__name__}, i: int) -> {S.__name__}:",
-            '    """:func:`state_view` with a Python entry point."""',
-            "    return state_view(S, i)"]
+            '    """:func:`state_view` for Python (its function run as Python, as',
+            '    :func:`vehicle_at`)."""',
+            "    return state_view.py_func(S, i)  # type: ignore[no-any-return]"]
     out += ["", "", '@njit(cache=True, inline="always")',
             f"def new_scratch() -> {W.__name__}:",
             '    """One vehicle\'s work arrays for a control step (zero-filled)."""']

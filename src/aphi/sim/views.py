@@ -230,16 +230,26 @@ def state_view(S: SimState, i: int) -> SimState:
                     S.imp[i], S.fth[i], S.fdi[i], S.alloc[i], S.law[i], S.gains[i])
 
 
-@njit(cache=True)
 def vehicle_at(P: SimParams, S: SimState, i: int) -> SimParams:
-    """:func:`vehicle_view` with a Python entry point."""
-    return vehicle_view(P, S, i)
+    """:func:`vehicle_view` for Python: the same views, taken by the same functions
+    run as Python (``py_func``; numpy's scalars where a kernel's would be Python's,
+    of the same numba types), so nothing is compiled for it."""
+    return SimParams(loop_at.py_func(P.loop, i), body_at.py_func(P.body, i),
+                     ctrl_at.py_func(P.ctrl, i, S.gains[i]), trk_at.py_func(P.trk, i),
+                     ref_at.py_func(P.ref, i), sched_at.py_func(P.sched, i),
+                     contact_at.py_func(P.contact, i), rotors_at.py_func(P.rotors, i),
+                     telem_at.py_func(P.telem, i), comp_at.py_func(P.comp, i),
+                     noise_at.py_func(P.noise, i), ft_at.py_func(P.ft, i), ftp_at.py_func(P.ftp, i),
+                     obs_at.py_func(P.obs, i), imu_at.py_func(P.imu, i),
+                     mocap_at.py_func(P.mocap, i), ukf_at.py_func(P.ukf, i),
+                     imp_at.py_func(P.imp, i), fth_at.py_func(P.fth, i),
+                     Laws(laws_indi_at.py_func(P.laws.indi, i)))
 
 
-@njit(cache=True)
 def state_at(S: SimState, i: int) -> SimState:
-    """:func:`state_view` with a Python entry point."""
-    return state_view(S, i)
+    """:func:`state_view` for Python (its function run as Python, as
+    :func:`vehicle_at`)."""
+    return state_view.py_func(S, i)  # type: ignore[no-any-return]
 
 
 @njit(cache=True, inline="always")
