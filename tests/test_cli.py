@@ -189,18 +189,19 @@ def test_compile_ahead_marks_the_cache_only_when_every_set_compiled(tmp_path, mo
     assert started == []                            # marked: nothing to do
 
 
-def test_physics_probe_compiles_the_loops_own_signatures():
-    """The warm-up compiles the built-in loop's physics kernels first, through
-    ``aphi.sim.loop.physics_probe``, so that the MuJoCo set meanwhile compiles the shared
-    control kernels. That only pays if the probe passes the types the loop passes. Once the
-    probe and the loop have each been compiled into the kernel cache (here or before, in a
-    fresh process), each of those kernels' cache index holds one signature: a probe with
-    other types would have added a second."""
+def test_the_warm_up_compiles_the_loops_own_signatures_first():
+    """The warm-up compiles some of the built-in loop's kernels first (the shared ones the
+    MuJoCo set reaches last, then the physics), for the types
+    ``aphi.sim.loop.warm_up_signatures`` takes from views made in Python, so that the MuJoCo
+    set meanwhile compiles the other shared kernels. That only pays if those are the types
+    the loop passes. Once both have been compiled into the kernel cache (here or before, in a
+    fresh process), each of those kernels' cache index holds one signature: other types would
+    have added a second."""
     import subprocess
     import sys
 
     code = """
-from aphi._warmup import _physics_first
+from aphi._warmup import _builtin_first
 from aphi.config import load_config
 from aphi.experiments.ceiling.scenario import case_configs, ceiling_scenario
 from aphi.sim.simulator import simulate
@@ -208,15 +209,17 @@ from aphi.sim import integrator, measure
 c = case_configs(load_config("paper"))["big"]
 sc = ceiling_scenario(c)
 sc.duration_s = 0.01
-_physics_first(c, sc)
+_builtin_first(c, sc)
 simulate(c, sc)
-kernels = (integrator.rk4_step, integrator.true_wrench, measure.ft_sample)
+from aphi.sim import stages
+kernels = (integrator.rk4_step, integrator.true_wrench, measure.ft_sample,
+           stages._rotor_commands, stages._compensate, stages._schedule_gains)
 print([len(f._cache._cache_file._load_index()) for f in kernels])
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.split("\n")[-2:] == ["[1, 1, 1]", ""], r.stdout
+    assert r.stdout.split("\n")[-2:] == ["[1, 1, 1, 1, 1, 1]", ""], r.stdout
 
 
 def test_config_check_passes_the_paper_and_refuses_an_unstable_loop():

@@ -25,17 +25,17 @@ PARTS = ("builtin", "mujoco")
 _MARK = "aphi-kernels.compiled"
 
 
-def _physics_first(cfg: Any, scenario: Any) -> None:
-    """Compile the built-in loop's physics kernels (the RK4 step, the true wrench, the F/T
-    sample) before the loop itself, for the argument types the loop passes them."""
-    from numba import typeof
-
+def _builtin_first(cfg: Any, scenario: Any) -> None:
+    """Compile the kernels of :func:`~aphi.sim.loop.warm_up_signatures` (the control step's
+    allocation, compensation and gain schedule, then the loop's physics) before the loop
+    itself, for the argument types the loop passes them."""
     from aphi.sim.build import build_params, build_state
-    from aphi.sim.loop import physics_probe
+    from aphi.sim.loop import warm_up_signatures
 
     P = build_params([cfg], [scenario])
     S = build_state([cfg], [scenario], P)
-    physics_probe.compile((typeof(P), typeof(S)))
+    for kernel, types in warm_up_signatures(P, S):
+        kernel.compile(types)
 
 
 def compile_part(part: str) -> None:
@@ -43,9 +43,11 @@ def compile_part(part: str) -> None:
 
     The two sets compile at once, in two processes (:func:`ensure_compiled`), and share the
     control step's kernels (the observers, the tracker, the laws, the estimator): the first
-    process to compile one caches it and the other loads it. The built-in set starts with its
-    own physics kernels, while the MuJoCo set, whose control step comes first, compiles the
-    shared ones; the built-in loop then finds most of them cached."""
+    process to compile one caches it and the other loads it. The built-in set starts with the
+    shared kernels the MuJoCo set reaches last (the allocation, the compensation, the gain
+    schedule) and its own physics, while the MuJoCo set, whose control step comes first,
+    compiles the other shared ones (the estimator, the observers, the tracker); the built-in
+    loop then finds them cached, as the MuJoCo step finds the first ones."""
     from aphi.config import load_config, with_stack
     from aphi.config.explicit import set_path
     from aphi.experiments.ceiling.scenario import case_configs, ceiling_scenario
@@ -58,7 +60,7 @@ def compile_part(part: str) -> None:
 
             sc = ceiling_scenario(c)
             if stack == "ideal":
-                _physics_first(c, sc)
+                _builtin_first(c, sc)
             sc.duration_s = 0.01
             simulate(c, sc)
         elif part == "mujoco":

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -67,15 +68,24 @@ from aphi.sim.params import (
     STATUS_SINGULAR,
     WS_TRUE,
     Held,
+    Plant,
     SimParams,
     SimState,
+    energy_monitor,
     vehicle_plant,
 )
 from aphi.sim.scratch import LoopScratch
-from aphi.sim.stages import control_input
-from aphi.sim.views import new_scratch, state_view, vehicle_view
+from aphi.sim.stages import _compensate, _rotor_commands, _schedule_gains, control_input
+from aphi.sim.views import new_scratch, state_at, state_view, vehicle_at, vehicle_view
 
-__all__ = ["LOG_FIELDS", "LOG_WIDTH", "advance", "log_slices", "physics_probe", "threads"]
+__all__ = [
+    "LOG_FIELDS",
+    "LOG_WIDTH",
+    "advance",
+    "log_slices",
+    "threads",
+    "warm_up_signatures",
+]
 
 _POOL_LOCK = threading.Lock()
 
@@ -175,11 +185,14 @@ def _advance_range(P: SimParams, S: SimState, first: int, stop: int, k_end: int,
         _advance_vehicle(vehicle_view(P, S, i), state_view(S, i), k_end, log[i], new_scratch())
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def physics_probe(P: SimParams, S: SimState) -> None:
-    """Calls the physics kernels of :func:`_advance_vehicle` with the argument types it
-    passes them, for :mod:`aphi._warmup` to compile them first (``physics_probe.compile``);
-    it is never called (it has no Python entry point).
+def warm_up_signatures(P: SimParams, S: SimState) -> list[tuple[Any, tuple[Any, ...]]]:
+    """The kernels :mod:`aphi._warmup` compiles first for the built-in loop, each with the
+    argument types the loop passes it (``kernel.compile(types)``): the control step's
+    allocation, compensation and gain schedule, which the MuJoCo set reaches last, then the
+    physics (the RK4 step, the true wrench, the F/T sample), which only this loop calls. The
+    types are those of the same views made in Python (:func:`~aphi.sim.views.vehicle_at`,
+    :func:`~aphi.sim.views.state_at`, the scratch's rows), so nothing else is compiled for
+    them.
 
     Parameters
     ----------
@@ -188,15 +201,22 @@ def physics_probe(P: SimParams, S: SimState) -> None:
     S : SimState
         Its state (:func:`~aphi.sim.build.build_state`).
     """
-    # the last vehicle, its index typed as the loop's (a literal 0 would compile the views
-    # once more)
-    i = S.k.shape[0] - 1
-    V, st, sc = vehicle_view(P, S, i), state_view(S, i), new_scratch()
-    plant = vehicle_plant(V)
-    x, R = st.x, sc.R
-    rk4_step(plant, 0.0, 0.0, x, Held(st.u, sc.u_o, st.omega_cmd), sc.work, R)
-    true_wrench(plant, 0.0, x, sc.w_ctrl, R, sc.work[6:16, :6])
-    ft_sample(V, st, 0.0, x, R, sc.R_meas, sc.ftwork)
+    from numba import float64, int64, typeof
+
+    from aphi._records import allocate
+
+    V, st = vehicle_at(P, S, 0), state_at(S, 0)
+    sc = LoopScratch(*(a[0] for a in allocate(LoopScratch, 1)))
+    plant = Plant(V.body, energy_monitor.py_func(V.ctrl), V.sched, V.contact, V.rotors)
+    v, s, w, x, R = typeof(V), typeof(st), typeof(sc), typeof(st.x), typeof(sc.R)
+    return [(_rotor_commands, (v, s, int64, float64, w)),
+            (_compensate, (v, s, int64, float64, w)),
+            (_schedule_gains, (v, s, w)),
+            (rk4_step, (typeof(plant), float64, float64, x,
+                        typeof(Held(st.u, sc.u_o, st.omega_cmd)), typeof(sc.work), R)),
+            (true_wrench, (typeof(plant), float64, x, typeof(sc.w_ctrl), R,
+                           typeof(sc.work[6:16, :6]))),
+            (ft_sample, (v, s, float64, x, R, typeof(sc.R_meas), typeof(sc.ftwork)))]
 
 
 def threads() -> int:
