@@ -207,6 +207,8 @@ def warm_up_signatures(P: SimParams, S: SimState) -> list[tuple[Any, tuple[Any, 
 
     V, st = vehicle_at(P, S, 0), state_at(S, 0)
     sc = LoopScratch(*(a[0] for a in allocate(LoopScratch, 1)))
+    # vehicle_plant's record, built in Python (its kernel would compile an entry point; a
+    # plant of other types would show as a second signature of rk4_step: tests/test_cli.py)
     plant = Plant(V.body, energy_monitor.py_func(V.ctrl), V.sched, V.contact, V.rotors)
     v, s, w, x, R = typeof(V), typeof(st), typeof(sc), typeof(st.x), typeof(sc.R)
     return [(_rotor_commands, (v, s, int64, float64, w)),
