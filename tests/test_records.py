@@ -260,36 +260,43 @@ def _views_reached_without_refcounting(sources: dict[str, str]) -> set[tuple[str
     """``(kernel, view)`` pairs where a view kernel of :mod:`aphi.sim.views` is called, directly
     or through other kernels, from a kernel compiled without numba's reference counting
     (``_nrt=False``): a kernel that sets nothing inherits its caller's setting, and numba
-    caches one version of each, so the views would be cached without reference counting and
-    then freed by a kernel that counts them (a heap corruption, seen once). Calls are matched
-    by name over ``sources`` (module name -> source text)."""
+    keeps one compiled version per argument types, so the views would be compiled without
+    reference counting and then freed by a kernel that counts them (a heap corruption, seen
+    once). Kernels are functions decorated with ``njit`` (bare, called, or as ``numba.njit``);
+    calls are matched by the called name (``f(...)`` or ``mod.f(...)``) over ``sources``
+    (module name -> source text), kernels of one name in several modules merged; a kernel that
+    sets ``_nrt=True`` itself stops the walk."""
     import ast
 
     from aphi.sim import views
 
+    def name_of(node: ast.expr) -> str:
+        return node.id if isinstance(node, ast.Name) else getattr(node, "attr", "")
+
     view_names = set(views.__all__)
-    nrt_off: set[str] = set()
+    nrt: dict[str, set[bool]] = {}           # kernel -> the _nrt values it sets (none: inherits)
     calls: dict[str, set[str]] = {}
     for text in sources.values():
         for node in ast.walk(ast.parse(text)):
             if not isinstance(node, ast.FunctionDef):
                 continue
             for dec in node.decorator_list:
-                if isinstance(dec, ast.Call) and getattr(dec.func, "id", "") == "njit":
-                    calls[node.name] = {c.func.id for c in ast.walk(node)
-                                        if isinstance(c, ast.Call)
-                                        and isinstance(c.func, ast.Name)}
-                    if any(k.arg == "_nrt" and getattr(k.value, "value", True) is False
-                           for k in dec.keywords):
-                        nrt_off.add(node.name)
+                head = dec.func if isinstance(dec, ast.Call) else dec
+                if name_of(head) != "njit":
+                    continue
+                calls.setdefault(node.name, set()).update(
+                    name_of(c.func) for c in ast.walk(node) if isinstance(c, ast.Call))
+                for k in dec.keywords if isinstance(dec, ast.Call) else []:
+                    if k.arg == "_nrt" and isinstance(k.value, ast.Constant):
+                        nrt.setdefault(node.name, set()).add(bool(k.value.value))
     found: set[tuple[str, str]] = set()
-    for root in nrt_off:
+    for root in (k for k, v in nrt.items() if False in v):
         seen, todo = {root}, [root]
         while todo:
             for callee in calls.get(todo.pop(), set()) - seen:
                 if callee in view_names:
                     found.add((root, callee))
-                elif callee in calls:
+                elif callee in calls and True not in nrt.get(callee, set()):
                     seen.add(callee)
                     todo.append(callee)
     return found
@@ -305,5 +312,8 @@ def test_no_kernel_without_reference_counting_reaches_the_views():
     assert _views_reached_without_refcounting(sources) == set()
     # and the check sees one that does (through a kernel that sets nothing)
     toy = ("@njit(cache=True, _nrt=False)\ndef period(P, S):\n    return helper(P, S)\n\n"
-           "@njit(cache=True)\ndef helper(P, S):\n    return vehicle_view(P, S, 0)\n")
+           "@njit\ndef helper(P, S):\n    return views.vehicle_view(P, S, 0)\n\n"
+           "@numba.njit(_nrt=False)\ndef other(S):\n    return counted(S)\n\n"
+           "@njit(_nrt=True)\ndef counted(S):\n    return state_view(S, 0)\n")
+    # through a bare-decorated kernel and an attribute call; not through one that counts
     assert _views_reached_without_refcounting({"toy": toy}) == {("period", "vehicle_view")}
