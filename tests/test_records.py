@@ -147,6 +147,41 @@ def test_the_kernel_cache_digest_sees_the_records_modules(tmp_path, monkeypatch)
     assert sources_digest() != before
 
 
+def test_a_changed_source_drops_the_kernels_numba_cached_below_numba_cache_dir(
+        tmp_path, monkeypatch):
+    """With ``NUMBA_CACHE_DIR`` numba does not mirror the source path below it: each source
+    folder's kernels go to one folder named by the folder's name and a hash of its path. A
+    changed digest must drop those (numba's own index would keep a kernel whose callee in
+    another file changed), and nothing else of that folder (another package's kernels)."""
+    import subprocess
+    import sys
+
+    import aphi._numba_cache as nc
+
+    root = tmp_path / "pkg"
+    (root / "sub").mkdir(parents=True)
+    (root / "a.py").write_text("from numba import njit\n\n\n@njit(cache=True)\ndef f():\n"
+                               "    return 1\n")
+    (root / "sub" / "b.py").write_text("from numba import njit\n\n\n@njit(cache=True)\n"
+                                       "def g():\n    return 2\n")
+    cache = tmp_path / "cache"
+    monkeypatch.setattr(nc, "_ROOT", root)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    # where numba itself puts them: compile both in a child with that cache folder
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import a; from sub import b; "
+            "a.f(); b.g()")
+    subprocess.run([sys.executable, "-c", code, str(root)], check=True, timeout=300,
+                   env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(cache)})
+    ours = sorted(cache.rglob("*.nbi"))
+    assert len(ours) == 2
+    theirs = cache / "otherpkg_0123" / "h-1.py311.nbi"
+    theirs.parent.mkdir()
+    theirs.write_text("not ours")
+    nc.ensure_fresh_kernel_cache()                 # no stamp yet: a changed digest
+    assert not any(f.exists() for f in ours)
+    assert theirs.exists()
+
+
 def test_the_control_step_runs_its_stages_in_the_listed_order():
     """control_input calls each stage of CONTROL_STAGES once, in that order, and nothing
     else (numba cannot loop over a tuple of kernels, so the calls are written out)."""

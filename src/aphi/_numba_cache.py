@@ -37,10 +37,25 @@ def sources_digest() -> str:
 
 
 def _cache_root() -> Path:
+    """Where the stamps live: the package, or its path mirrored below ``NUMBA_CACHE_DIR``."""
     if os.environ.get("NUMBA_CACHE_DIR"):
-        # numba mirrors the source directory below NUMBA_CACHE_DIR
         return Path(os.environ["NUMBA_CACHE_DIR"]) / str(_ROOT).lstrip(os.sep)
     return _ROOT
+
+
+def _kernel_cache_dirs() -> list[Path]:
+    """The folders numba writes this package's kernels to: beside the sources (``__pycache__``
+    of every package folder), or, with ``NUMBA_CACHE_DIR``, one folder per source folder
+    directly below it, named by numba's rule (the folder's name and a hash of its path), so
+    that only this package's are touched."""
+    folders = sorted({p.parent for p in _ROOT.rglob("*.py")})
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        return [d / "__pycache__" for d in folders]
+    from numba.core.caching import UserProvidedCacheLocator
+
+    base = Path(os.environ["NUMBA_CACHE_DIR"])
+    return [base / UserProvidedCacheLocator.get_suitable_cache_subpath(str(d / "_.py"))
+            for d in folders]
 
 
 def cache_stamp_dir() -> Path | None:
@@ -57,9 +72,10 @@ def ensure_fresh_kernel_cache() -> None:
         stamp = cache_root / "__pycache__" / _STAMP
         if stamp.is_file() and stamp.read_text().strip() == digest:
             return
-        for pattern in ("*.nbi", "*.nbc"):
-            for f in cache_root.rglob(pattern):
-                f.unlink(missing_ok=True)
+        for folder in _kernel_cache_dirs():
+            for pattern in ("*.nbi", "*.nbc"):
+                for f in folder.glob(pattern):
+                    f.unlink(missing_ok=True)
         stamp.parent.mkdir(parents=True, exist_ok=True)
         stamp.write_text(digest)
     except OSError:
