@@ -153,6 +153,7 @@ def test_a_changed_source_drops_the_kernels_numba_cached_below_numba_cache_dir(
     folder's kernels go to one folder named by the folder's name and a hash of its path. A
     changed digest must drop those (numba's own index would keep a kernel whose callee in
     another file changed), and nothing else of that folder (another package's kernels)."""
+    import os
     import subprocess
     import sys
 
@@ -171,7 +172,7 @@ def test_a_changed_source_drops_the_kernels_numba_cached_below_numba_cache_dir(
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import a; from sub import b; "
             "a.f(); b.g()")
     subprocess.run([sys.executable, "-c", code, str(root)], check=True, timeout=300,
-                   env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(cache)})
+                   env={**os.environ, "NUMBA_CACHE_DIR": str(cache)})
     ours = sorted(cache.rglob("*.nbi"))
     assert len(ours) == 2
     theirs = cache / "otherpkg_0123" / "h-1.py311.nbi"
